@@ -1,0 +1,69 @@
+cmake_minimum_required(VERSION 3.21)
+
+# The one version number lives in include/bevstruct/version.hpp.
+file(STRINGS "${CMAKE_CURRENT_SOURCE_DIR}/include/bevstruct/version.hpp" _bv REGEX "^#define BEVSTRUCT_VERSION_(MAJOR|MINOR|PATCH) ")
+foreach(_l IN LISTS _bv)
+  string(REGEX MATCH "BEVSTRUCT_VERSION_(MAJOR|MINOR|PATCH) ([0-9]+)" _m "${_l}")
+  set(_BV_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
+endforeach()
+project(bevstruct VERSION ${_BV_MAJOR}.${_BV_MINOR}.${_BV_PATCH} LANGUAGES CXX)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+option(BEVSTRUCT_BUILD_TESTS "Build the Catch2 tests" ${PROJECT_IS_TOP_LEVEL})
+option(BEVSTRUCT_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
+option(BEVSTRUCT_BUILD_BENCHMARKS "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(BEVSTRUCT_BUILD_PYTHON "Build the pybind11 module bevstruct._core" ${PROJECT_IS_TOP_LEVEL})
+option(BEVSTRUCT_INSTALL "Install and export the header-only target" ${PROJECT_IS_TOP_LEVEL})
+option(BEVSTRUCT_SANITIZE "Build our own targets with ASan + UBSan" OFF)
+option(BEVSTRUCT_WERROR "Treat warnings as errors on our own targets" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc dnn imgcodecs)
+find_package(nlohmann_json 3 REQUIRED)
+
+# --- the header-only library --------------------------------------------------
+add_library(bevstruct INTERFACE)
+add_library(bevstruct::bevstruct ALIAS bevstruct)
+target_compile_features(bevstruct INTERFACE cxx_std_20)
+target_include_directories(bevstruct INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(bevstruct INTERFACE Eigen3::Eigen ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
+
+# Flags for the targets this project builds (never for consumers).
+add_library(bevstruct_dev_flags INTERFACE)
+target_compile_options(bevstruct_dev_flags INTERFACE -Wall -Wextra $<$<BOOL:${BEVSTRUCT_WERROR}>:-Werror>)
+if(BEVSTRUCT_SANITIZE)
+  target_compile_options(bevstruct_dev_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_link_options(bevstruct_dev_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+if(BEVSTRUCT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(BEVSTRUCT_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(BEVSTRUCT_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+if(BEVSTRUCT_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+
+# --- install and export ---------------------------------------------------------
+if(BEVSTRUCT_INSTALL)
+  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(TARGETS bevstruct EXPORT bevstructTargets)
+  set(BEVSTRUCT_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/bevstruct/cmake)
+  install(EXPORT bevstructTargets NAMESPACE bevstruct:: DESTINATION ${BEVSTRUCT_CMAKE_DIR})
+  configure_package_config_file(cmake/bevstruct-config.cmake.in
+    ${CMAKE_CURRENT_BINARY_DIR}/bevstruct-config.cmake INSTALL_DESTINATION ${BEVSTRUCT_CMAKE_DIR})
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/bevstruct-config-version.cmake
+    COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/bevstruct-config.cmake
+                ${CMAKE_CURRENT_BINARY_DIR}/bevstruct-config-version.cmake DESTINATION ${BEVSTRUCT_CMAKE_DIR})
+endif()

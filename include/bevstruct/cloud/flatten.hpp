@@ -1,0 +1,169 @@
+#pragma once
+/// @file Stage 1, flatten: range image or 3D cloud → 2D points in a z band.
+///
+/// Steps, all in the sensor frame (metres):
+///  1. range image + BeamLut → 3D points (0 or non-finite range = no return);
+///  2. keep min_range ≤ ‖(x, y)‖ ≤ max_range and z_min ≤ z ≤ z_max
+///     (drops the floor and ceiling);
+///  3. optionally keep only tall vertical structure: the points whose cell of a
+///     fine XY grid spans ≥ min_vertical_span_m in z (within the band);
+///  4. project to (x, y).
+/// Buffers are members and reused, so a steady stream allocates nothing.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "bevstruct/cloud/sensor_model.hpp"
+#include "bevstruct/core/error.hpp"
+#include "bevstruct/geometry/types.hpp"
+
+namespace bevstruct {
+
+/// Parameters of the flatten stage.
+struct FlattenConfig {
+  double z_min_m = -0.3;   ///< lower edge of the kept band, sensor frame [m]
+  double z_max_m = 1.2;    ///< upper edge of the kept band, sensor frame [m]; default suits a
+                           ///< sensor 0.5–1.0 m above the floor under a ≥ 2.4 m ceiling
+  double min_range_m = 0.3;   ///< drop returns closer than this (robot body) [m]
+  double max_range_m = 60.0;  ///< drop returns farther than this [m]
+  bool vertical_filter = false;       ///< keep only cells with tall vertical structure
+  double vertical_cell_m = 0.05;      ///< XY cell of the vertical filter [m]
+  double min_vertical_span_m = 0.6;   ///< z span a cell needs to be kept [m]
+
+  /// Throws bevstruct::Error naming the first bad field.
+  void validate() const {
+    check_finite(z_min_m, "FlattenConfig.z_min_m");
+    check_finite(z_max_m, "FlattenConfig.z_max_m");
+    BEVSTRUCT_CHECK(z_min_m < z_max_m, "FlattenConfig: z_min_m (" << z_min_m << ") must be < z_max_m (" << z_max_m << ")");
+    check_non_negative(min_range_m, "FlattenConfig.min_range_m");
+    check_positive(max_range_m, "FlattenConfig.max_range_m");
+    BEVSTRUCT_CHECK(min_range_m < max_range_m,
+                    "FlattenConfig: min_range_m (" << min_range_m << ") must be < max_range_m (" << max_range_m << ")");
+    check_positive(vertical_cell_m, "FlattenConfig.vertical_cell_m");
+    check_non_negative(min_vertical_span_m, "FlattenConfig.min_vertical_span_m");
+  }
+};
+
+/// The flatten stage. T is the point scalar (float for sensor data).
+template <class T = float>
+class Flattener {
+ public:
+  Flattener() = default;
+  explicit Flattener(const FlattenConfig& cfg) : cfg_(cfg) { cfg_.validate(); }
+  const FlattenConfig& config() const { return cfg_; }
+
+  /// 3D points (sensor frame) → 2D points in `out` (cleared first).
+  /// Throws bevstruct::Error on a non-finite point (it names the index).
+  /// An empty cloud gives an empty result.
+  void run(std::span<const Vec3<T>> points, std::vector<Vec2<T>>& out) {
+    out.clear();
+    if (!cfg_.vertical_filter) {
+      out.reserve(points.size());
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        const Vec3<T>& p = points[i];
+        BEVSTRUCT_CHECK(p.allFinite(), "flatten: point " << i << " is not finite (" << p.x() << ", " << p.y()
+                                                         << ", " << p.z() << ")");
+        if (keep(p)) out.emplace_back(p.x(), p.y());
+      }
+      return;
+    }
+    band_.clear();
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const Vec3<T>& p = points[i];
+      BEVSTRUCT_CHECK(p.allFinite(), "flatten: point " << i << " is not finite");
+      if (keep(p)) band_.push_back(p);
+    }
+    vertical_filter(out);
+  }
+
+  /// Range image (rows × cols, row-major, `range_scale` metres per unit; 0 or
+  /// non-finite = no return) + LUT → 2D points. `Range` may be float, double,
+  /// uint16_t or uint32_t.
+  template <class Range>
+  void run_range_image(const BeamLut<T>& lut, std::span<const Range> range, int rows, int cols,
+                       double range_scale, std::vector<Vec2<T>>& out) {
+    BEVSTRUCT_CHECK(rows == lut.rows(), "flatten: range image has " << rows << " rows but the beam table has "
+                                                                     << lut.rows() << " beams");
+    BEVSTRUCT_CHECK(cols == lut.cols(), "flatten: range image has " << cols << " columns but the sensor model has "
+                                                                     << lut.cols());
+    BEVSTRUCT_CHECK(range.size() == std::size_t(rows) * std::size_t(cols),
+                    "flatten: range buffer holds " << range.size() << " values, expected rows*cols = "
+                                                   << std::size_t(rows) * cols);
+    BEVSTRUCT_CHECK(std::isfinite(range_scale) && range_scale > 0, "flatten: range_scale must be > 0, got " << range_scale);
+    out.clear();
+    band_.clear();
+    const T scale = T(range_scale);
+    const T zmin = T(cfg_.z_min_m), zmax = T(cfg_.z_max_m);
+    const T rmin2 = T(cfg_.min_range_m * cfg_.min_range_m), rmax2 = T(cfg_.max_range_m * cfg_.max_range_m);
+    const bool vf = cfg_.vertical_filter;
+    if (!vf) out.reserve(range.size());
+    for (std::size_t k = 0; k < range.size(); ++k) {
+      const T r = T(range[k]) * scale;
+      if (!(r > T(0)) || !std::isfinite(r)) continue;  // no return
+      const Vec3<T> p = r * lut.dir(k) + lut.offset(k);
+      const T rr = p.x() * p.x() + p.y() * p.y();
+      if (p.z() < zmin || p.z() > zmax || rr < rmin2 || rr > rmax2) continue;
+      if (vf)
+        band_.push_back(p);
+      else
+        out.emplace_back(p.x(), p.y());
+    }
+    if (vf) vertical_filter(out);
+  }
+
+  /// Range image → 3D points (no band, no range limits), for inspection.
+  template <class Range>
+  static void unproject(const BeamLut<T>& lut, std::span<const Range> range, double range_scale,
+                        std::vector<Vec3<T>>& out) {
+    BEVSTRUCT_CHECK(range.size() == std::size_t(lut.rows()) * std::size_t(lut.cols()),
+                    "unproject: range buffer holds " << range.size() << " values, expected "
+                                                     << std::size_t(lut.rows()) * lut.cols());
+    out.clear();
+    for (std::size_t k = 0; k < range.size(); ++k) {
+      const T r = T(range[k]) * T(range_scale);
+      if (!(r > T(0)) || !std::isfinite(r)) continue;
+      out.push_back(r * lut.dir(k) + lut.offset(k));
+    }
+  }
+
+ private:
+  bool keep(const Vec3<T>& p) const {
+    const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
+    return p.z() >= cfg_.z_min_m && p.z() <= cfg_.z_max_m && rr >= cfg_.min_range_m * cfg_.min_range_m &&
+           rr <= cfg_.max_range_m * cfg_.max_range_m;
+  }
+
+  // Sort the band points by XY cell; keep cells whose z span is tall enough.
+  void vertical_filter(std::vector<Vec2<T>>& out) {
+    const double inv = 1.0 / cfg_.vertical_cell_m;
+    keyed_.resize(band_.size());
+    for (std::size_t i = 0; i < band_.size(); ++i) {
+      const std::int64_t cx = static_cast<std::int64_t>(std::floor(band_[i].x() * inv));
+      const std::int64_t cy = static_cast<std::int64_t>(std::floor(band_[i].y() * inv));
+      keyed_[i] = {(cx << 32) ^ (cy & 0xffffffff), static_cast<std::uint32_t>(i)};
+    }
+    std::sort(keyed_.begin(), keyed_.end());
+    for (std::size_t a = 0; a < keyed_.size();) {
+      std::size_t b = a;
+      T lo = band_[keyed_[a].second].z(), hi = lo;
+      while (b < keyed_.size() && keyed_[b].first == keyed_[a].first) {
+        const T z = band_[keyed_[b].second].z();
+        lo = std::min(lo, z);
+        hi = std::max(hi, z);
+        ++b;
+      }
+      if (double(hi - lo) >= cfg_.min_vertical_span_m)
+        for (std::size_t k = a; k < b; ++k) out.emplace_back(band_[keyed_[k].second].x(), band_[keyed_[k].second].y());
+      a = b;
+    }
+  }
+
+  FlattenConfig cfg_{};
+  std::vector<Vec3<T>> band_;
+  std::vector<std::pair<std::int64_t, std::uint32_t>> keyed_;
+};
+
+}  // namespace bevstruct

@@ -1,0 +1,46 @@
+"""bevstruct: LiDAR scans → BEV images → a stable structural map (walls, columns, rooms).
+
+The hot path runs in the C++ extension ``bevstruct._core``; this package adds
+typed wrappers, I/O, the CLI and experiment tooling.
+"""
+from . import _core
+from ._core import (  # noqa: F401  (re-exported API)
+    OCCUPIED,
+    BeamLut,
+    BevGrid,
+    Flattener,
+    FlattenConfig,
+    PolarSegment,
+    Rasterizer,
+    RasterizeConfig,
+    SE2,
+    SensorModel,
+    line_angle_diff,
+    occupied_bounds,
+    polar_to_segments,
+    segments_to_polar,
+    unproject_range_image,
+    wrap_to_pi,
+)
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "__version__",
+    "OCCUPIED",
+    "BeamLut",
+    "BevGrid",
+    "Flattener",
+    "FlattenConfig",
+    "PolarSegment",
+    "Rasterizer",
+    "RasterizeConfig",
+    "SE2",
+    "SensorModel",
+    "line_angle_diff",
+    "occupied_bounds",
+    "polar_to_segments",
+    "segments_to_polar",
+    "unproject_range_image",
+    "wrap_to_pi",
+]

@@ -1,0 +1,84 @@
+#pragma once
+// Shared numpy helpers for the bindings.
+//
+// Layout policy (documented in python/bevstruct/_core.pyi and the README):
+//  - point arrays are (N, 2) or (N, 3) (or wider, see each function);
+//  - float32 C-contiguous input is used in place (zero copy);
+//  - float64, or a strided / non-contiguous float array, is converted once
+//    into a float32 C-contiguous temporary (one copy, documented per call);
+//  - any other dtype is a TypeError, any other shape a ValueError, and both
+//    name the argument.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <opencv2/core.hpp>
+#include <span>
+#include <string>
+
+#include "bevstruct/core/error.hpp"
+#include "bevstruct/geometry/types.hpp"
+
+namespace bevstruct::py_detail {
+namespace py = pybind11;
+
+/// Returns `obj` as a C-contiguous array of `Scalar` after checking that its
+/// dtype is floating point (TypeError otherwise) and that it has ndim 2 with
+/// min_cols ≤ shape[1] ≤ max_cols (ValueError otherwise). Copies only when
+/// the dtype or the strides differ.
+template <class Scalar>
+inline py::array_t<Scalar, py::array::c_style> float_matrix(py::handle obj, const char* name, int min_cols,
+                                                              int max_cols) {
+  py::array arr = py::array::ensure(obj);
+  if (!arr) throw py::type_error(std::string(name) + ": expected a numpy array, got " + std::string(py::str(obj.get_type())));
+  const char kind = arr.dtype().kind();
+  if (kind != 'f')
+    throw py::type_error(std::string(name) + ": expected a float32 or float64 array, got dtype " +
+                         std::string(py::str(py::handle(arr.dtype()))));
+  if (arr.ndim() != 2 || arr.shape(1) < min_cols || arr.shape(1) > max_cols) {
+    std::string shape = "(";
+    for (py::ssize_t i = 0; i < arr.ndim(); ++i) shape += std::to_string(arr.shape(i)) + (i + 1 < arr.ndim() ? ", " : "");
+    shape += arr.ndim() == 1 ? ",)" : ")";
+    throw py::value_error(std::string(name) + ": expected shape (N, " + std::to_string(min_cols) +
+                          (max_cols > min_cols ? ".." + std::to_string(max_cols) : std::string()) + "), got " + shape);
+  }
+  // Already checked to be floating point, so a float64 → float32 cast is the
+  // documented conversion, not a silent reinterpretation.
+  auto out = py::array_t<Scalar, py::array::c_style | py::array::forcecast>::ensure(arr);
+  if (!out) throw py::error_already_set();
+  return out;
+}
+
+/// Points as a span of fixed-size Eigen vectors over the (contiguous) array.
+/// The array must have exactly D columns.
+template <class Scalar, int D>
+inline std::span<const Eigen::Matrix<Scalar, D, 1>> as_points(const py::array_t<Scalar, py::array::c_style>& a) {
+  static_assert(sizeof(Eigen::Matrix<Scalar, D, 1>) == D * sizeof(Scalar));
+  return {reinterpret_cast<const Eigen::Matrix<Scalar, D, 1>*>(a.data()), static_cast<std::size_t>(a.shape(0))};
+}
+
+/// Copies a vector of fixed-size vectors into a new (N, D) numpy array.
+template <class Scalar, int D>
+inline py::array_t<Scalar> to_array(const std::vector<Eigen::Matrix<Scalar, D, 1>>& v) {
+  py::array_t<Scalar> out({static_cast<py::ssize_t>(v.size()), static_cast<py::ssize_t>(D)});
+  auto* dst = out.mutable_data();
+  for (std::size_t i = 0; i < v.size(); ++i)
+    for (int k = 0; k < D; ++k) dst[i * D + k] = v[i][k];
+  return out;
+}
+
+/// Copies a CV_8UC1 image into a new (H, W) uint8 array (defined in bind_bev.cpp).
+py::array_t<std::uint8_t> mat_to_array(const cv::Mat& img);
+/// Wraps a (H, W) uint8 array as a CV_8UC1 Mat: zero copy when C-contiguous,
+/// otherwise one copy. TypeError/ValueError name `name`. Keep `keep` alive.
+inline cv::Mat array_to_mat(py::handle obj, const char* name, py::array_t<std::uint8_t, py::array::c_style>& keep) {
+  py::array arr = py::array::ensure(obj);
+  if (!arr || !arr.dtype().is(py::dtype::of<std::uint8_t>()))
+    throw py::type_error(std::string(name) + ": expected a uint8 image");
+  if (arr.ndim() != 2) throw py::value_error(std::string(name) + ": expected a 2-D (H, W) image, got ndim " + std::to_string(arr.ndim()));
+  keep = py::array_t<std::uint8_t, py::array::c_style>::ensure(arr);
+  if (!keep) throw py::error_already_set();
+  return cv::Mat(int(keep.shape(0)), int(keep.shape(1)), CV_8UC1, const_cast<std::uint8_t*>(keep.data()));
+}
+
+}  // namespace bevstruct::py_detail

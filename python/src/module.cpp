@@ -1,0 +1,18 @@
+// bevstruct._core: one define_x() per bindings file, composed here.
+#include <pybind11/pybind11.h>
+
+#include "bevstruct/version.hpp"
+
+namespace py = pybind11;
+
+void define_geometry(py::module_& m);
+void define_cloud(py::module_& m);
+void define_bev(py::module_& m);
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "bevstruct C++ core: LiDAR → BEV → structural map (private; use the bevstruct package).";
+  m.attr("__version__") = bevstruct::version();
+  define_geometry(m);
+  define_cloud(m);
+  define_bev(m);
+}

@@ -1,0 +1,131 @@
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <random>
+
+#include "bevstruct/cloud/flatten.hpp"
+#include "bevstruct/cloud/sensor_model.hpp"
+
+using namespace bevstruct;
+
+template class bevstruct::Flattener<float>;
+template class bevstruct::Flattener<double>;
+
+TEST_CASE("uniform sensor model: a range image of a cylinder gives points at that radius", "[flatten]") {
+  const auto m = SensorModel::uniform(16, 360, deg2rad(-15.0), deg2rad(15.0));
+  BeamLut<float> lut(m);
+  std::vector<float> range(16 * 360, 5.0f);
+  std::vector<Vec3f> pts;
+  Flattener<float>::unproject(lut, std::span<const float>(range), 1.0, pts);
+  REQUIRE(pts.size() == range.size());
+  for (const auto& p : pts) REQUIRE(p.norm() == Approx(5.0f).epsilon(1e-5));
+  // Row 0 is the top beam, column 0 looks forward (+x).
+  CHECK(pts[0].z() > 0.0f);
+  CHECK(pts[0].x() == Approx(5.0f * std::cos(deg2rad(15.0f))).epsilon(1e-4));
+  // Column W/4 has encoder angle 2π·(1 − 1/4) = 3π/2 → looks along −y.
+  CHECK(pts[90].y() < -4.0f);
+}
+
+TEST_CASE("flatten keeps the z band and the range limits", "[flatten]") {
+  FlattenConfig cfg;
+  cfg.z_min_m = -0.5;
+  cfg.z_max_m = 1.0;
+  cfg.min_range_m = 0.5;
+  cfg.max_range_m = 10.0;
+  Flattener<float> fl(cfg);
+  std::vector<Vec3f> cloud{{2, 0, -0.6f}, {2, 0, 0.0f}, {2, 0, 1.1f}, {0.1f, 0, 0}, {20, 0, 0}, {0, -3, 0.9f}};
+  std::vector<Vec2f> out;
+  fl.run(std::span<const Vec3f>(cloud), out);
+  REQUIRE(out.size() == 2);
+  CHECK(out[0] == Vec2f(2, 0));
+  CHECK(out[1] == Vec2f(0, -3));
+  std::vector<Vec3f> empty;
+  fl.run(std::span<const Vec3f>(empty), out);
+  CHECK(out.empty());
+  std::vector<Vec3f> bad{{1, 1, 0}, {std::numeric_limits<float>::infinity(), 0, 0}};
+  CHECK_THROWS_WITH(fl.run(std::span<const Vec3f>(bad), out), Catch::Contains("point 1"));
+}
+
+TEST_CASE("range image path equals unproject + filter", "[flatten]") {
+  const auto m = SensorModel::uniform(32, 512, deg2rad(-22.5), deg2rad(22.5));
+  BeamLut<float> lut(m);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 12.0f);
+  std::vector<float> range(32 * 512);
+  for (auto& r : range) r = u(rng) < 1.0f ? 0.0f : u(rng);
+  Flattener<float> fl;
+  std::vector<Vec2f> a, b;
+  fl.run_range_image(lut, std::span<const float>(range), 32, 512, 1.0, a);
+  std::vector<Vec3f> pts;
+  Flattener<float>::unproject(lut, std::span<const float>(range), 1.0, pts);
+  fl.run(std::span<const Vec3f>(pts), b);
+  REQUIRE(a.size() == b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) REQUIRE((a[i] - b[i]).norm() < 1e-6f);
+  // Millimetre integer ranges with a scale give the same points.
+  std::vector<std::uint16_t> mm(range.size());
+  for (std::size_t i = 0; i < range.size(); ++i) mm[i] = std::uint16_t(std::lround(range[i] * 1000));
+  std::vector<Vec2f> c;
+  fl.run_range_image(lut, std::span<const std::uint16_t>(mm), 32, 512, 1e-3, c);
+  CHECK(std::abs(double(c.size()) - double(a.size())) <= 2);
+}
+
+TEST_CASE("range image shape mismatches are named", "[flatten]") {
+  const auto m = SensorModel::uniform(16, 64, -0.2, 0.2);
+  BeamLut<float> lut(m);
+  std::vector<float> range(15 * 64, 1.0f);
+  std::vector<Vec2f> out;
+  Flattener<float> fl;
+  CHECK_THROWS_WITH(fl.run_range_image(lut, std::span<const float>(range), 15, 64, 1.0, out),
+                    Catch::Contains("15 rows") && Catch::Contains("16 beams"));
+  CHECK_THROWS_AS(fl.run_range_image(lut, std::span<const float>(range), 16, 60, 1.0, out), Error);
+  FlattenConfig bad;
+  bad.z_min_m = 2.0;
+  bad.z_max_m = 1.0;
+  CHECK_THROWS_WITH(Flattener<float>(bad), Catch::Contains("z_min_m"));
+  bad = FlattenConfig{};
+  bad.max_range_m = std::nan("");
+  CHECK_THROWS_WITH(Flattener<float>(bad), Catch::Contains("max_range_m"));
+  CHECK_THROWS_AS(SensorModel::uniform(0, 64, -0.1, 0.1), Error);
+}
+
+TEST_CASE("vertical filter keeps tall structure and drops low boxes", "[flatten]") {
+  FlattenConfig cfg;
+  cfg.vertical_filter = true;
+  cfg.vertical_cell_m = 0.05;
+  cfg.min_vertical_span_m = 0.8;
+  Flattener<double> fl(cfg);
+  std::vector<Vec3d> cloud;
+  for (int k = 0; k <= 10; ++k) cloud.emplace_back(3.01, 1.01, -0.2 + 0.12 * k);   // tall: span 1.2 m
+  for (int k = 0; k <= 10; ++k) cloud.emplace_back(-2.01, 0.51, -0.2 + 0.03 * k);  // low: span 0.3 m
+  std::vector<Vec2d> out;
+  fl.run(std::span<const Vec3d>(cloud), out);
+  REQUIRE(out.size() == 11);
+  for (const auto& p : out) CHECK(p.x() == Approx(3.01));
+}
+
+TEST_CASE("Ouster metadata JSON is parsed, and corrupt metadata is named", "[flatten][ouster]") {
+  const std::string good = R"({"beam_altitude_angles": [10, 0, -10], "beam_azimuth_angles": [1, 0, -1],
+    "lidar_origin_to_beam_origin_mm": 15.806, "lidar_to_sensor_transform": [-1,0,0,0, 0,-1,0,0, 0,0,1,36.18, 0,0,0,1],
+    "data_format": {"columns_per_frame": 512}})";
+  const auto m = SensorModel::from_ouster_json_string(good);
+  CHECK(m.rows() == 3);
+  CHECK(m.columns == 512);
+  CHECK(m.altitude_rad[0] == Approx(deg2rad(10.0)));
+  CHECK(m.azimuth_offset_rad[0] == Approx(-deg2rad(1.0)));
+  CHECK(m.origin_to_beam_m == Approx(0.015806));
+  CHECK(m.T_sensor_lidar(2, 3) == Approx(0.03618));
+  CHECK_THROWS_AS(SensorModel::from_ouster_json_string("{not json"), IoError);
+  CHECK_THROWS_WITH(SensorModel::from_ouster_json_string(R"({"beam_altitude_angles": [1]})"),
+                    Catch::Contains("beam_azimuth_angles"));
+  CHECK_THROWS_AS(SensorModel::from_ouster_json("/nonexistent/meta.json"), IoError);
+
+  const std::filesystem::path real = std::filesystem::path(BEVSTRUCT_SHARED_DATA_DIR) / "ouster" / "OS-1-128_v2.3.0_1024x10.json";
+  if (std::filesystem::exists(real)) {
+    const auto r = SensorModel::from_ouster_json(real.string());
+    CHECK(r.rows() == 128);
+    CHECK(r.columns == 1024);
+    BeamLut<float> lut(r);
+    CHECK(lut.rows() == 128);
+  } else {
+    WARN("../shared/data absent: skipped the real Ouster metadata check");
+  }
+}

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Creates .venv from Debian's /usr/bin/python3 (it sees Debian's numpy, torch, ...)
+# and installs bevstruct into it offline. The pyenv python3 on PATH is not used.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${BEVSTRUCT_VENV:-.venv}
+if [ ! -x "$VENV/bin/python" ]; then
+  /usr/bin/python3 -m venv --system-site-packages "$VENV"
+fi
+"$VENV/bin/python" -m pip install --no-build-isolation --no-index --no-deps -q .
+"$VENV/bin/python" -c "import bevstruct; print('[setup_venv] bevstruct', bevstruct.__version__, 'installed in $VENV')"

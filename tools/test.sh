@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Runs every test: C++ (Release), C++ under ASan+UBSan, the find_package
+# consumer, and pytest against the pip-installed package. Installs its own
+# dependencies first. Exit code is non-zero if anything fails.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-2}
+JOBS=${BEVSTRUCT_JOBS:-2}
+bash tools/install_deps.sh
+
+echo "== C++ tests (Release) =="
+cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DBEVSTRUCT_BUILD_PYTHON=OFF
+cmake --build build/release -j "$JOBS"
+ctest --test-dir build/release --output-on-failure -j "$JOBS"
+
+echo "== C++ tests (ASan + UBSan) =="
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBEVSTRUCT_SANITIZE=ON \
+  -DBEVSTRUCT_BUILD_PYTHON=OFF -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF
+cmake --build build/asan -j "$JOBS"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build/asan --output-on-failure -j "$JOBS"
+
+echo "== Python tests =="
+bash tools/setup_venv.sh
+.venv/bin/python -m pytest -q tests/python
