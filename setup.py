@@ -37,6 +37,7 @@ class CMakeBuild(build_ext):
             f"-DCMAKE_BUILD_TYPE={cfg}",
             f"-DPYTHON_EXECUTABLE={sys.executable}",
             f"-DBEVSTRUCT_PYTHON_OUTPUT_DIR={out_dir}",
+            "-DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF",  # LTO doubles build time for no measured gain
             "-DBEVSTRUCT_BUILD_PYTHON=ON",
             "-DBEVSTRUCT_BUILD_TESTS=OFF",
             "-DBEVSTRUCT_BUILD_EXAMPLES=OFF",
