@@ -6,7 +6,4 @@ target_link_libraries(_core PRIVATE bevstruct::bevstruct bevstruct_dev_flags)
 target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 if(DEFINED BEVSTRUCT_PYTHON_OUTPUT_DIR)
   set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${BEVSTRUCT_PYTHON_OUTPUT_DIR})
-else()
-  # Developer builds: drop the module into the source package so PYTHONPATH=python works.
-  set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/bevstruct)
 endif()
