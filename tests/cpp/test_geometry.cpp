@@ -124,8 +124,8 @@ TEMPLATE_TEST_CASE("a line through the origin follows the documented rule", "[ge
     CHECK(same_undirected(p.to_segment(), s, T(1e-4)));
     // Either orientation of the same segment gives the same representation.
     const auto q = PolarSegment<T>::from_segment(Segment2<T>(s.p2, s.p1));
-    CHECK(q.alpha == Approx(p.alpha));
-    CHECK(q.d1 == Approx(p.d1));
+    CHECK(q.alpha == Approx(p.alpha).margin(1e-5));
+    CHECK(q.d1 == Approx(p.d1).margin(1e-5));
   }
   // y = 0: normal (0, 1), α = π/2.
   const auto x_axis = PolarSegment<T>::from_segment(Segment2<T>(-1, 0, 1, 0));

@@ -9,7 +9,8 @@
 ///
 /// Origin rule: when ρ ≤ kOriginTol<T> (the line passes through the origin,
 /// up to rounding) ρ is set to 0 and α is chosen in (−π/2, π/2], i.e. the
-/// normal with non-negative x (or n = (0, 1) for the line y = 0). This makes
+/// normal with positive x; when n.x is zero up to 64 ulp (the line y = 0)
+/// the normal is n = (0, 1), α = π/2. This makes
 /// the representation unique. Near the origin, α of two almost identical lines
 /// can therefore differ by π; code that averages or compares lines must use
 /// line-space helpers (see polar_align()) instead of raw (ρ, α).
@@ -101,7 +102,11 @@ struct PolarSegment {
     }
     if (r <= kOriginTol<T>) {
       r = T(0);
-      if (a <= -kPi<T> / T(2) || a > kPi<T> / T(2)) {
+      // Keep the normal with n.x > 0; at n.x ≈ 0 (a line along x) keep n.y > 0.
+      // The tolerance absorbs atan2 rounding so both orientations agree.
+      const T c = std::cos(a);
+      const T tol = T(64) * std::numeric_limits<T>::epsilon();
+      if (c < -tol || (std::abs(c) <= tol && std::sin(a) < T(0))) {
         a = wrap_to_pi(a + kPi<T>);
         da = -da;
         db = -db;
