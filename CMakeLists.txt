@@ -36,7 +36,8 @@ target_link_libraries(bevstruct INTERFACE Eigen3::Eigen ${OpenCV_LIBS} nlohmann_
 add_library(bevstruct_dev_flags INTERFACE)
 target_compile_options(bevstruct_dev_flags INTERFACE -Wall -Wextra $<$<BOOL:${BEVSTRUCT_WERROR}>:-Werror>)
 if(BEVSTRUCT_SANITIZE)
-  target_compile_options(bevstruct_dev_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  # GCC 12 reports false maybe-uninitialized warnings inside libstdc++ under ASan.
+  target_compile_options(bevstruct_dev_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -Wno-maybe-uninitialized)
   target_link_options(bevstruct_dev_flags INTERFACE -fsanitize=address,undefined)
 endif()
 
