@@ -1,0 +1,32 @@
+#pragma once
+/// @file The structure that evaluation compares: wall segments and round
+/// columns in one frame (the map frame for gt.json and map.json).
+#include <string>
+#include <vector>
+
+#include "bevstruct/geometry/segment.hpp"
+#include "bevstruct/geometry/types.hpp"
+
+namespace bevstruct {
+
+/// A round column (or small structural element) seen from above.
+template <class T>
+struct Circle2 {
+  Vec2<T> center_m = Vec2<T>::Zero();  ///< centre [m]
+  T radius_m = T(0);                   ///< radius [m], ≥ 0
+};
+
+/// Walls and columns in one frame, as gt.json and map.json hold them.
+template <class T>
+struct StructureSet {
+  std::string frame;                ///< the file's "frame" field ("" when absent)
+  std::vector<Segment2<T>> walls;   ///< wall faces (gt.json) or wall centre lines (map.json) [m]
+  std::vector<Circle2<T>> columns;  ///< columns [m]
+};
+
+using Circle2d = Circle2<double>;
+using Circle2f = Circle2<float>;
+using StructureSetd = StructureSet<double>;
+using StructureSetf = StructureSet<float>;
+
+}  // namespace bevstruct
