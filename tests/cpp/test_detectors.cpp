@@ -1,0 +1,308 @@
+// Tests of the classic detectors (issue 3): Hough, LSD, envelope merge and
+// DBSCAN-aided RANSAC, on synthetic scenes with known walls.
+#include <catch2/catch.hpp>
+#include <cstdio>
+#include <random>
+
+#include "bevstruct/bev/rasterize.hpp"
+#include "bevstruct/detect/detect.hpp"
+
+using namespace bevstruct;
+
+namespace {
+
+// --- synthetic scenes --------------------------------------------------------
+
+/// Ray-casts `rays` beams from `sensor` against `walls` (metres, sensor frame
+/// is the frame of the walls), adds N(0, sigma) range noise.
+std::vector<Vec2f> cast_scene(const std::vector<Segment2d>& walls, const Vec2d& sensor, int rays, double sigma_m,
+                              unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma_m);
+  std::vector<Vec2f> pts;
+  for (int k = 0; k < rays; ++k) {
+    const double a = 2.0 * kPi<double> * (k + 0.5) / rays;
+    const Vec2d d(std::cos(a), std::sin(a));
+    double best = 1e9;
+    for (const auto& w : walls) {
+      // sensor + r d = p1 + s (p2 − p1)
+      const Vec2d e = w.p2 - w.p1;
+      const double det = d.x() * (-e.y()) - d.y() * (-e.x());
+      if (std::abs(det) < 1e-12) continue;
+      const Vec2d q = w.p1 - sensor;
+      const double r = (q.x() * (-e.y()) - q.y() * (-e.x())) / det;
+      const double s = (d.x() * q.y() - d.y() * q.x()) / det;
+      if (r > 0.05 && s >= 0.0 && s <= 1.0) best = std::min(best, r);
+    }
+    if (best > 1e8) continue;
+    const double r = best + noise(rng);
+    pts.emplace_back(float(sensor.x() + r * d.x()), float(sensor.y() + r * d.y()));
+  }
+  return pts;
+}
+
+/// The 6 × 4 m room, sensor off-centre (walls in the sensor frame).
+std::vector<Segment2d> room_walls() {
+  const double x0 = -2.6, x1 = 3.4, y0 = -1.7, y1 = 2.3;  // 6 × 4 m
+  return {Segment2d(x0, y0, x1, y0), Segment2d(x1, y0, x1, y1), Segment2d(x1, y1, x0, y1), Segment2d(x0, y1, x0, y0)};
+}
+
+struct Scene {
+  std::vector<Vec2f> points;
+  cv::Mat bev;
+  BevGrid grid;
+  Frame frame() const { return Frame{std::span<const Vec2f>(points), bev, grid}; }
+};
+
+Scene make_scene(std::vector<Vec2f> pts, const BevGrid& grid = BevGrid()) {
+  Scene s;
+  s.points = std::move(pts);
+  s.grid = grid;
+  RasterizeConfig rc;
+  rc.grid = grid;
+  Rasterizer r(rc);
+  r.run(std::span<const Vec2f>(s.points), s.bev);
+  return s;
+}
+
+struct Match {
+  double angle_deg = 1e9, offset_m = 1e9, coverage = 0.0, endpoint_m = 1e9;
+};
+
+/// Best detection for a ground-truth wall: angle, worst distance of the GT
+/// endpoints to the detected line, fraction of GT covered, worst endpoint error.
+Match match_wall(const Segment2d& gt, const std::vector<WallDetection>& walls) {
+  Match best;
+  for (const auto& w : walls) {
+    if (w.segment.length() <= 0) continue;
+    const double ang = rad2deg(line_angle_diff(gt, w.segment));
+    if (ang > 5.0) continue;
+    const double off = std::max(point_line_distance(gt.p1, w.segment), point_line_distance(gt.p2, w.segment));
+    if (off > 0.3) continue;
+    const Vec2d t = gt.direction();
+    const double g1 = 0.0, g2 = gt.length();
+    double a = t.dot(w.segment.p1 - gt.p1), b = t.dot(w.segment.p2 - gt.p1);
+    if (a > b) std::swap(a, b);
+    const double cov = std::max(0.0, std::min(b, g2) - std::max(a, g1)) / gt.length();
+    if (cov <= best.coverage) continue;
+    best.angle_deg = ang;
+    best.offset_m = off;
+    best.coverage = cov;
+    best.endpoint_m = std::max(std::abs(a - g1), std::abs(b - g2));
+  }
+  return best;
+}
+
+template <class D>
+void check_recovers(D& det, const Scene& s, const std::vector<Segment2d>& gt, double min_cov = 0.85) {
+  const Detections d = det.run(s.frame());
+  for (std::size_t i = 0; i < gt.size(); ++i) {
+    const Match m = match_wall(gt[i], d.walls);
+    INFO(D::name() << " wall " << i << ": angle " << m.angle_deg << " deg, offset " << m.offset_m << " m, coverage "
+                   << m.coverage << ", endpoint " << m.endpoint_m << " m, detections " << d.walls.size());
+    CHECK(m.angle_deg <= 0.5);
+    CHECK(m.offset_m <= 0.03);
+    CHECK(m.coverage >= min_cov);
+    CHECK(m.endpoint_m <= 0.15);
+  }
+}
+
+double longest_wall(const Detections& d) {
+  double l = 0;
+  for (const auto& w : d.walls) l = std::max(l, w.segment.length());
+  return l;
+}
+
+Scene speckle_scene(unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-10.f, 10.f);
+  std::vector<Vec2f> pts;
+  for (int i = 0; i < 3000; ++i) pts.emplace_back(u(rng), u(rng));
+  return make_scene(std::move(pts));
+}
+
+}  // namespace
+
+template class std::vector<WallDetection>;
+
+// --- envelope merge ----------------------------------------------------------
+
+TEST_CASE("envelope merge pairs the two faces of a band into its centre line", "[detect]") {
+  EnvelopeMerger m;
+  // Two faces 0.1 m apart, slightly different lengths, plus one unrelated wall.
+  const std::vector<Segment2d> segs{Segment2d(0.0, 0.95, 4.0, 0.95), Segment2d(0.2, 1.05, 3.9, 1.05),
+                                    Segment2d(5.0, -1.0, 5.0, 2.0)};
+  const auto out = m.run(segs);
+  REQUIRE(out.size() == 2);
+  const MergedWall& w = out[0];
+  CHECK(w.members == 2);
+  CHECK(w.thickness_m == Approx(0.10).margin(1e-9));
+  CHECK(w.segment.p1.y() == Approx(1.0).margin(1e-9));
+  CHECK(w.segment.p2.y() == Approx(1.0).margin(1e-9));
+  CHECK(std::min(w.segment.p1.x(), w.segment.p2.x()) == Approx(0.0).margin(1e-9));
+  CHECK(std::max(w.segment.p1.x(), w.segment.p2.x()) == Approx(4.0).margin(1e-9));
+  CHECK(out[1].members == 1);
+  CHECK(std::isnan(out[1].thickness_m));  // a lone edge: thickness unknown
+}
+
+TEST_CASE("envelope merge respects the thickness, angle and overlap bounds", "[detect]") {
+  EnvelopeMergeConfig cfg;
+  cfg.max_thickness_m = 0.2;
+  cfg.max_angle_rad = deg2rad(2.0);
+  cfg.min_overlap = 0.5;
+  EnvelopeMerger m(cfg);
+  SECTION("too far apart") {
+    const std::vector<Segment2d> s{Segment2d(0, 0, 3, 0), Segment2d(0, 0.25, 3, 0.25)};
+    CHECK(m.run(s).size() == 2);
+  }
+  SECTION("too steep") {
+    const std::vector<Segment2d> s{Segment2d(0, 0, 3, 0), Segment2d(0, 0.05, 3, 0.05 + 3 * std::tan(deg2rad(3.0)))};
+    CHECK(m.run(s).size() == 2);
+  }
+  SECTION("no overlap along the length: collinear neighbours stay apart") {
+    const std::vector<Segment2d> s{Segment2d(0, 0, 3, 0), Segment2d(3.2, 0.1, 6, 0.1)};
+    CHECK(m.run(s).size() == 2);
+  }
+  SECTION("vertical and anti-parallel faces merge") {
+    const std::vector<Segment2d> s{Segment2d(1.0, 0, 1.0, 3), Segment2d(1.12, 2.9, 1.12, 0.1)};
+    const auto out = m.run(s);
+    REQUIRE(out.size() == 1);
+    CHECK(out[0].thickness_m == Approx(0.12).margin(1e-9));
+    CHECK(out[0].segment.p1.x() == Approx(1.06).margin(1e-9));
+  }
+  SECTION("every input ends in exactly one output") {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-5, 5);
+    std::vector<Segment2d> s;
+    for (int i = 0; i < 200; ++i) s.emplace_back(u(rng), u(rng), u(rng), u(rng));
+    int members = 0;
+    for (const auto& w : m.run(s)) {
+      members += w.members;
+      CHECK((std::isnan(w.thickness_m) || w.thickness_m <= cfg.max_thickness_m + 1e-12));
+    }
+    CHECK(members == 200);
+  }
+  CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{-0.1, 0.1, 0.5, 0.0}), Catch::Contains("max_thickness_m"));
+  CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{0.3, 0.1, 0.0, 0.0}), Catch::Contains("min_overlap"));
+}
+
+// --- image detectors -----------------------------------------------------------
+
+TEMPLATE_TEST_CASE("image detectors recover the 6x4 m room within 3 cm and 0.5 deg", "[detect]", HoughDetector,
+                   LsdDetector) {
+  const auto gt = room_walls();
+  const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 1));
+  TestType det;
+  check_recovers(det, s, gt);
+  const Detections d = det.run(s.frame());
+  CHECK(d.walls.size() <= 8);
+  for (const auto& w : d.walls) {
+    CHECK(w.score >= 0.0);
+    CHECK(w.score <= 1.0);
+    CHECK(w.segment.is_finite());
+  }
+  CHECK(!d.raw.pixel_segments.empty());
+  CHECK(d.raw.crop.area() > 0);
+  CHECK(d.raw.crop.area() < s.bev.rows * s.bev.cols);
+}
+
+TEMPLATE_TEST_CASE("image detectors find vertical, horizontal and 45 deg walls", "[detect]", HoughDetector,
+                   LsdDetector) {
+  const double c = std::sqrt(0.5);
+  const std::vector<Segment2d> gt{Segment2d(4.0, -3.0, 4.0, 3.0),     // along y: vertical in the image
+                                  Segment2d(-3.0, -5.0, 3.0, -5.0),   // along x: horizontal... in metres
+                                  Segment2d(-6.0 + 0, 1.0, -6.0 + 4 * c, 1.0 + 4 * c)};  // 45 deg
+  std::vector<Vec2f> pts;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n(0.0, 0.01);
+  for (const auto& w : gt)
+    for (int i = 0; i <= 600; ++i) {
+      const Vec2d p = w.p1 + (w.p2 - w.p1) * (i / 600.0);
+      pts.emplace_back(float(p.x() + n(rng)), float(p.y() + n(rng)));
+    }
+  const Scene s = make_scene(std::move(pts));
+  TestType det;
+  check_recovers(det, s, gt, 0.9);
+}
+
+TEMPLATE_TEST_CASE("image detectors: empty image, speckle, 4096 px image, bad frames", "[detect]", HoughDetector,
+                   LsdDetector) {
+  TestType det;
+  SECTION("empty image or no image gives nothing and no error") {
+    const Scene s = make_scene({});
+    const Detections d = det.run(s.frame());
+    CHECK(d.walls.empty());
+    CHECK(d.columns.empty());
+    Frame none;
+    CHECK(det.run(none).walls.empty());
+  }
+  SECTION("random speckle gives no wall longer than 1 m") {
+    for (unsigned seed : {1u, 2u, 3u}) CHECK(longest_wall(det.run(speckle_scene(seed).frame())) <= 1.0);
+  }
+  SECTION("a 4096 x 4096 image is handled") {
+    const auto gt = room_walls();
+    const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 2), BevGrid(0.02, 4096, 4096));
+    check_recovers(det, s, gt);
+  }
+  SECTION("a wrong image size or type is a clear error") {
+    Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 3));
+    Frame f = s.frame();
+    f.grid = BevGrid(0.02, 512, 512);
+    CHECK_THROWS_WITH(det.run(f), Catch::Contains("frame.grid"));
+    cv::Mat f32;
+    s.bev.convertTo(f32, CV_32F);
+    f = s.frame();
+    f.bev = f32;
+    CHECK_THROWS_WITH(det.run(f), Catch::Contains("CV_8UC1"));
+  }
+  SECTION("same input gives the same output") {
+    const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.02, 4));
+    const Detections a = det.run(s.frame()), b = det.run(s.frame());
+    REQUIRE(a.walls.size() == b.walls.size());
+    for (std::size_t i = 0; i < a.walls.size(); ++i) {
+      CHECK(a.walls[i].segment.p1 == b.walls[i].segment.p1);
+      CHECK(a.walls[i].segment.p2 == b.walls[i].segment.p2);
+    }
+  }
+}
+
+TEST_CASE("Hough and LSD configs reject bad values with a clear error", "[detect]") {
+  auto hough_with = [](auto f) {
+    HoughConfig c;
+    f(c);
+    return HoughDetector(c);
+  };
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.rho_px = -1; }), Catch::Contains("rho_px"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.theta_rad = 0; }), Catch::Contains("theta_rad"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.threshold = 0; }), Catch::Contains("threshold"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.min_length_m = -0.1; }), Catch::Contains("min_length_m"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.max_gap_m = -0.1; }), Catch::Contains("max_gap_m"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.merge.max_angle_rad = -0.1; }), Catch::Contains("max_angle_rad"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.quant = -2; return c; }()), Catch::Contains("quant"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.scale = 0; return c; }()), Catch::Contains("scale"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.density_th = 2; return c; }()), Catch::Contains("density_th"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.min_length_m = -1; return c; }()), Catch::Contains("min_length_m"));
+  // A minimum length longer than the image is only known at run time.
+  const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 5), BevGrid(0.02, 256, 256));
+  HoughConfig hc;
+  hc.min_length_m = 10.0;  // 500 px > 256 px
+  HoughDetector h(hc);
+  CHECK_THROWS_WITH(h.run(s.frame()), Catch::Contains("exceeds the image size"));
+  LsdConfig lc;
+  lc.min_wall_length_m = 10.0;
+  LsdDetector l(lc);
+  CHECK_THROWS_WITH(l.run(s.frame()), Catch::Contains("min_wall_length_m"));
+}
+
+TEST_CASE("Hough pre-processing variants all run and find the room", "[detect]") {
+  const auto gt = room_walls();
+  const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 6));
+  for (auto pp : {HoughPreprocess::kNone, HoughPreprocess::kEdges, HoughPreprocess::kThin}) {
+    HoughConfig c;
+    c.preprocess = pp;
+    HoughDetector h(c);
+    const Detections d = h.run(s.frame());
+    INFO("preprocess " << int(pp));
+    for (const auto& w : gt) CHECK(match_wall(w, d.walls).coverage > 0.8);
+  }
+}
