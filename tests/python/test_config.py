@@ -1,0 +1,125 @@
+"""The Python config mirrored from the C++ config structs: defaults equal C++,
+YAML/JSON round trips, overlays, and clear errors on unknown keys and bad values.
+The generic tests cover every section bound now and any that lands later."""
+import dataclasses
+import json
+
+import pytest
+import yaml
+
+import bevstruct as bs
+from bevstruct import config as C
+
+
+def _sections(cfg):
+    return [(f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if isinstance(getattr(cfg, f.name), C.Section)]
+
+
+def test_defaults_equal_the_cpp_defaults():
+    cfg = C.default_config()
+    assert cfg.flatten.z_min_m == bs.FlattenConfig().z_min_m
+    assert cfg.flatten.max_range_m == bs.FlattenConfig().max_range_m
+    assert cfg.rasterize.grid.width_px == bs.RasterizeConfig().grid.width_px
+    for name, sec in _sections(cfg):
+        assert C.mirror(type(sec).__core_type__()) == sec, name
+
+
+def test_every_field_reaches_cpp():
+    """Perturb each scalar leaf, convert to C++ and read it back (an oracle per field kind)."""
+    cfg = C.default_config()
+    for key in C.flat_keys(cfg):
+        v = C.get_value(cfg, key)
+        if isinstance(v, bool):
+            new = not v
+        elif isinstance(v, int):
+            new = v + 1
+        elif isinstance(v, float):
+            new = v * 1.25 + 0.125
+        else:
+            continue
+        changed = C.overlay(cfg, C._unflatten({key: new}))
+        section, *rest = key.split(".")
+        core = C.to_core(changed)
+        obj = core[section] if isinstance(core, dict) else getattr(core, section)
+        for part in rest:
+            obj = getattr(obj, part)
+        assert obj == pytest.approx(new), key
+
+
+@pytest.mark.parametrize("fmt", ["yaml", "json"])
+def test_dump_and_load_round_trip(tmp_path, fmt):
+    cfg = C.load_config(overrides={"flatten.z_max_m": 1.7, "rasterize.grid.width_px": 300, "detector": "lsd"})
+    p = C.save_config(cfg, tmp_path / f"c.{fmt}")
+    data = yaml.safe_load(p.read_text()) if fmt == "yaml" else json.loads(p.read_text())
+    assert data["flatten"]["z_max_m"] == 1.7 and data["detector"] == "lsd"
+    assert C.load_config(p) == cfg
+
+
+def test_partial_overlay_keeps_the_other_defaults(tmp_path):
+    p = tmp_path / "o.yaml"
+    p.write_text("flatten:\n  z_min_m: -0.1\n")
+    cfg = C.load_config(p)
+    d = C.default_config()
+    assert cfg.flatten.z_min_m == -0.1 and cfg.flatten.z_max_m == d.flatten.z_max_m and cfg.rasterize == d.rasterize
+    assert C.load_config(p, overrides={"flatten.z_min_m": -0.2}).flatten.z_min_m == -0.2
+    (tmp_path / "empty.yaml").write_text("")
+    assert C.load_config(tmp_path / "empty.yaml") == d
+    # YAML 1.1 reads 1e-3 (no dot) as a string: accepted for float fields
+    (tmp_path / "e.yaml").write_text("flatten:\n  min_range_m: 1e-3\n")
+    assert C.load_config(tmp_path / "e.yaml").flatten.min_range_m == 1e-3
+
+
+@pytest.mark.parametrize("overrides, words", [
+    ({"flatten.z_mx_m": 1.0}, "unknown config key flatten.z_mx_m .did you mean flatten.z_max_m"),
+    ({"flaten.z_max_m": 1.0}, "unknown config key flaten"),
+    ({"flatten.z_max_m": "high"}, "flatten.z_max_m: expected a number"),
+    ({"flatten.z_max_m": float("nan")}, "flatten.z_max_m: must be finite"),
+    ({"flatten.vertical_filter": 1}, "flatten.vertical_filter: expected true or false"),
+    ({"rasterize.dilation_px": 1.5}, "rasterize.dilation_px: expected an integer"),
+    ({"detector": "canny"}, "detector: 'canny' is not one of"),
+    ({"flatten": 3}, "flatten: expected a mapping"),
+    ({"flatten.z_min_m": 5.0}, "flatten.*z_min_m"),  # C++ validate() names the field
+])
+def test_bad_values_name_the_key(overrides, words):
+    with pytest.raises(C.ConfigError, match=words):
+        C.load_config(overrides=overrides)
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        C.load_config(tmp_path / "absent.yaml")
+    (tmp_path / "b.yaml").write_text("flatten: [1, 2\n")
+    with pytest.raises(C.ConfigError, match="not valid YAML"):
+        C.load_config(tmp_path / "b.yaml")
+    (tmp_path / "b.json").write_text("{")
+    with pytest.raises(C.ConfigError, match="not valid JSON"):
+        C.load_config(tmp_path / "b.json")
+    (tmp_path / "l.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(C.ConfigError, match="top level must be a mapping"):
+        C.load_config(tmp_path / "l.yaml")
+    (tmp_path / "u.yaml").write_text("nope: 1\n")
+    with pytest.raises(C.ConfigError, match="u.yaml: unknown config key nope"):
+        C.load_config(tmp_path / "u.yaml")
+
+
+def test_enum_fields_are_written_by_name():
+    """Any bound enum field (e.g. a detector's preprocess) dumps as its member name and loads back."""
+    cfg = C.default_config()
+    found = []
+
+    def walk(sec, prefix):
+        for f in dataclasses.fields(sec):
+            v = getattr(sec, f.name)
+            if isinstance(v, C.Section):
+                walk(v, f"{prefix}{f.name}.")
+            elif f.metadata.get("kind") == "enum":
+                found.append((f"{prefix}{f.name}", list(f.metadata["enum_type"].__members__)))
+
+    walk(cfg, "")
+    if not found:
+        pytest.skip("no enum config field is bound yet")
+    for key, members in found:
+        other = C.overlay(cfg, C._unflatten({key: members[-1]}))
+        assert C.get_value(other, key) == members[-1]
+        with pytest.raises(C.ConfigError, match="is not one of"):
+            C.overlay(cfg, C._unflatten({key: "kNoSuchMember"}))
