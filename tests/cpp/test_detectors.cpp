@@ -1,6 +1,7 @@
 // Tests of the classic detectors (issue 3): Hough, LSD, envelope merge and
 // DBSCAN-aided RANSAC, on synthetic scenes with known walls.
 #include <catch2/catch.hpp>
+#include <Eigen/Geometry>
 #include <cstdio>
 #include <random>
 
@@ -188,8 +189,8 @@ TEST_CASE("envelope merge respects the thickness, angle and overlap bounds", "[d
 
 // --- image detectors -----------------------------------------------------------
 
-TEMPLATE_TEST_CASE("image detectors recover the 6x4 m room within 3 cm and 0.5 deg", "[detect]", HoughDetector,
-                   LsdDetector) {
+TEMPLATE_TEST_CASE("each detector recovers the 6x4 m room within 3 cm and 0.5 deg", "[detect]", HoughDetector,
+                   LsdDetector, RansacDetector) {
   const auto gt = room_walls();
   const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 1));
   TestType det;
@@ -201,13 +202,17 @@ TEMPLATE_TEST_CASE("image detectors recover the 6x4 m room within 3 cm and 0.5 d
     CHECK(w.score <= 1.0);
     CHECK(w.segment.is_finite());
   }
-  CHECK(!d.raw.pixel_segments.empty());
-  CHECK(d.raw.crop.area() > 0);
-  CHECK(d.raw.crop.area() < s.bev.rows * s.bev.cols);
+  if constexpr (!std::is_same_v<TestType, RansacDetector>) {
+    CHECK(!d.raw.pixel_segments.empty());
+    CHECK(d.raw.crop.area() > 0);
+    CHECK(d.raw.crop.area() < s.bev.rows * s.bev.cols);
+  } else {
+    CHECK(d.raw.point_labels.size() == s.points.size());
+  }
 }
 
-TEMPLATE_TEST_CASE("image detectors find vertical, horizontal and 45 deg walls", "[detect]", HoughDetector,
-                   LsdDetector) {
+TEMPLATE_TEST_CASE("each detector finds vertical, horizontal and 45 deg walls", "[detect]", HoughDetector,
+                   LsdDetector, RansacDetector) {
   const double c = std::sqrt(0.5);
   const std::vector<Segment2d> gt{Segment2d(4.0, -3.0, 4.0, 3.0),     // along y: vertical in the image
                                   Segment2d(-3.0, -5.0, 3.0, -5.0),   // along x: horizontal... in metres
@@ -305,4 +310,125 @@ TEST_CASE("Hough pre-processing variants all run and find the room", "[detect]")
     INFO("preprocess " << int(pp));
     for (const auto& w : gt) CHECK(match_wall(w, d.walls).coverage > 0.8);
   }
+}
+
+// --- RANSAC --------------------------------------------------------------------
+
+TEST_CASE("RANSAC: the global sequential baseline also recovers the room", "[detect]") {
+  const auto gt = room_walls();
+  const Scene s = make_scene(cast_scene(gt, Vec2d(0.4, -0.3), 4096, 0.02, 8));
+  RansacConfig c;
+  c.use_clustering = false;
+  RansacDetector det(c);
+  check_recovers(det, s, gt);
+  CHECK(det.stats().clusters == 1);
+}
+
+TEST_CASE("RANSAC: empty cloud, 10 points, speckle, same seed", "[detect]") {
+  RansacDetector det;
+  SECTION("empty cloud gives nothing and no error") {
+    const Detections d = det.run(Frame{});
+    CHECK(d.walls.empty());
+    CHECK(d.columns.empty());
+    CHECK(d.raw.point_labels.empty());
+  }
+  SECTION("a 10-point cloud is handled") {
+    std::vector<Vec2f> pts;
+    for (int i = 0; i < 10; ++i) pts.emplace_back(1.0f + 0.01f * i, 2.0f);
+    const Detections d = det.run(Frame{std::span<const Vec2f>(pts), cv::Mat(), BevGrid()});
+    CHECK(d.walls.empty());
+    CHECK(d.raw.point_labels.size() == 10);
+    std::vector<Vec2f> one{Vec2f(0.f, 0.f)};
+    CHECK(det.run(Frame{std::span<const Vec2f>(one), cv::Mat(), BevGrid()}).walls.empty());
+  }
+  SECTION("random speckle gives no wall longer than 1 m") {
+    for (unsigned seed : {1u, 2u, 3u}) {
+      CHECK(longest_wall(det.run(speckle_scene(seed).frame())) <= 1.0);
+      RansacConfig g;
+      g.use_clustering = false;
+      RansacDetector global(g);
+      CHECK(longest_wall(global.run(speckle_scene(seed).frame())) <= 1.0);
+    }
+  }
+  SECTION("the same seed gives the same output, run after run") {
+    const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.03, 9));
+    RansacConfig c;
+    c.seed = 1234;
+    RansacDetector a(c), b(c);
+    const Detections da = a.run(s.frame());
+    (void)b.run(speckle_scene(4).frame());  // history must not matter
+    const Detections db = b.run(s.frame());
+    REQUIRE(da.walls.size() == db.walls.size());
+    for (std::size_t i = 0; i < da.walls.size(); ++i) {
+      CHECK(da.walls[i].segment.p1 == db.walls[i].segment.p1);
+      CHECK(da.walls[i].segment.p2 == db.walls[i].segment.p2);
+      CHECK(da.walls[i].score == db.walls[i].score);
+    }
+    CHECK(da.raw.point_labels == db.raw.point_labels);
+  }
+  SECTION("a non-finite point is a clear error") {
+    std::vector<Vec2f> pts{Vec2f(1.f, 1.f), Vec2f(std::nanf(""), 0.f)};
+    CHECK_THROWS_WITH(det.run(Frame{std::span<const Vec2f>(pts), cv::Mat(), BevGrid()}),
+                      Catch::Contains("points_m[1]"));
+  }
+}
+
+TEST_CASE("RANSAC: short segments and compact clusters become small objects", "[detect]") {
+  std::vector<Vec2f> pts;
+  std::mt19937 rng(10);
+  std::normal_distribution<double> n(0.0, 0.01);
+  // A column of radius 0.2 m at (3, 1): the arc facing the sensor at the origin.
+  const Vec2d col(3.0, 1.0);
+  const double facing = std::atan2(-col.y(), -col.x());
+  for (int i = 0; i < 60; ++i) {
+    const double a = facing - 1.2 + 2.4 * i / 59.0;
+    pts.emplace_back(float(col.x() + 0.2 * std::cos(a) + n(rng)), float(col.y() + 0.2 * std::sin(a) + n(rng)));
+  }
+  // A long wall at x = -4 with a 0.35 m stub beside it, 1 m away along the same line.
+  for (int i = 0; i <= 300; ++i) pts.emplace_back(-4.0f + float(n(rng)), float(-3.0 + 4.0 * i / 300.0));
+  for (int i = 0; i <= 20; ++i) pts.emplace_back(-4.0f + float(n(rng)), float(2.0 + 0.35 * i / 20.0));
+  RansacDetector det;
+  const Detections d = det.run(Frame{std::span<const Vec2f>(pts), cv::Mat(), BevGrid()});
+  REQUIRE(d.walls.size() == 1);
+  CHECK(match_wall(Segment2d(-4, -3, -4, 1), d.walls).offset_m < 0.03);
+  REQUIRE(d.columns.size() == 2);
+  bool column_found = false, stub_found = false;
+  for (const auto& c : d.columns) {
+    if ((c.center_m - col).norm() < 0.2) column_found = c.radius_m > 0.1 && c.radius_m < 0.3;
+    if ((c.center_m - Vec2d(-4.0, 2.175)).norm() < 0.1) stub_found = c.radius_m < 0.3;
+  }
+  CHECK(column_found);
+  CHECK(stub_found);
+}
+
+TEST_CASE("RANSAC splits a line at gaps longer than max_gap", "[detect]") {
+  std::vector<Vec2f> pts;
+  for (int i = 0; i <= 200; ++i) pts.emplace_back(float(-3.0 + 2.0 * i / 200.0), 2.0f);  // [-3, -1]
+  for (int i = 0; i <= 200; ++i) pts.emplace_back(float(0.0 + 2.0 * i / 200.0), 2.0f);   // [0, 2], 1 m gap
+  RansacConfig c;
+  c.use_clustering = false;  // one cluster-free fit must still split
+  RansacDetector det(c);
+  const Detections d = det.run(Frame{std::span<const Vec2f>(pts), cv::Mat(), BevGrid()});
+  REQUIRE(d.walls.size() == 2);
+  for (const auto& w : d.walls) {
+    CHECK(w.segment.length() == Approx(2.0).margin(0.03));
+    CHECK(w.score > 0.9);
+  }
+}
+
+TEST_CASE("RANSAC config errors name the field", "[detect]") {
+  auto with = [](auto f) {
+    RansacConfig c;
+    f(c);
+    return RansacDetector(c);
+  };
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.dbscan.eps = 0.0; }), Catch::Contains("eps"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.dbscan.eps = -1.0; }), Catch::Contains("eps"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.inlier_threshold_m = -0.01; }), Catch::Contains("inlier_threshold_m"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.min_inliers = 1; }), Catch::Contains("min_inliers"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.max_iterations = 0; }), Catch::Contains("max_iterations"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.confidence = 1.0; }), Catch::Contains("confidence"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.max_gap_m = -1.0; }), Catch::Contains("max_gap_m"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.voxel_m = std::nan(""); }), Catch::Contains("voxel_m"));
+  CHECK_THROWS_AS(with([](RansacConfig& c) { c.min_wall_length_m = -0.5; }), Error);
 }

@@ -5,3 +5,4 @@
 #include "bevstruct/detect/envelope_merge.hpp"
 #include "bevstruct/detect/hough.hpp"
 #include "bevstruct/detect/lsd.hpp"
+#include "bevstruct/detect/ransac.hpp"
