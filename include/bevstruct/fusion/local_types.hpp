@@ -18,6 +18,7 @@ struct LocalWall {
   double total_length_m = 0.0;           ///< summed length of the members [m]
   double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
   double score = 1.0;                    ///< mean member score in [0, 1]
+  int support = 0;                       ///< summed detector support (points/pixels) of the members
   Segment2d segment() const { return line.to_segment(); }
 };
 
