@@ -23,6 +23,8 @@ from ._core import (  # noqa: F401  (re-exported API)
     wrap_to_pi,
 )
 
+from .eval import eval_files, evaluate  # noqa: E402,F401  (map metrics)
+
 __version__: str = _core.__version__
 
 __all__ = [

@@ -1,0 +1,202 @@
+// Evaluation: the map metrics and the gt.json / map.json reader.
+//
+// Layout: walls are (N, 4) float64 [x1, y1, x2, y2], columns (K, 3) float64
+// [cx, cy, radius]. Inputs are copied once into std::vector<Segment2d> /
+// std::vector<Circle2d> (float32 input is widened); results are new arrays.
+#include <pybind11/stl.h>
+
+#include <cmath>
+
+#include "bevstruct/eval/metrics.hpp"
+#include "bevstruct/io/gt_json.hpp"
+#include "common.hpp"
+
+namespace py = pybind11;
+using namespace bevstruct;
+
+namespace {
+
+std::vector<Segment2d> walls_from(py::handle obj, const char* name) {
+  std::vector<Segment2d> out;
+  if (obj.is_none()) return out;
+  auto a = py_detail::float_matrix<double>(obj, name, 4, 4);
+  const double* d = a.data();
+  out.reserve(std::size_t(a.shape(0)));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) out.emplace_back(d[4 * i], d[4 * i + 1], d[4 * i + 2], d[4 * i + 3]);
+  return out;
+}
+
+std::vector<Circle2d> columns_from(py::handle obj, const char* name) {
+  std::vector<Circle2d> out;
+  if (obj.is_none()) return out;
+  auto a = py_detail::float_matrix<double>(obj, name, 3, 3);
+  const double* d = a.data();
+  out.reserve(std::size_t(a.shape(0)));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) out.push_back({Vec2d(d[3 * i], d[3 * i + 1]), d[3 * i + 2]});
+  return out;
+}
+
+py::array_t<double> walls_to(const std::vector<Segment2d>& w) {
+  py::array_t<double> out({py::ssize_t(w.size()), py::ssize_t(4)});
+  auto* o = out.mutable_data();
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    o[4 * i] = w[i].p1.x();
+    o[4 * i + 1] = w[i].p1.y();
+    o[4 * i + 2] = w[i].p2.x();
+    o[4 * i + 3] = w[i].p2.y();
+  }
+  return out;
+}
+
+py::array_t<double> columns_to(const std::vector<Circle2d>& c) {
+  py::array_t<double> out({py::ssize_t(c.size()), py::ssize_t(3)});
+  auto* o = out.mutable_data();
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    o[3 * i] = c[i].center_m.x();
+    o[3 * i + 1] = c[i].center_m.y();
+    o[3 * i + 2] = c[i].radius_m;
+  }
+  return out;
+}
+
+py::array_t<double> intervals_to(const std::vector<CoverageInterval<double>>& v) {
+  py::array_t<double> out({py::ssize_t(v.size()), py::ssize_t(3)});
+  auto* o = out.mutable_data();
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    o[3 * i] = double(v[i].wall);
+    o[3 * i + 1] = v[i].s0_m;
+    o[3 * i + 2] = v[i].s1_m;
+  }
+  return out;
+}
+
+py::dict structure_to_dict(const StructureSetd& s) {
+  py::dict d;
+  d["frame"] = s.frame;
+  d["walls"] = walls_to(s.walls);
+  d["columns"] = columns_to(s.columns);
+  return d;
+}
+
+py::dict result_to_dict(const EvalResult<double>& r) {
+  py::dict walls;
+  walls["recall"] = r.walls.recall;
+  walls["precision"] = r.walls.precision;
+  walls["f1"] = r.walls.f1;
+  walls["distance_error_m"] = r.walls.distance_error_m;
+  walls["angle_error_rad"] = r.walls.angle_error_rad;
+  walls["gt_length_m"] = r.walls.gt_length_m;
+  walls["pred_length_m"] = r.walls.pred_length_m;
+  walls["covered_gt_length_m"] = r.walls.covered_gt_length_m;
+  walls["matched_pred_length_m"] = r.walls.matched_pred_length_m;
+  walls["duplicate_pred_length_m"] = r.walls.duplicate_pred_length_m;
+  walls["n_gt"] = r.walls.n_gt;
+  walls["n_pred"] = r.walls.n_pred;
+  py::dict cols;
+  cols["precision"] = r.columns.precision;
+  cols["recall"] = r.columns.recall;
+  cols["f1"] = r.columns.f1;
+  cols["center_error_m"] = r.columns.center_error_m;
+  cols["radius_error_m"] = r.columns.radius_error_m;
+  cols["n_gt"] = r.columns.n_gt;
+  cols["n_pred"] = r.columns.n_pred;
+  cols["n_matched"] = r.columns.n_matched;
+  py::array_t<double> wm({py::ssize_t(r.wall_matches.size()), py::ssize_t(5)});
+  auto* o = wm.mutable_data();
+  for (std::size_t i = 0; i < r.wall_matches.size(); ++i) {
+    const auto& m = r.wall_matches[i];
+    o[5 * i] = m.pred;
+    o[5 * i + 1] = m.gt;
+    o[5 * i + 2] = m.matched_length_m;
+    o[5 * i + 3] = m.distance_m;
+    o[5 * i + 4] = m.angle_rad;
+  }
+  py::array_t<double> cm({py::ssize_t(r.column_matches.size()), py::ssize_t(3)});
+  auto* c = cm.mutable_data();
+  for (std::size_t i = 0; i < r.column_matches.size(); ++i) {
+    c[3 * i] = r.column_matches[i].pred;
+    c[3 * i + 1] = r.column_matches[i].gt;
+    c[3 * i + 2] = r.column_matches[i].distance_m;
+  }
+  py::dict d;
+  d["walls"] = walls;
+  d["columns"] = cols;
+  d["wall_matches"] = wm;
+  d["column_matches"] = cm;
+  d["gt_covered_m"] = py::array_t<double>(py::ssize_t(r.gt_covered_m.size()), r.gt_covered_m.data());
+  d["pred_matched_m"] = py::array_t<double>(py::ssize_t(r.pred_matched_m.size()), r.pred_matched_m.data());
+  d["gt_covered"] = intervals_to(r.gt_covered);
+  d["pred_matched"] = intervals_to(r.pred_matched);
+  d["pred_duplicate"] = intervals_to(r.pred_duplicate);
+  return d;
+}
+
+}  // namespace
+
+void define_eval(py::module_& m) {
+  using Cfg = Evaluatord::Config;
+  py::class_<Cfg>(m, "EvalConfig",
+                  "One matching tolerance of the map metrics (see include/bevstruct/eval/metrics.hpp for the rules).")
+      .def(py::init([](double distance_tol_m, double angle_tol_rad, double column_distance_tol_m, double sample_step_m) {
+             Cfg c;
+             c.distance_tol_m = distance_tol_m;
+             c.angle_tol_rad = angle_tol_rad;
+             c.column_distance_tol_m = column_distance_tol_m;
+             c.sample_step_m = sample_step_m;
+             c.validate();
+             return c;
+           }),
+           py::arg("distance_tol_m") = Cfg{}.distance_tol_m, py::arg("angle_tol_rad") = Cfg{}.angle_tol_rad,
+           py::arg("column_distance_tol_m") = Cfg{}.column_distance_tol_m,
+           py::arg("sample_step_m") = Cfg{}.sample_step_m)
+      .def_readwrite("distance_tol_m", &Cfg::distance_tol_m, "Gate on the perpendicular distance [m], > 0.")
+      .def_readwrite("angle_tol_rad", &Cfg::angle_tol_rad, "Gate on the angle between lines [rad], (0, pi/2].")
+      .def_readwrite("column_distance_tol_m", &Cfg::column_distance_tol_m, "Gate on column centre distance [m].")
+      .def_readwrite("sample_step_m", &Cfg::sample_step_m, "Longest coverage-sampling piece [m], [1e-4, 1].")
+      .def("validate", &Cfg::validate, "Raise ValueError naming the first bad field.")
+      .def_static("strict", &Cfg::strict, "0.10 m, 2 deg, columns 0.10 m.")
+      .def_static("loose", &Cfg::loose, "0.30 m, 5 deg, columns 0.30 m (the method's tolerance).")
+      .def("__repr__", [](const Cfg& c) {
+        return "EvalConfig(distance_tol_m=" + std::to_string(c.distance_tol_m) +
+               ", angle_tol_rad=" + std::to_string(c.angle_tol_rad) +
+               ", column_distance_tol_m=" + std::to_string(c.column_distance_tol_m) +
+               ", sample_step_m=" + std::to_string(c.sample_step_m) + ")";
+      });
+
+  m.def(
+      "evaluate_structure",
+      [](py::handle pred_walls, py::handle gt_walls, py::handle pred_columns, py::handle gt_columns, const Cfg& cfg) {
+        const auto pw = walls_from(pred_walls, "pred_walls");
+        const auto gw = walls_from(gt_walls, "gt_walls");
+        const auto pc = columns_from(pred_columns, "pred_columns");
+        const auto gc = columns_from(gt_columns, "gt_columns");
+        EvalResult<double> r;
+        {
+          py::gil_scoped_release release;
+          Evaluatord ev(cfg);
+          r = ev.run(std::span<const Segment2d>(pw), std::span<const Segment2d>(gw), std::span<const Circle2d>(pc),
+                     std::span<const Circle2d>(gc));
+        }
+        return result_to_dict(r);
+      },
+      py::arg("pred_walls"), py::arg("gt_walls"), py::arg("pred_columns") = py::none(),
+      py::arg("gt_columns") = py::none(), py::arg("config") = Cfg{},
+      "Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth\n"
+      "(same frame, metres). None means empty. Inputs are copied once into C++ vectors.\n"
+      "Returns a dict: 'walls' and 'columns' (score dicts), 'wall_matches' (M, 5) [pred, gt, length_m,\n"
+      "distance_m, angle_rad], 'column_matches' (K, 3) [pred, gt, distance_m], 'gt_covered_m' (N_gt,),\n"
+      "'pred_matched_m' (N_pred,), and 'gt_covered' / 'pred_matched' / 'pred_duplicate' intervals (I, 3)\n"
+      "[wall, s0_m, s1_m] as arc length from the wall's p1. Releases the GIL while scoring.");
+
+  m.def(
+      "read_structure_json", [](const std::string& path) { return structure_to_dict(read_structure_json(path)); },
+      py::arg("path"),
+      "Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K, 3)}.\n"
+      "Raises RuntimeError naming the file and field on a bad file.");
+  m.def(
+      "parse_structure_json",
+      [](const std::string& text, const std::string& source) {
+        return structure_to_dict(parse_structure_json_text(text, source));
+      },
+      py::arg("text"), py::arg("source") = "json", "Same as read_structure_json, from a JSON string.");
+}
