@@ -276,11 +276,19 @@ def evaluate(
 
 def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: Any) -> dict:
     """What ``bevstruct eval MAP GT`` prints: the metrics of a map.json against
-    a gt.json, at both tolerances, as a JSON-ready dict. RuntimeError names a
-    file that cannot be read; ValueError a bad value."""
+    a gt.json as a JSON-ready dict::
+
+        {"map": ..., "gt": ...,
+         "tolerance": {...}, "walls": {...}, "columns": {...},   # the method's (loose) tolerance
+         "strict": {"tolerance", "walls", "columns"}, "loose": {...}}
+
+    RuntimeError names a file that cannot be read; ValueError a bad value."""
     report = evaluate(Path(map_path), Path(gt_path), **kwargs)
-    out = {"map": str(map_path), "gt": str(gt_path)}
-    out.update(report.to_dict())
+    per_tol = report.to_dict()
+    out: dict = {"map": str(map_path), "gt": str(gt_path)}
+    primary = per_tol.get("loose") or next(iter(per_tol.values()), {})
+    out.update(primary)
+    out.update(per_tol)
     return out
 
 

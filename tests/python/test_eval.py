@@ -108,6 +108,7 @@ def test_files_dicts_and_eval_files(tmp_path):
     assert out["loose"]["walls"]["recall"] == pytest.approx(1 - 2 * 0.03 / 32, abs=4 * STEP / 32)
     assert out["strict"]["columns"]["recall"] == 0.5
     assert out["strict"]["columns"]["precision"] == 1.0
+    assert out["walls"] == out["loose"]["walls"]  # top level = the method's tolerance
     same = ev.evaluate(mp, gt)  # dicts give the same as files
     assert same.loose.walls.f1 == pytest.approx(out["loose"]["walls"]["f1"])
     with pytest.raises(ValueError, match="frames differ"):
