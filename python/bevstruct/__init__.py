@@ -24,6 +24,18 @@ from ._core import (  # noqa: F401  (re-exported API)
 )
 
 from .eval import eval_files, evaluate  # noqa: E402,F401  (map metrics)
+from ._core import (  # noqa: E402,F401  (detectors, issue 3)
+    EnvelopeMergeConfig,
+    HoughConfig,
+    HoughDetector,
+    HoughPreprocess,
+    LsdConfig,
+    LsdDetector,
+    RansacConfig,
+    RansacDetector,
+    merge_envelopes,
+)
+from .detect import Detections, detect, make_detector  # noqa: E402,F401
 
 __version__: str = _core.__version__
 
@@ -45,4 +57,17 @@ __all__ = [
     "segments_to_polar",
     "unproject_range_image",
     "wrap_to_pi",
+    # detectors (issue 3)
+    "Detections",
+    "EnvelopeMergeConfig",
+    "HoughConfig",
+    "HoughDetector",
+    "HoughPreprocess",
+    "LsdConfig",
+    "LsdDetector",
+    "RansacConfig",
+    "RansacDetector",
+    "detect",
+    "make_detector",
+    "merge_envelopes",
 ]
