@@ -1,0 +1,253 @@
+"""Runs the C++ pipeline over a dataset and writes a results folder:
+
+    OUT/map.json      the map (CONTRACTS.md schema)
+    OUT/map.svg/.png  pictures of the map (over the accumulated points)
+    OUT/timings.csv   one row per frame: points in, walls out, per-stage ms, total ms
+    OUT/config.yaml   the resolved config
+    OUT/metrics.json  when the dataset has ground truth (SEQ/gt.json)
+
+The pipeline is ``bevstruct._core.Pipeline(config)`` with
+``process(points, pose) -> FrameResult`` and ``.map``; any object with that
+interface can be passed as `pipeline` (the tests use a stand-in).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Union
+
+import numpy as np
+
+from . import _core
+from .config import Section, save_config
+
+PathLike = Union[str, Path]
+
+
+class FeatureUnavailable(RuntimeError):
+    """A part of bevstruct this build does not have yet (the message names it)."""
+
+
+def make_pipeline(cfg: Section) -> Any:
+    """``_core.Pipeline`` built from the resolved config."""
+    if not hasattr(_core, "Pipeline"):
+        raise FeatureUnavailable("this build of bevstruct._core has no Pipeline binding yet")
+    core_cfg = cfg.to_core()
+    try:
+        return _core.Pipeline(core_cfg)
+    except TypeError:
+        # a binding that takes the detector name next to its config
+        return _core.Pipeline(core_cfg, getattr(cfg, "detector", "hough"))
+
+
+def timings_of(result: Any) -> Dict[str, float]:
+    """Per-stage timings [ms] of a FrameResult, as a flat dict."""
+    t = None
+    for name in ("timings_ms", "timings", "stage_ms", "timing"):
+        if hasattr(result, name):
+            t = getattr(result, name)
+            break
+        if isinstance(result, Mapping) and name in result:
+            t = result[name]
+            break
+    if t is None:
+        return {}
+    if isinstance(t, Mapping):
+        return {str(k): float(v) for k, v in t.items()}
+    if hasattr(t, "as_dict"):
+        return {str(k): float(v) for k, v in t.as_dict().items()}
+    out = {}
+    for k in dir(t):
+        if k.startswith("_"):
+            continue
+        v = getattr(t, k)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[k] = float(v)
+    return out
+
+
+def _count(result: Any, *names: str) -> Optional[int]:
+    for n in names:
+        v = result.get(n) if isinstance(result, Mapping) else getattr(result, n, None)
+        if v is not None:
+            try:
+                return len(v)
+            except TypeError:
+                return int(v)
+    return None
+
+
+def map_to_dict(m: Any) -> Dict[str, Any]:
+    """The map as the map.json dict, whatever the map object offers."""
+    if isinstance(m, Mapping):
+        return dict(m)
+    for name in ("to_json", "json", "dumps"):
+        if hasattr(m, name):
+            v = getattr(m, name)()
+            return json.loads(v) if isinstance(v, str) else dict(v)
+    if hasattr(m, "to_dict"):
+        return dict(m.to_dict())
+    raise FeatureUnavailable(f"cannot export a {type(m).__name__} to map.json (no to_json/to_dict)")
+
+
+def export_map(m: Any, out: Path, points: Optional[np.ndarray] = None) -> Dict[str, Any]:
+    """Writes map.json, map.svg and map.png; C++ writers when the map has them, else Python."""
+    data = map_to_dict(m)
+    (out / "map.json").write_text(json.dumps(data, indent=1))
+    wrote = set()
+    for ext in ("svg", "png"):
+        for name in (f"save_{ext}", f"write_{ext}"):
+            if hasattr(m, name):
+                getattr(m, name)(str(out / f"map.{ext}"))
+                wrote.add(ext)
+                break
+    if wrote != {"svg", "png"}:
+        from .plot import save_map_images
+
+        save_map_images(data, out, points=points)
+    return data
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    frames: int
+    map: Dict[str, Any]
+    timings: List[Dict[str, Any]] = field(default_factory=list)
+    metrics: Optional[Dict[str, Any]] = None
+
+    def stage_summary(self) -> Dict[str, Dict[str, float]]:
+        """Per stage (and total): median, mean, std [ms] over the frames."""
+        keys = [k for k in (self.timings[0] if self.timings else {}) if k.endswith("_ms")]
+        out = {}
+        for k in keys:
+            v = np.array([row[k] for row in self.timings if row.get(k) is not None], dtype=float)
+            if len(v):
+                out[k[:-3]] = {"median": float(np.median(v)), "mean": float(v.mean()), "std": float(v.std())}
+        return out
+
+
+def _transform(points: np.ndarray, pose: Optional[np.ndarray]) -> np.ndarray:
+    p = points[:, :2].astype(np.float64) if pose is None or points.shape[1] == 2 else points.astype(np.float64)
+    if pose is None:
+        return p[:, :2]
+    if p.shape[1] == 2:
+        return p @ pose[:2, :2].T + pose[:2, 3]
+    return (p @ pose[:3, :3].T + pose[:3, 3])[:, :2]
+
+
+def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = None, progress: bool = True,
+                max_frames: Optional[int] = None, picture_points: int = 200_000,
+                on_frame: Optional[Callable[[int, Any], None]] = None) -> RunResult:
+    """Feeds every frame to the pipeline and writes the results folder."""
+    pipe = pipeline if pipeline is not None else make_pipeline(cfg)
+    n = len(dataset) if max_frames is None else min(len(dataset), max_frames)
+    if n == 0:
+        raise ValueError("the dataset has no frames")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "config.yaml")
+    rows: List[Dict[str, Any]] = []
+    band = (getattr(cfg.flatten, "z_min_m", -np.inf), getattr(cfg.flatten, "z_max_m", np.inf)) if hasattr(cfg, "flatten") else None
+    keep_every = 1
+    acc: List[np.ndarray] = []
+    it = range(n)
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="frames", unit="frame")
+    for i in it:
+        frame = dataset[i]
+        t0 = time.perf_counter()
+        res = pipe.process(frame.points, frame.pose)
+        wall_ms = (time.perf_counter() - t0) * 1e3
+        st = timings_of(res)
+        row: Dict[str, Any] = {"frame": i, "timestamp": frame.timestamp, "points": len(frame.points),
+                               "walls": _count(res, "walls", "num_walls"), "columns": _count(res, "columns", "num_columns")}
+        for k, v in st.items():
+            row[k if k.endswith("_ms") else f"{k}_ms"] = v
+        row.setdefault("total_ms", wall_ms)
+        row["python_ms"] = wall_ms
+        rows.append(row)
+        if on_frame is not None:
+            on_frame(i, res)
+        # points for the picture: the flattened band, in the map frame, thinned
+        pts = frame.points
+        if band is not None and pts.shape[1] == 3:
+            pts = pts[(pts[:, 2] >= band[0]) & (pts[:, 2] <= band[1])]
+        if len(pts):
+            acc.append(_transform(pts[::keep_every], frame.pose).astype(np.float32))
+            if sum(len(a) for a in acc) > 2 * picture_points:
+                allp = np.concatenate(acc)
+                acc = [allp[::2]]
+                keep_every *= 2
+    _write_timings(out / "timings.csv", rows)
+    points = np.concatenate(acc) if acc else None
+    map_data = export_map(pipe.map, out, points=points)
+    result = RunResult(out, n, map_data, rows)
+    gt = getattr(dataset, "gt_path", None)
+    if gt is not None:
+        result.metrics = eval_files(out / "map.json", gt)
+        (out / "metrics.json").write_text(json.dumps(result.metrics, indent=1, default=_json_default))
+    return result
+
+
+def eval_files(map_path: PathLike, gt_path: PathLike) -> Dict[str, Any]:
+    """Metrics of a map.json against a gt.json: ``bevstruct.eval.eval_files``
+    when that module exists, else the C++ scorer ``_core.evaluate_structure``
+    (default tolerances). A dict with "walls" and "columns" score dicts."""
+    for p, what in ((map_path, "map"), (gt_path, "ground truth")):
+        if not Path(p).is_file():
+            raise FileNotFoundError(f"{what} file does not exist: {p}")
+    try:
+        from .eval import eval_files as _eval_files  # type: ignore[attr-defined]
+    except ImportError:
+        _eval_files = None
+    if _eval_files is not None:
+        return _eval_files(map_path, gt_path)
+    if not hasattr(_core, "evaluate_structure"):
+        raise FeatureUnavailable("this build has no evaluation (bevstruct.eval / _core.evaluate_structure)")
+    pred = _core.read_structure_json(str(map_path))
+    gt = _core.read_structure_json(str(gt_path))
+    return _core.evaluate_structure(pred["walls"], gt["walls"], pred["columns"], gt["columns"])
+
+
+def summary_metrics(m: Mapping[str, Any]) -> Dict[str, float]:
+    """Flat scalars of an eval dict: f1, precision, recall, ..., column_f1."""
+    out: Dict[str, float] = {}
+    w = m.get("walls", {}) if isinstance(m.get("walls"), Mapping) else {}
+    for k in ("f1", "precision", "recall", "distance_error_m", "angle_error_rad"):
+        if k in w:
+            out[k] = float(w[k])
+    c = m.get("columns", {}) if isinstance(m.get("columns"), Mapping) else {}
+    for k in ("f1", "precision", "recall"):
+        if k in c:
+            out[f"column_{k}"] = float(c[k])
+    for k, v in m.items():  # flat dicts (another eval's layout) pass through
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            out.setdefault(k, float(v))
+    return out
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)
+
+
+def _write_timings(path: Path, rows: List[Dict[str, Any]]) -> None:
+    keys: List[str] = []
+    for r in rows:
+        for k in r:
+            if k not in keys:
+                keys.append(k)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r[k]) for k in keys})

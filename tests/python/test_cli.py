@@ -1,0 +1,146 @@
+"""The CLI end to end: results folders, config dumps, eval, bench, info, and
+clear non-zero exits on bad input. `run` uses the C++ Pipeline when it is
+bound and the stand-in pipeline (tests/python/_standin.py) otherwise."""
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+import bevstruct as bs
+from bevstruct import cli, runner
+
+from _standin import StandInPipeline, room_sequence
+
+HAS_PIPELINE = hasattr(bs._core, "Pipeline")
+
+
+@pytest.fixture
+def pipeline(monkeypatch):
+    """The real pipeline when bound, else the stand-in (patched into the runner)."""
+    if not HAS_PIPELINE:
+        monkeypatch.setattr(runner, "make_pipeline", lambda cfg: StandInPipeline(cfg))
+    return HAS_PIPELINE
+
+
+def test_version_imports_the_extension(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--version"])
+    assert e.value.code == 0
+    assert bs._core.__version__ in capsys.readouterr().out
+
+
+def test_console_entry_point_runs():
+    r = subprocess.run([sys.executable, "-m", "bevstruct", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("bevstruct ")
+
+
+def test_run_writes_the_results_folder(tmp_path, pipeline, capsys):
+    seq = room_sequence(tmp_path / "room")
+    out = tmp_path / "out"
+    cfg_file = tmp_path / "c.yaml"
+    cfg_file.write_text("flatten:\n  max_range_m: 30.0\n")
+    rc = cli.main(["run", str(seq), "--out", str(out), "--config", str(cfg_file), "--z-band", "-0.2", "1.5",
+                   "--detector", "lsd", "--quiet"])
+    assert rc == 0
+    for name in ("map.json", "map.svg", "map.png", "timings.csv", "config.yaml", "metrics.json"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    m = json.loads((out / "map.json").read_text())
+    assert m["frame"] == "map" and m["units"] == "m" and len(m["walls"]) > 0
+    for w in m["walls"]:
+        assert len(w["p1"]) == 2 and len(w["p2"]) == 2 and "id" in w
+    c = yaml.safe_load((out / "config.yaml").read_text())
+    assert c["flatten"]["z_min_m"] == -0.2 and c["flatten"]["z_max_m"] == 1.5
+    assert c["flatten"]["max_range_m"] == 30.0 and c["detector"] == "lsd"
+    rows = list(csv.DictReader(open(out / "timings.csv")))
+    assert [int(r["frame"]) for r in rows] == [0, 1, 2]
+    assert "total_ms" in rows[0] and any(k.endswith("_ms") and k not in ("total_ms", "python_ms") for k in rows[0])
+    assert all(float(r["total_ms"]) >= 0 for r in rows)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert 0.0 <= metrics["walls"]["f1"] <= 1.0
+    assert "frames" in capsys.readouterr().out
+
+
+def test_run_on_a_2d_carmen_log(tmp_path, pipeline):
+    r = np.full(180, 4.0)
+    line = "FLASER 180 " + " ".join(map(str, r)) + " 0 0 0 0 0 0 1 h 1\n"
+    (tmp_path / "s.log").write_text(line * 3)
+    assert cli.main(["run", str(tmp_path / "s.log"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert (tmp_path / "o" / "map.json").is_file()
+
+
+@pytest.mark.parametrize("argv, code, words", [
+    (["run", "/no/such/input"], 2, "does not exist"),
+    (["run", "{tmp}/junk.xyz"], 2, "cannot tell the format"),
+    (["run", "{tmp}/junk.npy"], 2, "cannot read"),
+    (["run", "{seq}", "--set", "flatten.z_mx_m=1"], 2, "did you mean flatten.z_max_m"),
+    (["run", "{seq}", "--z-band", "1", "0"], 2, "ZMIN"),
+    (["run", "{seq}", "--config", "/no/such.yaml"], 2, "config file does not exist"),
+    (["eval", "/no/map.json", "{seq}/gt.json"], 2, "map file does not exist"),
+    (["config", "--set", "rasterize.dilation_px=1.5"], 2, "expected an integer"),
+    (["sweep", "{seq}"], 2, "either --grid"),
+])
+def test_bad_input_exits_nonzero_naming_the_problem(tmp_path, pipeline, capsys, argv, code, words):
+    seq = room_sequence(tmp_path / "room", frames=1)
+    (tmp_path / "junk.xyz").write_text("hello")
+    (tmp_path / "junk.npy").write_bytes(b"nope")
+    argv = [a.format(tmp=tmp_path, seq=seq) for a in argv]
+    assert cli.main(argv) == code
+    assert words in capsys.readouterr().err
+
+
+def test_run_without_a_pipeline_says_so(tmp_path, monkeypatch, capsys):
+    monkeypatch.delattr(bs._core, "Pipeline", raising=False)
+    seq = room_sequence(tmp_path / "room", frames=1)
+    assert cli.main(["run", str(seq), "--out", str(tmp_path / "o"), "--quiet"]) == 3
+    assert "Pipeline" in capsys.readouterr().err
+
+
+def test_config_dump_is_loadable(tmp_path, capsys):
+    assert cli.main(["config", "--dump"]) == 0
+    text = capsys.readouterr().out
+    (tmp_path / "d.yaml").write_text(text)
+    from bevstruct.config import default_config, load_config
+
+    assert load_config(tmp_path / "d.yaml") == default_config()
+    assert cli.main(["config", "--format", "json", "--set", "flatten.z_max_m=1.9"]) == 0
+    assert json.loads(capsys.readouterr().out)["flatten"]["z_max_m"] == 1.9
+
+
+def test_eval_scores_a_perfect_map(tmp_path, capsys):
+    seq = room_sequence(tmp_path / "room", frames=1)
+    gt = json.loads((seq / "gt.json").read_text())
+    m = {"frame": "map", "units": "m", "walls": [dict(w, id=i) for i, w in enumerate(gt["walls"])], "columns": [], "rooms": []}
+    (tmp_path / "map.json").write_text(json.dumps(m))
+    assert cli.main(["eval", str(tmp_path / "map.json"), str(seq / "gt.json"), "--json", str(tmp_path / "m.json")]) == 0
+    out = capsys.readouterr().out
+    assert "f1: 1.0000" in out
+    assert json.loads((tmp_path / "m.json").read_text())["walls"]["f1"] == pytest.approx(1.0)
+
+
+def test_bench_and_info(tmp_path, capsys):
+    assert cli.main(["bench", "--frames", "1", "--repeat", "1", "--csv", str(tmp_path / "b.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "flatten (C++)" in out and "faster" in out
+    assert (tmp_path / "b.csv").is_file()
+    seq = room_sequence(tmp_path / "room", frames=2)
+    assert cli.main(["info", str(seq)]) == 0
+    assert "loader kitti, 2 frames" in capsys.readouterr().out
+
+
+def test_numpy_baseline_matches_the_cpp_rasteriser():
+    """The bench's NumPy alternative computes the same image as the C++ stages (so the ratio is fair)."""
+    from bevstruct.bench import numpy_flatten_rasterize, synthetic_room
+    from bevstruct.config import default_config
+
+    cfg = default_config()
+    cfg.flatten.min_range_m = 0.0
+    cloud = synthetic_room(2000)
+    g = cfg.rasterize.grid
+    img_np = numpy_flatten_rasterize(cloud, cfg.flatten.z_min_m, cfg.flatten.z_max_m, g.resolution_m_per_px,
+                                     g.width_px, g.height_px, g.sensor_col_px, g.sensor_row_px)
+    img_cpp = bs.Rasterizer(cfg.rasterize.to_core()).rasterize(bs.Flattener(cfg.flatten.to_core()).flatten_points(cloud))
+    assert (img_np != img_cpp).mean() < 1e-4  # rounding ties at pixel edges only
