@@ -1,0 +1,45 @@
+"""Smoke test of the accuracy table (issue 8): one short simulated sequence
+through the whole pipeline, scored against its gt.json, with the table files
+written and the F1 checked against a bound."""
+import csv
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+# Loose-tolerance wall F1 that the short laboratory run must reach with Hough
+# (measured on the full table: see BENCHMARKS.md, issue 8 section).
+F1_BOUND = 0.5
+
+
+def _require_pipeline():
+    from bevstruct import _core
+
+    if not hasattr(_core, "Pipeline"):
+        pytest.skip("this build has no Pipeline binding yet")
+    pytest.importorskip("bevstruct.sim")
+
+
+def test_table_on_one_short_sequence(tmp_path):
+    _require_pipeline()
+    import accuracy_table as at
+
+    rows = at.run_group({"scenario": "laboratory", "seed": 0, "frames": 12, "detectors": ["hough"],
+                         "out": str(tmp_path)})
+    assert len(rows) == 1
+    r = rows[0]
+    assert r["frames"] == 12
+    assert r["n_gt_walls"] > 0
+    assert r["loose_f1"] >= F1_BOUND, r
+    assert r["strict_f1"] <= r["loose_f1"] + 1e-9  # the strict gates are a subset of the loose ones
+    agg = at.aggregate(rows, ["laboratory"], ["hough"])
+    md = at.write_table(agg, ["laboratory"], ["hough"], tmp_path, 12, [0], 1.0)
+    assert "[0.61]" in md  # the paper's Hough F1 for the laboratory sits alongside
+    with open(tmp_path / "accuracy_table.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert float(table[0]["loose_f1_mean"]) == pytest.approx(r["loose_f1"], abs=1e-4)
+    pics = at.draw_pictures(tmp_path, ["laboratory"], ["hough"], 0)
+    assert pics and pics[0].stat().st_size > 1000
