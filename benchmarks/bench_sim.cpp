@@ -1,0 +1,109 @@
+// Simulator speed: frames/s of a 128 × 1024 scan in a ~200-prism scene on one
+// thread, with the 2D grid and with brute-force ray casting (the alternative),
+// plus the four scenarios and the sequence writer.
+//   build/sim/benchmarks/bench_sim
+#include <filesystem>
+#include <random>
+
+#include "bench_common.hpp"
+#include "bevstruct/sim/lidar.hpp"
+#include "bevstruct/sim/scenarios.hpp"
+
+using namespace bevstruct;
+using namespace bevstruct::sim;
+
+namespace {
+// An office plan padded with furniture to exactly `n` prisms.
+Scene office_with(int n, std::uint64_t seed, FloorPlan& plan) {
+  ProceduralPlanConfig cfg;
+  cfg.seed = seed;
+  cfg.clutter = 1.5;
+  for (;; ++cfg.seed) {
+    plan = generate_floor_plan(cfg);
+    if (plan.build_scene().prisms().size() <= std::size_t(n)) break;
+  }
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  Vec2d lo(1e9, 1e9), hi(-1e9, -1e9);
+  for (const auto& w : plan.walls) {
+    lo = lo.cwiseMin(w.centre.p1).cwiseMin(w.centre.p2);
+    hi = hi.cwiseMax(w.centre.p1).cwiseMax(w.centre.p2);
+  }
+  while (plan.build_scene().prisms().size() < std::size_t(n)) {
+    BoxSpec b;
+    b.center_m = Vec2d(lo.x() + 0.5 + (hi.x() - lo.x() - 1) * U(rng), lo.y() + 0.5 + (hi.y() - lo.y() - 1) * U(rng));
+    b.size_m = Vec2d(0.3 + 0.6 * U(rng), 0.3 + 0.6 * U(rng));
+    b.height_m = 0.4 + U(rng);
+    plan.boxes.push_back(b);
+  }
+  return plan.build_scene();
+}
+Eigen::Matrix4d free_pose(const Scene& s, const FloorPlan& plan, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  Vec2d lo(1e9, 1e9), hi(-1e9, -1e9);
+  for (const auto& w : plan.walls) {
+    lo = lo.cwiseMin(w.centre.p1).cwiseMin(w.centre.p2);
+    hi = hi.cwiseMax(w.centre.p1).cwiseMax(w.centre.p2);
+  }
+  for (;;) {
+    const Vec2d p(lo.x() + (hi.x() - lo.x()) * U(rng), lo.y() + (hi.y() - lo.y()) * U(rng));
+    if (s.clearance(p, 0.5) >= 0.5) return level_pose(p.x(), p.y(), 6.28 * U(rng), 0.7);
+  }
+}
+}  // namespace
+
+int main() {
+  std::printf("Simulator benchmark (one thread)\n");
+  FloorPlan plan;
+  const Scene scene = office_with(200, 3, plan);
+  std::printf("scene: %zu prisms, %zu faces, %d x %d grid cells of %.2f m\n", scene.prisms().size(),
+              scene.faces().size(), scene.grid_nx(), scene.grid_ny(), scene.cell_m());
+  std::vector<Eigen::Matrix4d> poses;
+  for (int i = 0; i < 16; ++i) poses.push_back(free_pose(scene, plan, 100 + i));
+
+  LidarConfig grid_cfg = LidarConfig::os2_128();
+  LidarConfig brute_cfg = grid_cfg;
+  brute_cfg.use_grid = false;
+  LidarSimulator grid(grid_cfg), brute(brute_cfg);
+  SimFrame f;
+  std::size_t k = 0;
+  const bench::Stats sg = bench::run([&] { grid.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 40, 4);
+  bench::print("os2-128 (128x1024), 2D grid", sg);
+  std::printf("  -> %.1f frames/s\n", 1000.0 / sg.median_ms);
+  grid.run(scene, poses[0], 0, 0, f);
+  std::printf("  returns/frame ~ %zu\n", f.points.size());
+  k = 0;
+  const bench::Stats sb = bench::run([&] { brute.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 5, 1);
+  bench::print("os2-128 (128x1024), brute force", sb);
+  std::printf("  -> %.2f frames/s; grid speed-up %.1fx\n", 1000.0 / sb.median_ms, sb.median_ms / sg.median_ms);
+
+  for (const char* name : {"os2-32", "os2-64", "laser-2d"}) {
+    LidarSimulator s(LidarConfig::preset(name));
+    k = 0;
+    const bench::Stats st = bench::run([&] { s.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 30, 3);
+    bench::print(std::string(name) + ", 2D grid", st);
+  }
+
+  for (const std::string& name : scenario_names()) {
+    const Scenario sc = make_scenario(name, 0);
+    LidarSimulator s(LidarConfig::os2_128());
+    k = 0;
+    const bench::Stats st =
+        bench::run([&] { s.run(sc.scene, sc.T_map_sensor[k % sc.size()], sc.time_s(k % sc.size()), k, f), ++k; }, 20, 2);
+    char label[96];
+    std::snprintf(label, sizeof(label), "scenario %s (%zu prisms), os2-128", name.c_str(), sc.scene.prisms().size());
+    bench::print(label, st);
+  }
+
+  // Whole sequence to disk (simulation + ground truth + writing), os2-64.
+  const auto dir = std::filesystem::temp_directory_path() / "bevstruct_bench_sim";
+  const Scenario sc = make_scenario("hallway", 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  const SimulationSummary sum = simulate_scenario_to_disk(sc, LidarConfig::os2_64(), dir);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("simulate_scenario_to_disk(hallway, os2-64): %zu frames, %zu points in %.2f s (%.1f frames/s)\n",
+              sum.frames, sum.points, s, sum.frames / s);
+  std::filesystem::remove_all(dir);
+  return 0;
+}
