@@ -217,15 +217,18 @@ def eval_files(map_path: PathLike, gt_path: PathLike) -> Dict[str, Any]:
 
 def summary_metrics(m: Mapping[str, Any]) -> Dict[str, float]:
     """Flat scalars of an eval dict: f1, precision, recall, ..., column_f1."""
+    def num(v: Any) -> float:
+        return float("nan") if v is None else float(v)
+
     out: Dict[str, float] = {}
     w = m.get("walls", {}) if isinstance(m.get("walls"), Mapping) else {}
     for k in ("f1", "precision", "recall", "distance_error_m", "angle_error_rad"):
         if k in w:
-            out[k] = float(w[k])
+            out[k] = num(w[k])
     c = m.get("columns", {}) if isinstance(m.get("columns"), Mapping) else {}
     for k in ("f1", "precision", "recall"):
         if k in c:
-            out[f"column_{k}"] = float(c[k])
+            out[f"column_{k}"] = num(c[k])
     for k, v in m.items():  # flat dicts (another eval's layout) pass through
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             out.setdefault(k, float(v))

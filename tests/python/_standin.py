@@ -79,3 +79,20 @@ def room_sequence(path, frames=3, seed=0, size=(8.0, 5.0)):
           "walls": [{"p1": corners[i].tolist(), "p2": corners[(i + 1) % 4].tolist()} for i in range(4)], "columns": []}
     (seq / "gt.json").write_text(json.dumps(gt))
     return seq
+
+
+def standin_run(cfg, sequence):
+    """A sweep run_fn (module level, so it pickles): the stand-in pipeline over
+    `sequence`, scored against its gt.json."""
+    import tempfile
+
+    from bevstruct.datasets import open_dataset
+    from bevstruct.runner import run_dataset, summary_metrics
+
+    ds = open_dataset(sequence)
+    with tempfile.TemporaryDirectory() as tmp:
+        res = run_dataset(ds, cfg, tmp, pipeline=StandInPipeline(cfg), progress=False)
+    out = summary_metrics(res.metrics)
+    out["frames"] = res.frames
+    out["walls"] = len(res.map["walls"])
+    return out
