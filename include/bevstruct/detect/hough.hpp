@@ -35,7 +35,7 @@ enum class HoughPreprocess {
 /// Parameters of HoughDetector. Tuned on synthetic rooms and halls at 2 cm/px.
 struct HoughConfig {
   double rho_px = 1.0;                 ///< accumulator distance resolution [px], > 0
-  double theta_rad = deg2rad(0.5);     ///< accumulator angle resolution [rad], in (0, π)
+  double theta_rad = deg2rad(1.0);     ///< accumulator angle resolution [rad], in (0, π)
   int threshold = 40;                  ///< votes a line needs in the accumulator, ≥ 1
   double min_length_m = 0.40;          ///< shortest raw Hough segment [m], ≥ 0, ≤ image side
   double max_gap_m = 0.20;             ///< largest gap bridged along one raw segment [m], ≥ 0

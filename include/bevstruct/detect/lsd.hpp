@@ -9,7 +9,7 @@
 /// occupied crop instead of the whole BEV is the main speed-up (the ratio is
 /// printed by benchmarks/bench_detectors.cpp).
 ///
-/// Steps: crop → LSD → length filter on raw segments → metres (BevGrid) →
+/// Steps: crop → optional dilation (joins the sparse dots of far walls) → LSD → length filter on raw segments → metres (BevGrid) →
 /// envelope merge → optional TLS refinement on the band pixels → length filter.
 
 #include <opencv2/imgproc.hpp>
@@ -33,6 +33,8 @@ struct LsdConfig {
   double log_eps = 0.0;      ///< detection threshold −log10(NFA) (used by LSD_REFINE_ADV only)
   double density_th = 0.7;   ///< minimal density of aligned region points in the rectangle, (0, 1]
   int n_bins = 1024;         ///< number of bins of the gradient-modulus pseudo-ordering, ≥ 1
+  int dilate_px = 2;         ///< square dilation radius before LSD [px], in [0, 16]: joins the dots of far,
+                             ///< sparsely sampled walls (the reported thickness is corrected by 2·dilate_px)
   bool use_crop = true;      ///< run on the occupied crop (true) or on the full image
   int crop_margin_px = 8;    ///< margin around the occupied bounds [px], ≥ 0
   double min_length_m = 0.20;  ///< raw LSD segments shorter than this are ignored [m], ≥ 0, ≤ image side
@@ -59,6 +61,7 @@ struct LsdConfig {
     BEVSTRUCT_CHECK(std::isfinite(density_th) && density_th > 0.0 && density_th <= 1.0,
                     "LsdConfig.density_th must be in (0, 1], got " << density_th);
     BEVSTRUCT_CHECK(n_bins >= 1, "LsdConfig.n_bins must be >= 1, got " << n_bins);
+    BEVSTRUCT_CHECK(dilate_px >= 0 && dilate_px <= 16, "LsdConfig.dilate_px must be in [0, 16], got " << dilate_px);
     BEVSTRUCT_CHECK(crop_margin_px >= 0, "LsdConfig.crop_margin_px must be >= 0, got " << crop_margin_px);
     check_non_negative(min_length_m, "LsdConfig.min_length_m");
     merge.validate();
@@ -91,8 +94,13 @@ class LsdDetector {
     out.raw.crop = crop;
     if (crop.area() == 0) return out;
     const double res = frame.grid.resolution_m_per_px();
-    // LSD needs at least a few pixels per side; pad tiny crops.
     cv::Mat roi = frame.bev(crop);
+    if (cfg_.dilate_px > 0) {
+      const int k = 2 * cfg_.dilate_px + 1;
+      cv::dilate(roi, work_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)), cv::Point(-1, -1), 1,
+                 cv::BORDER_CONSTANT, cv::Scalar(0));
+      roi = work_;
+    }
     lines_.clear();
     lsd_->detect(roi, lines_);
     segs_m_.clear();
@@ -105,6 +113,9 @@ class LsdDetector {
       segs_m_.push_back(frame.grid.pixel_to_metric(s_px));
     }
     merger_.run(segs_m_, merged_);
+    // Dilation widened every band by dilate_px on each side.
+    for (MergedWall& w : merged_)
+      if (std::isfinite(w.thickness_m)) w.thickness_m = std::max(0.0, w.thickness_m - 2.0 * cfg_.dilate_px * res);
     detail::emit_walls(merged_, frame, cfg_.refine, cfg_.merge.max_thickness_m, cfg_.min_wall_length_m, bins_, out);
     return out;
   }
@@ -113,6 +124,7 @@ class LsdDetector {
   Config cfg_;
   EnvelopeMerger merger_;
   cv::Ptr<cv::LineSegmentDetector> lsd_;
+  cv::Mat work_;
   std::vector<cv::Vec4f> lines_;
   std::vector<Segment2d> segs_m_;
   std::vector<MergedWall> merged_;

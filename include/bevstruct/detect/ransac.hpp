@@ -29,6 +29,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -90,6 +91,9 @@ struct RansacStats {
   int clusters = 0;                ///< DBSCAN clusters (1 with use_clustering = false)
   long long hypotheses = 0;        ///< RANSAC hypotheses scored
   long long distance_evals = 0;    ///< point-line distances computed while scoring
+  double reduce_ms = 0.0;          ///< time of the voxel reduction [ms]
+  double cluster_ms = 0.0;         ///< time of DBSCAN [ms]
+  double fit_ms = 0.0;             ///< time of RANSAC, refinement and splitting [ms]
 };
 
 /// DBSCAN-aided RANSAC detector (satisfies the Detector concept).
@@ -111,8 +115,15 @@ class RansacDetector {
     stats_ = RansacStats{};
     stats_.points_in = frame.points_m.size();
     rng_.seed(cfg_.seed);
+    using Clock = std::chrono::steady_clock;
+    const auto ms_since = [](Clock::time_point t0) {
+      return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    };
+    auto t0 = Clock::now();
     reduce(frame.points_m);
     stats_.points_reduced = pts_.size();
+    stats_.reduce_ms = ms_since(t0);
+    t0 = Clock::now();
     out.raw.point_labels.assign(frame.points_m.size(), kNoise);
     if (pts_.empty()) return out;
     // Clusters as lists of reduced-point indices.
@@ -136,6 +147,8 @@ class RansacDetector {
       for (std::size_t i = 0; i < pts_.size(); ++i) members_[i] = std::uint32_t(i);
       std::fill(out.raw.point_labels.begin(), out.raw.point_labels.end(), 0);
     }
+    stats_.cluster_ms = ms_since(t0);
+    t0 = Clock::now();
     for (std::size_t c = 0; c + 1 < offsets_.size(); ++c) {
       rem_.assign(members_.begin() + offsets_[c], members_.begin() + offsets_[c + 1]);
       if (cfg_.use_clustering && is_compact(rem_)) {
@@ -144,6 +157,7 @@ class RansacDetector {
       }
       fit_cluster(out);
     }
+    stats_.fit_ms = ms_since(t0);
     return out;
   }
 
