@@ -36,6 +36,8 @@ from ._core import (  # noqa: E402,F401  (detectors, issue 3)
     merge_envelopes,
 )
 from .detect import Detections, detect, make_detector  # noqa: E402,F401
+from .config import default_config, load_config  # noqa: E402,F401  (config mirror, issue 9)
+from .datasets import Frame, open_dataset, register_loader  # noqa: E402,F401  (loaders, issue 9)
 
 __version__: str = _core.__version__
 
@@ -70,4 +72,10 @@ __all__ = [
     "detect",
     "make_detector",
     "merge_envelopes",
+    # Python package (issue 9)
+    "Frame",
+    "default_config",
+    "load_config",
+    "open_dataset",
+    "register_loader",
 ]

@@ -90,6 +90,13 @@ def map_to_dict(m: Any) -> Dict[str, Any]:
             return json.loads(v) if isinstance(v, str) else dict(v)
     if hasattr(m, "to_dict"):
         return dict(m.to_dict())
+    for name in ("save_json", "write_json"):
+        if hasattr(m, name):
+            import tempfile
+
+            with tempfile.TemporaryDirectory() as d:
+                getattr(m, name)(str(Path(d) / "map.json"))
+                return json.loads((Path(d) / "map.json").read_text())
     raise FeatureUnavailable(f"cannot export a {type(m).__name__} to map.json (no to_json/to_dict)")
 
 
