@@ -60,6 +60,19 @@ def _resolve_config(args: argparse.Namespace):
     return load_config(getattr(args, "config", None), overrides=overrides)
 
 
+def _accepted(fn: Any, kw: Dict[str, Any]) -> Dict[str, Any]:
+    """The keyword arguments `fn` takes (another stage's function may not take them all)."""
+    import inspect
+
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return kw
+    if any(p.kind == p.VAR_KEYWORD for p in params.values()):
+        return kw
+    return {k: v for k, v in kw.items() if k in params}
+
+
 def _open(path: str, loader: Optional[str] = None):
     from .datasets import open_dataset
 
@@ -101,7 +114,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         from . import sim  # type: ignore[attr-defined]
-    except ImportError as e:
+    except (ImportError, AttributeError) as e:  # sim.py present but _core built without the simulator
         raise CliError(f"the simulator is not in this build (bevstruct.sim: {e})", EXIT_UNAVAILABLE) from e
     if not hasattr(sim, "simulate"):
         raise CliError("bevstruct.sim has no simulate() in this build", EXIT_UNAVAILABLE)
@@ -110,7 +123,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         kw["frames"] = args.frames
     if args.seed is not None:
         kw["seed"] = args.seed
-    out = sim.simulate(args.scenario, args.out, **kw)
+    if args.sensor is not None:
+        kw["sensor"] = args.sensor
+    scenarios = getattr(sim, "SCENARIOS", None)
+    if scenarios is not None and args.scenario not in scenarios:
+        raise CliError(f"unknown scenario {args.scenario!r}; expected one of {', '.join(scenarios)}")
+    out = sim.simulate(args.scenario, args.out, **_accepted(sim.simulate, kw))
     print(f"simulated {args.scenario} -> {out if out is not None else args.out}")
     return EXIT_OK
 
@@ -121,10 +139,11 @@ def cmd_dataset(args: argparse.Namespace) -> int:
         from . import sim  # type: ignore[attr-defined]
 
         gen = getattr(sim, "write_yolo_dataset", None)
-    except ImportError:
+    except (ImportError, AttributeError):
         pass
     if gen is not None:
-        gen(args.out, n_train=args.train, n_val=args.val, seed=args.seed, progress=not args.quiet)
+        gen(args.out, **_accepted(gen, {"n_train": args.train, "n_val": args.val, "seed": args.seed,
+                                        "progress": not args.quiet}))
     else:
         try:
             from .train import synth
@@ -241,6 +260,7 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, metavar="DIR")
     sp.add_argument("--frames", type=int)
     sp.add_argument("--seed", type=int)
+    sp.add_argument("--sensor", help="sensor preset (e.g. os2-64, os2-128, laser-2d) or an Ouster metadata JSON")
     sp.set_defaults(func=cmd_simulate)
 
     sp = sub.add_parser("dataset", help="write YOLO-OBB training data")
