@@ -1,0 +1,267 @@
+#pragma once
+/// @file The whole method, composed: flatten → rasterise → detect → local
+/// fusion → global fusion. The pipeline owns one instance of each stage and
+/// only composes them; every stage stays usable on its own.
+///
+/// Thread safety: a Pipeline is a value with internal buffers; one instance
+/// must not be used from two threads at once. Distinct instances share
+/// nothing and may run in parallel (the YOLO detector's cv::dnn::Net is owned
+/// per instance). OpenCV's own thread pool is governed by cv::setNumThreads.
+
+#include <chrono>
+#include <optional>
+#include <span>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "bevstruct/bev/rasterize.hpp"
+#include "bevstruct/cloud/flatten.hpp"
+#include "bevstruct/cloud/level.hpp"
+#include "bevstruct/core/error.hpp"
+#include "bevstruct/detect/detect.hpp"
+#include "bevstruct/fusion/local_fusion.hpp"
+#include "bevstruct/map/global_map.hpp"
+
+namespace bevstruct {
+
+/// Which of the four interchangeable detectors the pipeline runs.
+enum class DetectorKind { kHough = 0, kLsd = 1, kRansac = 2, kYolo = 3 };
+
+/// "hough" / "lsd" / "ransac" / "yolo".
+inline const char* to_string(DetectorKind k) {
+  switch (k) {
+    case DetectorKind::kHough: return "hough";
+    case DetectorKind::kLsd: return "lsd";
+    case DetectorKind::kRansac: return "ransac";
+    case DetectorKind::kYolo: return "yolo";
+  }
+  return "?";
+}
+
+/// Parses "hough" / "lsd" / "ransac" / "yolo"; throws bevstruct::Error otherwise.
+inline DetectorKind detector_kind_from_string(const std::string& s) {
+  if (s == "hough") return DetectorKind::kHough;
+  if (s == "lsd") return DetectorKind::kLsd;
+  if (s == "ransac") return DetectorKind::kRansac;
+  if (s == "yolo") return DetectorKind::kYolo;
+  BEVSTRUCT_CHECK(false, "unknown detector '" << s << "' (expected hough, lsd, ransac or yolo)");
+  return DetectorKind::kHough;
+}
+
+/// Every parameter of every stage.
+struct PipelineConfig {
+  FlattenConfig flatten{};        ///< stage 1: z band, range limits, vertical filter
+  RasterizeConfig bev = default_bev();  ///< stage 2: BEV grid (default 2 cm/px, 2048² = ±20.48 m)
+  DetectorKind detector = DetectorKind::kHough;  ///< stage 3: which detector runs
+  HoughConfig hough{};            ///< parameters of the Hough detector
+  LsdConfig lsd{};                ///< parameters of the LSD detector
+  RansacConfig ransac{};          ///< parameters of the DBSCAN-aided RANSAC detector
+  LocalFusionConfig local{};      ///< stage 4: per-frame clustering and fusion
+  GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman, Manhattan, rooms
+  bool level_with_pose = true;    ///< with an SE(3) pose, remove roll and pitch before the z band
+
+  /// The default BEV: 2 cm/px, 2048 × 2048 px, sensor at the centre.
+  static RasterizeConfig default_bev() {
+    RasterizeConfig r;
+    r.grid = BevGrid(0.02, 2048, 2048);
+    return r;
+  }
+
+  /// Validates every stage's config (throws bevstruct::Error naming the field).
+  void validate() const {
+    flatten.validate();
+    bev.validate();
+    BEVSTRUCT_CHECK(int(detector) >= 0 && int(detector) <= 3, "PipelineConfig.detector is not a DetectorKind");
+    hough.validate();
+    lsd.validate();
+    ransac.validate();
+    BEVSTRUCT_CHECK(detector != DetectorKind::kYolo, "PipelineConfig.detector: yolo is not available in this build yet");
+    local.validate();
+    global.validate();
+  }
+};
+
+/// Wall-clock time of each stage for one frame [ms].
+struct StageTimings {
+  double flatten_ms = 0;        ///< levelling + z band + projection
+  double bev_ms = 0;            ///< rasterisation
+  double detect_ms = 0;         ///< the detector
+  double local_fusion_ms = 0;   ///< clustering + fusion of the frame's segments
+  double global_fusion_ms = 0;  ///< association, life cycle, filters
+  /// Sum of the stages [ms].
+  double total_ms() const { return flatten_ms + bev_ms + detect_ms + local_fusion_ms + global_fusion_ms; }
+};
+
+/// What one call of Pipeline::process produced.
+struct FrameResult {
+  int frame_index = -1;              ///< index of this frame in the run (0, 1, …)
+  std::size_t points_in = 0;         ///< points given
+  std::size_t points_2d = 0;         ///< points left after flattening
+  SE2d T_map_sensor;                 ///< planar pose used for this frame
+  Detections detections;             ///< detector output (sensor frame)
+  LocalFusionResult local;           ///< fused walls / columns / corners (sensor frame)
+  GlobalUpdateStats global;          ///< what global fusion did
+  StageTimings timings;              ///< per-stage wall-clock time
+};
+
+namespace detail {
+using DetectorVariant = std::variant<HoughDetector, LsdDetector, RansacDetector>;
+
+inline DetectorVariant make_detector(const PipelineConfig& cfg) {
+  switch (cfg.detector) {
+    case DetectorKind::kLsd: return DetectorVariant(std::in_place_type<LsdDetector>, cfg.lsd);
+    case DetectorKind::kRansac: return DetectorVariant(std::in_place_type<RansacDetector>, cfg.ransac);
+    case DetectorKind::kHough:
+    default: return DetectorVariant(std::in_place_type<HoughDetector>, cfg.hough);
+  }
+}
+
+class StopWatch {
+ public:
+  StopWatch() : t0_(std::chrono::steady_clock::now()) {}
+  /// Milliseconds since the last lap (or construction); restarts.
+  double lap_ms() {
+    const auto t = std::chrono::steady_clock::now();
+    const double ms = std::chrono::duration<double, std::milli>(t - t0_).count();
+    t0_ = t;
+    return ms;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point t0_;
+};
+}  // namespace detail
+
+/// The full method. Construct with a config, feed frames in time order.
+class Pipeline {
+ public:
+  using Config = PipelineConfig;
+
+  /// Validates the config and builds every stage (loads the YOLO model when
+  /// that detector is selected; a missing or corrupt model throws IoError).
+  explicit Pipeline(const PipelineConfig& cfg = {})
+      : cfg_((cfg.validate(), cfg)),
+        flatten_(cfg_.flatten),
+        raster_(cfg_.bev),
+        detector_(detail::make_detector(cfg_)),
+        local_(cfg_.local),
+        global_(cfg_.global) {}
+
+  const PipelineConfig& config() const { return cfg_; }
+  /// Name of the detector in use.
+  std::string detector_name() const {
+    return std::visit([](const auto& d) { return std::string(std::decay_t<decltype(d)>::name()); }, detector_);
+  }
+
+  /// One 3D frame in the sensor frame, with its pose (nullptr: a static sensor,
+  /// the map is the sensor frame). With `level_with_pose`, the pose's
+  /// roll and pitch level the cloud before the z band. Throws bevstruct::Error
+  /// on non-finite points or poses.
+  const FrameResult& process(std::span<const Vec3f> cloud_sensor, const Mat4<double>* T_map_sensor = nullptr) {
+    detail::StopWatch sw;
+    begin_frame(cloud_sensor.size());
+    std::span<const Vec3f> cloud = cloud_sensor;
+    if (T_map_sensor) {
+      const LevelledPose<double> lp = level_pose(*T_map_sensor);
+      res_.T_map_sensor = lp.T_map_level;
+      if (cfg_.level_with_pose && !(lp.R_level - Mat3<double>::Identity()).isZero(1e-9)) {
+        level_points(cloud_sensor, Mat3<float>(lp.R_level.cast<float>()), levelled_);
+        cloud = std::span<const Vec3f>(levelled_);
+      }
+    }
+    flatten_.run(cloud, points_);
+    res_.timings.flatten_ms = sw.lap_ms();
+    finish_frame(sw);
+    return res_;
+  }
+
+  /// One 3D frame with a planar pose (no levelling).
+  const FrameResult& process(std::span<const Vec3f> cloud_sensor, const SE2d& T_map_sensor) {
+    detail::StopWatch sw;
+    begin_frame(cloud_sensor.size());
+    res_.T_map_sensor = T_map_sensor;
+    flatten_.run(cloud_sensor, points_);
+    res_.timings.flatten_ms = sw.lap_ms();
+    finish_frame(sw);
+    return res_;
+  }
+
+  /// One 2D scan (e.g. a planar laser) in the sensor frame: skips the z band
+  /// but keeps the range limits of the flatten config.
+  const FrameResult& process_2d(std::span<const Vec2f> points_sensor, const SE2d& T_map_sensor = SE2d()) {
+    detail::StopWatch sw;
+    begin_frame(points_sensor.size());
+    res_.T_map_sensor = T_map_sensor;
+    points_.clear();
+    const double rmin2 = cfg_.flatten.min_range_m * cfg_.flatten.min_range_m;
+    const double rmax2 = cfg_.flatten.max_range_m * cfg_.flatten.max_range_m;
+    for (std::size_t i = 0; i < points_sensor.size(); ++i) {
+      const Vec2f& p = points_sensor[i];
+      BEVSTRUCT_CHECK(p.allFinite(), "process_2d: point " << i << " is not finite");
+      const double r2 = double(p.x()) * p.x() + double(p.y()) * p.y();
+      if (r2 >= rmin2 && r2 <= rmax2) points_.push_back(p);
+    }
+    res_.timings.flatten_ms = sw.lap_ms();
+    finish_frame(sw);
+    return res_;
+  }
+
+  /// The structural map so far (confirmed elements, Manhattan-optimised, rooms).
+  StructuralMap map() const { return global_.map(); }
+  /// The map including candidates.
+  StructuralMap map(bool include_candidates) const { return global_.map(include_candidates); }
+  /// The last frame's result.
+  const FrameResult& last() const { return res_; }
+  /// The last frame's BEV image (CV_8UC1, 255 = occupied).
+  const cv::Mat& bev() const { return bev_; }
+  /// The last frame's flattened 2D points (sensor frame).
+  const std::vector<Vec2f>& points_2d() const { return points_; }
+  /// The global mapper (read-only access to its state and config).
+  const GlobalMapper& global_mapper() const { return global_; }
+  /// Number of frames processed.
+  int frames() const { return frame_counter_; }
+
+  /// Forgets the map and the frame counter; keeps the config and buffers.
+  void reset() {
+    global_.reset();
+    frame_counter_ = 0;
+    res_ = FrameResult{};
+  }
+
+ private:
+  void begin_frame(std::size_t n) {
+    res_.frame_index = frame_counter_;
+    res_.points_in = n;
+    res_.timings = StageTimings{};
+    res_.T_map_sensor = SE2d();  // static sensor unless a pose is given
+  }
+
+  void finish_frame(detail::StopWatch& sw) {
+    res_.points_2d = points_.size();
+    raster_.run(std::span<const Vec2f>(points_), bev_);
+    res_.timings.bev_ms = sw.lap_ms();
+    Frame f{std::span<const Vec2f>(points_), bev_, cfg_.bev.grid};
+    res_.detections = std::visit([&](auto& d) { return d.run(f); }, detector_);
+    res_.timings.detect_ms = sw.lap_ms();
+    local_.run(res_.detections, res_.local);
+    res_.timings.local_fusion_ms = sw.lap_ms();
+    res_.global = global_.run(res_.local, res_.T_map_sensor, frame_counter_);
+    res_.timings.global_fusion_ms = sw.lap_ms();
+    ++frame_counter_;
+  }
+
+  PipelineConfig cfg_;
+  Flattener<float> flatten_;
+  Rasterizer raster_;
+  detail::DetectorVariant detector_;
+  LocalFusion local_;
+  GlobalMapper global_;
+  std::vector<Vec3f> levelled_;
+  std::vector<Vec2f> points_;
+  cv::Mat bev_;
+  FrameResult res_;
+  int frame_counter_ = 0;
+};
+
+}  // namespace bevstruct
