@@ -187,6 +187,39 @@ TEST_CASE("envelope merge respects the thickness, angle and overlap bounds", "[d
   CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{0.3, 0.1, 0.0, 0.0}), Catch::Contains("min_overlap"));
 }
 
+TEST_CASE("envelope merge of oriented edges: faces by direction, fragments joined across gaps", "[detect]") {
+  EnvelopeMergeConfig cfg;
+  cfg.oriented_edges = true;
+  cfg.max_gap_m = 0.3;
+  EnvelopeMerger m(cfg);
+  SECTION("two anti-parallel faces give the centre and the thickness") {
+    const std::vector<Segment2d> s{Segment2d(0.0, 2.0, 3.0, 2.0), Segment2d(3.0, 2.08, 0.0, 2.08)};
+    const auto out = m.run(s);
+    REQUIRE(out.size() == 1);
+    CHECK(out[0].thickness_m == Approx(0.08).margin(1e-9));
+    CHECK(out[0].segment.p1.y() == Approx(2.04).margin(1e-9));
+  }
+  SECTION("fragments of one face join across a small gap, thickness unknown") {
+    const std::vector<Segment2d> s{Segment2d(0.0, 2.0, 1.0, 2.0), Segment2d(1.2, 2.0, 2.5, 2.0),
+                                   Segment2d(2.7, 2.01, 4.0, 2.01)};
+    const auto out = m.run(s);
+    REQUIRE(out.size() == 1);
+    CHECK(out[0].members == 3);
+    CHECK(std::isnan(out[0].thickness_m));
+    CHECK(out[0].segment.length() == Approx(4.0).margin(1e-3));
+  }
+  SECTION("faces that do not overlap enough along their length give no thickness") {
+    const std::vector<Segment2d> s{Segment2d(0.0, 2.0, 2.0, 2.0), Segment2d(4.1, 2.1, 2.1, 2.1)};
+    const auto out = m.run(s);
+    REQUIRE(out.size() == 1);  // joined along the line (gap 0.1 m) ...
+    CHECK(std::isnan(out[0].thickness_m));  // ... but never paired: they do not overlap
+  }
+  SECTION("a gap longer than max_gap_m keeps two walls") {
+    const std::vector<Segment2d> s{Segment2d(0.0, 2.0, 2.0, 2.0), Segment2d(2.5, 2.0, 4.0, 2.0)};
+    CHECK(m.run(s).size() == 2);
+  }
+}
+
 // --- image detectors -----------------------------------------------------------
 
 TEMPLATE_TEST_CASE("each detector recovers the 6x4 m room within 3 cm and 0.5 deg", "[detect]", HoughDetector,
