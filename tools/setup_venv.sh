@@ -8,4 +8,6 @@ if [ ! -x "$VENV/bin/python" ]; then
   /usr/bin/python3 -m venv --system-site-packages "$VENV"
 fi
 "$VENV/bin/python" -m pip install --no-build-isolation --no-index --no-deps -q .
+# A Jupyter kernel that runs this venv's Python (tests/python/test_notebooks.py executes notebooks/ with it).
+"$VENV/bin/python" -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (bevstruct)" >/dev/null
 "$VENV/bin/python" -c "import bevstruct; print('[setup_venv] bevstruct', bevstruct.__version__, 'installed in $VENV')"

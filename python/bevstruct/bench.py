@@ -65,8 +65,8 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
         clouds = [(ds[int(i)].points, ds[int(i)].pose) for i in idx]
     rows: List[Dict[str, Any]] = []
     fl = _core.Flattener(cfg.flatten.to_core())
-    ras = _core.Rasterizer(cfg.rasterize.to_core())
-    g = cfg.rasterize.grid
+    ras = _core.Rasterizer(cfg.bev.to_core())
+    g = cfg.bev.grid
     t_fl, t_ras, t_np = [], [], []
     three_d = [c for c, _ in clouds if c.shape[1] == 3]
     for c in three_d[:1]:  # warm-up

@@ -5,15 +5,19 @@ The Python config is built by introspecting the pybind11 config classes of
 with the C++ default), so a field added in C++ appears here, in YAML/JSON and
 in ``bevstruct config --dump`` without touching this file. When the C++
 ``PipelineConfig`` is bound it is the root; until then the root holds the
-stage configs that are bound (flatten, rasterize, detectors, fusion, map).
+stage configs that are bound (flatten, bev, detectors, local and global fusion).
 
-Field kinds: bool, int, float, str, enums (written by member name, e.g.
-``preprocess: kEdges``), lists, matrices (nested lists), ``BevGrid`` (a
+Field kinds: bool, int, float, str, enums (written in lower case without
+C++'s ``k`` prefix, e.g. ``preprocess: edges`` for ``kEdges``; the C++ name is
+accepted too), lists, matrices (nested lists), ``BevGrid`` (a
 ``grid`` mapping of resolution_m_per_px, width_px, height_px, sensor_col_px,
 sensor_row_px) and nested configs (mappings).
 
     >>> cfg = load_config("my.yaml", overrides={"flatten.z_max_m": 1.5})
     >>> core = cfg.to_core()            # _core.PipelineConfig (or a dict of stage configs)
+
+Section names are PipelineConfig's: flatten, bev, detector, hough, lsd,
+ransac, local, global_ (C++ ``global``, a Python keyword), level_with_pose.
     >>> print(to_yaml(cfg))
 
 Overlays (files, ``overrides``) apply onto the defaults key by key; an
@@ -26,6 +30,7 @@ import dataclasses
 import difflib
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Type, Union
 
@@ -36,15 +41,16 @@ PathLike = Union[str, Path]
 DETECTORS = ("hough", "lsd", "ransac", "yolo")
 
 #: Stage config classes mirrored when PipelineConfig is not bound: section → _core class name(s).
+#: The names are PipelineConfig's, so a config file reads the same either way.
 STAGE_CLASSES: Tuple[Tuple[str, Tuple[str, ...]], ...] = (
     ("flatten", ("FlattenConfig",)),
-    ("rasterize", ("RasterizeConfig",)),
+    ("bev", ("RasterizeConfig",)),
     ("hough", ("HoughConfig",)),
     ("lsd", ("LsdConfig",)),
     ("ransac", ("RansacConfig",)),
     ("yolo", ("YoloConfig",)),
-    ("local_fusion", ("LocalFusionConfig",)),
-    ("global_fusion", ("GlobalFusionConfig", "StructuralMapConfig", "MapConfig")),
+    ("local", ("LocalFusionConfig",)),
+    ("global_", ("GlobalMapConfig",)),
 )
 
 
@@ -123,7 +129,7 @@ def _kind_and_default(value: Any, where: str) -> Tuple[str, Any, Dict[str, Any]]
     if isinstance(value, str):
         return "str", value, {}
     if _is_enum(value):
-        return "enum", value.name, {"enum_type": type(value)}
+        return "enum", enum_label(value.name), {"enum_type": type(value)}
     if _is_grid(value):
         return "grid", GridSpec.from_core(value), {}
     if hasattr(value, "tolist") and hasattr(value, "shape"):
@@ -135,9 +141,30 @@ def _kind_and_default(value: Any, where: str) -> Tuple[str, Any, Dict[str, Any]]
     raise TypeError(f"{where}: cannot mirror a field of type {type(value).__name__}")
 
 
+def enum_label(member_name: str) -> str:
+    """C++ enumerator name → config spelling: kEdges → edges, kHough → hough,
+    kFooBar → foo_bar, HOUGH → hough."""
+    n = member_name[1:] if len(member_name) > 1 and member_name[0] == "k" and member_name[1].isupper() else member_name
+    if n.isupper():
+        return n.lower()
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", n).lower()
+
+
+def enum_member(enum_type: type, value: Any, key: str) -> Any:
+    """The member of `enum_type` spelled `value` (config label or C++ name, any case)."""
+    if isinstance(value, enum_type):
+        return value
+    if isinstance(value, str):
+        for name, member in enum_type.__members__.items():
+            if value == name or value.lower() in (enum_label(name), name.lower()):
+                return member
+    labels = ", ".join(enum_label(n) for n in enum_type.__members__)
+    raise ConfigError(f"{key}: {value!r} is not one of {labels}")
+
+
 def _plain(v: Any) -> Any:
     if _is_enum(v):
-        return v.name
+        return enum_label(v.name)
     if hasattr(v, "tolist"):
         return v.tolist()
     return v
@@ -155,6 +182,8 @@ def dataclass_for(core_type: type) -> type:
         except TypeError:
             continue  # not representable as data (documented in the module doc); C++ default stays
         meta = dict(meta, kind=kind, doc=(getattr(core_type, name).__doc__ or "").strip())
+        if name == "detector" and kind == "str":
+            meta["choices"] = DETECTORS
         if kind in ("section", "grid", "list", "matrix"):
             fields.append((name, Any, dataclasses.field(default_factory=_copier(dflt), metadata=meta)))
         else:
@@ -257,7 +286,7 @@ def to_core(cfg: Section) -> Any:
             elif kind == "grid":
                 setattr(obj, f.name, v.to_core())
             elif kind == "enum":
-                setattr(obj, f.name, f.metadata["enum_type"].__members__[v])
+                setattr(obj, f.name, enum_member(f.metadata["enum_type"], v, f"{core_type.__name__}.{f.name}"))
             else:
                 setattr(obj, f.name, v)
         except (ValueError, TypeError, KeyError) as e:
@@ -328,10 +357,7 @@ def _coerce(kind: str, value: Any, key: str, meta: Mapping[str, Any]) -> Any:
             raise ConfigError(f"{key}: {value!r} is not one of {', '.join(meta['choices'])}")
         return value
     if kind == "enum":
-        members = list(meta["enum_type"].__members__)
-        if value not in members:
-            raise ConfigError(f"{key}: {value!r} is not one of {', '.join(members)}")
-        return value
+        return enum_label(enum_member(meta["enum_type"], value, key).name)
     if kind in ("list", "matrix"):
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{key}: expected a list, got {value!r}")

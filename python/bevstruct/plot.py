@@ -56,16 +56,16 @@ def plot_map(map_data: Mapping[str, Any], ax=None, points: Optional[np.ndarray] 
 
 
 def save_map_images(map_data: Mapping[str, Any], out_dir: PathLike, points: Optional[np.ndarray] = None,
-                    stem: str = "map", dpi: int = 150) -> Sequence[Path]:
+                    stem: str = "map", dpi: int = 150, formats: Sequence[str] = ("svg", "png")) -> Sequence[Path]:
     """Writes <stem>.svg and <stem>.png of the map (points optional)."""
     plt = _plt()
     out = Path(out_dir)
     fig, ax = plt.subplots(figsize=(7, 7))
     plot_map(map_data, ax=ax, points=points)
     fig.tight_layout()
-    paths = [out / f"{stem}.svg", out / f"{stem}.png"]
-    fig.savefig(paths[0])
-    fig.savefig(paths[1], dpi=dpi)
+    paths = [out / f"{stem}.{ext}" for ext in formats]
+    for p in paths:
+        fig.savefig(p, dpi=dpi)
     plt.close(fig)
     return paths
 

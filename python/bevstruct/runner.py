@@ -1,14 +1,16 @@
 """Runs the C++ pipeline over a dataset and writes a results folder:
 
     OUT/map.json      the map (CONTRACTS.md schema)
-    OUT/map.svg/.png  pictures of the map (over the accumulated points)
+    OUT/map.svg/.png  pictures of the map (C++ writers)
+    OUT/map_points.png  the map over the accumulated flattened points
     OUT/timings.csv   one row per frame: points in, walls out, per-stage ms, total ms
     OUT/config.yaml   the resolved config
     OUT/metrics.json  when the dataset has ground truth (SEQ/gt.json)
 
 The pipeline is ``bevstruct._core.Pipeline(config)`` with
-``process(points, pose) -> FrameResult`` and ``.map``; any object with that
-interface can be passed as `pipeline` (the tests use a stand-in).
+``process(points, pose) -> FrameResult``, ``map_json()`` and
+``save_map(json, svg, png)``; any object with that interface (or with a
+``.map`` giving the map.json dict) can be passed as `pipeline` (the tests use a stand-in).
 """
 from __future__ import annotations
 
@@ -100,21 +102,30 @@ def map_to_dict(m: Any) -> Dict[str, Any]:
     raise FeatureUnavailable(f"cannot export a {type(m).__name__} to map.json (no to_json/to_dict)")
 
 
-def export_map(m: Any, out: Path, points: Optional[np.ndarray] = None) -> Dict[str, Any]:
-    """Writes map.json, map.svg and map.png; C++ writers when the map has them, else Python."""
-    data = map_to_dict(m)
-    (out / "map.json").write_text(json.dumps(data, indent=1))
-    wrote = set()
-    for ext in ("svg", "png"):
-        for name in (f"save_{ext}", f"write_{ext}"):
-            if hasattr(m, name):
-                getattr(m, name)(str(out / f"map.{ext}"))
-                wrote.add(ext)
-                break
-    if wrote != {"svg", "png"}:
-        from .plot import save_map_images
+def pipeline_map(pipe: Any) -> Dict[str, Any]:
+    """The pipeline's current map as a map.json dict."""
+    if hasattr(pipe, "map_json"):
+        return json.loads(pipe.map_json())
+    m = pipe.map
+    return map_to_dict(m() if callable(m) and not isinstance(m, Mapping) else m)
 
-        save_map_images(data, out, points=points)
+
+def export_map(pipe: Any, out: Path, points: Optional[np.ndarray] = None) -> Dict[str, Any]:
+    """Writes map.json, map.svg and map.png with the C++ writers
+    (``Pipeline.save_map``) when the pipeline has them, else from Python; and,
+    when `points` are given, map_points.png: the map over the accumulated
+    flattened points (map frame)."""
+    from .plot import save_map_images
+
+    if hasattr(pipe, "save_map"):
+        pipe.save_map(str(out / "map.json"), str(out / "map.svg"), str(out / "map.png"))
+        data = json.loads((out / "map.json").read_text())
+    else:
+        data = pipeline_map(pipe)
+        (out / "map.json").write_text(json.dumps(data, indent=1))
+        save_map_images(data, out)
+    if points is not None and len(points):
+        save_map_images(data, out, points=points, stem="map_points", formats=("png",))
     return data
 
 
@@ -193,7 +204,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
                 keep_every *= 2
     _write_timings(out / "timings.csv", rows)
     points = np.concatenate(acc) if acc else None
-    map_data = export_map(pipe.map, out, points=points)
+    map_data = export_map(pipe, out, points=points)
     result = RunResult(out, n, map_data, rows)
     gt = getattr(dataset, "gt_path", None)
     if gt is not None:

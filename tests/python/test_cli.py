@@ -80,7 +80,7 @@ def test_run_on_a_2d_carmen_log(tmp_path, pipeline):
     (["run", "{seq}", "--z-band", "1", "0"], 2, "ZMIN"),
     (["run", "{seq}", "--config", "/no/such.yaml"], 2, "config file does not exist"),
     (["eval", "/no/map.json", "{seq}/gt.json"], 2, "map file does not exist"),
-    (["config", "--set", "rasterize.dilation_px=1.5"], 2, "expected an integer"),
+    (["config", "--set", "bev.dilation_px=1.5"], 2, "expected an integer"),
     (["sweep", "{seq}"], 2, "either --grid"),
 ])
 def test_bad_input_exits_nonzero_naming_the_problem(tmp_path, pipeline, capsys, argv, code, words):
@@ -139,8 +139,8 @@ def test_numpy_baseline_matches_the_cpp_rasteriser():
     cfg = default_config()
     cfg.flatten.min_range_m = 0.0
     cloud = synthetic_room(2000)
-    g = cfg.rasterize.grid
+    g = cfg.bev.grid
     img_np = numpy_flatten_rasterize(cloud, cfg.flatten.z_min_m, cfg.flatten.z_max_m, g.resolution_m_per_px,
                                      g.width_px, g.height_px, g.sensor_col_px, g.sensor_row_px)
-    img_cpp = bs.Rasterizer(cfg.rasterize.to_core()).rasterize(bs.Flattener(cfg.flatten.to_core()).flatten_points(cloud))
+    img_cpp = bs.Rasterizer(cfg.bev.to_core()).rasterize(bs.Flattener(cfg.flatten.to_core()).flatten_points(cloud))
     assert (img_np != img_cpp).mean() < 1e-4  # rounding ties at pixel edges only

@@ -19,9 +19,16 @@ def test_defaults_equal_the_cpp_defaults():
     cfg = C.default_config()
     assert cfg.flatten.z_min_m == bs.FlattenConfig().z_min_m
     assert cfg.flatten.max_range_m == bs.FlattenConfig().max_range_m
-    assert cfg.rasterize.grid.width_px == bs.RasterizeConfig().grid.width_px
-    for name, sec in _sections(cfg):
-        assert C.mirror(type(sec).__core_type__()) == sec, name
+    if hasattr(bs._core, "PipelineConfig"):
+        core = bs._core.PipelineConfig()
+        assert cfg.bev.grid.width_px == core.bev.grid.width_px and cfg.detector == core.detector
+        root = C.mirror(core)
+        for f in dataclasses.fields(root):
+            assert getattr(cfg, f.name) == getattr(root, f.name), f.name
+    else:
+        assert cfg.bev.grid.width_px == bs.RasterizeConfig().grid.width_px
+        for name, sec in _sections(cfg):
+            assert C.mirror(type(sec).__core_type__()) == sec, name
 
 
 def test_every_field_reaches_cpp():
@@ -48,7 +55,7 @@ def test_every_field_reaches_cpp():
 
 @pytest.mark.parametrize("fmt", ["yaml", "json"])
 def test_dump_and_load_round_trip(tmp_path, fmt):
-    cfg = C.load_config(overrides={"flatten.z_max_m": 1.7, "rasterize.grid.width_px": 300, "detector": "lsd"})
+    cfg = C.load_config(overrides={"flatten.z_max_m": 1.7, "bev.grid.width_px": 300, "detector": "lsd"})
     p = C.save_config(cfg, tmp_path / f"c.{fmt}")
     data = yaml.safe_load(p.read_text()) if fmt == "yaml" else json.loads(p.read_text())
     assert data["flatten"]["z_max_m"] == 1.7 and data["detector"] == "lsd"
@@ -60,7 +67,7 @@ def test_partial_overlay_keeps_the_other_defaults(tmp_path):
     p.write_text("flatten:\n  z_min_m: -0.1\n")
     cfg = C.load_config(p)
     d = C.default_config()
-    assert cfg.flatten.z_min_m == -0.1 and cfg.flatten.z_max_m == d.flatten.z_max_m and cfg.rasterize == d.rasterize
+    assert cfg.flatten.z_min_m == -0.1 and cfg.flatten.z_max_m == d.flatten.z_max_m and cfg.bev == d.bev
     assert C.load_config(p, overrides={"flatten.z_min_m": -0.2}).flatten.z_min_m == -0.2
     (tmp_path / "empty.yaml").write_text("")
     assert C.load_config(tmp_path / "empty.yaml") == d
@@ -69,13 +76,18 @@ def test_partial_overlay_keeps_the_other_defaults(tmp_path):
     assert C.load_config(tmp_path / "e.yaml").flatten.min_range_m == 1e-3
 
 
+def test_enum_labels():
+    assert C.enum_label("kEdges") == "edges" and C.enum_label("kFooBar") == "foo_bar"
+    assert C.enum_label("HOUGH") == "hough" and C.enum_label("kNone") == "none"
+
+
 @pytest.mark.parametrize("overrides, words", [
     ({"flatten.z_mx_m": 1.0}, "unknown config key flatten.z_mx_m .did you mean flatten.z_max_m"),
     ({"flaten.z_max_m": 1.0}, "unknown config key flaten"),
     ({"flatten.z_max_m": "high"}, "flatten.z_max_m: expected a number"),
     ({"flatten.z_max_m": float("nan")}, "flatten.z_max_m: must be finite"),
     ({"flatten.vertical_filter": 1}, "flatten.vertical_filter: expected true or false"),
-    ({"rasterize.dilation_px": 1.5}, "rasterize.dilation_px: expected an integer"),
+    ({"bev.dilation_px": 1.5}, "bev.dilation_px: expected an integer"),
     ({"detector": "canny"}, "detector: 'canny' is not one of"),
     ({"flatten": 3}, "flatten: expected a mapping"),
     ({"flatten.z_min_m": 5.0}, "flatten.*z_min_m"),  # C++ validate() names the field
@@ -119,7 +131,8 @@ def test_enum_fields_are_written_by_name():
     if not found:
         pytest.skip("no enum config field is bound yet")
     for key, members in found:
-        other = C.overlay(cfg, C._unflatten({key: members[-1]}))
-        assert C.get_value(other, key) == members[-1]
+        other = C.overlay(cfg, C._unflatten({key: members[-1]}))  # the C++ name is accepted
+        assert C.get_value(other, key) == C.enum_label(members[-1])
+        assert C.overlay(cfg, C._unflatten({key: C.enum_label(members[0])})) is not None
         with pytest.raises(C.ConfigError, match="is not one of"):
             C.overlay(cfg, C._unflatten({key: "kNoSuchMember"}))
