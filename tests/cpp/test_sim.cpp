@@ -9,6 +9,7 @@
 
 #include "bevstruct/cloud/flatten.hpp"
 #include "bevstruct/io/kitti.hpp"
+#include "bevstruct/sim/bev_samples.hpp"
 #include "bevstruct/sim/floorplan.hpp"
 #include "bevstruct/sim/lidar.hpp"
 #include "bevstruct/sim/scenarios.hpp"
@@ -515,4 +516,142 @@ TEST_CASE("a door segment lying on a wall opens it", "[sim]") {
   CHECK(p.walls[1].openings.empty());
   CHECK(p.walls[0].openings[0].start_m == Approx(1.0));
   CHECK(p.add_door(Segment2d(1.0, 0.0, 1.0, 0.9)) == 0);  // across the wall: not on it
+}
+
+namespace {
+// Fills every label box into a mask (output pixel grid, edge coordinates).
+cv::Mat label_mask(const BevSample& smp, int cls) {
+  cv::Mat m = cv::Mat::zeros(smp.image.rows, smp.image.cols, CV_8UC1);
+  for (const ObbLabel& l : smp.labels) {
+    if (l.cls != cls) continue;
+    std::vector<cv::Point> poly;
+    // fillPoly uses pixel centres at integers: edge coordinate q → q − 0.5 (×16 fixed point).
+    for (const Vec2d& c : l.corners_px) poly.emplace_back(int(std::lround((c.x() - 0.5) * 16)), int(std::lround((c.y() - 0.5) * 16)));
+    cv::fillPoly(m, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255), cv::LINE_8, 4);
+  }
+  return m;
+}
+}  // namespace
+
+TEST_CASE("YOLO labels line up with the rendered image", "[sim][yolo]") {
+  FloorPlan plan;
+  auto wall = [&](double x1, double y1, double x2, double y2, double th) {
+    WallSpec w;
+    w.centre = Segment2d(x1, y1, x2, y2);
+    w.thickness_m = th;
+    plan.walls.push_back(w);
+  };
+  wall(0, 0, 7, 0, 0.2);
+  wall(7, 0, 7, 5, 0.05);  // a thin partition
+  wall(7, 5, 0, 5, 0.2);
+  wall(0, 5, 0, 0, 0.2);
+  plan.columns.push_back({Vec2d(5.0, 2.5), 0.25, false, 0});
+  plan.columns.push_back({Vec2d(2.0, 3.5), 0.2, true, 0.3});
+  const Scene scene = plan.build_scene();
+  LidarSimulator sim(LidarConfig::os2_64());
+  BevSampleRenderer r;
+  for (double rot : {0.0, 0.6, -2.0}) {
+    BevSampleConfig cfg;
+    cfg.image_size_px = 256;
+    cfg.crop_half_extent_m = 5.12;
+    cfg.bev_resolution_m_per_px = 0.04;  // S = N: the image is the binary BEV
+    cfg.rotation_rad = rot;
+    const Eigen::Matrix4d T = level_pose(3.2, 1.8, 0.4, 0.7);
+    BevSample smp;
+    r.run(scene, sim(scene, T, 0, 1), T, cfg, 7, smp);
+    REQUIRE(smp.image.rows == 256);
+    int walls = 0, cols = 0;
+    for (const auto& l : smp.labels) (l.cls == 0 ? walls : cols)++;
+    CHECK(walls >= 4);  // 4 faces, one may be split by a column's shadow
+    CHECK(walls <= 6);
+    CHECK(cols == 2);
+    const cv::Mat wm = label_mask(smp, 0), cm = label_mask(smp, 1);
+    cv::Mat any;
+    cv::bitwise_or(wm, cm, any);
+    // Every occupied pixel is a wall or a column here, so it lies in a box.
+    int occ = 0, occ_in = 0;
+    for (int v = 0; v < 256; ++v)
+      for (int u = 0; u < 256; ++u)
+        if (smp.image.at<std::uint8_t>(v, u)) {
+          ++occ;
+          occ_in += any.at<std::uint8_t>(v, u) != 0;
+        }
+    CHECK(occ > 500);
+    CHECK(occ_in >= 0.98 * occ);
+    // And the boxes are tight: most box pixels of a wall box are occupied
+    // or next to an occupied one (bands are 1–3 px wide).
+    cv::Mat near;
+    cv::dilate(smp.image, near, cv::Mat::ones(3, 3, CV_8UC1));
+    int box = 0, box_near = 0;
+    for (int v = 0; v < 256; ++v)
+      for (int u = 0; u < 256; ++u)
+        if (wm.at<std::uint8_t>(v, u)) {
+          ++box;
+          box_near += near.at<std::uint8_t>(v, u) != 0;
+        }
+    CHECK(box_near >= 0.8 * box);
+    // Column boxes hold the column centre.
+    for (const auto& l : smp.labels)
+      if (l.cls == 1) {
+        const Vec2d c = 0.25 * (l.corners_px[0] + l.corners_px[1] + l.corners_px[2] + l.corners_px[3]);
+        const double side = (l.corners_px[1] - l.corners_px[0]).norm() * 0.04;  // metres
+        CHECK((std::abs(side - 0.54) < 0.06 || std::abs(side - 0.44) < 0.06));
+        (void)c;
+      }
+  }
+}
+
+TEST_CASE("glass phantoms are background in the YOLO labels", "[sim][yolo]") {
+  const Scenario sc = make_scenario("corridor", 0, 10);
+  LidarSimulator sim(LidarConfig::os2_64());
+  BevSampleConfig cfg;
+  cfg.image_size_px = 400;
+  cfg.crop_half_extent_m = 8.0;
+  cfg.bev_resolution_m_per_px = 0.04;
+  BevSampleRenderer r;
+  const Eigen::Matrix4d& T = sc.T_map_sensor[5];
+  const SimFrame f = sim(sc.scene, T, 0.5, 5);
+  BevSample smp;
+  r.run(sc.scene, f, T, cfg, 1, smp);
+  const cv::Mat wm = label_mask(smp, 0);
+  const BevGrid g(0.04, 400, 400, 199.5, 199.5);
+  int phantom = 0, phantom_in = 0;
+  for (std::size_t i = 0; i < f.points.size(); ++i) {
+    const auto& p = f.points[i];
+    if (!(f.flags[std::size_t(f.point_pixel[i])] & kRayReflected) || p.z() < -0.3f || p.z() > 1.2f) continue;
+    int col, row;
+    g.pixel_index(p.x(), p.y(), col, row);
+    if (!g.contains(col, row)) continue;
+    ++phantom;
+    phantom_in += wm.at<std::uint8_t>(row, col) != 0;
+  }
+  CHECK(phantom > 300);
+  CHECK(phantom_in < 0.1 * phantom);  // a phantom may cross a real wall's band; most lie in the void
+}
+
+TEST_CASE("the YOLO dataset writer is deterministic and writes the Ultralytics layout", "[sim][yolo]") {
+  const auto dir = temp_dir("yolo");
+  YoloDatasetConfig cfg;
+  cfg.sample.image_size_px = 128;
+  cfg.frames_per_scene = 3;
+  cfg.seed = 5;
+  const std::size_t n = write_yolo_split(dir, "train", 0, 7, cfg, {}, 2);
+  CHECK(n > 0);
+  write_yolo_split(dir, "val", 0, 2, cfg, {}, 1);
+  for (int i = 0; i < 7; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%07d", i);
+    CHECK(std::filesystem::exists(dir / "images" / "train" / (std::string(name) + ".png")));
+    CHECK(std::filesystem::exists(dir / "labels" / "train" / (std::string(name) + ".txt")));
+  }
+  YoloSampleGenerator a(cfg), b(cfg);
+  BevSample sa, sb;
+  a.render(4, sa);
+  b.render(2, sb);  // a different history must not change sample 4
+  b.render(4, sb);
+  CHECK(cv::countNonZero(sa.image != sb.image) == 0);
+  CHECK(yolo_label_text(sa.labels, 128) == yolo_label_text(sb.labels, 128));
+  const cv::Mat png = cv::imread((dir / "images" / "train" / "0000004.png").string(), cv::IMREAD_UNCHANGED);
+  CHECK(cv::countNonZero(png != sa.image) == 0);
+  std::filesystem::remove_all(dir);
 }

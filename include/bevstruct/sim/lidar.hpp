@@ -96,8 +96,8 @@ struct LidarConfig {
                     "LidarConfig.max_glass_events must be in [0, 16], got " << max_glass_events);
   }
 
-  /// Ouster OS2 with `beams` uniform beams over 22.5° (±11.25°), 1024 columns,
-  /// 0.3–120 m... (the OS2 is a long-range sensor; indoor scenes are far smaller).
+  /// Ouster OS2 with `beams` uniform beams over 22.5° (±11.25°), `columns`
+  /// azimuth steps, 0.5–120 m, σ = 2 cm, 1 % dropout.
   static LidarConfig os2(int beams, int columns = 1024) {
     LidarConfig c;
     const double half = 11.25 * kPi<double> / 180.0;
@@ -161,6 +161,16 @@ class LidarSimulator {
     lut_.build(cfg_.model);
   }
   const LidarConfig& config() const { return cfg_; }  ///< the configuration
+
+  /// Changes the measurement model without rebuilding the beam table.
+  void set_measurement(double range_noise_sigma_m, double dropout_prob, std::uint64_t seed) {
+    LidarConfig c = cfg_;
+    c.range_noise_sigma_m = range_noise_sigma_m;
+    c.dropout_prob = dropout_prob;
+    c.seed = seed;
+    c.validate();
+    cfg_ = c;
+  }
   const BeamLut<double>& lut() const { return lut_; }  ///< the ray directions (sensor frame)
 
   /// Simulates one scan of `scene` (indexed) from T_map_sensor at time_s;
