@@ -22,6 +22,8 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Cholesky>
+
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/geometry/angles.hpp"
 #include "bevstruct/geometry/segment.hpp"
@@ -135,6 +137,38 @@ class RoomExtractor {
     for (int i = 0; i < n; ++i) {
       ends_[i].first = node_at(walls[i].segment.p1);
       ends_[i].second = node_at(walls[i].segment.p2);
+    }
+    // A node where non-parallel walls end sits at their lines' least-squares
+    // intersection, argmin Σ (nᵢ·p − ρᵢ)², so an unclosed corner is closed
+    // where the walls would meet; otherwise at the mean of the endpoints.
+    {
+      std::vector<Eigen::Matrix2d> A(nodes_.size(), Eigen::Matrix2d::Zero());
+      std::vector<Vec2d> bsum(nodes_.size(), Vec2d::Zero()), mean(nodes_.size(), Vec2d::Zero());
+      std::vector<int> cnt(nodes_.size(), 0);
+      for (int i = 0; i < n; ++i) {
+        const Vec2d nn = walls[i].line.normal();
+        const Vec2d pts[2] = {walls[i].segment.p1, walls[i].segment.p2};
+        const int ids[2] = {ends_[i].first, ends_[i].second};
+        for (int e = 0; e < 2; ++e) {
+          if (e == 1 && ids[1] == ids[0]) break;
+          A[ids[e]] += nn * nn.transpose();
+          bsum[ids[e]] += walls[i].line.rho * nn;
+          mean[ids[e]] += pts[e];
+          ++cnt[ids[e]];
+        }
+      }
+      for (std::size_t k = 0; k < nodes_.size(); ++k) {
+        if (cnt[k] == 0) continue;
+        const Vec2d m = mean[k] / double(cnt[k]);
+        Vec2d p = m;
+        if (cnt[k] >= 2 && A[k].determinant() > 1e-3 * A[k].trace() * A[k].trace()) {
+          const Vec2d x = A[k].ldlt().solve(bsum[k]);
+          if (x.allFinite() && (x - m).norm() <= 2 * cfg_.node_merge_m) p = x;
+        }
+        nodes_[k] = p;
+      }
+      node_grid_.reset(node_grid_.cell_m());
+      for (std::size_t k = 0; k < nodes_.size(); ++k) node_grid_.set(int(k), Segment2d(nodes_[k], nodes_[k]));
     }
     // Split points along each wall: (position along the wall, node).
     splits_.assign(n, {});
