@@ -121,19 +121,19 @@ def emit_function(out: List[str], name: str, obj, indent: str, static: bool = Fa
             out.append(f"{indent}def {name}{s}: ...")
 
 
-def emit_class(out: List[str], name: str, cls) -> None:
-    out.append(f"class {name}:")
+def emit_class(out: List[str], name: str, cls, ind: str = "") -> None:
+    out.append(f"{ind}class {name}:")
     d = (cls.__doc__ or "").strip().split("\n")[0]
     if d:
-        out.append(f'    """{doc_text(d, name)}"""')
+        out.append(f'{ind}    """{doc_text(d, name)}"""')
     members = getattr(cls, "__members__", None)
     if members:
         for m in members:
-            out.append(f"    {m}: {name}")
-        out.append("    value: int")
-        out.append("    name: str")
-        out.append("    def __init__(self, value: int) -> None: ...")
-        out.append("    def __int__(self) -> int: ...")
+            out.append(f"{ind}    {m}: {name}")
+        out.append(f"{ind}" + "    value: int")
+        out.append(f"{ind}" + "    name: str")
+        out.append(f"{ind}" + "    def __init__(self, value: int) -> None: ...")
+        out.append(f"{ind}" + "    def __int__(self) -> int: ...")
         out.append("")
         return
     wrote = False
@@ -149,22 +149,24 @@ def emit_class(out: List[str], name: str, cls) -> None:
             if sig:
                 t = sig[0].split("->", 1)[1].strip()
             if v.fset is None:
-                out.append("    @property")
-                out.append(f"    def {attr}(self) -> {t}: ...")
+                out.append(f"{ind}" + "    @property")
+                out.append(f"{ind}    def {attr}(self) -> {t}: ...")
             else:
-                out.append(f"    {attr}: {t}")
+                out.append(f"{ind}    {attr}: {t}")
             wrote = True
         elif isinstance(v, staticmethod):
-            emit_function(out, attr, v.__func__, "    ", static=True)
+            emit_function(out, attr, v.__func__, ind + "    ", static=True)
             wrote = True
+        elif callable(v) and attr == "__init__" and (v.__doc__ or "").startswith("Initialize self"):
+            continue  # no constructor bound: not constructible from Python
         elif callable(v) and attr != "__repr__":
-            emit_function(out, attr, v, "    ")
+            emit_function(out, attr, v, ind + "    ")
             wrote = True
         elif isinstance(v, (int, float, str)) and not attr.startswith("_"):
-            out.append(f"    {attr}: {type(v).__name__}")
+            out.append(f"{ind}    {attr}: {type(v).__name__}")
             wrote = True
     if not wrote:
-        out.append("    ...")
+        out.append(f"{ind}" + "    ...")
     out.append("")
 
 
@@ -177,6 +179,8 @@ def generate(mod) -> str:
         "outputs are new arrays that own their data. Images are (H, W) uint8, 255 = occupied.",
         '"""',
         "from typing import Any, Callable, Dict, Iterator, List, Optional, Tuple, overload",
+        "",
+        "import os",
         "",
         "import numpy",
         "",
@@ -194,9 +198,30 @@ def generate(mod) -> str:
             emit_class(out, n, v)
     for n in names:
         v = getattr(mod, n)
+        if inspect.ismodule(v):
+            emit_submodule(out, n, v)
+    for n in names:
+        v = getattr(mod, n)
         if callable(v) and not inspect.isclass(v):
             emit_function(out, n, v, "")
     return "\n".join(out) + "\n"
+
+
+def emit_submodule(out: List[str], name: str, mod) -> None:
+    """A pybind11 submodule (e.g. _core.sim), stubbed as a namespace class:
+    its classes nest inside, its functions are static methods."""
+    out.append(f"class {name}:")
+    out.append(f'    """Submodule bevstruct._core.{name}: {doc_text((mod.__doc__ or "").strip(), name)}"""')
+    names = sorted(n for n in dir(mod) if not n.startswith("_"))
+    for n in names:
+        v = getattr(mod, n)
+        if inspect.isclass(v):
+            emit_class(out, n, v, "    ")
+    for n in names:
+        v = getattr(mod, n)
+        if callable(v) and not inspect.isclass(v):
+            emit_function(out, n, v, "    ", static=True)
+    out.append("")
 
 
 def main() -> None:
