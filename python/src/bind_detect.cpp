@@ -10,7 +10,15 @@
 namespace py = pybind11;
 using namespace bevstruct;
 
-namespace {
+namespace bevstruct::py_detail {
+/// Writes segment s as row i (x1 y1 x2 y2) of an (N, 4) float64 array.
+static void put_segment(py::array_t<double>& a, py::ssize_t i, const Segment2d& s) {
+  double* r = a.mutable_data(i, 0);
+  r[0] = s.p1.x();
+  r[1] = s.p1.y();
+  r[2] = s.p2.x();
+  r[3] = s.p2.y();
+}
 
 /// Detections → dict of numpy arrays (all copies):
 ///   walls (N, 4) float64 x1 y1 x2 y2 [m], wall_scores (N,), wall_thickness_m (N,) (NaN = unknown),
@@ -22,11 +30,7 @@ py::dict detections_to_dict(const Detections& d) {
   py::array_t<std::int32_t> support(nw);
   for (py::ssize_t i = 0; i < nw; ++i) {
     const auto& w = d.walls[std::size_t(i)];
-    double* r = walls.mutable_data(i, 0);
-    r[0] = w.segment.p1.x();
-    r[1] = w.segment.p1.y();
-    r[2] = w.segment.p2.x();
-    r[3] = w.segment.p2.y();
+    put_segment(walls, i, w.segment);
     scores.mutable_at(i) = w.score;
     thick.mutable_at(i) = w.thickness_m;
     support.mutable_at(i) = w.support;
@@ -42,14 +46,7 @@ py::dict detections_to_dict(const Detections& d) {
   }
   const auto np = py::ssize_t(d.raw.pixel_segments.size());
   py::array_t<double> px({np, py::ssize_t(4)});
-  for (py::ssize_t i = 0; i < np; ++i) {
-    const auto& s = d.raw.pixel_segments[std::size_t(i)];
-    double* r = px.mutable_data(i, 0);
-    r[0] = s.p1.x();
-    r[1] = s.p1.y();
-    r[2] = s.p2.x();
-    r[3] = s.p2.y();
-  }
+  for (py::ssize_t i = 0; i < np; ++i) put_segment(px, i, d.raw.pixel_segments[std::size_t(i)]);
   py::array_t<std::int32_t> labels(py::ssize_t(d.raw.point_labels.size()));
   std::copy(d.raw.point_labels.begin(), d.raw.point_labels.end(), labels.mutable_data());
   py::dict out;
@@ -64,6 +61,11 @@ py::dict detections_to_dict(const Detections& d) {
   out["crop"] = py::make_tuple(d.raw.crop.x, d.raw.crop.y, d.raw.crop.width, d.raw.crop.height);
   return out;
 }
+}  // namespace bevstruct::py_detail
+
+namespace {
+
+using py_detail::detections_to_dict;
 
 /// Builds a Frame from optional numpy inputs and runs `det` with the GIL released.
 template <class D>
@@ -145,11 +147,7 @@ void define_detect(py::module_& m) {
         py::array_t<std::int32_t> members(n);
         for (py::ssize_t i = 0; i < n; ++i) {
           const auto& w = out[std::size_t(i)];
-          double* r = walls.mutable_data(i, 0);
-          r[0] = w.segment.p1.x();
-          r[1] = w.segment.p1.y();
-          r[2] = w.segment.p2.x();
-          r[3] = w.segment.p2.y();
+          py_detail::put_segment(walls, i, w.segment);
           thick.mutable_at(i) = w.thickness_m;
           members.mutable_at(i) = w.members;
         }

@@ -67,6 +67,16 @@ inline py::array_t<Scalar> to_array(const std::vector<Eigen::Matrix<Scalar, D, 1
   return out;
 }
 
+}  // namespace bevstruct::py_detail
+namespace bevstruct {
+struct Detections;
+}
+namespace bevstruct::py_detail {
+/// Detections → dict of new numpy arrays (defined in bind_detect.cpp; keys
+/// walls, wall_scores, wall_thickness_m, wall_support, columns, column_scores,
+/// pixel_segments, point_labels, crop).
+py::dict detections_to_dict(const Detections& d);
+
 /// Copies a CV_8UC1 image into a new (H, W) uint8 array (defined in bind_bev.cpp).
 py::array_t<std::uint8_t> mat_to_array(const cv::Mat& img);
 /// Wraps a (H, W) uint8 array as a CV_8UC1 Mat: zero copy when C-contiguous,

@@ -10,6 +10,7 @@ void define_cloud(py::module_& m);
 void define_bev(py::module_& m);
 void define_detect(py::module_& m);
 void define_eval(py::module_& m);
+void define_pipeline(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "bevstruct C++ core: LiDAR → BEV → structural map (private; use the bevstruct package).";
@@ -19,4 +20,5 @@ PYBIND11_MODULE(_core, m) {
   define_bev(m);
   define_detect(m);
   define_eval(m);
+  define_pipeline(m);
 }

@@ -145,6 +145,10 @@ struct SegmentMetric {
 /// segment in every cell its box touches; a query visits the cells of its own
 /// box, drops duplicates with a stamp, tests box overlap, then runs the exact
 /// SegmentMetric::within — so the neighbour sets equal brute force's.
+/// Orientation: the grid has one layer per orientation bin of width
+/// w = π/nb ≥ θmax (nb ≤ 64); a neighbour has Δθ ≤ θmax ≤ w, so it sits in
+/// the query's bin or one of the two cyclically adjacent ones, and only those
+/// three layers are visited (nb < 4 uses a single layer).
 template <class T>
 struct SegmentGridQuery {
   /// Builds the grid for eps and the metric's τ's.
@@ -178,14 +182,22 @@ struct SegmentGridQuery {
     // long boxes would put more than ~8 entries per segment into the grid.
     std::nth_element(ext.begin(), ext.begin() + n / 2, ext.end());
     double cell = std::max(ext[n / 2], 1e-6);
+    // Orientation bins: w = π/nb ≥ θmax with a relative margin for rounding.
+    const double nb_real = std::floor(kPi<double> / (theta_max * (1 + 1e-4)));
+    bins_ = nb_real >= 4 ? int(std::min(nb_real, 64.0)) : 1;
+    const double bin_w = kPi<double> / bins_;
+    bin_.resize(n);
+    for (std::size_t i = 0; i < n; ++i)
+      bin_[i] = std::min(bins_ - 1, std::max(0, int(double(segs[i].theta_rad) / bin_w)));
     for (int iter = 0; iter < 60; ++iter) {
-      grid_.reset(x0, y0, x1, y1, cell);
+      grid_.reset(x0, y0, x1, y1, cell, bins_);
       std::int64_t total = 0;
       for (const Box& b : boxes_) total += grid_.box_cells(b.x0, b.y0, b.x1, b.y1);
       if (total <= std::int64_t(8 * n + 1024)) break;
       cell *= 1.5;
     }
-    for (std::size_t i = 0; i < n; ++i) grid_.insert_box(std::uint32_t(i), boxes_[i].x0, boxes_[i].y0, boxes_[i].x1, boxes_[i].y1);
+    for (std::size_t i = 0; i < n; ++i)
+      grid_.insert_box(std::uint32_t(i), boxes_[i].x0, boxes_[i].y0, boxes_[i].x1, boxes_[i].y1, bin_[i]);
     grid_.finalize();
     query_id_ = 0;
   }
@@ -200,15 +212,19 @@ struct SegmentGridQuery {
     const Box& q = boxes_[i];
     const std::int64_t a0 = grid_.cx(q.x0), a1 = grid_.cx(q.x1), b0 = grid_.cy(q.y0), b1 = grid_.cy(q.y1);
     const auto& ids = grid_.ids();
-    for (std::int64_t a = a0; a <= a1; ++a) {
-      const auto r = grid_.column_range(a, b0, b1);
-      for (std::uint32_t kk = r.begin; kk < r.end; ++kk) {
-        const std::uint32_t j = ids[kk];
-        if (stamp_[j] == query_id_) continue;
-        stamp_[j] = query_id_;
-        const Box& c = boxes_[j];
-        if (c.x0 > q.x1 || c.x1 < q.x0 || c.y0 > q.y1 || c.y1 < q.y0) continue;
-        if (metric.within(segs[i], segs[j], eps)) out.push_back(j);
+    const int nl = bins_ == 1 ? 1 : 3;
+    for (int l = 0; l < nl; ++l) {
+      const int layer = bins_ == 1 ? 0 : (bin_[i] + bins_ - 1 + l) % bins_;
+      for (std::int64_t a = a0; a <= a1; ++a) {
+        const auto r = grid_.column_range(a, b0, b1, layer);
+        for (std::uint32_t kk = r.begin; kk < r.end; ++kk) {
+          const std::uint32_t j = ids[kk];
+          if (stamp_[j] == query_id_) continue;
+          stamp_[j] = query_id_;
+          const Box& c = boxes_[j];
+          if (c.x0 > q.x1 || c.x1 < q.x0 || c.y0 > q.y1 || c.y1 < q.y0) continue;
+          if (metric.within(segs[i], segs[j], eps)) out.push_back(j);
+        }
       }
     }
   }
@@ -220,6 +236,8 @@ struct SegmentGridQuery {
   std::vector<Box> boxes_;
   std::vector<double> scratch_;
   std::vector<std::uint32_t> stamp_;
+  std::vector<int> bin_;
+  int bins_ = 1;
   std::uint32_t query_id_ = 0;
   detail::CellIndex grid_;
 };

@@ -43,6 +43,7 @@
 ///  canonicalisation flipped the normal (δρ → −δρ).
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -92,6 +93,16 @@ struct LocalFusionConfig {
   SegmentMetric<double> metric() const { return SegmentMetric<double>{tau_d_m, tau_theta_rad, tau_o_m}; }
 };
 
+/// Wall-clock time of each step of the last LocalFusion::run() [ms].
+struct LocalFusionTimings {
+  double cluster_ms = 0;  ///< τ_len filter, segment preparation and DBSCAN
+  double fuse_ms = 0;     ///< fused line, support and covariance of every cluster
+  double columns_ms = 0;  ///< column merge
+  double corners_ms = 0;  ///< corner search
+  /// Sum of the steps [ms].
+  double total_ms() const { return cluster_ms + fuse_ms + columns_ms + corners_ms; }
+};
+
 /// The local-fusion stage. A value type; all buffers are members and reused.
 class LocalFusion {
  public:
@@ -123,10 +134,24 @@ class LocalFusion {
     out.columns.clear();
     out.corners.clear();
     check_input(det);
+    using clock = std::chrono::steady_clock;
+    const auto ms = [](clock::time_point a, clock::time_point b) {
+      return std::chrono::duration<double, std::milli>(b - a).count();
+    };
+    const auto t0 = clock::now();
+    cluster_walls(det, out);
+    const auto t1 = clock::now();
     fuse_walls(det, out);
+    const auto t2 = clock::now();
     fuse_columns(det, out);
+    const auto t3 = clock::now();
     find_corners(out);
+    const auto t4 = clock::now();
+    timings_ = {ms(t0, t1), ms(t1, t2), ms(t2, t3), ms(t3, t4)};
   }
+
+  /// Per-step timings of the last run().
+  const LocalFusionTimings& timings() const { return timings_; }
 
  private:
   DbscanConfig dbscan_config() const {
@@ -153,7 +178,7 @@ class LocalFusion {
     }
   }
 
-  void fuse_walls(const Detections& det, LocalFusionResult& out) {
+  void cluster_walls(const Detections& det, LocalFusionResult& out) {
     const std::size_t n = det.walls.size();
     out.labels.assign(n, kNoise);
     kept_.clear();
@@ -171,6 +196,9 @@ class LocalFusion {
       case SegmentQuery::brute_force: brute_db_.run(segs, db_); break;
       case SegmentQuery::precomputed: pre_db_.run(segs, db_); break;
     }
+  }
+
+  void fuse_walls(const Detections& det, LocalFusionResult& out) {
     const int nc = db_.num_clusters;
     // Members grouped by cluster (counting sort keeps input order inside each).
     start_.assign(std::size_t(nc) + 1, 0);
@@ -332,12 +360,17 @@ class LocalFusion {
     // so those endpoints are within 2·corner_distance_m of each other: a grid
     // over the endpoints finds every candidate pair without O(W²) work.
     const double r = 2 * cfg_.corner_distance_m * (1 + 1e-9);
+    // Angle test on precomputed directions: Δθ ≥ θmin ⇔ |t_a × t_b| ≥ sin θmin
+    // (both in [0, π/2]), which saves the trig of line_angle_diff per pair.
+    const double min_sin = std::sin(cfg_.corner_min_angle_rad);
     ends_.resize(2 * nw);
+    dirs_.resize(nw);
     double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
     for (std::size_t w = 0; w < nw; ++w) {
       const Segment2d s = out.walls[w].segment();
       ends_[2 * w] = s.p1;
       ends_[2 * w + 1] = s.p2;
+      dirs_[w] = out.walls[w].line.direction();
     }
     for (const auto& p : ends_) {
       x0 = std::min(x0, p.x());
@@ -348,35 +381,41 @@ class LocalFusion {
     corner_grid_.reset(x0, y0, x1, y1, r);
     for (std::size_t e = 0; e < ends_.size(); ++e) corner_grid_.insert_point(std::uint32_t(e), ends_[e].x(), ends_[e].y());
     corner_grid_.finalize();
-    pairs_.clear();
     const auto& ids = corner_grid_.ids();
+    const double r2 = r * r, cd2 = cfg_.corner_distance_m * cfg_.corner_distance_m;
+    const auto close = [&](std::size_t e, std::size_t f) { return (ends_[e] - ends_[f]).squaredNorm() <= r2; };
     for (std::size_t e = 0; e < ends_.size(); ++e) {
       const Vec2d& p = ends_[e];
-      const std::uint32_t a = std::uint32_t(e / 2);
+      const std::size_t a = e / 2;
       const std::int64_t c0 = corner_grid_.cx(p.x() - r), c1 = corner_grid_.cx(p.x() + r);
       const std::int64_t r0 = corner_grid_.cy(p.y() - r), r1 = corner_grid_.cy(p.y() + r);
       for (std::int64_t cx = c0; cx <= c1; ++cx) {
         const auto range = corner_grid_.column_range(cx, r0, r1);
         for (std::uint32_t k = range.begin; k < range.end; ++k) {
-          const std::uint32_t b = ids[k] / 2;
-          if (b > a && (ends_[ids[k]] - p).norm() <= r) pairs_.emplace_back(a, b);
+          const std::size_t f = ids[k], b = f / 2;
+          if (b <= a || !close(e, f)) continue;
+          // Each pair (a, b) once: only from its first close endpoint combination.
+          if (e == 2 * a + 1 && (close(2 * a, 2 * b) || close(2 * a, 2 * b + 1))) continue;
+          if (f == 2 * b + 1 && close(e, 2 * b)) continue;
+          const double cross = dirs_[a].x() * dirs_[b].y() - dirs_[a].y() * dirs_[b].x();
+          if (std::abs(cross) < min_sin || std::abs(cross) == 0.0) continue;
+          // Intersection n_a·x = ρ_a, n_b·x = ρ_b, as intersect_lines() but
+          // with the normals n = (t.y, −t.x) of the cached canonical directions.
+          const Vec2d na(dirs_[a].y(), -dirs_[a].x()), nb(dirs_[b].y(), -dirs_[b].x());
+          const double det = na.x() * nb.y() - na.y() * nb.x();
+          const double ra = out.walls[a].line.rho, rb = out.walls[b].line.rho;
+          const Vec2d x((ra * nb.y() - rb * na.y()) / det, (rb * na.x() - ra * nb.x()) / det);
+          const double da2 = std::min((x - ends_[2 * a]).squaredNorm(), (x - ends_[2 * a + 1]).squaredNorm());
+          const double db2 = std::min((x - ends_[2 * b]).squaredNorm(), (x - ends_[2 * b + 1]).squaredNorm());
+          if (da2 <= cd2 && db2 <= cd2)
+            out.corners.push_back(LocalCorner{int(a), int(b), x});
         }
       }
     }
-    std::sort(pairs_.begin(), pairs_.end());
-    pairs_.erase(std::unique(pairs_.begin(), pairs_.end()), pairs_.end());
-    for (const auto& [a, b] : pairs_) {
-      const auto& la = out.walls[a].line;
-      const auto& lb = out.walls[b].line;
-      if (line_angle_diff(la.alpha, lb.alpha) < cfg_.corner_min_angle_rad) continue;
-      Vec2d x;
-      if (!intersect_lines(la, lb, x)) continue;
-      const Segment2d sa = la.to_segment(), sb = lb.to_segment();
-      const double da = std::min((x - sa.p1).norm(), (x - sa.p2).norm());
-      const double db = std::min((x - sb.p1).norm(), (x - sb.p2).norm());
-      if (da <= cfg_.corner_distance_m && db <= cfg_.corner_distance_m)
-        out.corners.push_back(LocalCorner{int(a), int(b), x});
-    }
+    // Deterministic order, independent of the grid: by (wall_a, wall_b).
+    std::sort(out.corners.begin(), out.corners.end(), [](const LocalCorner& u, const LocalCorner& v) {
+      return u.wall_a != v.wall_a ? u.wall_a < v.wall_a : u.wall_b < v.wall_b;
+    });
   }
 
   LocalFusionConfig cfg_;
@@ -384,12 +423,12 @@ class LocalFusion {
   Dbscan<PreparedSegment<double>, SegmentMetric<double>, BruteForceQuery> brute_db_;
   Dbscan<PreparedSegment<double>, SegmentMetric<double>, PrecomputedQuery> pre_db_;
   DbscanResult db_, col_db_;
+  LocalFusionTimings timings_;
   std::vector<std::uint32_t> kept_, start_, fill_, members_;
   std::vector<PreparedSegment<double>> prep_;
   std::vector<double> buf_h_, buf_a_;
-  std::vector<Vec2d> centres_, ends_;
+  std::vector<Vec2d> centres_, ends_, dirs_;
   detail::CellIndex corner_grid_;
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> pairs_;
 };
 
 }  // namespace bevstruct

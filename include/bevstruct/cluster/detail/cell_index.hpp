@@ -3,8 +3,11 @@
 /// policies. Cells are squares of side `cell_m`; an id may sit in several
 /// cells (segments cover the cells of their inflated bounding box).
 ///
-/// Layout: entries are sorted by the row-major key k = cx·ny + cy, so the
-/// cells cy0..cy1 of one column cx form one contiguous range. When the key
+/// An optional number of layers stacks several such grids over the same box
+/// (the segment index keeps one layer per orientation bin).
+///
+/// Layout: entries are sorted by the key k = (layer·nx + cx)·ny + cy, so the
+/// cells cy0..cy1 of one column cx of one layer form one contiguous range. When the key
 /// range is small (≤ 4·entries + 1024) the sort is a counting sort and a
 /// dense `start_` table answers a range in O(1); otherwise the keys are sorted
 /// with std::sort and a range is two binary searches. Either way one far
@@ -29,12 +32,14 @@ class CellIndex {
   };
 
   /// Starts a build over the box [x0, x1] × [y0, y1] [m] with square cells of
-  /// side `cell_m` (> 0). Enlarges the cell when the box would need more than
-  /// 2^30 cells per axis, so keys never overflow.
-  void reset(double x0, double y0, double x1, double y1, double cell_m) {
+  /// side `cell_m` (> 0) and `layers` (1..64) layers. Enlarges the cell when
+  /// the box would need more than 2^26 cells per axis, so keys never overflow.
+  void reset(double x0, double y0, double x1, double y1, double cell_m, int layers = 1) {
     BEVSTRUCT_ASSERT(cell_m > 0.0 && std::isfinite(cell_m));
+    BEVSTRUCT_ASSERT(layers >= 1 && layers <= 64);
     const double span = std::max({x1 - x0, y1 - y0, 0.0});
-    cell_m_ = std::max(cell_m, span / double(1 << 30));
+    cell_m_ = std::max(cell_m, span / double(1 << 26));
+    layers_ = layers;
     x0_ = x0;
     y0_ = y0;
     nx_ = std::int64_t(std::floor(std::max(x1 - x0, 0.0) / cell_m_)) + 1;
@@ -49,14 +54,16 @@ class CellIndex {
   /// Cell side [m] actually used.
   double cell_m() const { return cell_m_; }
 
-  /// Adds `id` to every cell that the box [x0, x1] × [y0, y1] touches.
-  void insert_box(std::uint32_t id, double x0, double y0, double x1, double y1) {
+  /// Adds `id` to every cell of `layer` that the box [x0, x1] × [y0, y1] touches.
+  void insert_box(std::uint32_t id, double x0, double y0, double x1, double y1, int layer = 0) {
     const std::int64_t a0 = cx(x0), a1 = cx(x1), b0 = cy(y0), b1 = cy(y1);
     for (std::int64_t a = a0; a <= a1; ++a)
-      for (std::int64_t b = b0; b <= b1; ++b) entries_.emplace_back(a * ny_ + b, id);
+      for (std::int64_t b = b0; b <= b1; ++b) entries_.emplace_back(key(layer, a, b), id);
   }
   /// Adds `id` to the one cell of point (x, y).
-  void insert_point(std::uint32_t id, double x, double y) { entries_.emplace_back(cx(x) * ny_ + cy(y), id); }
+  void insert_point(std::uint32_t id, double x, double y, int layer = 0) {
+    entries_.emplace_back(key(layer, cx(x), cy(y)), id);
+  }
 
   /// Number of cells the box would touch (to size the grid before inserting).
   std::int64_t box_cells(double x0, double y0, double x1, double y1) const {
@@ -68,7 +75,7 @@ class CellIndex {
     const std::size_t m = entries_.size();
     BEVSTRUCT_CHECK(m < std::numeric_limits<std::uint32_t>::max(), "grid index: too many entries (" << m << ")");
     ids_.resize(m);
-    const std::int64_t ncells = nx_ * ny_;
+    const std::int64_t ncells = nx_ * ny_ * layers_;
     dense_ = ncells <= std::int64_t(4 * m + 1024);
     if (dense_) {
       start_.assign(std::size_t(ncells) + 1, 0);
@@ -88,9 +95,9 @@ class CellIndex {
     }
   }
 
-  /// The ids in cells (a, b0..b1) of column a (clamped), as a range of ids().
-  Range column_range(std::int64_t a, std::int64_t b0, std::int64_t b1) const {
-    const std::int64_t k0 = a * ny_ + b0, k1 = a * ny_ + b1;
+  /// The ids in cells (a, b0..b1) of column a of `layer`, as a range of ids().
+  Range column_range(std::int64_t a, std::int64_t b0, std::int64_t b1, int layer = 0) const {
+    const std::int64_t k0 = key(layer, a, b0), k1 = key(layer, a, b1);
     if (dense_) return {start_[std::size_t(k0)], start_[std::size_t(k1) + 1]};
     const auto lo = std::lower_bound(keys_.begin(), keys_.end(), k0);
     const auto hi = std::upper_bound(lo, keys_.end(), k1);
@@ -100,6 +107,7 @@ class CellIndex {
   const std::vector<std::uint32_t>& ids() const { return ids_; }
 
  private:
+  std::int64_t key(int layer, std::int64_t a, std::int64_t b) const { return (layer * nx_ + a) * ny_ + b; }
   static std::int64_t clamp_i(double v, std::int64_t n) {
     if (!(v >= 0.0)) return 0;  // also NaN
     if (v >= double(n - 1)) return n - 1;
@@ -107,7 +115,7 @@ class CellIndex {
   }
 
   double x0_ = 0, y0_ = 0, cell_m_ = 1;
-  std::int64_t nx_ = 1, ny_ = 1;
+  std::int64_t nx_ = 1, ny_ = 1, layers_ = 1;
   bool dense_ = true;
   std::vector<std::pair<std::int64_t, std::uint32_t>> entries_;
   std::vector<std::int64_t> keys_;

@@ -1,0 +1,200 @@
+// The composed pipeline. process() releases the GIL while the C++ stages run,
+// so pipelines in different Python threads run in parallel.
+#include <pybind11/eigen.h>
+
+#include "bevstruct/detect/detect.hpp"
+#include "bevstruct/io/map_json.hpp"
+#include "bevstruct/pipeline/pipeline.hpp"
+#include "common.hpp"
+
+namespace py = pybind11;
+using namespace bevstruct;
+
+namespace {
+
+// A pose from Python: None, SE2, (x, y, yaw), a 4×4 or 3×4 homogeneous matrix.
+struct PyPose {
+  bool given = false;
+  bool se3 = false;
+  SE2d planar;
+  Mat4<double> M = Mat4<double>::Identity();
+};
+
+PyPose parse_pose(py::handle pose) {
+  PyPose p;
+  if (pose.is_none()) return p;
+  p.given = true;
+  if (py::isinstance<SE2d>(pose)) {
+    p.planar = pose.cast<SE2d>();
+    return p;
+  }
+  py::array arr = py::array::ensure(pose);
+  if (!arr || arr.dtype().kind() == 'O')
+    throw py::type_error("pose: expected None, SE2, (x, y, yaw) or a 4x4 / 3x4 matrix");
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(arr);
+  if (!a) throw py::error_already_set();
+  if (a.ndim() == 1 && a.shape(0) == 3) {
+    p.planar = SE2d(a.at(0), a.at(1), a.at(2));  // SE2 checks finiteness
+    return p;
+  }
+  if (a.ndim() == 2 && (a.shape(0) == 4 || a.shape(0) == 3) && a.shape(1) == 4) {
+    p.se3 = true;
+    for (py::ssize_t r = 0; r < a.shape(0); ++r)
+      for (int c = 0; c < 4; ++c) p.M(r, c) = a.at(r, c);
+    return p;
+  }
+  std::string shape = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) shape += std::to_string(a.shape(i)) + (i + 1 < a.ndim() ? ", " : "");
+  throw py::value_error("pose: expected shape (3,), (4, 4) or (3, 4), got " + shape + ")");
+}
+
+py::array_t<double> local_walls_array(const LocalFusionResult& r) {
+  py::array_t<double> out({py::ssize_t(r.walls.size()), py::ssize_t(4)});
+  for (std::size_t i = 0; i < r.walls.size(); ++i) {
+    const Segment2d s = r.walls[i].segment();
+    double* o = out.mutable_data(py::ssize_t(i), 0);
+    o[0] = s.p1.x();
+    o[1] = s.p1.y();
+    o[2] = s.p2.x();
+    o[3] = s.p2.y();
+  }
+  return out;
+}
+
+py::array_t<double> local_columns_array(const LocalFusionResult& r) {
+  py::array_t<double> out({py::ssize_t(r.columns.size()), py::ssize_t(3)});
+  for (std::size_t i = 0; i < r.columns.size(); ++i) {
+    double* o = out.mutable_data(py::ssize_t(i), 0);
+    o[0] = r.columns[i].center_m.x();
+    o[1] = r.columns[i].center_m.y();
+    o[2] = r.columns[i].radius_m;
+  }
+  return out;
+}
+
+py::dict timings_dict(const StageTimings& t) {
+  py::dict d;
+  d["flatten"] = t.flatten_ms;
+  d["bev"] = t.bev_ms;
+  d["detect"] = t.detect_ms;
+  d["local_fusion"] = t.local_fusion_ms;
+  d["global_fusion"] = t.global_fusion_ms;
+  d["total"] = t.total_ms();
+  return d;
+}
+
+}  // namespace
+
+void define_pipeline(py::module_& m) {
+  py::enum_<DetectorKind>(m, "DetectorKind", "Which detector the pipeline runs.")
+      .value("HOUGH", DetectorKind::kHough)
+      .value("LSD", DetectorKind::kLsd)
+      .value("RANSAC", DetectorKind::kRansac)
+      .value("YOLO", DetectorKind::kYolo);
+
+  py::class_<PipelineConfig>(m, "PipelineConfig", "Every parameter of every stage (metres, radians).")
+      .def(py::init<>())
+      .def_readwrite("flatten", &PipelineConfig::flatten)
+      .def_readwrite("bev", &PipelineConfig::bev)
+      .def_property(
+          "detector", [](const PipelineConfig& c) { return std::string(to_string(c.detector)); },
+          [](PipelineConfig& c, py::object v) {
+            if (py::isinstance<DetectorKind>(v))
+              c.detector = v.cast<DetectorKind>();
+            else if (py::isinstance<py::str>(v))
+              c.detector = detector_kind_from_string(v.cast<std::string>());
+            else
+              throw py::type_error("detector: expected 'hough', 'lsd', 'ransac', 'yolo' or a DetectorKind");
+          },
+          "'hough' | 'lsd' | 'ransac' | 'yolo' (a DetectorKind is accepted too)")
+      .def_readwrite("hough", &PipelineConfig::hough)
+      .def_readwrite("lsd", &PipelineConfig::lsd)
+      .def_readwrite("ransac", &PipelineConfig::ransac)
+      .def_readwrite("local", &PipelineConfig::local)
+      .def_readwrite("global_", &PipelineConfig::global, "GlobalMapConfig (named global_ in Python)")
+      .def_readwrite("level_with_pose", &PipelineConfig::level_with_pose)
+      .def("validate", &PipelineConfig::validate);
+
+  py::class_<StageTimings>(m, "StageTimings", "Per-stage wall-clock time of one frame [ms].")
+      .def_readonly("flatten_ms", &StageTimings::flatten_ms)
+      .def_readonly("bev_ms", &StageTimings::bev_ms)
+      .def_readonly("detect_ms", &StageTimings::detect_ms)
+      .def_readonly("local_fusion_ms", &StageTimings::local_fusion_ms)
+      .def_readonly("global_fusion_ms", &StageTimings::global_fusion_ms)
+      .def_property_readonly("total_ms", &StageTimings::total_ms)
+      .def("as_dict", &timings_dict);
+
+  py::class_<FrameResult>(m, "FrameResult", "What one Pipeline.process call produced (arrays are copies).")
+      .def_readonly("frame_index", &FrameResult::frame_index)
+      .def_readonly("points_in", &FrameResult::points_in)
+      .def_readonly("points_2d", &FrameResult::points_2d)
+      .def_readonly("T_map_sensor", &FrameResult::T_map_sensor)
+      .def_readonly("timings", &FrameResult::timings)
+      .def_property_readonly("timings_ms", [](const FrameResult& r) { return timings_dict(r.timings); },
+                             "dict stage -> ms (flatten, bev, detect, local_fusion, global_fusion, total)")
+      .def_property_readonly("walls", [](const FrameResult& r) { return local_walls_array(r.local); },
+                             "(N, 4) fused walls of this frame, sensor frame [m]")
+      .def_property_readonly("columns", [](const FrameResult& r) { return local_columns_array(r.local); },
+                             "(M, 3) fused columns (cx, cy, r), sensor frame [m]")
+      .def_property_readonly("detections", [](const FrameResult& r) { return py_detail::detections_to_dict(r.detections); },
+                             "raw detector output (dict of arrays, sensor frame)")
+      .def_readonly("local", &FrameResult::local, "LocalFusionResult of this frame");
+
+  py::class_<Pipeline>(m, "Pipeline",
+                       "flatten -> BEV -> detect -> local fusion -> global fusion. Not thread-safe: one per thread.")
+      .def(py::init<const PipelineConfig&>(), py::arg("config") = PipelineConfig{})
+      .def_property_readonly("config", &Pipeline::config)
+      .def_property_readonly("detector_name", &Pipeline::detector_name)
+      .def_property_readonly("frames", &Pipeline::frames)
+      .def(
+          "process",
+          [](Pipeline& p, py::handle points, py::handle pose) -> const FrameResult& {
+            const PyPose pp = parse_pose(pose);
+            auto a = py_detail::float_matrix<float>(points, "points", 2, 64);
+            const py::ssize_t cols = a.shape(1);
+            if (cols == 2) {
+              py::gil_scoped_release nogil;
+              return p.process_2d(py_detail::as_points<float, 2>(a), pp.planar);
+            }
+            std::vector<Vec3f> xyz;
+            std::span<const Vec3f> pts;
+            if (cols == 3) {
+              pts = py_detail::as_points<float, 3>(a);  // zero copy
+            } else {
+              xyz.resize(std::size_t(a.shape(0)));  // (N, 4+): one copy of x, y, z
+              const float* s = a.data();
+              for (py::ssize_t i = 0; i < a.shape(0); ++i) xyz[std::size_t(i)] = Vec3f(s[i * cols], s[i * cols + 1], s[i * cols + 2]);
+              pts = std::span<const Vec3f>(xyz);
+            }
+            py::gil_scoped_release nogil;
+            if (pp.se3) return p.process(pts, &pp.M);
+            if (pp.given) return p.process(pts, pp.planar);
+            return p.process(pts);
+          },
+          py::arg("points"), py::arg("pose") = py::none(), py::return_value_policy::copy,
+          "points: (N, 2) 2D scan, or (N, 3+) x y z [...] in the sensor frame (float32 (N, 2)/(N, 3) read in "
+          "place; float64 / strided / wider arrays copied once). pose: None (static sensor), SE2, (x, y, yaw) or "
+          "a 4x4 / 3x4 T_map_sensor (SE(3): roll and pitch level the cloud). Returns a FrameResult (a copy).")
+      .def("map", py::overload_cast<bool>(&Pipeline::map, py::const_), py::arg("include_candidates") = false,
+           "The StructuralMap so far (confirmed elements unless include_candidates).")
+      .def(
+          "map_json", [](const Pipeline& p, bool cand, int indent) { return map_to_json_string(p.map(cand), indent); },
+          py::arg("include_candidates") = false, py::arg("indent") = 1, "map.json text (CONTRACTS.md schema).")
+      .def(
+          "save_map",
+          [](const Pipeline& p, const std::string& json_path, const std::string& svg_path, const std::string& png_path,
+             bool cand) {
+            const StructuralMap m = p.map(cand);
+            if (!json_path.empty()) write_map_json(m, json_path);
+            if (!svg_path.empty()) save_map_svg(m, svg_path);
+            if (!png_path.empty()) save_map_png(m, png_path);
+          },
+          py::arg("json_path") = "", py::arg("svg_path") = "", py::arg("png_path") = "",
+          py::arg("include_candidates") = false, "Write map.json / map.svg / map.png (empty path = skip).")
+      .def_property_readonly("bev", [](const Pipeline& p) { return py_detail::mat_to_array(p.bev()); },
+                             "last BEV image, (H, W) uint8 copy")
+      .def_property_readonly("points_2d", [](const Pipeline& p) { return py_detail::to_array<float, 2>(p.points_2d()); },
+                             "last flattened points, (N, 2) float32 copy, sensor frame")
+      .def_property_readonly("last", &Pipeline::last, py::return_value_policy::copy)
+      .def("reset", &Pipeline::reset, "Forget the map and the frame counter.");
+}
