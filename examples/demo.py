@@ -1,0 +1,80 @@
+"""The demo: simulate the garage scenario, map it, score the map.
+
+    python examples/demo.py [--out results/demo] [--scenario garage] [--detector hough]
+
+Writes OUT/sequence/ (a KITTI-style simulated recording with gt.json) and the
+results folder OUT/ (map.json, map.svg, map.png, map_points.png, bev.png,
+timings.csv, config.yaml, metrics.json). Everything is seeded: the same
+command gives the same map.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import bevstruct as bs
+from bevstruct import _core
+from bevstruct.config import default_config, save_config  # noqa: F401
+from bevstruct.runner import run_dataset, summary_metrics
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="results/demo")
+    ap.add_argument("--scenario", default="garage", choices=["garage", "corridor", "laboratory", "hallway"])
+    ap.add_argument("--detector", default="hough", choices=["hough", "lsd", "ransac", "yolo"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--frames", type=int, default=None, help="frames to simulate (default: the scenario's)")
+    args = ap.parse_args(argv)
+
+    out = Path(args.out)
+    seq = out / "sequence"
+    print(f"bevstruct {bs.__version__}: simulating '{args.scenario}' (seed {args.seed}) -> {seq}")
+    kw = {"seed": args.seed}
+    if args.frames:
+        kw["frames"] = args.frames
+    bs.simulate(args.scenario, seq, **kw)
+
+    cfg = default_config()
+    cfg.detector = args.detector
+    ds = bs.open_dataset(seq)
+    print(f"mapping {len(ds)} frames with the {args.detector} detector -> {out}")
+    res = run_dataset(ds, cfg, out, progress=sys.stderr.isatty())
+
+    # A picture of one BEV image, the input of the image detectors.
+    pipe = _core.Pipeline(cfg.to_core())
+    frame = ds[len(ds) // 2]
+    pipe.process(frame.points, frame.pose)
+    bev = pipe.bev
+    rows, cols = np.nonzero(bev)
+    if len(rows):
+        pad = 20
+        r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad, bev.shape[0])
+        c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad, bev.shape[1])
+        bev = bev[r0:r1, c0:c1]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.imsave(out / "bev.png", 255 - bev, cmap="gray")
+
+    walls = res.map.get("walls", [])
+    print(f"map: {len(walls)} walls, {len(res.map.get('columns', []))} columns, "
+          f"{len(res.map.get('rooms', []) or [])} rooms")
+    summ = res.stage_summary()
+    print("per-stage median latency [ms]: " + ", ".join(f"{k} {v['median']:.2f}" for k, v in summ.items()))
+    if res.metrics is not None:
+        print("vs ground truth: " + ", ".join(f"{k}={v:.3f}" for k, v in summary_metrics(res.metrics).items()))
+    print(f"results: {out.resolve()}")
+    (out / "demo.json").write_text(json.dumps({"scenario": args.scenario, "detector": args.detector,
+                                               "seed": args.seed, "frames": res.frames}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
