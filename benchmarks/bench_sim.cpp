@@ -6,6 +6,7 @@
 #include <random>
 
 #include "bench_common.hpp"
+#include "bevstruct/sim/bev_samples.hpp"
 #include "bevstruct/sim/lidar.hpp"
 #include "bevstruct/sim/scenarios.hpp"
 
@@ -105,5 +106,19 @@ int main() {
   std::printf("simulate_scenario_to_disk(hallway, os2-64): %zu frames, %zu points in %.2f s (%.1f frames/s)\n",
               sum.frames, sum.points, s, sum.frames / s);
   std::filesystem::remove_all(dir);
+
+  // YOLO training data: render + PNG + labels, 320 px, default randomisation.
+  for (int threads : {1, 2}) {
+    const auto ydir = std::filesystem::temp_directory_path() / "bevstruct_bench_yolo";
+    YoloDatasetConfig ycfg;
+    const int n = 240;
+    const auto y0 = std::chrono::steady_clock::now();
+    const std::size_t boxes = write_yolo_split(ydir, "train", 0, n, ycfg, {}, threads);
+    const double ys = std::chrono::duration<double>(std::chrono::steady_clock::now() - y0).count();
+    std::printf("write_yolo_split 320 px, %d thread(s): %d images (%zu boxes) in %.2f s = %.1f images/s "
+                "(10,000 images ~ %.1f min)\n",
+                threads, n, boxes, ys, n / ys, 10000.0 / (n / ys) / 60.0);
+    std::filesystem::remove_all(ydir);
+  }
   return 0;
 }

@@ -8,6 +8,7 @@ namespace py = pybind11;
 void define_geometry(py::module_& m);
 void define_cloud(py::module_& m);
 void define_bev(py::module_& m);
+void define_sim(py::module_& m);
 void define_detect(py::module_& m);
 void define_eval(py::module_& m);
 void define_pipeline(py::module_& m);
@@ -18,6 +19,7 @@ PYBIND11_MODULE(_core, m) {
   define_geometry(m);
   define_cloud(m);
   define_bev(m);
+  define_sim(m);
   define_detect(m);
   define_eval(m);
   define_pipeline(m);
