@@ -9,5 +9,8 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/python" -m pip install --no-build-isolation --no-index --no-deps -q .
 # A Jupyter kernel that runs this venv's Python (tests/python/test_notebooks.py executes notebooks/ with it).
-"$VENV/bin/python" -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (bevstruct)" >/dev/null
+# python3-ipykernel comes with the full dependency set only (the demo skips it).
+if "$VENV/bin/python" -c "import ipykernel" 2>/dev/null; then
+  "$VENV/bin/python" -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (bevstruct)" >/dev/null
+fi
 "$VENV/bin/python" -c "import bevstruct; print('[setup_venv] bevstruct', bevstruct.__version__, 'installed in $VENV')"
