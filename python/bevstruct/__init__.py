@@ -38,6 +38,8 @@ from ._core import (  # noqa: E402,F401  (detectors, issue 3)
 from .detect import Detections, detect, make_detector  # noqa: E402,F401
 from .config import default_config, load_config  # noqa: E402,F401  (config mirror, issue 9)
 from .datasets import Frame, open_dataset, register_loader  # noqa: E402,F401  (loaders, issue 9)
+from . import cluster  # noqa: E402,F401  (DBSCAN and local fusion, issue 4)
+from .cluster import DbscanResult, LocalFusion, LocalFusionConfig, SegmentMetric, dbscan  # noqa: E402,F401
 from .sim import read_kitti_sequence, simulate  # noqa: E402,F401  (simulator, issue 6)
 
 __version__: str = _core.__version__
@@ -82,4 +84,11 @@ __all__ = [
     # simulator (issue 6)
     "read_kitti_sequence",
     "simulate",
+    # DBSCAN and local fusion (issue 4)
+    "DbscanResult",
+    "LocalFusion",
+    "LocalFusionConfig",
+    "SegmentMetric",
+    "cluster",
+    "dbscan",
 ]
