@@ -2,6 +2,8 @@
 // thread, with the 2D grid and with brute-force ray casting (the alternative),
 // plus the four scenarios and the sequence writer.
 //   build/sim/benchmarks/bench_sim
+#include <time.h>
+
 #include <filesystem>
 #include <random>
 
@@ -52,6 +54,20 @@ Eigen::Matrix4d free_pose(const Scene& s, const FloorPlan& plan, std::uint64_t s
     if (s.clearance(p, 0.5) >= 0.5) return level_pose(p.x(), p.y(), 6.28 * U(rng), 0.7);
   }
 }
+// Median thread-CPU time of fn over reps runs [ms]: the cost of one thread,
+// independent of how many other processes share the cores.
+template <class F>
+bench::Stats cpu_time(F&& fn, int reps) {
+  std::vector<double> ms;
+  for (int i = 0; i < reps; ++i) {
+    timespec a{}, b{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    fn();
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    ms.push_back(double(b.tv_sec - a.tv_sec) * 1e3 + double(b.tv_nsec - a.tv_nsec) * 1e-6);
+  }
+  return bench::summarize(ms);
+}
 }  // namespace
 
 int main() {
@@ -71,13 +87,21 @@ int main() {
   std::size_t k = 0;
   const bench::Stats sg = bench::run([&] { grid.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 40, 4);
   bench::print("os2-128 (128x1024), 2D grid", sg);
-  std::printf("  -> %.1f frames/s\n", 1000.0 / sg.median_ms);
+  std::printf("  -> %.1f frames/s (wall clock)\n", 1000.0 / sg.median_ms);
+  k = 0;
+  const bench::Stats cg = cpu_time([&] { grid.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 40);
+  bench::print("os2-128, 2D grid, thread CPU time", cg);
+  std::printf("  -> %.1f frames/s of one thread's CPU\n", 1000.0 / cg.median_ms);
   grid.run(scene, poses[0], 0, 0, f);
   std::printf("  returns/frame ~ %zu\n", f.points.size());
   k = 0;
   const bench::Stats sb = bench::run([&] { brute.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 5, 1);
   bench::print("os2-128 (128x1024), brute force", sb);
-  std::printf("  -> %.2f frames/s; grid speed-up %.1fx\n", 1000.0 / sb.median_ms, sb.median_ms / sg.median_ms);
+  std::printf("  -> %.2f frames/s; grid speed-up %.1fx (wall clock)\n", 1000.0 / sb.median_ms, sb.median_ms / sg.median_ms);
+  k = 0;
+  const bench::Stats cb = cpu_time([&] { brute.run(scene, poses[k % poses.size()], 0.1 * k, k, f), ++k; }, 5);
+  bench::print("os2-128, brute force, thread CPU time", cb);
+  std::printf("  -> grid speed-up %.1fx (thread CPU time)\n", cb.median_ms / cg.median_ms);
 
   for (const char* name : {"os2-32", "os2-64", "laser-2d"}) {
     LidarSimulator s(LidarConfig::preset(name));
@@ -112,12 +136,17 @@ int main() {
     const auto ydir = std::filesystem::temp_directory_path() / "bevstruct_bench_yolo";
     YoloDatasetConfig ycfg;
     const int n = 240;
+    timespec c0{}, c1{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
     const auto y0 = std::chrono::steady_clock::now();
     const std::size_t boxes = write_yolo_split(ydir, "train", 0, n, ycfg, {}, threads);
     const double ys = std::chrono::duration<double>(std::chrono::steady_clock::now() - y0).count();
-    std::printf("write_yolo_split 320 px, %d thread(s): %d images (%zu boxes) in %.2f s = %.1f images/s "
-                "(10,000 images ~ %.1f min)\n",
-                threads, n, boxes, ys, n / ys, 10000.0 / (n / ys) / 60.0);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
+    const double cpu_s = double(c1.tv_sec - c0.tv_sec) + double(c1.tv_nsec - c0.tv_nsec) * 1e-9;
+    std::printf("write_yolo_split 320 px, %d thread(s): %d images (%zu boxes) in %.2f s wall = %.1f images/s "
+                "(10,000 ~ %.1f min); %.1f ms CPU per image (10,000 on 2 free cores ~ %.1f min)\n",
+                threads, n, boxes, ys, n / ys, 10000.0 / (n / ys) / 60.0, 1e3 * cpu_s / n,
+                10000.0 * cpu_s / n / 2 / 60.0);
     std::filesystem::remove_all(ydir);
   }
   return 0;

@@ -248,3 +248,21 @@ def test_r2v_plans_scale_from_doors_and_simulate(shared_data, tmp_path):
     if len(wp) == 2:
         out = sim.simulate_plan(plans[0], tmp_path / "r2v", waypoints=wp, frames=3, sensor="os2-32")
         assert len(sim.read_kitti_sequence(out)) == 3
+
+
+def test_real_ouster_beam_table_drives_the_simulator(shared_data, tmp_path):
+    meta = shared_data / "ouster" / "OS-1-128_v2.3.0_1024x10.json"
+    if not meta.exists():
+        pytest.skip("no Ouster metadata")
+    cfg = sim.lidar_config(str(meta))
+    assert cfg.model.rows == 128 and cfg.model.columns == 1024
+    sc = sim.make_scenario("laboratory", 0, 2)
+    f = sim.LidarSimulator(cfg).scan(sc.scene, sc.poses[0], 0.0, 0)
+    assert f["range_m"].shape == (128, 1024)
+    # The points are the flatten stage's unprojection of the simulated range image.
+    lut = bs.BeamLut(cfg.model)
+    pts = np.asarray(bs.unproject_range_image(lut, f["range_m"], 1.0))
+    assert len(pts) == len(f["points"])
+    assert np.abs(pts[:, :3] - f["points"][:, :3]).max() < 1e-3
+    out = sim.simulate("laboratory", tmp_path / "os1", frames=2, sensor=str(meta))
+    assert len(sim.read_kitti_sequence(out)) == 2

@@ -64,7 +64,7 @@ struct BevSampleConfig {
   double max_gap_m = 0.3;                 ///< a wall box splits at gaps longer than this [m]
   int min_wall_points = 6;                ///< returns a wall piece needs
   double min_wall_length_m = 0.3;         ///< shorter wall pieces are not labelled [m]
-  int min_column_points = 5;              ///< returns a column needs
+  int min_column_points = 8;              ///< returns a column needs
   double min_box_px = 2.0;                ///< smallest short side of a box [output px]
   bool label_glass = true;                ///< label glass panes (phantoms are never labelled)
 
