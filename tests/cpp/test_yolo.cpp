@@ -268,7 +268,8 @@ TEST_CASE("yolo committed model finds the walls of the bundled synthetic frames"
     const auto j = nlohmann::json::parse(f);
     const cv::Mat bev = cv::imread((kFixtures + "/" + j["image"].get<std::string>()), cv::IMREAD_GRAYSCALE);
     REQUIRE(!bev.empty());
-    const BevGrid grid(j["resolution_m_per_px"].get<double>(), bev.cols, bev.rows);
+    const BevGrid grid(j["resolution_m_per_px"].get<double>(), bev.cols, bev.rows, j["sensor_col_px"].get<double>(),
+                       j["sensor_row_px"].get<double>());
     Frame fr;
     fr.bev = bev;
     fr.grid = grid;
