@@ -7,7 +7,9 @@
 // The sklearn comparison (DBSCAN(metric='precomputed')) is in
 // benchmarks/bench_sklearn_dbscan.py, on the same scenes.
 #include <cstdio>
+#include <functional>
 #include <cstring>
+#include <ctime>
 #include <random>
 #include <string>
 #include <vector>
@@ -86,6 +88,20 @@ std::vector<WallDetection> uniform_clutter(int n, std::uint32_t seed) {
   return out;
 }
 
+/// Median thread CPU time of fn [ms]: robust to other processes sharing the
+/// cores (the wall-clock numbers of bench::run are printed next to it).
+double cpu_median_ms(const std::function<void()>& fn, int reps) {
+  std::vector<double> ms;
+  for (int i = 0; i < reps; ++i) {
+    timespec a{}, b{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    fn();
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    ms.push_back((b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6);
+  }
+  return bench::summarize(ms).median_ms;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -135,11 +151,15 @@ int main(int argc, char** argv) {
       }
       bench::print("  dbscan_segments, brute force", s_bf_db);
       bench::print("  local fusion total, brute force", s_bf);
-      std::printf("  ratio brute/grid: dbscan %.1fx, local fusion %.1fx\n", s_bf_db.median_ms / s_db.median_ms,
+      std::printf("  ratio brute/grid (wall): dbscan %.1fx, local fusion %.1fx\n", s_bf_db.median_ms / s_db.median_ms,
                   s_bf.median_ms / s_lf.median_ms);
+      const double cpu_lf = cpu_median_ms([&] { bench::keep(grid.run(det)); }, reps_fast);
+      const double cpu_bf = cpu_median_ms([&] { bench::keep(brute.run(det)); }, reps_slow);
+      std::printf("  thread CPU time (median): local fusion grid %.3f ms, brute force %.3f ms, ratio %.1fx\n", cpu_lf,
+                  cpu_bf, cpu_bf / cpu_lf);
       if (n == 10000)
-        std::printf("  target 10,000 segments <= 20 ms (local fusion, grid): %s (%.2f ms)\n",
-                    s_lf.median_ms <= 20.0 ? "MET" : "NOT MET", s_lf.median_ms);
+        std::printf("  target 10,000 segments <= 20 ms (local fusion, grid): wall %.2f ms %s, CPU %.2f ms %s\n",
+                    s_lf.median_ms, s_lf.median_ms <= 20.0 ? "MET" : "NOT MET", cpu_lf, cpu_lf <= 20.0 ? "MET" : "NOT MET");
       std::printf("\n");
     }
   }

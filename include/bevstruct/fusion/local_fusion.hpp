@@ -227,11 +227,16 @@ class LocalFusion {
     std::uint32_t longest = mem[0];
     for (std::uint32_t k : mem)
       if (prep_[k].length_m > prep_[longest].length_m) longest = k;
-    const double ref_alpha = PolarSegmentd::from_segment(prep_[longest].segment()).alpha;
+    polar_.clear();
+    for (std::uint32_t k : mem) polar_.push_back(PolarSegmentd::from_segment(prep_[k].segment()));
+    double ref_alpha = 0;
+    for (std::size_t q = 0; q < mem.size(); ++q)
+      if (mem[q] == longest) ref_alpha = polar_[q].alpha;
 
     double sw = 0, sw2 = 0, sc = 0, ss = 0;
-    for (std::uint32_t k : mem) {
-      const SignedLine<double> l = polar_align(PolarSegmentd::from_segment(prep_[k].segment()), ref_alpha);
+    for (std::size_t q = 0; q < mem.size(); ++q) {
+      const std::uint32_t k = mem[q];
+      const SignedLine<double> l = polar_align(polar_[q], ref_alpha);
       const double w = prep_[k].length_m;
       sw += w;
       sw2 += w * w;
@@ -277,9 +282,9 @@ class LocalFusion {
     // ... plus the members' disagreement (standard error of the weighted mean).
     if (mem.size() >= 2) {
       double mh = 0, ma = 0;
-      for (std::uint32_t k : mem) {
-        const auto& s = prep_[k];
-        const SignedLine<double> l = polar_align(PolarSegmentd::from_segment(s.segment()), alpha);
+      for (std::size_t q = 0; q < mem.size(); ++q) {
+        const auto& s = prep_[mem[q]];
+        const SignedLine<double> l = polar_align(polar_[q], alpha);
         const Vec2d mid = 0.5 * (s.p1 + s.p2);
         const double da = angle_diff(l.alpha, alpha);
         const double h = nrm.dot(mid) - rho + da * (dir.dot(mid) - s_bar);
@@ -378,10 +383,13 @@ class LocalFusion {
       y0 = std::min(y0, p.y());
       y1 = std::max(y1, p.y());
     }
-    corner_grid_.reset(x0, y0, x1, y1, r);
+    corner_grid_.reset(x0, y0, x1, y1, 0.5 * r);
     for (std::size_t e = 0; e < ends_.size(); ++e) corner_grid_.insert_point(std::uint32_t(e), ends_[e].x(), ends_[e].y());
     corner_grid_.finalize();
     const auto& ids = corner_grid_.ids();
+    // Endpoints in cell order, so the candidate scan reads memory sequentially.
+    sorted_ends_.resize(ids.size());
+    for (std::size_t k = 0; k < ids.size(); ++k) sorted_ends_[k] = ends_[ids[k]];
     const double r2 = r * r, cd2 = cfg_.corner_distance_m * cfg_.corner_distance_m;
     const auto close = [&](std::size_t e, std::size_t f) { return (ends_[e] - ends_[f]).squaredNorm() <= r2; };
     for (std::size_t e = 0; e < ends_.size(); ++e) {
@@ -393,7 +401,7 @@ class LocalFusion {
         const auto range = corner_grid_.column_range(cx, r0, r1);
         for (std::uint32_t k = range.begin; k < range.end; ++k) {
           const std::size_t f = ids[k], b = f / 2;
-          if (b <= a || !close(e, f)) continue;
+          if (b <= a || (sorted_ends_[k] - p).squaredNorm() > r2) continue;
           // Each pair (a, b) once: only from its first close endpoint combination.
           if (e == 2 * a + 1 && (close(2 * a, 2 * b) || close(2 * a, 2 * b + 1))) continue;
           if (f == 2 * b + 1 && close(e, 2 * b)) continue;
@@ -426,8 +434,9 @@ class LocalFusion {
   LocalFusionTimings timings_;
   std::vector<std::uint32_t> kept_, start_, fill_, members_;
   std::vector<PreparedSegment<double>> prep_;
+  std::vector<PolarSegmentd> polar_;
   std::vector<double> buf_h_, buf_a_;
-  std::vector<Vec2d> centres_, ends_, dirs_;
+  std::vector<Vec2d> centres_, ends_, dirs_, sorted_ends_;
   detail::CellIndex corner_grid_;
 };
 

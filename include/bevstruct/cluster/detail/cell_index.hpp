@@ -8,7 +8,7 @@
 ///
 /// Layout: entries are sorted by the key k = (layer·nx + cx)·ny + cy, so the
 /// cells cy0..cy1 of one column cx of one layer form one contiguous range. When the key
-/// range is small (≤ 4·entries + 1024) the sort is a counting sort and a
+/// range is small (≤ 16·entries + 4096) the sort is a counting sort and a
 /// dense `start_` table answers a range in O(1); otherwise the keys are sorted
 /// with std::sort and a range is two binary searches. Either way one far
 /// outlier never blows up memory (no dense table over a huge bounding box).
@@ -76,7 +76,7 @@ class CellIndex {
     BEVSTRUCT_CHECK(m < std::numeric_limits<std::uint32_t>::max(), "grid index: too many entries (" << m << ")");
     ids_.resize(m);
     const std::int64_t ncells = nx_ * ny_ * layers_;
-    dense_ = ncells <= std::int64_t(4 * m + 1024);
+    dense_ = ncells <= std::int64_t(16 * m + 4096);
     if (dense_) {
       start_.assign(std::size_t(ncells) + 1, 0);
       for (const auto& e : entries_) ++start_[std::size_t(e.first) + 1];
