@@ -6,6 +6,7 @@ outputs are new arrays that own their data. Images are (H, W) uint8, 255 = occup
 """
 from typing import Any, Callable, Dict, Iterator, List, Optional, Tuple, overload
 
+import os
 import numpy
 
 __version__: str
@@ -314,3 +315,244 @@ def unproject_range_image(lut: BeamLut, range: numpy.ndarray, range_scale: float
     """Range image -> (N, 3) float32 points."""
 def wrap_to_pi(angle_rad: float) -> float:
     """Wrap an angle to (-pi, pi]."""
+
+
+class sim:
+    """Submodule bevstruct._core.sim: LiDAR scene simulator (C++)."""
+    class BevSampleConfig:
+        """How one YOLO sample is rendered and labelled (see bev_samples.hpp)."""
+        def __init__(self) -> None: ...
+        image_size_px: int
+        crop_half_extent_m: float
+        bev_resolution_m_per_px: float
+        rotation_rad: float
+        dilation_px: int
+        flatten: FlattenConfig
+        speckle_per_m2: float
+        sector_dropouts: int
+        sector_width_rad: float
+        max_gap_m: float
+        min_wall_points: int
+        min_wall_length_m: float
+        min_column_points: int
+        min_box_px: float
+        label_glass: bool
+        @property
+        def bev_side_px(self) -> int: ...
+        def validate(self) -> None: ...
+
+    class FloorPlan:
+        """Walls as centre lines, columns, boxes, pedestrians (external-plan JSON)."""
+        def __init__(self) -> None: ...
+        @staticmethod
+        def from_json(text: str) -> sim.FloorPlan:
+            """Parse the external-plan JSON text."""
+        @staticmethod
+        def from_json_file(path: str) -> sim.FloorPlan: ...
+        def to_json(self, indent: int = 1) -> str: ...
+        def build_scene(self, cell_m: float = 0.0) -> sim.Scene: ...
+        def add_door(self, p1: numpy.ndarray, p2: numpy.ndarray) -> int:
+            """Cut a door into the walls the segment lies on; returns walls cut."""
+        ceiling_height_m: float
+        pedestrians: List[sim.Pedestrian]
+        @property
+        def num_walls(self) -> int: ...
+        @property
+        def num_boxes(self) -> int: ...
+        @property
+        def num_columns(self) -> int: ...
+
+    class GlassOptics:
+        """Glass pane optics (probabilities)."""
+        def __init__(self) -> None: ...
+        return_prob: float
+        reflect_prob_normal: float
+        reflect_prob_grazing: float
+        def validate(self) -> None: ...
+
+    class HitSurface:
+        """Members:"""
+        NONE: HitSurface
+        SIDE: HitSurface
+        CAP: HitSurface
+        FLOOR: HitSurface
+        CEILING: HitSurface
+        PEDESTRIAN: HitSurface
+        value: int
+        name: str
+        def __init__(self, value: int) -> None: ...
+        def __int__(self) -> int: ...
+
+    class LidarConfig:
+        """Sensor and measurement model (metres, radians)."""
+        def __init__(self) -> None: ...
+        @staticmethod
+        def preset(name: str) -> sim.LidarConfig:
+            """os2-32, os2-64, os2-128 or laser-2d"""
+        model: SensorModel
+        min_range_m: float
+        max_range_m: float
+        range_noise_sigma_m: float
+        dropout_prob: float
+        mount_height_m: float
+        max_glass_events: int
+        use_grid: bool
+        seed: int
+        def validate(self) -> None: ...
+
+    class LidarSimulator:
+        """Ray-casts one scan per call along the BeamLut directions."""
+        def __init__(self, config: sim.LidarConfig = ...) -> None: ...
+        @property
+        def config(self) -> sim.LidarConfig: ...
+        def scan(self, scene: sim.Scene, T_map_sensor: numpy.ndarray, time_s: float = 0.0, frame_index: int = 0) -> dict:
+            """One scan → dict: points (N, 4) float32 x y z intensity (sensor frame); range_m, intensity
+            (rows, cols) float32; surface, flags (rows, cols) uint8; prism, face (rows, cols) int32;
+            point_pixel (N,) int32. All copies.
+            """
+
+    class Material:
+        """Members:"""
+        OPAQUE: Material
+        GLASS: Material
+        value: int
+        name: str
+        def __init__(self, value: int) -> None: ...
+        def __int__(self) -> int: ...
+
+    class Pedestrian:
+        """A cylinder walking back and forth between a_m and b_m."""
+        def __init__(self) -> None: ...
+        a_m: numpy.ndarray
+        b_m: numpy.ndarray
+        speed_mps: float
+        phase: float
+        radius_m: float
+        height_m: float
+        def position_at(self, t_s: float) -> numpy.ndarray: ...
+
+    class PrimitiveKind:
+        """Members:"""
+        WALL: PrimitiveKind
+        COLUMN: PrimitiveKind
+        FURNITURE: PrimitiveKind
+        VEHICLE: PrimitiveKind
+        OTHER: PrimitiveKind
+        value: int
+        name: str
+        def __init__(self, value: int) -> None: ...
+        def __int__(self) -> int: ...
+
+    class Scenario:
+        """A benchmark scenario: plan, scene and trajectory."""
+        @property
+        def name(self) -> str: ...
+        @property
+        def seed(self) -> int: ...
+        @property
+        def plan(self) -> sim.FloorPlan: ...
+        @property
+        def scene(self) -> sim.Scene: ...
+        @property
+        def rate_hz(self) -> float: ...
+        @property
+        def poses(self) -> numpy.ndarray: ...
+        def time_s(self, i: int) -> float: ...
+        def __len__(self) -> int: ...
+
+    class Scene:
+        """Extruded prisms + pedestrians + floor/ceiling; call build_index() after adding."""
+        def __init__(self) -> None: ...
+        floor_z_m: float
+        ceiling_z_m: float
+        def add_wall(self, p1: numpy.ndarray, p2: numpy.ndarray, thickness_m: float, z_min_m: float = 0.0, z_max_m: float = 2.8, glass: bool = False, source_id: int = -1) -> int:
+            """Box around the centre line p1→p2 (metres). Returns the prism index."""
+        def add_box(self, center_m: numpy.ndarray, half_size_m: numpy.ndarray, yaw_rad: float, z_min_m: float, z_max_m: float, kind: sim.PrimitiveKind, material: sim.Material = ..., reflectivity: float = 0.5, source_id: int = -1) -> int: ...
+        def add_disc(self, center_m: numpy.ndarray, radius_m: float, z_min_m: float, z_max_m: float, kind: sim.PrimitiveKind, material: sim.Material = ..., reflectivity: float = 0.5, source_id: int = -1) -> int: ...
+        def add_pedestrian(self, pedestrian: sim.Pedestrian) -> None: ...
+        def set_glass_optics(self, prism: int, optics: sim.GlassOptics) -> None: ...
+        def build_index(self, cell_m: float = 0.0) -> None:
+            """2D grid; cell_m = 0 picks it from the scene density."""
+        @property
+        def indexed(self) -> bool: ...
+        @property
+        def num_prisms(self) -> int: ...
+        @property
+        def num_faces(self) -> int: ...
+        @property
+        def cell_m(self) -> float: ...
+        def clearance(self, p: numpy.ndarray, max_m: float, z_lo: float = -1000000000.0, z_hi: float = 1000000000.0) -> float:
+            """Distance from p to the nearest footprint overlapping [z_lo, z_hi], capped at max_m [m]."""
+        def faces(self) -> numpy.ndarray:
+            """(F, 4) float64 face endpoints x1 y1 x2 y2 (a copy)."""
+        def prism_kinds(self) -> List[int]:
+            """PrimitiveKind of every prism, as ints."""
+        def cast(self, origin: numpy.ndarray, direction: numpy.ndarray, t_max: float = 100.0, use_grid: bool = True) -> tuple:
+            """One ray at time 0 → (range, HitSurface int, prism, face)."""
+
+    class VisibilityConfig:
+        """The visible-face ground-truth rule (see visibility.hpp)."""
+        def __init__(self) -> None: ...
+        z_min_m: float
+        z_max_m: float
+        max_range_m: float
+        bin_m: float
+        min_hits_per_bin: int
+        max_gap_m: float
+        min_length_m: float
+        min_column_hits: int
+        include_glass: bool
+        def validate(self) -> None: ...
+
+    class YoloDatasetConfig:
+        """Randomisation of a YOLO dataset (sample i = f(seed, i))."""
+        def __init__(self) -> None: ...
+        sample: sim.BevSampleConfig
+        bev_resolutions_m_per_px: List[float]
+        crop_half_extents_m: List[float]
+        sensors: List[str]
+        noise_sigma_min_m: float
+        noise_sigma_max_m: float
+        dropout_max: float
+        dilation_prob: float
+        speckle_max_per_m2: float
+        sector_dropout_prob: float
+        garage_prob: float
+        external_prob: float
+        frames_per_scene: int
+        seed: int
+        def validate(self) -> None: ...
+
+    class YoloSampleGenerator:
+        """Sample i of a YOLO dataset (deterministic)."""
+        def __init__(self, config: sim.YoloDatasetConfig, plans_json: List[str] = ...) -> None: ...
+        def render(self, index: int) -> tuple:
+            """→ (image (N, N) uint8, labels (M, 9) float64 normalised, info dict)."""
+
+    @staticmethod
+    def custom_scenario(plan: sim.FloorPlan, poses: numpy.ndarray, name: str = 'custom', rate_hz: float = 10.0) -> sim.Scenario:
+        """A scenario from any floor plan and a (F, 4, 4) trajectory."""
+    @staticmethod
+    def generate_floor_plan(kind: str = 'office', seed: int = 0, clutter: float = 1.0, glass_prob: float = 0.3, non_manhattan_prob: float = 0.3, column_prob: float = 0.3, pedestrians: int = 2) -> sim.FloorPlan:
+        """A procedural plan: kind 'office' (rooms off a corridor) or 'garage' (column grid, cars)."""
+    @staticmethod
+    def make_scenario(name: str, seed: int = 0, frames: int = 0, mount_height_m: float = 0.7) -> sim.Scenario:
+        """garage, corridor, laboratory or hallway; frames <= 0 = the default (>= 100)."""
+    @staticmethod
+    def render_bev_sample(scene: sim.Scene, T_map_sensor: numpy.ndarray, lidar: sim.LidarConfig, config: sim.BevSampleConfig = ..., time_s: float = 0.0, frame_index: int = 0, seed: int = 0) -> tuple:
+        """Simulate one scan and render it → (image (N, N) uint8, labels (M, 9) float64: class, x1 y1 .. x4
+        y4 in 0..1 (unclamped)).
+        """
+    @staticmethod
+    def scenario_names() -> List[str]: ...
+    @staticmethod
+    def simulate_to_disk(scenario: sim.Scenario, lidar: sim.LidarConfig, out_dir: os.PathLike, visibility: sim.VisibilityConfig = ...) -> dict:
+        """Simulate every frame and write velodyne/, poses.txt, gt.json, plan.json, sim.json."""
+    @staticmethod
+    def trajectory_along(waypoints: List[numpy.ndarray], frames: int, mount_height_m: float = 0.7, closed: bool = False) -> numpy.ndarray:
+        """Evenly spaced level poses along a polyline → (F, 4, 4)."""
+    @staticmethod
+    def write_yolo_split(out_dir: os.PathLike, split: str, begin: int, end: int, config: sim.YoloDatasetConfig, plans_json: List[str] = ..., threads: int = 1) -> int:
+        """Write samples [begin, end) as images/<split>/NNNNNNN.png + labels/<split>/NNNNNNN.txt; returns
+        boxes written.
+        """
