@@ -7,10 +7,32 @@ outputs are new arrays that own their data. Images are (H, W) uint8, 255 = occup
 from typing import Any, Callable, Dict, Iterator, List, Optional, Tuple, overload
 
 import os
+
 import numpy
 
 __version__: str
+NOISE: int
 OCCUPIED: int
+
+class AssociationConfig:
+    """Gates and policy of association (metres, radians)."""
+    def __init__(self) -> None: ...
+    max_perpendicular_m: float
+    max_angle_rad: float
+    min_overlap_ratio: float
+    no_match_cost: float
+    policy: AssociationPolicy
+    column_max_distance_m: float
+    def validate(self) -> None: ...
+
+class AssociationPolicy:
+    """Wall/column association: greedy (the method's) or optimal."""
+    kGreedy: AssociationPolicy
+    kHungarian: AssociationPolicy
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
 
 class BeamLut:
     """Per-pixel lookup table of a SensorModel."""
@@ -46,6 +68,15 @@ class BevGrid:
         """(N, 2) pixel (u, v) -> (N, 2) metres, float64."""
     def __eq__(self, arg0: BevGrid) -> bool: ...
 
+class ColumnRelation:
+    """A column and its nearest wall."""
+    @property
+    def column(self) -> int: ...
+    @property
+    def wall(self) -> int: ...
+    @property
+    def distance_m(self) -> float: ...
+
 class DbscanConfig:
     """DBSCAN parameters (scikit-learn meaning)."""
     @overload
@@ -55,6 +86,35 @@ class DbscanConfig:
     eps: float
     min_samples: int
     def validate(self) -> None: ...
+
+class DetectorKind:
+    """Which detector the pipeline runs."""
+    HOUGH: DetectorKind
+    LSD: DetectorKind
+    RANSAC: DetectorKind
+    YOLO: DetectorKind
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+
+class ElementCategory:
+    """Members:"""
+    kWall: ElementCategory
+    kColumn: ElementCategory
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+
+class ElementStatus:
+    """Members:"""
+    kCandidate: ElementStatus
+    kConfirmed: ElementStatus
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
 
 class EnvelopeMergeConfig:
     """Merge of the faces / parallel lines of one wall band into its centre line."""
@@ -94,6 +154,9 @@ class FlattenConfig:
     vertical_filter: bool
     vertical_cell_m: float
     min_vertical_span_m: float
+    reach_top_filter: bool
+    sensor_fov_up_rad: float
+    top_tolerance_m: float
     def validate(self) -> None: ...
 
 class Flattener:
@@ -105,6 +168,145 @@ class Flattener:
         """(N, 3 or more) x y z [...] -> (M, 2) float32 x y."""
     def flatten_range_image(self, lut: BeamLut, range: numpy.ndarray, range_scale: float = 1.0) -> numpy.ndarray:
         """(rows, cols) range image (0 = no return), range_scale metres per unit -> (M, 2) float32."""
+
+class FrameResult:
+    """What one Pipeline.process call produced (arrays are copies)."""
+    @property
+    def frame_index(self) -> int: ...
+    @property
+    def points_in(self) -> int: ...
+    @property
+    def points_2d(self) -> int: ...
+    @property
+    def T_map_sensor(self) -> SE2: ...
+    @property
+    def timings(self) -> StageTimings: ...
+    @property
+    def timings_ms(self) -> dict: ...
+    @property
+    def walls(self) -> numpy.ndarray: ...
+    @property
+    def columns(self) -> numpy.ndarray: ...
+    @property
+    def detections(self) -> dict: ...
+    @property
+    def local(self) -> LocalFusionResult: ...
+
+class GlobalMapConfig:
+    """Parameters of global fusion (see map/global_map.hpp)."""
+    def __init__(self) -> None: ...
+    association: AssociationConfig
+    visibility: VisibilityConfig
+    manhattan: ManhattanConfig
+    rooms: RoomConfig
+    confirm_hits: int
+    candidate_max_misses: int
+    candidate_max_idle_frames: int
+    confirmed_max_consecutive_misses: int
+    max_drift_m: float
+    min_wall_length_m: float
+    min_confirm_length_m: float
+    min_visible_length_m: float
+    min_visible_column_rays: int
+    wall_filter: WallFilterModel
+    sigma_rho_m: float
+    sigma_alpha_rad: float
+    sigma_extent_m: float
+    extent_gate_m: float
+    process_noise_rho_m: float
+    process_noise_alpha_rad: float
+    process_noise_extent_m: float
+    use_local_covariance: bool
+    column_min_radius_m: float
+    column_max_radius_m: float
+    column_max_average_count: int
+    sigma_column_m: float
+    merge_duplicates: bool
+    merge_angle_rad: float
+    merge_distance_m: float
+    merge_max_gap_m: float
+    absorb_duplicates: bool
+    index_cell_m: float
+    use_spatial_index: bool
+    use_angular_buffer: bool
+    include_candidates: bool
+    extract_rooms: bool
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+
+class GlobalMapper:
+    """Global fusion: a persistent map with stable ids. update() takes one frame's local walls/columns in the sensor frame and the pose T_map_sensor."""
+    def __init__(self, config: GlobalMapConfig = ...) -> None: ...
+    @property
+    def config(self) -> GlobalMapConfig: ...
+    def update(self, local: Any, pose: Any = None, frame_index: Any = None, columns: Any = None) -> GlobalUpdateStats:
+        """local: a LocalFusionResult, or (N, 4) walls x1 y1 x2 y2 [m] (sensor frame; copied once) with
+        optional columns (M, 3) cx cy r. pose: None (static sensor), SE2, (x, y, yaw), a 3x3 SE(2) or a
+        4x4 / 3x4 SE(3) matrix (reduced to x, y, yaw; level the cloud with its roll and pitch first).
+        frame_index: None = next. Returns GlobalUpdateStats.
+        """
+    def map(self, include_candidates: Any = None) -> StructuralMap:
+        """StructuralMap after Manhattan + rooms (a copy)."""
+    def raw_map(self, include_candidates: bool = False) -> StructuralMap:
+        """StructuralMap of the filter state, no Manhattan, no rooms (a copy)."""
+    def wall_array(self, include_candidates: bool = False) -> numpy.ndarray:
+        """(N, 9) float64 id x1 y1 x2 y2 rho alpha hits misses of the state."""
+    def column_array(self, include_candidates: bool = False) -> numpy.ndarray:
+        """(M, 4) float64 id cx cy r of the state."""
+    def to_json(self, indent: int = 1) -> str:
+        """map.json text of map()."""
+    def save_json(self, path: str) -> None: ...
+    def save_svg(self, path: str) -> None: ...
+    def save_png(self, path: str, resolution_m_per_px: float = 0.05) -> None: ...
+    @property
+    def wall_count(self) -> int: ...
+    @property
+    def column_count(self) -> int: ...
+    @property
+    def last_wall_id(self) -> int: ...
+    @property
+    def last_column_id(self) -> int: ...
+    def insert_wall(self, p1: numpy.ndarray, p2: numpy.ndarray, hits: int = 1, frame_index: int = 0) -> int:
+        """Insert a wall in the map frame directly; returns its id."""
+    def reset(self) -> None:
+        """Forget the map (ids restart at 1)."""
+
+class GlobalUpdateStats:
+    """What one GlobalMapper.update did."""
+    @property
+    def frame_index(self) -> int: ...
+    @property
+    def walls_in(self) -> int: ...
+    @property
+    def walls_matched(self) -> int: ...
+    @property
+    def walls_absorbed(self) -> int: ...
+    @property
+    def walls_created(self) -> int: ...
+    @property
+    def walls_missed(self) -> int: ...
+    @property
+    def walls_confirmed(self) -> int: ...
+    @property
+    def walls_removed(self) -> int: ...
+    @property
+    def walls_merged(self) -> int: ...
+    @property
+    def columns_in(self) -> int: ...
+    @property
+    def columns_matched(self) -> int: ...
+    @property
+    def columns_created(self) -> int: ...
+    @property
+    def columns_missed(self) -> int: ...
+    @property
+    def columns_removed(self) -> int: ...
+    @property
+    def association_pairs(self) -> int: ...
+    @property
+    def map_walls(self) -> int: ...
+    @property
+    def map_columns(self) -> int: ...
 
 class HoughConfig:
     """Parameters of HoughDetector (see detect/hough.hpp)."""
@@ -147,6 +349,84 @@ class HoughPreprocess:
     def __init__(self, value: int) -> None: ...
     def __int__(self) -> int: ...
 
+class LevelledPose:
+    """An SE(3) pose split into tilt and SE(2)."""
+    @property
+    def R_level(self) -> numpy.ndarray: ...
+    @property
+    def T_map_level(self) -> SE2: ...
+    @property
+    def z_m(self) -> float: ...
+    @property
+    def roll_rad(self) -> float: ...
+    @property
+    def pitch_rad(self) -> float: ...
+
+class LocalFusion:
+    """Local fusion: one frame's fragmented wall detections -> clean walls, merged columns, corners (see fusion/local_fusion.hpp)."""
+    def __init__(self, config: LocalFusionConfig = ...) -> None: ...
+    @property
+    def config(self) -> LocalFusionConfig: ...
+    @staticmethod
+    def name() -> str: ...
+    def run(self, walls: Any = None, scores: Any = None, thickness_m: Any = None, support: Any = None, columns: Any = None, column_scores: Any = None) -> LocalFusionResult:
+        """Fuse one frame. walls: (N, 4) x1 y1 x2 y2 [m] (or a detector output with
+        walls/wall_scores/wall_thickness_m/wall_support/columns/column_scores); scores (N,), thickness_m
+        (N,) (NaN = unknown), support (N,); columns (M, 3) cx cy r [m] with column_scores (M,). Inputs
+        are copied once into the C++ Detections. Returns a LocalFusionResult.
+        """
+    def timings(self) -> dict:
+        """Per-step wall-clock times of the last run() [ms]."""
+
+class LocalFusionConfig:
+    """Parameters of LocalFusion (metres, radians)."""
+    def __init__(self) -> None: ...
+    min_length_m: float
+    tau_d_m: float
+    tau_theta_rad: float
+    tau_o_m: float
+    min_samples: int
+    query: SegmentQuery
+    endpoint_sigma_m: float
+    column_merge_distance_m: float
+    corner_distance_m: float
+    corner_min_angle_rad: float
+    def validate(self) -> None: ...
+    def metric(self) -> SegmentMetric:
+        """The SegmentMetric of these tau's."""
+
+class LocalFusionResult:
+    """One frame's fused walls, columns and corners (sensor frame). Every property returns a new numpy array (a copy)."""
+    @property
+    def walls(self) -> numpy.ndarray: ...
+    @property
+    def walls_polar(self) -> numpy.ndarray: ...
+    @property
+    def wall_cov(self) -> numpy.ndarray: ...
+    @property
+    def wall_members(self) -> numpy.ndarray: ...
+    @property
+    def wall_support(self) -> numpy.ndarray: ...
+    @property
+    def wall_total_length_m(self) -> numpy.ndarray: ...
+    @property
+    def wall_thickness_m(self) -> numpy.ndarray: ...
+    @property
+    def wall_scores(self) -> numpy.ndarray: ...
+    @property
+    def columns(self) -> numpy.ndarray: ...
+    @property
+    def column_members(self) -> numpy.ndarray: ...
+    @property
+    def column_scores(self) -> numpy.ndarray: ...
+    @property
+    def corners(self) -> numpy.ndarray: ...
+    @property
+    def corner_points(self) -> numpy.ndarray: ...
+    @property
+    def labels(self) -> numpy.ndarray: ...
+    def __len__(self) -> int: ...
+
 class LsdConfig:
     """Parameters of LsdDetector (see detect/lsd.hpp)."""
     def __init__(self) -> None: ...
@@ -180,6 +460,128 @@ class LsdDetector:
         wall_support, columns (M, 3) cx cy r [m], column_scores, pixel_segments (K, 4) u1 v1 u2 v2 [px],
         point_labels (P,), crop (x, y, w, h).
         """
+
+class ManhattanConfig:
+    """Manhattan optimiser of the output map."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    histogram_bins: int
+    snap_tolerance_rad: float
+    refine_window_rad: float
+    merge_collinear: bool
+    merge_angle_rad: float
+    merge_distance_m: float
+    merge_max_gap_m: float
+    close_corners: bool
+    corner_max_gap_m: float
+    corner_angle_tolerance_rad: float
+    def validate(self) -> None: ...
+
+class MapColumn:
+    """A map column (map frame)."""
+    @property
+    def id(self) -> int: ...
+    @property
+    def category(self) -> ElementCategory: ...
+    @property
+    def status(self) -> ElementStatus: ...
+    @property
+    def center_m(self) -> numpy.ndarray: ...
+    @property
+    def radius_m(self) -> float: ...
+    @property
+    def center_cov(self) -> numpy.ndarray: ...
+    @property
+    def radius_var(self) -> float: ...
+    @property
+    def hits(self) -> int: ...
+    @property
+    def misses(self) -> int: ...
+    @property
+    def first_frame(self) -> int: ...
+    @property
+    def last_frame(self) -> int: ...
+
+class MapWall:
+    """A map wall (map frame). Vectors are float64 numpy copies."""
+    @property
+    def id(self) -> int: ...
+    @property
+    def category(self) -> ElementCategory: ...
+    @property
+    def status(self) -> ElementStatus: ...
+    @property
+    def p1(self) -> numpy.ndarray: ...
+    @property
+    def p2(self) -> numpy.ndarray: ...
+    @property
+    def line(self) -> PolarSegment: ...
+    @property
+    def rho(self) -> float: ...
+    @property
+    def alpha(self) -> float: ...
+    @property
+    def length_m(self) -> float: ...
+    @property
+    def cov(self) -> numpy.ndarray: ...
+    @property
+    def cov4(self) -> numpy.ndarray: ...
+    @property
+    def hits(self) -> int: ...
+    @property
+    def misses(self) -> int: ...
+    @property
+    def first_frame(self) -> int: ...
+    @property
+    def last_frame(self) -> int: ...
+    @property
+    def thickness_m(self) -> float: ...
+    @property
+    def room_ids(self) -> List[int]: ...
+
+class Pipeline:
+    """flatten -> BEV -> detect -> local fusion -> global fusion. Not thread-safe: one per thread."""
+    def __init__(self, config: PipelineConfig = ...) -> None: ...
+    @property
+    def config(self) -> PipelineConfig: ...
+    @property
+    def detector_name(self) -> str: ...
+    @property
+    def frames(self) -> int: ...
+    def process(self, points: Any, pose: Any = None) -> FrameResult:
+        """points: (N, 2) 2D scan, or (N, 3+) x y z [...] in the sensor frame (float32 (N, 2)/(N, 3) read
+        in place; float64 / strided / wider arrays copied once). pose: None (static sensor), SE2, (x, y,
+        yaw) or a 4x4 / 3x4 T_map_sensor (SE(3): roll and pitch level the cloud). Returns a FrameResult
+        (a copy).
+        """
+    def map(self, include_candidates: bool = False) -> StructuralMap:
+        """The StructuralMap so far (confirmed elements unless include_candidates)."""
+    def map_json(self, include_candidates: bool = False, indent: int = 1) -> str:
+        """map.json text (CONTRACTS.md schema)."""
+    def save_map(self, json_path: str = '', svg_path: str = '', png_path: str = '', include_candidates: bool = False) -> None:
+        """Write map.json / map.svg / map.png (empty path = skip)."""
+    @property
+    def bev(self) -> numpy.ndarray: ...
+    @property
+    def points_2d(self) -> numpy.ndarray: ...
+    @property
+    def last(self) -> FrameResult: ...
+    def reset(self) -> None:
+        """Forget the map and the frame counter."""
+
+class PipelineConfig:
+    """Every parameter of every stage (metres, radians)."""
+    def __init__(self) -> None: ...
+    flatten: FlattenConfig
+    bev: RasterizeConfig
+    detector: str
+    hough: HoughConfig
+    lsd: LsdConfig
+    ransac: RansacConfig
+    local: LocalFusionConfig
+    global_: GlobalMapConfig
+    level_with_pose: bool
+    def validate(self) -> None: ...
 
 class PolarSegment:
     """Polar segment (rho, alpha, d1, d2): rho >= 0, alpha in (-pi, pi] is the normal angle, endpoints are rho*n + d*t with t = (-sin a, cos a), d1 <= d2."""
@@ -253,6 +655,40 @@ class Rasterizer:
     def rasterize(self, points: Any) -> numpy.ndarray:
         """(N, 2) metres -> (H, W) uint8 image (a copy of the C++ buffer)."""
 
+class RelationKind:
+    """Members:"""
+    kCorner: RelationKind
+    kParallel: RelationKind
+    kPerpendicular: RelationKind
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+
+class Room:
+    """A room polygon (counter-clockwise) with its bounding walls."""
+    @property
+    def id(self) -> int: ...
+    @property
+    def polygon(self) -> numpy.ndarray: ...
+    @property
+    def area_m2(self) -> float: ...
+    @property
+    def wall_ids(self) -> List[int]: ...
+
+class RoomConfig:
+    """Rooms (faces of the wall graph) and relations."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    node_merge_m: float
+    junction_tolerance_m: float
+    min_room_area_m2: float
+    parallel_tolerance_rad: float
+    perpendicular_tolerance_rad: float
+    relation_max_distance_m: float
+    room_match_jaccard: float
+    def validate(self) -> None: ...
+
 class SE2:
     """Planar pose (x, y, yaw); p_map = T_map_sensor * p_sensor."""
     def __init__(self, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0) -> None: ...
@@ -266,6 +702,32 @@ class SE2:
     def __mul__(self, arg0: SE2) -> SE2: ...
     def apply(self, points: Any) -> numpy.ndarray:
         """Transform an (N, 2) array of points (one float64 copy in, one out)."""
+
+class SegmentMetric:
+    """Local-fusion segment metric D = max(dd/tau_d, dtheta/tau_theta, do/tau_o); neighbours have D <= 1. Symmetric, D(s, s) = 0."""
+    def __init__(self, tau_d_m: float = 0.1, tau_theta_rad: float = 0.17453292519943295, tau_o_m: float = 0.3) -> None: ...
+    tau_d_m: float
+    tau_theta_rad: float
+    tau_o_m: float
+    def validate(self) -> None: ...
+    def __call__(self, a: Any, b: Any) -> float:
+        """D between two segments [x1, y1, x2, y2] (dimensionless)."""
+    def components(self, a: Any, b: Any) -> tuple:
+        """(dd [m], dtheta [rad], do [m]) between two segments."""
+    def pairwise(self, segments: Any) -> numpy.ndarray:
+        """(N, N) float64 matrix of D over (N, 4) segments (O(N^2) memory: for sklearn's
+        metric='precomputed').
+        """
+
+class SegmentQuery:
+    """Neighbour query of DBSCAN: grid index, brute force or full matrix."""
+    grid: SegmentQuery
+    brute_force: SegmentQuery
+    precomputed: SegmentQuery
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
 
 class SensorModel:
     """Beam tables of a spinning LiDAR (angles in rad, lengths in m)."""
@@ -287,35 +749,115 @@ class SensorModel:
     def rows(self) -> int: ...
     def validate(self) -> None: ...
 
-def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None, gt_columns: Any = None, config: EvalConfig = ...) -> dict:
-    """Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth
-    (same frame, metres). None means empty. Inputs are copied once into C++ vectors. Returns a dict:
-    'walls' and 'columns' (score dicts), 'wall_matches' (M, 5) [pred, gt, length_m, distance_m,
-    angle_rad], 'column_matches' (K, 3) [pred, gt, distance_m], 'gt_covered_m' (N_gt,), 'pred_matched_m'
-    (N_pred,), and 'gt_covered' / 'pred_matched' / 'pred_duplicate' intervals (I, 3) [wall, s0_m, s1_m]
-    as arc length from the wall's p1. Releases the GIL while scoring.
-    """
-def line_angle_diff(a_rad: float, b_rad: float) -> float:
-    """Unsigned difference of two undirected line orientations, in [0, pi/2]."""
-def merge_envelopes(segments: Any, config: EnvelopeMergeConfig = ...) -> tuple:
-    """(N, 4) segments x1 y1 x2 y2 [m] -> (walls (M, 4), thickness_m (M,), members (M,)), new arrays."""
-def occupied_bounds(image: numpy.ndarray, margin_px: int = 0) -> tuple:
-    """Bounding box (x, y, w, h) of the occupied pixels; (0,0,0,0) if none."""
-def parse_structure_json(text: str, source: str = 'json') -> dict:
-    """Same as read_structure_json, from a JSON string."""
-def polar_to_segments(polar: Any) -> numpy.ndarray:
-    """(N, 4) [rho, alpha, d1, d2] -> (N, 4) [x1, y1, x2, y2] (float64)."""
-def read_structure_json(path: str) -> dict:
-    """Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K,
-    3)}. Raises RuntimeError naming the file and field on a bad file.
-    """
-def segments_to_polar(segments: Any) -> numpy.ndarray:
-    """(N, 4) [x1, y1, x2, y2] -> (N, 4) [rho, alpha, d1, d2] (float64)."""
-def unproject_range_image(lut: BeamLut, range: numpy.ndarray, range_scale: float = 1.0) -> numpy.ndarray:
-    """Range image -> (N, 3) float32 points."""
-def wrap_to_pi(angle_rad: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
+class StageTimings:
+    """Per-stage wall-clock time of one frame [ms]."""
+    @property
+    def flatten_ms(self) -> float: ...
+    @property
+    def bev_ms(self) -> float: ...
+    @property
+    def detect_ms(self) -> float: ...
+    @property
+    def local_fusion_ms(self) -> float: ...
+    @property
+    def global_fusion_ms(self) -> float: ...
+    @property
+    def total_ms(self) -> float: ...
+    def as_dict(self) -> dict: ...
 
+class StructuralMap:
+    """The structural map (map frame). Lists hold copies; arrays are new float64 copies."""
+    def __init__(self) -> None: ...
+    @property
+    def frame(self) -> str: ...
+    @property
+    def frame_index(self) -> int: ...
+    @property
+    def walls(self) -> List[MapWall]: ...
+    @property
+    def columns(self) -> List[MapColumn]: ...
+    @property
+    def rooms(self) -> List[Room]: ...
+    @property
+    def relations(self) -> List[WallRelation]: ...
+    @property
+    def column_relations(self) -> List[ColumnRelation]: ...
+    @property
+    def dominant_angle_rad(self) -> float: ...
+    def wall_array(self) -> numpy.ndarray:
+        """(N, 9) float64: id x1 y1 x2 y2 rho alpha hits misses"""
+    def column_array(self) -> numpy.ndarray:
+        """(M, 4) float64: id cx cy r"""
+    @property
+    def wall_segments(self) -> numpy.ndarray: ...
+    @property
+    def wall_ids(self) -> numpy.ndarray: ...
+    def find_wall(self, id: int) -> Any:
+        """The wall with this id (a copy), or None."""
+    def to_json(self, indent: int = 1) -> str:
+        """map.json text (CONTRACTS.md schema + extra fields)."""
+    @staticmethod
+    def from_json(text: str) -> StructuralMap:
+        """Parse map.json text (RuntimeError when invalid)."""
+    @staticmethod
+    def load(path: str) -> StructuralMap:
+        """Read a map.json file."""
+    def save_json(self, path: str) -> None:
+        """Write map.json."""
+    def save_svg(self, path: str, margin_m: float = 1.0) -> None:
+        """Write map.svg."""
+    def save_png(self, path: str, resolution_m_per_px: float = 0.05, margin_m: float = 1.0) -> None:
+        """Write map.png (cv::imwrite)."""
+    def render(self, resolution_m_per_px: float = 0.05, margin_m: float = 1.0) -> numpy.ndarray:
+        """(H, W, 3) uint8 BGR picture (copy)."""
+    def __len__(self) -> int: ...
+
+class VisibilityConfig:
+    """Sensor range/FOV and the occlusion test that decides misses."""
+    def __init__(self) -> None: ...
+    bins: int
+    max_range_m: float
+    fov_rad: float
+    occlusion_tolerance_m: float
+    max_incidence_rad: float
+    def validate(self) -> None: ...
+
+class WallFilterModel:
+    """Wall state: (rho, alpha) + extent filters, or joint 4-state."""
+    kLine2: WallFilterModel
+    kJoint4: WallFilterModel
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+
+class WallMatchScore:
+    """Parts of a wall matching score."""
+    @property
+    def perpendicular_m(self) -> float: ...
+    @property
+    def angle_rad(self) -> float: ...
+    @property
+    def overlap_ratio(self) -> float: ...
+    @property
+    def cost(self) -> float: ...
+    @property
+    def gated(self) -> bool: ...
+
+class WallRelation:
+    """An edge of the relation graph."""
+    @property
+    def wall_a(self) -> int: ...
+    @property
+    def wall_b(self) -> int: ...
+    @property
+    def kind(self) -> RelationKind: ...
+    @property
+    def angle_rad(self) -> float: ...
+    @property
+    def distance_m(self) -> float: ...
+    @property
+    def point_m(self) -> numpy.ndarray: ...
 
 class sim:
     """Submodule bevstruct._core.sim: LiDAR scene simulator (C++)."""
@@ -556,3 +1098,56 @@ class sim:
         """Write samples [begin, end) as images/<split>/NNNNNNN.png + labels/<split>/NNNNNNN.txt; returns
         boxes written.
         """
+
+def assign(cost: Any, no_match_cost: float = 1.0, policy: AssociationPolicy = ...) -> tuple:
+    """Assign rows to columns of a (R, C) cost matrix (inf = gated; copied once). Returns (row_to_col with
+    -1 = no match, total cost = sum matched + no_match_cost * unmatched rows).
+    """
+def dbscan_points(points: Any, eps: float, min_samples: int = 5, query: Any = 'grid') -> dict:
+    """DBSCAN of (N, 2) points under the Euclidean distance, sklearn semantics (self counts toward
+    min_samples, d <= eps, noise = -1, clusters numbered by first core point). query: 'grid' (default),
+    'brute_force' or 'precomputed'. Input: one float64 copy unless already float64 C-contiguous. Returns
+    a dict: labels (N,) int32, core (N,) bool, num_clusters, num_neighbours.
+    """
+def dbscan_precomputed(distances: Any, eps: float, min_samples: int = 5) -> dict:
+    """DBSCAN on an (N, N) distance matrix, like sklearn's DBSCAN(metric='precomputed'): N(i) = {j : D[i,
+    j] <= eps}. Entries must be finite and >= 0. One float64 copy unless already float64 C-contiguous.
+    """
+def dbscan_segments(segments: Any, metric: SegmentMetric = ..., eps: float = 1.0, min_samples: int = 1, query: Any = 'grid') -> dict:
+    """DBSCAN of (N, 4) segments [x1, y1, x2, y2] under a SegmentMetric (eps = 1 means D <= 1). query:
+    'grid' (exact index, default), 'brute_force' or 'precomputed'. Same result dict as dbscan_points.
+    """
+def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None, gt_columns: Any = None, config: EvalConfig = ...) -> dict:
+    """Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth
+    (same frame, metres). None means empty. Inputs are copied once into C++ vectors. Returns a dict:
+    'walls' and 'columns' (score dicts), 'wall_matches' (M, 5) [pred, gt, length_m, distance_m,
+    angle_rad], 'column_matches' (K, 3) [pred, gt, distance_m], 'gt_covered_m' (N_gt,), 'pred_matched_m'
+    (N_pred,), and 'gt_covered' / 'pred_matched' / 'pred_duplicate' intervals (I, 3) [wall, s0_m, s1_m]
+    as arc length from the wall's p1. Releases the GIL while scoring.
+    """
+def level_points(points: Any, R_level: numpy.ndarray) -> numpy.ndarray:
+    """(N, 3) points -> R_level @ p (float64 copy in, new array out)."""
+def level_pose(T_map_sensor: numpy.ndarray) -> LevelledPose:
+    """Split a 4x4 T_map_sensor into R_level (roll, pitch) and SE(2) (x, y, yaw)."""
+def line_angle_diff(a_rad: float, b_rad: float) -> float:
+    """Unsigned difference of two undirected line orientations, in [0, pi/2]."""
+def merge_envelopes(segments: Any, config: EnvelopeMergeConfig = ...) -> tuple:
+    """(N, 4) segments x1 y1 x2 y2 [m] -> (walls (M, 4), thickness_m (M,), members (M,)), new arrays."""
+def occupied_bounds(image: numpy.ndarray, margin_px: int = 0) -> tuple:
+    """Bounding box (x, y, w, h) of the occupied pixels; (0,0,0,0) if none."""
+def parse_structure_json(text: str, source: str = 'json') -> dict:
+    """Same as read_structure_json, from a JSON string."""
+def polar_to_segments(polar: Any) -> numpy.ndarray:
+    """(N, 4) [rho, alpha, d1, d2] -> (N, 4) [x1, y1, x2, y2] (float64)."""
+def read_structure_json(path: str) -> dict:
+    """Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K,
+    3)}. Raises RuntimeError naming the file and field on a bad file.
+    """
+def segments_to_polar(segments: Any) -> numpy.ndarray:
+    """(N, 4) [x1, y1, x2, y2] -> (N, 4) [rho, alpha, d1, d2] (float64)."""
+def unproject_range_image(lut: BeamLut, range: numpy.ndarray, range_scale: float = 1.0) -> numpy.ndarray:
+    """Range image -> (N, 3) float32 points."""
+def wall_match_score(measured: PolarSegment, map_wall: PolarSegment, config: AssociationConfig = ...) -> WallMatchScore:
+    """Gated score of a measured PolarSegment against a map wall."""
+def wrap_to_pi(angle_rad: float) -> float:
+    """Wrap an angle to (-pi, pi]."""

@@ -90,7 +90,7 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
         rows.append(_stats("rasterize (C++)", t_ras))
         rows.append(_stats("flatten+rasterize NumPy", t_np, f"C++ is {np.median(t_np) / cpp:.1f}x faster"))
     if hasattr(_core, "Pipeline"):
-        from .runner import make_pipeline, timings_of
+        from .runner import make_pipeline, pose_arg, timings_of
 
         per_stage: Dict[str, List[float]] = {}
         total: List[float] = []
@@ -98,7 +98,7 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
             pipe = make_pipeline(cfg)
             for c, pose in clouds:
                 t0 = time.perf_counter()
-                res = pipe.process(c, pose)
+                res = pipe.process(c, pose_arg(c, pose))
                 dt = (time.perf_counter() - t0) * 1e3
                 if r == 0:
                     continue  # warm-up pass

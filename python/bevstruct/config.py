@@ -299,12 +299,13 @@ def validate(cfg: Section, where: str = "") -> None:
     for f in dataclasses.fields(cfg):
         if f.metadata.get("choices") and getattr(cfg, f.name) not in f.metadata["choices"]:
             raise ConfigError(f"{where}{f.name}: {getattr(cfg, f.name)!r} is not one of {', '.join(f.metadata['choices'])}")
+    # sections first, so an error names the dotted section (flatten: ...)
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        if isinstance(v, Section):
+            validate(v, f"{where}{f.name}.")
     core_type = type(cfg).__core_type__
     if core_type is None:
-        for f in dataclasses.fields(cfg):
-            v = getattr(cfg, f.name)
-            if isinstance(v, Section):
-                validate(v, f"{where}{f.name}.")
         return
     obj = to_core(cfg)
     if hasattr(obj, "validate"):

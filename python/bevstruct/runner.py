@@ -71,6 +71,15 @@ def timings_of(result: Any) -> Dict[str, float]:
     return out
 
 
+def pose_arg(points: np.ndarray, pose: Optional[np.ndarray]) -> Any:
+    """The pose as Pipeline.process wants it: the 4x4 T_map_sensor for a 3D
+    cloud (its roll and pitch level the cloud), (x, y, yaw) for a 2D scan
+    (the binding's 2D path takes a planar pose)."""
+    if pose is None or points.shape[1] != 2:
+        return pose
+    return np.array([pose[0, 3], pose[1, 3], np.arctan2(pose[1, 0], pose[0, 0])])
+
+
 def _count(result: Any, *names: str) -> Optional[int]:
     for n in names:
         v = result.get(n) if isinstance(result, Mapping) else getattr(result, n, None)
@@ -180,7 +189,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     for i in it:
         frame = dataset[i]
         t0 = time.perf_counter()
-        res = pipe.process(frame.points, frame.pose)
+        res = pipe.process(frame.points, pose_arg(frame.points, frame.pose))
         wall_ms = (time.perf_counter() - t0) * 1e3
         st = timings_of(res)
         row: Dict[str, Any] = {"frame": i, "timestamp": frame.timestamp, "points": len(frame.points),

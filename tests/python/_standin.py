@@ -28,6 +28,9 @@ class StandInPipeline:
         t0 = time.perf_counter()
         pts = points if points.shape[1] == 2 else self.flattener.flatten_points(points)
         t1 = time.perf_counter()
+        if pose is not None and np.shape(pose) == (3,):  # planar (x, y, yaw), as for 2D scans
+            x, y, yaw = pose
+            pose = np.array([[np.cos(yaw), -np.sin(yaw), 0, x], [np.sin(yaw), np.cos(yaw), 0, y], [0, 0, 1, 0], [0, 0, 0, 1]])
         if pose is not None and len(pts):
             pts = pts.astype(np.float64) @ pose[:2, :2].T + pose[:2, 3]
         if len(pts):

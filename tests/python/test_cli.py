@@ -39,7 +39,7 @@ def test_console_entry_point_runs():
 
 
 def test_run_writes_the_results_folder(tmp_path, pipeline, capsys):
-    seq = room_sequence(tmp_path / "room")
+    seq = room_sequence(tmp_path / "room", frames=8)  # global fusion confirms a wall after a few hits
     out = tmp_path / "out"
     cfg_file = tmp_path / "c.yaml"
     cfg_file.write_text("flatten:\n  max_range_m: 30.0\n")
@@ -56,11 +56,13 @@ def test_run_writes_the_results_folder(tmp_path, pipeline, capsys):
     assert c["flatten"]["z_min_m"] == -0.2 and c["flatten"]["z_max_m"] == 1.5
     assert c["flatten"]["max_range_m"] == 30.0 and c["detector"] == "lsd"
     rows = list(csv.DictReader(open(out / "timings.csv")))
-    assert [int(r["frame"]) for r in rows] == [0, 1, 2]
+    assert [int(r["frame"]) for r in rows] == list(range(8))
     assert "total_ms" in rows[0] and any(k.endswith("_ms") and k not in ("total_ms", "python_ms") for k in rows[0])
     assert all(float(r["total_ms"]) >= 0 for r in rows)
     metrics = json.loads((out / "metrics.json").read_text())
     assert 0.0 <= metrics["walls"]["f1"] <= 1.0
+    if HAS_PIPELINE:  # the real pipeline maps the four walls of the simple room
+        assert metrics["walls"]["f1"] > 0.9 and len(m["walls"]) == 4
     assert "frames" in capsys.readouterr().out
 
 
@@ -144,3 +146,32 @@ def test_numpy_baseline_matches_the_cpp_rasteriser():
                                      g.width_px, g.height_px, g.sensor_col_px, g.sensor_row_px)
     img_cpp = bs.Rasterizer(cfg.bev.to_core()).rasterize(bs.Flattener(cfg.flatten.to_core()).flatten_points(cloud))
     assert (img_np != img_cpp).mean() < 1e-4  # rounding ties at pixel edges only
+
+
+def _room_ranges(n=361, half=(3.0, 2.0)):
+    """Ranges of n FLASER beams (-90..90 deg) to the walls of an axis-aligned room around the sensor."""
+    ang = -np.pi / 2 + np.arange(n) * np.pi / (n - 1)
+    c, s = np.cos(ang), np.sin(ang)
+    with np.errstate(divide="ignore"):
+        tx = np.where(np.abs(c) > 1e-9, half[0] / np.abs(c), np.inf)
+        ty = np.where(np.abs(s) > 1e-9, half[1] / np.abs(s), np.inf)
+    return np.minimum(tx, ty)
+
+
+def test_2d_scans_map_into_the_map_frame(tmp_path, pipeline):
+    """A 2D log with a pose: the map's walls are the room's walls moved by that pose."""
+    if not HAS_PIPELINE:
+        pytest.skip("needs the C++ Pipeline (the stand-in draws an axis-aligned box)")
+    x0, y0, yaw = 10.0, 5.0, 0.3
+    r = _room_ranges()
+    line = "FLASER 361 " + " ".join(f"{v:.3f}" for v in r) + f" {x0} {y0} {yaw} {x0} {y0} {yaw} 1 h 1\n"
+    (tmp_path / "room.log").write_text(line * 8)
+    assert cli.main(["run", str(tmp_path / "room.log"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    m = json.loads((tmp_path / "o" / "map.json").read_text())
+    assert m["walls"], "no wall mapped"
+    R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    for w in m["walls"]:
+        for p in (w["p1"], w["p2"]):
+            q = R.T @ (np.asarray(p) - [x0, y0])  # back into the sensor frame
+            d = min(abs(abs(q[0]) - 3.0), abs(abs(q[1]) - 2.0))
+            assert d < 0.3, (w, q)

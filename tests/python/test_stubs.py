@@ -19,7 +19,7 @@ def _stub_tree():
         if isinstance(node, ast.ClassDef):
             top.add(node.name)
             classes[node.name] = {n.name if isinstance(n, (ast.FunctionDef, ast.ClassDef)) else n.target.id
-                                  for n in node.body if isinstance(n, (ast.FunctionDef, ast.AnnAssign))}
+                                  for n in node.body if isinstance(n, (ast.FunctionDef, ast.ClassDef, ast.AnnAssign))}
         elif isinstance(node, ast.FunctionDef):
             top.add(node.name)
         elif isinstance(node, ast.AnnAssign):
