@@ -13,6 +13,8 @@
 // Run: build/<dir>/benchmarks/bench_detectors [reps]
 #include <opencv2/core.hpp>
 #include <opencv2/core/utility.hpp>
+#include <time.h>
+
 #include <cstdio>
 #include <random>
 
@@ -23,6 +25,25 @@
 using namespace bevstruct;
 
 namespace {
+
+// Thread CPU time of fn, median over reps after a warm-up. On a loaded
+// machine this stays close to the unloaded single-thread cost, where wall time
+// does not (the detectors run on the calling thread: cv::setNumThreads(1)).
+double cpu_median_ms(const std::function<void()>& fn, int reps) {
+  auto now = [] {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+  };
+  fn();
+  std::vector<double> ms;
+  for (int i = 0; i < reps; ++i) {
+    const double t0 = now();
+    fn();
+    ms.push_back(now() - t0);
+  }
+  return bench::summarize(ms).median_ms;
+}
 
 struct Circle {
   Vec2d c;
@@ -108,8 +129,8 @@ std::vector<Vec2f> scan(const Scene& s, bool outliers, unsigned seed) {
 }
 
 struct Accuracy {
-  double recall = 0, angle_deg = 0, offset_m = 0;
-  int walls = 0;
+  double recall = 0, angle_deg = 0, offset_m = 0;  // angle / offset: mean over the matched GT walls
+  int walls = 0, matched = 0;
 };
 
 // Length-weighted coverage of the GT walls by detections within 5 cm and 1
@@ -143,17 +164,37 @@ Accuracy accuracy(const Scene& s, const Detections& d) {
       else if (b > end) cov += b - end, end = b;
     }
     acc.recall += cov;
-    acc.angle_deg += best_ang / s.gt_walls.size();
-    acc.offset_m += best_off / s.gt_walls.size();
+    if (best_cov > 0) {
+      acc.angle_deg += best_ang;
+      acc.offset_m += best_off;
+      ++acc.matched;
+    }
   }
   acc.recall /= total;
+  if (acc.matched) acc.angle_deg /= acc.matched, acc.offset_m /= acc.matched;
   return acc;
 }
 
 void report(const char* name, const bench::Stats& st, const Accuracy& a) {
   bench::print(name, st);
-  std::printf("%-44s   walls %3d  GT coverage %5.1f %%  mean angle %.3f deg  mean offset %.1f mm\n", "", a.walls,
-              100 * a.recall, a.angle_deg, 1000 * a.offset_m);
+  std::printf("%-44s   walls %3d  GT coverage %5.1f %%  matched GT walls %d/4  mean angle %.3f deg  mean offset %.1f mm\n",
+              "", a.walls, 100 * a.recall, a.matched, a.angle_deg, 1000 * a.offset_m);
+}
+
+// Wall-clock stats plus the thread-CPU median (printed on one extra line).
+struct Timed : bench::Stats {
+  double cpu_ms = 0.0;
+};
+Timed timed(const char* name, const std::function<void()>& fn, int reps, int warmup = 5) {
+  Timed t;
+  static_cast<bench::Stats&>(t) = bench::run(fn, reps, warmup);
+  t.cpu_ms = cpu_median_ms(fn, reps);
+  std::printf("%-44s   [%s] thread-CPU median %.3f ms\n", "", name, t.cpu_ms);
+  return t;
+}
+void ratio(const char* what, const Timed& num, const Timed& den) {
+  std::printf("%-44s   RATIO %s = %.2fx (thread CPU), %.2fx (wall median)\n", "", what, num.cpu_ms / den.cpu_ms,
+              num.median_ms / den.median_ms);
 }
 
 }  // namespace
@@ -179,25 +220,25 @@ int main(int argc, char** argv) {
     bench::print("rasterize (context, not a detector)", rst);
 
     // --- Hough and its pre-processing alternatives -----------------------
-    double hough_none = 0;
+    Timed hough_none;
     for (auto pp : {HoughPreprocess::kNone, HoughPreprocess::kEdges, HoughPreprocess::kThin}) {
       HoughConfig hc;
       hc.preprocess = pp;
       HoughDetector h(hc);
       Detections d;
-      const auto st = bench::run([&] { d = h.run(f); }, reps);
+      const auto st = timed("hough", [&] { d = h.run(f); }, reps);
       const char* nm = pp == HoughPreprocess::kNone ? "hough (binary, default)"
                        : pp == HoughPreprocess::kEdges ? "hough + edge step" : "hough + thinning";
       report(nm, st, accuracy(s, d));
-      if (pp == HoughPreprocess::kNone) hough_none = st.median_ms;
-      else std::printf("%-44s   time ratio vs binary: %.2fx\n", "", st.median_ms / hough_none);
+      if (pp == HoughPreprocess::kNone) hough_none = st;
+      else ratio("vs binary", st, hough_none);
     }
     {
       HoughConfig hc;
       hc.theta_rad = deg2rad(0.5);
       HoughDetector h(hc);
       Detections d;
-      const auto st = bench::run([&] { d = h.run(f); }, reps);
+      const auto st = timed("hough", [&] { d = h.run(f); }, reps);
       report("hough, theta 0.5 deg (default 1 deg)", st, accuracy(s, d));
     }
     {
@@ -205,11 +246,11 @@ int main(int argc, char** argv) {
       hc.refine = false;
       HoughDetector h(hc);
       Detections d;
-      const auto st = bench::run([&] { d = h.run(f); }, reps);
+      const auto st = timed("hough", [&] { d = h.run(f); }, reps);
       report("hough without pixel refinement", st, accuracy(s, d));
       std::vector<cv::Vec4i> lines;
       const cv::Mat roi = bev(occupied_bounds(bev, hc.crop_margin_px));
-      const auto raw = bench::run(
+      const auto raw = timed("HoughLinesP", 
           [&] { cv::HoughLinesP(roi, lines, hc.rho_px, hc.theta_rad, hc.threshold, hc.min_length_m / 0.02, hc.max_gap_m / 0.02); },
           reps);
       bench::print("  stage: cv::HoughLinesP on the crop", raw);
@@ -222,19 +263,19 @@ int main(int argc, char** argv) {
       full_cfg.use_crop = false;
       LsdDetector lsd_full(full_cfg);
       Detections d, dfull;
-      const auto st = bench::run([&] { d = lsd.run(f); }, reps);
+      const auto st = timed("lsd crop", [&] { d = lsd.run(f); }, reps);
       report("lsd on the occupied crop (default)", st, accuracy(s, d));
       {
         LsdConfig nd;
         nd.dilate_px = 0;
         LsdDetector lsd_nd(nd);
         Detections dn;
-        const auto stn = bench::run([&] { dn = lsd_nd.run(f); }, reps);
+        const auto stn = timed("lsd no dilation", [&] { dn = lsd_nd.run(f); }, reps);
         report("lsd on the crop without dilation", stn, accuracy(s, dn));
       }
-      const auto stf = bench::run([&] { dfull = lsd_full.run(f); }, std::max(5, reps / 3), 1);
+      const auto stf = timed("lsd full", [&] { dfull = lsd_full.run(f); }, std::max(5, reps / 3), 1);
       report("lsd on the full image", stf, accuracy(s, dfull));
-      std::printf("%-44s   RATIO full / crop = %.2fx\n", "", stf.median_ms / st.median_ms);
+      ratio("LSD full image / crop", stf, st);
       {  // stages of the default: dilation, cv LSD, the rest (merge + refinement)
         const LsdConfig& lc = lsd.config();
         const cv::Mat roi = bev(occupied_bounds(bev, lc.crop_margin_px));
@@ -245,7 +286,7 @@ int main(int argc, char** argv) {
         auto cvlsd = cv::createLineSegmentDetector(cv::LSD_REFINE_STD, lc.scale, lc.sigma_scale, lc.quant,
                                                    rad2deg(lc.angle_tolerance_rad), lc.log_eps, lc.density_th, lc.n_bins);
         std::vector<cv::Vec4f> lines;
-        const auto sl = bench::run([&] { cvlsd->detect(dil, lines); }, reps);
+        const auto sl = timed("cv LSD", [&] { cvlsd->detect(dil, lines); }, reps);
         bench::print("  stage: dilation of the crop", sd);
         bench::print("  stage: cv LSD on the dilated crop", sl);
         auto cvlsd_none = cv::createLineSegmentDetector(cv::LSD_REFINE_NONE, lc.scale, lc.sigma_scale, lc.quant,
@@ -261,18 +302,18 @@ int main(int argc, char** argv) {
       rbig.run(std::span<const Vec2f>(pts), bev_big);
       const Frame fb{std::span<const Vec2f>(pts), bev_big, big};
       Detections db, dbf;
-      const auto stb = bench::run([&] { db = lsd.run(fb); }, reps);
-      const auto stbf = bench::run([&] { dbf = lsd_full.run(fb); }, 3, 1);
+      const auto stb = timed("lsd crop 4096", [&] { db = lsd.run(fb); }, reps);
+      const auto stbf = timed("lsd full 4096", [&] { dbf = lsd_full.run(fb); }, 3, 1);
       bench::print("lsd crop, 4096^2 BEV", stb);
       bench::print("lsd full 4096^2 BEV", stbf);
-      std::printf("%-44s   RATIO full / crop (4096^2) = %.2fx\n", "", stbf.median_ms / stb.median_ms);
+      ratio("LSD full / crop (4096^2)", stbf, stb);
     }
 
     // --- RANSAC: DBSCAN-aided vs one global sequential RANSAC ---------------
     {
       RansacDetector r;
       Detections d;
-      const auto st = bench::run([&] { d = r.run(f); }, reps);
+      const auto st = timed("ransac dbscan", [&] { d = r.run(f); }, reps);
       report("ransac, DBSCAN-aided (default)", st, accuracy(s, d));
       const auto& rs = r.stats();
       std::printf("%-44s   stages (last run): reduce %.2f ms, dbscan %.2f ms, fit %.2f ms; %zu -> %zu pts, %d "
@@ -284,13 +325,37 @@ int main(int argc, char** argv) {
       gc.max_lines_per_cluster = 200;  // one "cluster" holds every wall
       RansacDetector g(gc);
       Detections dg;
-      const auto stg = bench::run([&] { dg = g.run(f); }, std::max(5, reps / 3), 1);
+      const auto stg = timed("ransac global", [&] { dg = g.run(f); }, std::max(5, reps / 3), 1);
       report("ransac, one global sequential RANSAC", stg, accuracy(s, dg));
       const auto& gs = g.stats();
       std::printf("%-44s   stages (last run): reduce %.2f ms, fit %.2f ms; %lld hypotheses, %lld distance evals\n",
                   "", gs.reduce_ms, gs.fit_ms, gs.hypotheses, gs.distance_evals);
-      std::printf("%-44s   RATIO global / DBSCAN-aided = %.2fx\n", "", stg.median_ms / st.median_ms);
+      ratio("global RANSAC / DBSCAN-aided", stg, st);
     }
+  }
+  // Hough pre-processing over several scenes: mean GT coverage (accuracy only).
+  std::printf("\n=== Hough pre-processing, mean over 8 cluttered halls (seeds 10..17) ===\n");
+  for (auto pp : {HoughPreprocess::kNone, HoughPreprocess::kEdges, HoughPreprocess::kThin}) {
+    HoughConfig hc;
+    hc.preprocess = pp;
+    HoughDetector h(hc);
+    double cov = 0, ang = 0, off = 0, walls = 0, cpu = 0, matched = 0;
+    for (unsigned seed = 10; seed < 18; ++seed) {
+      const Scene s = hall(true, seed);
+      const std::vector<Vec2f> pts = scan(s, true, seed + 100);
+      cv::Mat bev;
+      rast.run(std::span<const Vec2f>(pts), bev);
+      const Frame f{std::span<const Vec2f>(pts), bev, grid};
+      Detections d;
+      cpu += cpu_median_ms([&] { d = h.run(f); }, 5) / 8;
+      const Accuracy a = accuracy(s, d);
+      cov += a.recall / 8, ang += a.angle_deg / 8, off += a.offset_m / 8, walls += a.walls / 8.0;
+      matched += a.matched / 8.0;
+    }
+    std::printf("%-18s mean GT coverage %5.1f %%  matched %.2f/4  angle %.3f deg  offset %.1f mm  walls %.1f  "
+                "thread-CPU %.2f ms\n",
+                pp == HoughPreprocess::kNone ? "binary" : pp == HoughPreprocess::kEdges ? "edge step" : "thinning",
+                100 * cov, matched, ang, 1000 * off, walls, cpu);
   }
   return 0;
 }

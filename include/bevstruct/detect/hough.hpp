@@ -6,12 +6,19 @@
 /// the parallel lines of one wall band → optional TLS refinement on the band's
 /// pixels → length filter.
 ///
-/// Pre-processing decision (measured by benchmarks/bench_detectors.cpp on the
-/// synthetic 6×4 m room and 25×15 m hall, see BENCHMARKS.md "Detectors"):
-/// the image is already binary, so the default is `kNone`. An edge step
-/// (`kEdges`, inner boundary = image − erode 3×3) doubles the faces and the
-/// merge work without better accuracy; thinning (`kThin`, Zhang–Suen) costs
-/// several ms per frame and leaves spurs on noisy bands. Both stay available.
+/// Pre-processing decision (benchmarks/bench_detectors.cpp, 128-beam 25×15 m
+/// hall at 2 cm/px; thread-CPU medians; coverage of the 4 hall walls; see
+/// BENCHMARKS.md "Detectors"). The image is already binary; the default is
+/// `kNone`:
+///                         hall: time, coverage   8 cluttered halls: coverage, time
+///   kNone  (binary)       2.3 ms, 82.2 %         41.2 %, 3.1 ms
+///   kEdges (img − erode)  2.4 ms, 83.9 %         41.0 %, 3.2 ms   (no gain)
+///   kThin  (Zhang–Suen)   7.4 ms, 75.1 %         35.4 %, 8.3 ms   (worse: the
+///                                                skeleton of a noisy band breaks up)
+/// Angle and offset errors are the same for all three (≤ 0.09°, ≤ 2.6 mm).
+/// Both alternatives stay available. θ = 1° instead of 0.5° halves the time
+/// (4.4 → 2.3 ms) at the same accuracy on the hall, because merged walls are
+/// refit on their band pixels anyway.
 
 #include <opencv2/imgproc.hpp>
 #include <string>
