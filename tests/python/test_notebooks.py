@@ -32,7 +32,7 @@ def test_notebook_runs(path, tmp_path):
     if missing:
         pytest.skip(f"this build of bevstruct._core lacks {', '.join(missing)}")
     nb = nbformat.read(path, as_version=4)
-    env = dict(os.environ, MPLBACKEND="Agg", OMP_NUM_THREADS="2")
+    env = dict(os.environ, OMP_NUM_THREADS="2")  # inline figures, as a user sees them
     client = nbclient.NotebookClient(nb, timeout=180, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
     old = dict(os.environ)
