@@ -1,0 +1,434 @@
+// Global fusion: GlobalMapper and its configs, the StructuralMap output
+// (simple objects + numpy arrays), map.json / SVG / PNG, association helpers
+// and the SE(3) levelling. Every array returned is a new copy; inputs are
+// read once into C++ values (one copy, documented per call).
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include <cstring>
+
+#include "bevstruct/cloud/level.hpp"
+#include "bevstruct/io/map_json.hpp"
+#include "bevstruct/map/global_map.hpp"
+#include "common.hpp"
+
+namespace py = pybind11;
+using namespace bevstruct;
+
+namespace {
+
+// SE2 | (3,) [x, y, yaw] | (3, 3) homogeneous SE(2) | (4, 4) or (3, 4) SE(3) (reduced with level_pose).
+SE2d pose_from(py::handle h) {
+  if (h.is_none()) return SE2d();
+  if (py::isinstance<SE2d>(h)) return h.cast<SE2d>();
+  py::array arr = py::array::ensure(h);
+  if (!arr || (arr.dtype().kind() != 'f' && arr.dtype().kind() != 'i'))
+    throw py::type_error("pose: expected an SE2, (x, y, yaw), a 3x3 SE(2) or a 4x4 / 3x4 SE(3) matrix");
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(arr);
+  if (a.ndim() == 1 && a.shape(0) == 3) return SE2d(a.at(0), a.at(1), a.at(2));
+  if (a.ndim() == 2 && a.shape(0) == 3 && a.shape(1) == 3)
+    return SE2d(a.at(0, 2), a.at(1, 2), std::atan2(a.at(1, 0), a.at(0, 0)));
+  if (a.ndim() == 2 && (a.shape(0) == 4 || a.shape(0) == 3) && a.shape(1) == 4) {
+    Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+    for (int r = 0; r < int(a.shape(0)); ++r)
+      for (int c = 0; c < 4; ++c) M(r, c) = a.at(r, c);
+    return level_pose<double>(M).T_map_level;
+  }
+  throw py::value_error("pose: expected shape (3,), (3, 3), (3, 4) or (4, 4)");
+}
+
+// (N, 4) endpoints x1 y1 x2 y2 → local walls (one copy).
+void walls_from_array(py::handle h, LocalFusionResult& out) {
+  if (h.is_none()) return;
+  auto a = py_detail::float_matrix<double>(h, "walls", 4, 4);
+  const double* d = a.data();
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+    const Segment2d s(d[4 * i], d[4 * i + 1], d[4 * i + 2], d[4 * i + 3]);
+    BEVSTRUCT_CHECK(s.is_finite(), "walls: row " << i << " is not finite");
+    BEVSTRUCT_CHECK(s.length() > 0, "walls: row " << i << " has equal endpoints");
+    LocalWall w;
+    w.line = PolarSegmentd::from_segment(s);
+    w.total_length_m = s.length();
+    out.walls.push_back(w);
+  }
+}
+// (M, 3) cx cy r → local columns (one copy).
+void columns_from_array(py::handle h, LocalFusionResult& out) {
+  if (h.is_none()) return;
+  auto a = py_detail::float_matrix<double>(h, "columns", 3, 3);
+  const double* d = a.data();
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+    LocalColumn c;
+    c.center_m = Vec2d(d[3 * i], d[3 * i + 1]);
+    c.radius_m = d[3 * i + 2];
+    out.columns.push_back(c);
+  }
+}
+
+py::array_t<double> wall_array(const StructuralMap& m) {
+  py::array_t<double> a({py::ssize_t(m.walls.size()), py::ssize_t(9)});
+  auto* o = a.mutable_data();
+  for (std::size_t i = 0; i < m.walls.size(); ++i) {
+    const MapWall& w = m.walls[i];
+    const double row[9] = {double(w.id), w.segment.p1.x(), w.segment.p1.y(), w.segment.p2.x(), w.segment.p2.y(),
+                           w.line.rho, w.line.alpha, double(w.hits), double(w.misses)};
+    std::memcpy(o + 9 * i, row, sizeof(row));
+  }
+  return a;
+}
+py::array_t<double> column_array(const StructuralMap& m) {
+  py::array_t<double> a({py::ssize_t(m.columns.size()), py::ssize_t(4)});
+  auto* o = a.mutable_data();
+  for (std::size_t i = 0; i < m.columns.size(); ++i) {
+    const MapColumn& c = m.columns[i];
+    o[4 * i] = c.id;
+    o[4 * i + 1] = c.center_m.x();
+    o[4 * i + 2] = c.center_m.y();
+    o[4 * i + 3] = c.radius_m;
+  }
+  return a;
+}
+
+py::array_t<std::uint8_t> bgr_to_array(const cv::Mat& img) {
+  py::array_t<std::uint8_t> out({py::ssize_t(img.rows), py::ssize_t(img.cols), py::ssize_t(3)});
+  for (int r = 0; r < img.rows; ++r) std::memcpy(out.mutable_data(r, 0, 0), img.ptr<std::uint8_t>(r), std::size_t(img.cols) * 3);
+  return out;
+}
+
+std::string stats_repr(const GlobalUpdateStats& s) {
+  return "GlobalUpdateStats(frame_index=" + std::to_string(s.frame_index) + ", walls_in=" + std::to_string(s.walls_in) +
+         ", matched=" + std::to_string(s.walls_matched) + ", created=" + std::to_string(s.walls_created) +
+         ", missed=" + std::to_string(s.walls_missed) + ", removed=" + std::to_string(s.walls_removed) +
+         ", map_walls=" + std::to_string(s.map_walls) + ", map_columns=" + std::to_string(s.map_columns) + ")";
+}
+
+}  // namespace
+
+void define_map(py::module_& m) {
+  py::enum_<AssociationPolicy>(m, "AssociationPolicy", "Wall/column association: greedy (the method's) or optimal.")
+      .value("kGreedy", AssociationPolicy::kGreedy)
+      .value("kHungarian", AssociationPolicy::kHungarian);
+  py::enum_<WallFilterModel>(m, "WallFilterModel", "Wall state: (rho, alpha) + extent filters, or joint 4-state.")
+      .value("kLine2", WallFilterModel::kLine2)
+      .value("kJoint4", WallFilterModel::kJoint4);
+  py::enum_<ElementStatus>(m, "ElementStatus").value("kCandidate", ElementStatus::kCandidate).value("kConfirmed", ElementStatus::kConfirmed);
+  py::enum_<ElementCategory>(m, "ElementCategory").value("kWall", ElementCategory::kWall).value("kColumn", ElementCategory::kColumn);
+  py::enum_<RelationKind>(m, "RelationKind")
+      .value("kCorner", RelationKind::kCorner)
+      .value("kParallel", RelationKind::kParallel)
+      .value("kPerpendicular", RelationKind::kPerpendicular);
+
+#define BS_RW(Cls, field, doc) .def_readwrite(#field, &Cls::field, doc)
+  py::class_<AssociationConfig>(m, "AssociationConfig", "Gates and policy of association (metres, radians).")
+      .def(py::init<>())
+      BS_RW(AssociationConfig, max_perpendicular_m, "tau_d: endpoint -> line gate [m]")
+      BS_RW(AssociationConfig, max_angle_rad, "tau_theta: angle gate [rad]")
+      BS_RW(AssociationConfig, min_overlap_ratio, "tau_o: overlap-ratio gate, [0, 1)")
+      BS_RW(AssociationConfig, no_match_cost, "c0: cost of an unmatched measurement (costs are in [0, 1])")
+      BS_RW(AssociationConfig, policy, "AssociationPolicy")
+      BS_RW(AssociationConfig, column_max_distance_m, "column centre gate [m]")
+      .def("validate", &AssociationConfig::validate);
+  py::class_<VisibilityConfig>(m, "VisibilityConfig", "Sensor range/FOV and the occlusion test that decides misses.")
+      .def(py::init<>())
+      BS_RW(VisibilityConfig, bins, "rays per full turn")
+      BS_RW(VisibilityConfig, max_range_m, "sensor range [m]")
+      BS_RW(VisibilityConfig, fov_rad, "horizontal field of view centred on the sensor x axis [rad]")
+      BS_RW(VisibilityConfig, occlusion_tolerance_m, "a surface this close behind the nearest still counts as seen [m]")
+      BS_RW(VisibilityConfig, max_incidence_rad, "rays more grazing than this do not count [rad]")
+      .def("validate", &VisibilityConfig::validate);
+  py::class_<ManhattanConfig>(m, "ManhattanConfig", "Manhattan optimiser of the output map.")
+      .def(py::init<>())
+      BS_RW(ManhattanConfig, enabled, "False = leave walls untouched")
+      BS_RW(ManhattanConfig, histogram_bins, "bins over [0, pi/2)")
+      BS_RW(ManhattanConfig, snap_tolerance_rad, "tau_snap [rad]")
+      BS_RW(ManhattanConfig, refine_window_rad, "walls within this of the peak refine theta0 [rad]")
+      BS_RW(ManhattanConfig, merge_collinear, "merge collinear overlapping walls")
+      BS_RW(ManhattanConfig, merge_angle_rad, "merge angle tolerance [rad]")
+      BS_RW(ManhattanConfig, merge_distance_m, "merge endpoint -> line tolerance [m]")
+      BS_RW(ManhattanConfig, merge_max_gap_m, "largest gap bridged by a merge [m]")
+      BS_RW(ManhattanConfig, close_corners, "move near-corner endpoints onto the intersection")
+      BS_RW(ManhattanConfig, corner_max_gap_m, "corner endpoint distance [m]")
+      BS_RW(ManhattanConfig, corner_angle_tolerance_rad, "allowed deviation from perpendicular [rad]")
+      .def("validate", &ManhattanConfig::validate);
+  py::class_<RoomConfig>(m, "RoomConfig", "Rooms (faces of the wall graph) and relations.")
+      .def(py::init<>())
+      BS_RW(RoomConfig, enabled, "False = no rooms, no relations")
+      BS_RW(RoomConfig, node_merge_m, "endpoints closer than this are one node [m]")
+      BS_RW(RoomConfig, junction_tolerance_m, "endpoint -> wall interior distance of a T junction [m]")
+      BS_RW(RoomConfig, min_room_area_m2, "smaller faces are not rooms [m^2]")
+      BS_RW(RoomConfig, parallel_tolerance_rad, "parallel pair tolerance [rad]")
+      BS_RW(RoomConfig, perpendicular_tolerance_rad, "perpendicular pair tolerance [rad]")
+      BS_RW(RoomConfig, relation_max_distance_m, "pairs farther apart are not related [m]")
+      BS_RW(RoomConfig, room_match_jaccard, "wall-set overlap that keeps a room id")
+      .def("validate", &RoomConfig::validate);
+  py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
+      .def(py::init<>())
+      BS_RW(GlobalMapConfig, association, "AssociationConfig")
+      BS_RW(GlobalMapConfig, visibility, "VisibilityConfig")
+      BS_RW(GlobalMapConfig, manhattan, "ManhattanConfig")
+      BS_RW(GlobalMapConfig, rooms, "RoomConfig")
+      BS_RW(GlobalMapConfig, confirm_hits, "N: hits that confirm a candidate")
+      BS_RW(GlobalMapConfig, candidate_max_misses, "misses that prune a candidate")
+      BS_RW(GlobalMapConfig, candidate_max_idle_frames, "frames unseen that prune a candidate")
+      BS_RW(GlobalMapConfig, confirmed_max_consecutive_misses, "cap on the consecutive misses that remove a confirmed element")
+      BS_RW(GlobalMapConfig, max_drift_m, "observed this far from its first observation = dynamic [m]")
+      BS_RW(GlobalMapConfig, min_wall_length_m, "shorter local walls are ignored [m]")
+      BS_RW(GlobalMapConfig, min_confirm_length_m, "shortest confirmable wall [m]")
+      BS_RW(GlobalMapConfig, min_visible_length_m, "visible length needed for a miss [m]")
+      BS_RW(GlobalMapConfig, min_visible_column_rays, "rays reaching a column needed for a miss")
+      BS_RW(GlobalMapConfig, wall_filter, "WallFilterModel (kLine2 default, kJoint4 the method's)")
+      BS_RW(GlobalMapConfig, sigma_rho_m, "sigma_r at the wall midpoint [m]")
+      BS_RW(GlobalMapConfig, sigma_alpha_rad, "sigma_alpha [rad]")
+      BS_RW(GlobalMapConfig, sigma_extent_m, "endpoint error along the wall [m]")
+      BS_RW(GlobalMapConfig, extent_gate_m, "a measured end within this refines the estimate [m]")
+      BS_RW(GlobalMapConfig, process_noise_rho_m, "random walk per update at the midpoint [m]")
+      BS_RW(GlobalMapConfig, process_noise_alpha_rad, "random walk per update of the angle [rad]")
+      BS_RW(GlobalMapConfig, process_noise_extent_m, "random walk per update of the endpoints [m]")
+      BS_RW(GlobalMapConfig, use_local_covariance, "use LocalWall.cov instead of sigma_rho_m / sigma_alpha_rad")
+      BS_RW(GlobalMapConfig, column_min_radius_m, "smaller local columns are ignored [m]")
+      BS_RW(GlobalMapConfig, column_max_radius_m, "larger local columns are ignored [m]")
+      BS_RW(GlobalMapConfig, column_max_average_count, "running-mean window cap")
+      BS_RW(GlobalMapConfig, sigma_column_m, "initial column centre std [m]")
+      BS_RW(GlobalMapConfig, merge_duplicates, "merge duplicate collinear walls of the state")
+      BS_RW(GlobalMapConfig, merge_angle_rad, "duplicate angle tolerance [rad]")
+      BS_RW(GlobalMapConfig, merge_distance_m, "duplicate endpoint -> line tolerance [m]")
+      BS_RW(GlobalMapConfig, merge_max_gap_m, "duplicate largest gap [m]")
+      BS_RW(GlobalMapConfig, absorb_duplicates, "an unmatched piece of a matched wall only extends it")
+      BS_RW(GlobalMapConfig, index_cell_m, "spatial index cell [m]")
+      BS_RW(GlobalMapConfig, use_spatial_index, "False = brute-force association (baseline)")
+      BS_RW(GlobalMapConfig, use_angular_buffer, "False = brute-force visibility rays (baseline)")
+      BS_RW(GlobalMapConfig, include_candidates, "map() lists candidates too")
+      BS_RW(GlobalMapConfig, extract_rooms, "map() extracts rooms and relations")
+      .def("validate", &GlobalMapConfig::validate, "Raise ValueError naming the first bad field.");
+#undef BS_RW
+
+  py::class_<GlobalUpdateStats>(m, "GlobalUpdateStats", "What one GlobalMapper.update did.")
+      .def_readonly("frame_index", &GlobalUpdateStats::frame_index)
+      .def_readonly("walls_in", &GlobalUpdateStats::walls_in)
+      .def_readonly("walls_matched", &GlobalUpdateStats::walls_matched)
+      .def_readonly("walls_absorbed", &GlobalUpdateStats::walls_absorbed)
+      .def_readonly("walls_created", &GlobalUpdateStats::walls_created)
+      .def_readonly("walls_missed", &GlobalUpdateStats::walls_missed)
+      .def_readonly("walls_confirmed", &GlobalUpdateStats::walls_confirmed)
+      .def_readonly("walls_removed", &GlobalUpdateStats::walls_removed)
+      .def_readonly("walls_merged", &GlobalUpdateStats::walls_merged)
+      .def_readonly("columns_in", &GlobalUpdateStats::columns_in)
+      .def_readonly("columns_matched", &GlobalUpdateStats::columns_matched)
+      .def_readonly("columns_created", &GlobalUpdateStats::columns_created)
+      .def_readonly("columns_missed", &GlobalUpdateStats::columns_missed)
+      .def_readonly("columns_removed", &GlobalUpdateStats::columns_removed)
+      .def_readonly("association_pairs", &GlobalUpdateStats::association_pairs)
+      .def_readonly("map_walls", &GlobalUpdateStats::map_walls)
+      .def_readonly("map_columns", &GlobalUpdateStats::map_columns)
+      .def("__repr__", &stats_repr);
+
+  py::class_<MapWall>(m, "MapWall", "A map wall (map frame). Vectors are float64 numpy copies.")
+      .def_readonly("id", &MapWall::id)
+      .def_readonly("category", &MapWall::category)
+      .def_readonly("status", &MapWall::status)
+      .def_property_readonly("p1", [](const MapWall& w) { return Vec2d(w.segment.p1); }, "first endpoint [m]")
+      .def_property_readonly("p2", [](const MapWall& w) { return Vec2d(w.segment.p2); }, "second endpoint [m]")
+      .def_readonly("line", &MapWall::line, "polar state PolarSegment (rho >= 0)")
+      .def_property_readonly("rho", [](const MapWall& w) { return w.line.rho; })
+      .def_property_readonly("alpha", [](const MapWall& w) { return w.line.alpha; })
+      .def_property_readonly("length_m", &MapWall::length_m)
+      .def_readonly("cov", &MapWall::cov, "(2, 2) covariance of (rho, alpha)")
+      .def_readonly("cov4", &MapWall::cov4, "(4, 4) covariance of (rho, alpha, d1, d2)")
+      .def_readonly("hits", &MapWall::hits)
+      .def_readonly("misses", &MapWall::misses)
+      .def_readonly("first_frame", &MapWall::first_frame)
+      .def_readonly("last_frame", &MapWall::last_frame)
+      .def_readonly("thickness_m", &MapWall::thickness_m)
+      .def_readonly("room_ids", &MapWall::room_ids)
+      .def("__repr__", [](const MapWall& w) {
+        return "MapWall(id=" + std::to_string(w.id) + ", p1=(" + std::to_string(w.segment.p1.x()) + ", " +
+               std::to_string(w.segment.p1.y()) + "), p2=(" + std::to_string(w.segment.p2.x()) + ", " +
+               std::to_string(w.segment.p2.y()) + "), hits=" + std::to_string(w.hits) + ")";
+      });
+  py::class_<MapColumn>(m, "MapColumn", "A map column (map frame).")
+      .def_readonly("id", &MapColumn::id)
+      .def_readonly("category", &MapColumn::category)
+      .def_readonly("status", &MapColumn::status)
+      .def_readonly("center_m", &MapColumn::center_m)
+      .def_readonly("radius_m", &MapColumn::radius_m)
+      .def_readonly("center_cov", &MapColumn::center_cov)
+      .def_readonly("radius_var", &MapColumn::radius_var)
+      .def_readonly("hits", &MapColumn::hits)
+      .def_readonly("misses", &MapColumn::misses)
+      .def_readonly("first_frame", &MapColumn::first_frame)
+      .def_readonly("last_frame", &MapColumn::last_frame)
+      .def("__repr__", [](const MapColumn& c) {
+        return "MapColumn(id=" + std::to_string(c.id) + ", center=(" + std::to_string(c.center_m.x()) + ", " +
+               std::to_string(c.center_m.y()) + "), radius=" + std::to_string(c.radius_m) + ")";
+      });
+  py::class_<Room>(m, "Room", "A room polygon (counter-clockwise) with its bounding walls.")
+      .def_readonly("id", &Room::id)
+      .def_property_readonly("polygon", [](const Room& r) { return py_detail::to_array<double, 2>(r.polygon); },
+                             "(K, 2) float64 vertices [m] (copy)")
+      .def_readonly("area_m2", &Room::area_m2)
+      .def_readonly("wall_ids", &Room::wall_ids)
+      .def("__repr__", [](const Room& r) {
+        return "Room(id=" + std::to_string(r.id) + ", area_m2=" + std::to_string(r.area_m2) +
+               ", walls=" + std::to_string(r.wall_ids.size()) + ")";
+      });
+  py::class_<WallRelation>(m, "WallRelation", "An edge of the relation graph.")
+      .def_readonly("wall_a", &WallRelation::wall_a)
+      .def_readonly("wall_b", &WallRelation::wall_b)
+      .def_readonly("kind", &WallRelation::kind)
+      .def_readonly("angle_rad", &WallRelation::angle_rad)
+      .def_readonly("distance_m", &WallRelation::distance_m)
+      .def_readonly("point_m", &WallRelation::point_m);
+  py::class_<ColumnRelation>(m, "ColumnRelation", "A column and its nearest wall.")
+      .def_readonly("column", &ColumnRelation::column)
+      .def_readonly("wall", &ColumnRelation::wall)
+      .def_readonly("distance_m", &ColumnRelation::distance_m);
+
+  py::class_<StructuralMap>(m, "StructuralMap",
+                            "The structural map (map frame). Lists hold copies; arrays are new float64 copies.")
+      .def(py::init<>())
+      .def_readonly("frame", &StructuralMap::frame)
+      .def_readonly("frame_index", &StructuralMap::frame_index)
+      .def_readonly("walls", &StructuralMap::walls, "list of MapWall (sorted by id)")
+      .def_readonly("columns", &StructuralMap::columns, "list of MapColumn")
+      .def_readonly("rooms", &StructuralMap::rooms, "list of Room")
+      .def_readonly("relations", &StructuralMap::relations, "list of WallRelation")
+      .def_readonly("column_relations", &StructuralMap::column_relations, "list of ColumnRelation")
+      .def_readonly("dominant_angle_rad", &StructuralMap::dominant_angle_rad, "Manhattan axis in [0, pi/2), NaN = none")
+      .def("wall_array", &wall_array, "(N, 9) float64: id x1 y1 x2 y2 rho alpha hits misses")
+      .def("column_array", &column_array, "(M, 4) float64: id cx cy r")
+      .def_property_readonly("wall_segments",
+                             [](const StructuralMap& s) {
+                               std::vector<Eigen::Matrix<double, 4, 1>> v;
+                               for (const auto& w : s.walls) v.emplace_back(w.segment.p1.x(), w.segment.p1.y(), w.segment.p2.x(), w.segment.p2.y());
+                               return py_detail::to_array<double, 4>(v);
+                             },
+                             "(N, 4) float64 x1 y1 x2 y2 [m]")
+      .def_property_readonly("wall_ids",
+                             [](const StructuralMap& s) {
+                               py::array_t<std::int32_t> a(py::ssize_t(s.walls.size()));
+                               for (std::size_t i = 0; i < s.walls.size(); ++i) a.mutable_at(py::ssize_t(i)) = s.walls[i].id;
+                               return a;
+                             },
+                             "(N,) int32")
+      .def("find_wall", [](const StructuralMap& s, int id) -> py::object {
+             const MapWall* w = s.find_wall(id);
+             return w ? py::cast(*w) : py::none();
+           }, py::arg("id"), "The wall with this id (a copy), or None.")
+      .def("to_json", [](const StructuralMap& s, int indent) { return map_to_json_string(s, indent); },
+           py::arg("indent") = 1, "map.json text (CONTRACTS.md schema + extra fields).")
+      .def_static("from_json", &map_from_json_string, py::arg("text"), "Parse map.json text (RuntimeError when invalid).")
+      .def_static("load", &read_map_json, py::arg("path"), "Read a map.json file.")
+      .def("save_json", &write_map_json, py::arg("path"), "Write map.json.")
+      .def("save_svg", &save_map_svg, py::arg("path"), py::arg("margin_m") = 1.0, "Write map.svg.")
+      .def("save_png", &save_map_png, py::arg("path"), py::arg("resolution_m_per_px") = 0.05, py::arg("margin_m") = 1.0,
+           "Write map.png (cv::imwrite).")
+      .def("render", [](const StructuralMap& s, double res, double margin) { return bgr_to_array(render_map_image(s, res, margin)); },
+           py::arg("resolution_m_per_px") = 0.05, py::arg("margin_m") = 1.0, "(H, W, 3) uint8 BGR picture (copy).")
+      .def("__len__", [](const StructuralMap& s) { return s.walls.size() + s.columns.size(); })
+      .def("__repr__", [](const StructuralMap& s) {
+        return "StructuralMap(walls=" + std::to_string(s.walls.size()) + ", columns=" + std::to_string(s.columns.size()) +
+               ", rooms=" + std::to_string(s.rooms.size()) + ")";
+      });
+
+  py::class_<GlobalMapper>(m, "GlobalMapper",
+                           "Global fusion: a persistent map with stable ids. update() takes one frame's local "
+                           "walls/columns in the sensor frame and the pose T_map_sensor.")
+      .def(py::init<const GlobalMapConfig&>(), py::arg("config") = GlobalMapConfig{})
+      .def_property_readonly("config", &GlobalMapper::config)
+      .def(
+          "update",
+          [](GlobalMapper& g, py::object local, py::object pose, py::object frame_index, py::object columns) {
+            const SE2d T = pose_from(pose);
+            LocalFusionResult owned;
+            const LocalFusionResult* lr = nullptr;
+            if (py::isinstance<py::array>(local) || py::isinstance<py::list>(local) || local.is_none()) {
+              walls_from_array(local, owned);  // one float64 copy
+              columns_from_array(columns, owned);
+              lr = &owned;
+            } else {
+              if (!columns.is_none()) throw py::type_error("columns: pass columns inside the LocalFusionResult");
+              lr = &local.cast<const LocalFusionResult&>();  // no copy
+            }
+            const bool next = frame_index.is_none();
+            const int k = next ? 0 : frame_index.cast<int>();
+            py::gil_scoped_release nogil;
+            return next ? g.run(*lr, T) : g.run(*lr, T, k);
+          },
+          py::arg("local"), py::arg("pose") = py::none(), py::arg("frame_index") = py::none(),
+          py::arg("columns") = py::none(),
+          "local: a LocalFusionResult, or (N, 4) walls x1 y1 x2 y2 [m] (sensor frame; copied once) with optional "
+          "columns (M, 3) cx cy r. pose: None (static sensor), SE2, (x, y, yaw), a 3x3 SE(2) or a 4x4 / 3x4 SE(3) "
+          "matrix (reduced to x, y, yaw; level the cloud with its roll and pitch first). frame_index: None = next. "
+          "Returns GlobalUpdateStats.")
+      .def("map", [](const GlobalMapper& g, py::object cand) { return cand.is_none() ? g.map() : g.map(cand.cast<bool>()); },
+           py::arg("include_candidates") = py::none(), "StructuralMap after Manhattan + rooms (a copy).")
+      .def("raw_map", &GlobalMapper::raw_map, py::arg("include_candidates") = false,
+           "StructuralMap of the filter state, no Manhattan, no rooms (a copy).")
+      .def("wall_array", [](const GlobalMapper& g, bool cand) { return wall_array(g.raw_map(cand)); },
+           py::arg("include_candidates") = false, "(N, 9) float64 id x1 y1 x2 y2 rho alpha hits misses of the state.")
+      .def("column_array", [](const GlobalMapper& g, bool cand) { return column_array(g.raw_map(cand)); },
+           py::arg("include_candidates") = false, "(M, 4) float64 id cx cy r of the state.")
+      .def("to_json", [](const GlobalMapper& g, int indent) { return map_to_json_string(g.map(), indent); },
+           py::arg("indent") = 1, "map.json text of map().")
+      .def("save_json", [](const GlobalMapper& g, const std::string& p) { write_map_json(g.map(), p); }, py::arg("path"))
+      .def("save_svg", [](const GlobalMapper& g, const std::string& p) { save_map_svg(g.map(), p); }, py::arg("path"))
+      .def("save_png", [](const GlobalMapper& g, const std::string& p, double res) { save_map_png(g.map(), p, res); },
+           py::arg("path"), py::arg("resolution_m_per_px") = 0.05)
+      .def_property_readonly("wall_count", &GlobalMapper::wall_count, "live walls in the state (all statuses)")
+      .def_property_readonly("column_count", &GlobalMapper::column_count)
+      .def_property_readonly("last_wall_id", &GlobalMapper::last_wall_id, "largest wall id handed out")
+      .def_property_readonly("last_column_id", &GlobalMapper::last_column_id)
+      .def(
+          "insert_wall",
+          [](GlobalMapper& g, const Vec2d& p1, const Vec2d& p2, int hits, int frame) {
+            return g.insert_wall(PolarSegmentd::from_segment(Segment2d(p1, p2)), hits, frame);
+          },
+          py::arg("p1"), py::arg("p2"), py::arg("hits") = 1, py::arg("frame_index") = 0,
+          "Insert a wall in the map frame directly; returns its id.")
+      .def("reset", &GlobalMapper::reset, "Forget the map (ids restart at 1).");
+
+  py::class_<WallMatchScore>(m, "WallMatchScore", "Parts of a wall matching score.")
+      .def_readonly("perpendicular_m", &WallMatchScore::perpendicular_m)
+      .def_readonly("angle_rad", &WallMatchScore::angle_rad)
+      .def_readonly("overlap_ratio", &WallMatchScore::overlap_ratio)
+      .def_readonly("cost", &WallMatchScore::cost, "in [0, 1]; inf when gated")
+      .def_property_readonly("gated", &WallMatchScore::gated);
+  m.def("wall_match_score", &wall_match_score, py::arg("measured"), py::arg("map_wall"),
+        py::arg("config") = AssociationConfig{}, "Gated score of a measured PolarSegment against a map wall.");
+  m.def(
+      "assign",
+      [](py::handle cost, double no_match_cost, AssociationPolicy policy) {
+        auto a = py_detail::float_matrix<double>(cost, "cost", 0, 1 << 20);
+        CostMatrix C;
+        C.reset(int(a.shape(0)), int(a.shape(1)));
+        std::copy(a.data(), a.data() + C.data.size(), C.data.begin());
+        for (double v : C.data) BEVSTRUCT_CHECK(!std::isnan(v), "cost: NaN entry (use inf for a gated pair)");
+        check_positive(no_match_cost, "no_match_cost");
+        Assigner as;
+        const Assignment& r = as.assign(policy, C, no_match_cost);
+        return py::make_tuple(r.row_to_col, r.total_cost);
+      },
+      py::arg("cost"), py::arg("no_match_cost") = 1.0, py::arg("policy") = AssociationPolicy::kHungarian,
+      "Assign rows to columns of a (R, C) cost matrix (inf = gated; copied once). Returns (row_to_col with -1 = "
+      "no match, total cost = sum matched + no_match_cost * unmatched rows).");
+
+  py::class_<LevelledPose<double>>(m, "LevelledPose", "An SE(3) pose split into tilt and SE(2).")
+      .def_readonly("R_level", &LevelledPose<double>::R_level, "(3, 3) p_level = R_level @ p_sensor")
+      .def_readonly("T_map_level", &LevelledPose<double>::T_map_level, "SE2 of the levelled sensor frame")
+      .def_readonly("z_m", &LevelledPose<double>::z_m)
+      .def_readonly("roll_rad", &LevelledPose<double>::roll_rad)
+      .def_readonly("pitch_rad", &LevelledPose<double>::pitch_rad);
+  m.def(
+      "level_pose",
+      [](const Eigen::Matrix4d& M) { return level_pose<double>(M); }, py::arg("T_map_sensor"),
+      "Split a 4x4 T_map_sensor into R_level (roll, pitch) and SE(2) (x, y, yaw).");
+  m.def(
+      "level_points",
+      [](py::handle pts, const Eigen::Matrix3d& R) {
+        auto a = py_detail::float_matrix<double>(pts, "points", 3, 3);
+        std::vector<Vec3d> out;
+        level_points<double>(py_detail::as_points<double, 3>(a), R, out);
+        return py_detail::to_array<double, 3>(out);
+      },
+      py::arg("points"), py::arg("R_level"), "(N, 3) points -> R_level @ p (float64 copy in, new array out).");
+}

@@ -1,0 +1,197 @@
+"""Global fusion through the bindings: the mapper on simulated frames, ids,
+map arrays, map.json round trip, pictures, association and levelling."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+import bevstruct as bs
+from bevstruct import map as bmap
+
+ROOM = np.array([[0, 0, 8, 0], [8, 0, 8, 6], [8, 6, 0, 6], [0, 6, 0, 0]], dtype=np.float64)
+
+
+def se2_inv_apply(pose, pts):
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = pts - np.array([x, y])
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+
+
+def observe(walls_map, pose, rng, sigma=0.01):
+    """The room's walls in the sensor frame with endpoint noise (no occlusion: a convex room)."""
+    a = se2_inv_apply(pose, walls_map[:, :2]) + rng.normal(0, sigma, (len(walls_map), 2))
+    b = se2_inv_apply(pose, walls_map[:, 2:]) + rng.normal(0, sigma, (len(walls_map), 2))
+    return np.hstack([a, b])
+
+
+def run_room(n=30, cfg=None, seed=0):
+    rng = np.random.default_rng(seed)
+    mapper = bs.GlobalMapper(cfg or bs.GlobalMapConfig())
+    for k in range(n):
+        pose = (3 + 0.05 * k, 2 + 0.03 * k, 0.05 * k)
+        cols = np.array([[5.0, 4.0, 0.3]]) + np.r_[rng.normal(0, 0.01, 2), 0.0]
+        cols[:, :2] = se2_inv_apply(pose, cols[:, :2])
+        st = mapper.update(observe(ROOM, pose, rng), pose=pose, columns=cols)
+        assert st.frame_index == k
+    return mapper
+
+
+def test_room_is_mapped_with_stable_ids_and_one_room():
+    mapper = run_room()
+    m = mapper.map()
+    assert len(m.walls) == 4 and len(m.columns) == 1
+    arr = m.wall_array()
+    assert arr.shape == (4, 9)
+    assert sorted(arr[:, 0].astype(int)) == [1, 2, 3, 4]
+    assert (arr[:, 5] >= 0).all()  # rho >= 0
+    assert (arr[:, 7] == 30).all()  # every wall hit in every frame
+    assert len(m.rooms) == 1
+    assert m.rooms[0].area_m2 == pytest.approx(48.0, rel=0.02)
+    assert sorted(m.rooms[0].wall_ids) == [1, 2, 3, 4]
+    for w in m.walls:
+        assert w.room_ids == [m.rooms[0].id]
+        assert w.cov.shape == (2, 2) and w.cov[0, 0] > 0
+        assert w.first_frame == 0 and w.last_frame == 29
+    c = m.columns[0]
+    assert np.allclose(c.center_m, [5, 4], atol=0.02)
+    assert m.column_array().shape == (1, 4)
+    assert m.find_wall(2).id == 2 and m.find_wall(99) is None
+
+
+def test_variance_falls_with_observations():
+    mapper = bs.GlobalMapper()
+    rng = np.random.default_rng(3)
+    var = []
+    for k in range(40):
+        mapper.update(observe(ROOM[:1], (4, 3, 0), rng, sigma=0.03), pose=(4, 3, 0))
+        var.append(mapper.map(include_candidates=True).walls[0].cov[0, 0])
+    assert all(b <= a * (1 + 1e-9) for a, b in zip(var, var[1:]))
+    assert var[-1] < var[0] / 10
+
+
+def test_candidates_are_hidden_until_confirmed():
+    cfg = bs.GlobalMapConfig()
+    cfg.confirm_hits = 4
+    mapper = bs.GlobalMapper(cfg)
+    w = np.array([[3.0, -1.0, 3.0, 1.0]])
+    for k in range(3):
+        mapper.update(w)
+        assert len(mapper.map().walls) == 0
+        assert len(mapper.map(include_candidates=True).walls) == 1
+    mapper.update(w)
+    assert len(mapper.map().walls) == 1
+    assert mapper.map().walls[0].status == bs.ElementStatus.kConfirmed
+
+
+def test_poses_in_every_form_agree():
+    w = np.array([[2.0, -1.0, 2.0, 1.0]])
+    T4 = np.eye(4)
+    T4[:2, :2] = [[0, -1], [1, 0]]
+    T4[:3, 3] = [5, 1, 0.8]
+    T3 = np.eye(3)
+    T3[:2, :2] = T4[:2, :2]
+    T3[:2, 2] = [5, 1]
+    out = []
+    for pose in (bs.SE2(5, 1, math.pi / 2), (5, 1, math.pi / 2), T3, T4, T4[:3]):
+        cfg = bs.GlobalMapConfig()
+        cfg.confirm_hits = 1
+        mapper = bs.GlobalMapper(cfg)
+        mapper.update(w, pose=pose)
+        out.append(mapper.wall_array()[0, 1:7])
+    for o in out[1:]:
+        assert np.allclose(o, out[0], atol=1e-9)
+    assert out[0][4] == pytest.approx(3.0)  # rho of y = 3
+
+
+def test_bad_input_is_a_clear_error():
+    mapper = bs.GlobalMapper()
+    with pytest.raises(ValueError, match="walls"):
+        mapper.update(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="equal endpoints"):
+        mapper.update(np.zeros((1, 4)))
+    with pytest.raises(ValueError, match="not finite"):
+        mapper.update(np.array([[0, 0, np.nan, 1.0]]))
+    with pytest.raises(TypeError):
+        mapper.update(np.array([[0, 0, 1, 1]], dtype=np.int64))
+    with pytest.raises(ValueError, match="pose"):
+        mapper.update(np.array([[0, 0, 1, 1.0]]), pose=(1, 2))
+    mapper.update(np.zeros((0, 4)), frame_index=5)
+    with pytest.raises(ValueError, match="frame_index"):
+        mapper.update(np.zeros((0, 4)), frame_index=2)
+    cfg = bs.GlobalMapConfig()
+    cfg.association.min_overlap_ratio = 1.5
+    with pytest.raises(ValueError, match="min_overlap_ratio"):
+        bs.GlobalMapper(cfg)
+
+
+def test_map_json_round_trip_and_schema(tmp_path):
+    m = run_room().map()
+    d = json.loads(m.to_json())
+    assert d["frame"] == "map" and d["units"] == "m"
+    for k in ("id", "p1", "p2", "rho", "alpha", "hits", "cov"):
+        assert k in d["walls"][0]
+    assert {"id", "center", "radius"} <= set(d["columns"][0])
+    assert {"id", "polygon", "walls"} <= set(d["rooms"][0])
+    paths = bmap.save_map(m, tmp_path / "out")
+    back = bmap.load_map(paths["json"])
+    assert np.allclose(back.wall_array(), m.wall_array())
+    assert np.allclose(back.column_array(), m.column_array())
+    assert [r.wall_ids for r in back.rooms] == [r.wall_ids for r in m.rooms]
+    assert paths["svg"].read_text().startswith("<?xml")
+    assert paths["png"].stat().st_size > 0
+    img = m.render(0.1)
+    assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8
+    assert (img != 255).any()
+    assert bmap.map_to_dict(m)["walls"][0]["id"] == 1
+    with pytest.raises(RuntimeError, match="units"):
+        bs.StructuralMap.from_json('{"frame": "map", "units": "ft", "walls": [], "columns": [], "rooms": []}')
+
+
+def test_greedy_and_hungarian_differ_on_a_stolen_partner():
+    # A fits wall 0 best and wall 1 too; B fits only wall 0 (see test_global_map.cpp).
+    cost = np.array([[0.1, 0.2], [0.15, np.inf]])
+    g, gc = bs.assign(cost, 1.0, bs.AssociationPolicy.kGreedy)
+    h, hc = bs.assign(cost, 1.0, bs.AssociationPolicy.kHungarian)
+    assert g == [0, -1] and h == [1, 0]
+    assert hc < gc
+    s = bs.wall_match_score(bs.PolarSegment.from_endpoints([0, 0.1], [4, 0.1]),
+                            bs.PolarSegment.from_endpoints([0, 0], [4, 0]))
+    assert not s.gated and s.perpendicular_m == pytest.approx(0.1)
+
+
+def test_level_cloud_removes_roll_and_pitch():
+    roll, pitch, yaw = 0.1, -0.15, 0.7
+    cr, sr, cp, sp, cy, sy = map(lambda f: f, (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                                               math.cos(yaw), math.sin(yaw)))
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    T = np.eye(4)
+    T[:3, :3] = Rz @ Ry @ Rx
+    T[:3, 3] = [1, 2, 0.7]
+    floor_map = np.array([[x, y, 0.0] for x in range(-3, 4) for y in range(-3, 4)], dtype=np.float64)
+    floor_sensor = (floor_map - T[:3, 3]) @ T[:3, :3]  # R^T (p - t)
+    lev, se2 = bmap.level_cloud(floor_sensor, T)
+    assert np.allclose(lev[:, 2], -0.7, atol=1e-9)
+    assert se2.yaw_rad == pytest.approx(yaw)
+    assert np.allclose(se2.apply(lev[:, :2]), floor_map[:, :2], atol=1e-9)
+    lp = bs.level_pose(T)
+    assert lp.roll_rad == pytest.approx(roll) and lp.pitch_rad == pytest.approx(pitch)
+    with pytest.raises(ValueError, match="orthonormal"):
+        bs.level_pose(np.diag([2.0, 1, 1, 1]))
+
+
+def test_build_map_helper_and_config_fields():
+    rng = np.random.default_rng(1)
+    frames = [(observe(ROOM, (4, 3, 0), rng), np.zeros((0, 3))) for _ in range(10)]
+    cfg = bs.GlobalMapConfig()
+    cfg.wall_filter = bs.WallFilterModel.kJoint4
+    cfg.association.policy = bs.AssociationPolicy.kGreedy
+    cfg.manhattan.enabled = False
+    m, mapper = bmap.build_map(frames, poses=[(4, 3, 0)] * 10, config=cfg)
+    assert len(m.walls) == 4
+    assert mapper.config.wall_filter == bs.WallFilterModel.kJoint4
+    assert mapper.config.association.policy == bs.AssociationPolicy.kGreedy
+    assert mapper.last_wall_id == 4
