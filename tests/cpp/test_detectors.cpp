@@ -282,6 +282,15 @@ TEMPLATE_TEST_CASE("image detectors: empty image, speckle, 4096 px image, bad fr
     const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 2), BevGrid(0.02, 4096, 4096));
     check_recovers(det, s, gt);
   }
+  SECTION("a tiny image with a few pixels is handled") {
+    std::vector<Vec2f> ten;
+    for (int i = 0; i < 10; ++i) ten.emplace_back(0.01f * i, 0.0f);
+    const Scene s = make_scene(ten, BevGrid(0.02, 64, 64));
+    CHECK(det.run(s.frame()).walls.empty());
+    cv::Mat one = cv::Mat::zeros(64, 64, CV_8UC1);
+    one.at<std::uint8_t>(0, 63) = kOccupied;  // a corner pixel: the crop touches the border
+    CHECK(det.run(Frame{{}, one, BevGrid(0.02, 64, 64)}).walls.empty());
+  }
   SECTION("a wrong image size or type is a clear error") {
     Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 3));
     Frame f = s.frame();

@@ -167,9 +167,15 @@ class RansacDetector {
   void reduce(std::span<const Vec2<T>> in) {
     pts_.clear();
     voxel_of_.resize(in.size());
-    for (std::size_t i = 0; i < in.size(); ++i)
+    for (std::size_t i = 0; i < in.size(); ++i) {
       BEVSTRUCT_CHECK(in[i].allFinite(), "RansacDetector: points_m[" << i << "] is not finite (" << in[i].x() << ", "
                                                                      << in[i].y() << ")");
+      // Voxel keys hold 32 bits per axis.
+      BEVSTRUCT_CHECK(cfg_.voxel_m <= 0.0 || std::max(std::abs(double(in[i].x())), std::abs(double(in[i].y()))) <
+                                                 cfg_.voxel_m * 2.0e9,
+                      "RansacDetector: points_m[" << i << "] = (" << in[i].x() << ", " << in[i].y()
+                                                  << ") is too far from the sensor for voxel_m = " << cfg_.voxel_m);
+    }
     if (cfg_.voxel_m <= 0.0) {
       for (std::size_t i = 0; i < in.size(); ++i) {
         pts_.emplace_back(double(in[i].x()), double(in[i].y()));
@@ -254,7 +260,8 @@ class RansacDetector {
           best_n = n;
           best_c = c;
           const double w = double(best) / double(m);
-          needed = w >= 1.0 ? 0 : (long long)std::ceil(log_fail / std::log1p(-w * w));
+          needed = w >= 1.0 ? 0
+                            : (long long)std::min(double(cfg_.max_iterations), std::ceil(log_fail / std::log1p(-w * w)));
         }
       }
       if (best < cfg_.min_inliers) break;
