@@ -87,7 +87,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     ds = _open(args.input, args.loader)
     cfg = _resolve_config(args)
     out = Path(args.out) if args.out else Path("results") / Path(args.input).stem
-    res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames)
+    res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
+                      include_candidates=True if args.candidates else None)
     summ = res.stage_summary()
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
           f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms)")
@@ -246,6 +247,8 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--loader", help="force a loader (see `bevstruct info`)")
     sp.add_argument("--max-frames", type=int, metavar="N")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--candidates", action="store_true",
+                    help="also export unconfirmed walls (automatic when the input has fewer frames than global_.confirm_hits)")
     config_args(sp)
     sp.set_defaults(func=cmd_run)
 

@@ -111,15 +111,16 @@ def map_to_dict(m: Any) -> Dict[str, Any]:
     raise FeatureUnavailable(f"cannot export a {type(m).__name__} to map.json (no to_json/to_dict)")
 
 
-def pipeline_map(pipe: Any) -> Dict[str, Any]:
+def pipeline_map(pipe: Any, include_candidates: bool = False) -> Dict[str, Any]:
     """The pipeline's current map as a map.json dict."""
     if hasattr(pipe, "map_json"):
-        return json.loads(pipe.map_json())
+        return json.loads(pipe.map_json(include_candidates) if include_candidates else pipe.map_json())
     m = pipe.map
     return map_to_dict(m() if callable(m) and not isinstance(m, Mapping) else m)
 
 
-def export_map(pipe: Any, out: Path, points: Optional[np.ndarray] = None) -> Dict[str, Any]:
+def export_map(pipe: Any, out: Path, points: Optional[np.ndarray] = None,
+               include_candidates: bool = False) -> Dict[str, Any]:
     """Writes map.json, map.svg and map.png with the C++ writers
     (``Pipeline.save_map``) when the pipeline has them, else from Python; and,
     when `points` are given, map_points.png: the map over the accumulated
@@ -127,10 +128,11 @@ def export_map(pipe: Any, out: Path, points: Optional[np.ndarray] = None) -> Dic
     from .plot import save_map_images
 
     if hasattr(pipe, "save_map"):
-        pipe.save_map(str(out / "map.json"), str(out / "map.svg"), str(out / "map.png"))
+        paths = (str(out / "map.json"), str(out / "map.svg"), str(out / "map.png"))
+        pipe.save_map(*paths, include_candidates) if include_candidates else pipe.save_map(*paths)
         data = json.loads((out / "map.json").read_text())
     else:
-        data = pipeline_map(pipe)
+        data = pipeline_map(pipe, include_candidates)
         (out / "map.json").write_text(json.dumps(data, indent=1))
         save_map_images(data, out)
     if points is not None and len(points):
@@ -168,8 +170,13 @@ def _transform(points: np.ndarray, pose: Optional[np.ndarray]) -> np.ndarray:
 
 def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = None, progress: bool = True,
                 max_frames: Optional[int] = None, picture_points: int = 200_000,
-                on_frame: Optional[Callable[[int, Any], None]] = None) -> RunResult:
-    """Feeds every frame to the pipeline and writes the results folder."""
+                on_frame: Optional[Callable[[int, Any], None]] = None,
+                include_candidates: Optional[bool] = None) -> RunResult:
+    """Feeds every frame to the pipeline and writes the results folder.
+
+    include_candidates: also export walls not yet confirmed by global fusion;
+    None = only when the run is shorter than the hits a wall needs to be
+    confirmed (``global_.confirm_hits``), e.g. a single scan."""
     pipe = pipeline if pipeline is not None else make_pipeline(cfg)
     n = len(dataset) if max_frames is None else min(len(dataset), max_frames)
     if n == 0:
@@ -213,7 +220,10 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
                 keep_every *= 2
     _write_timings(out / "timings.csv", rows)
     points = np.concatenate(acc) if acc else None
-    map_data = export_map(pipe, out, points=points)
+    if include_candidates is None:
+        confirm = getattr(getattr(cfg, "global_", None), "confirm_hits", None)
+        include_candidates = confirm is not None and n < confirm
+    map_data = export_map(pipe, out, points=points, include_candidates=include_candidates)
     result = RunResult(out, n, map_data, rows)
     gt = getattr(dataset, "gt_path", None)
     if gt is not None:

@@ -175,3 +175,15 @@ def test_2d_scans_map_into_the_map_frame(tmp_path, pipeline):
             q = R.T @ (np.asarray(p) - [x0, y0])  # back into the sensor frame
             d = min(abs(abs(q[0]) - 3.0), abs(abs(q[1]) - 2.0))
             assert d < 0.3, (w, q)
+
+
+def test_a_single_scan_exports_its_candidate_walls(tmp_path, pipeline):
+    """One frame cannot confirm a wall in global fusion; the run exports the candidates then."""
+    from bevstruct.datasets import open_dataset
+    from bevstruct.datasets.pcd import write_pcd
+
+    seq = room_sequence(tmp_path / "room", frames=1)
+    write_pcd(tmp_path / "scan.pcd", open_dataset(seq)[0].points, "binary_compressed")
+    assert cli.main(["run", str(tmp_path / "scan.pcd"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    m = json.loads((tmp_path / "o" / "map.json").read_text())
+    assert len(m["walls"]) >= 4
