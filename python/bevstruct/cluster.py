@@ -118,14 +118,15 @@ def segment_distance_matrix_numpy(
     tau_d_m: float = 0.10,
     tau_theta_rad: float = math.radians(10.0),
     tau_o_m: float = 0.30,
-    block_rows: int = 512,
+    block_rows: Optional[int] = None,
 ) -> np.ndarray:
     """The (N, N) segment metric D = max(dd/tau_d, dtheta/tau_theta, do/tau_o) in vectorised NumPy.
 
     A reference of the C++ ``SegmentMetric`` (same formulas; equal up to rounding)
     and the fastest pure-Python way to build scikit-learn's precomputed matrix.
-    Rows are computed in blocks of ``block_rows`` to bound the temporaries
-    (about 12 * block_rows * N float64).
+    Rows are computed in blocks of ``block_rows``; the default keeps each
+    temporary (block_rows * N float64) near 128 KiB so it stays in cache, which
+    measured several times faster than large blocks.
 
     Args:
         segments: (N, 4) x1 y1 x2 y2 [m], non-degenerate.
@@ -142,6 +143,8 @@ def segment_distance_matrix_numpy(
     nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)
     theta = np.mod(np.arctan2(d[:, 1], d[:, 0]), np.pi)
     n = len(s)
+    if block_rows is None:
+        block_rows = max(1, 16384 // max(n, 1))
     out = np.empty((n, n))
     for r0 in range(0, n, block_rows):
         r1 = min(n, r0 + block_rows)
