@@ -88,7 +88,9 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
         cpp = np.median(np.add(t_fl, t_ras))
         rows.append(_stats("flatten (C++)", t_fl))
         rows.append(_stats("rasterize (C++)", t_ras))
-        rows.append(_stats("flatten+rasterize NumPy", t_np, f"C++ is {np.median(t_np) / cpp:.1f}x faster"))
+        rows.append(_stats("flatten+rasterize NumPy", t_np,
+                           f"NumPy / C++ time = {np.median(t_np) / cpp:.2f}; the C++ figure includes copying the "
+                           "image out to numpy, which the pipeline does not do"))
     if hasattr(_core, "Pipeline"):
         from .runner import make_pipeline, pose_arg, timings_of
 

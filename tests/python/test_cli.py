@@ -126,7 +126,7 @@ def test_eval_scores_a_perfect_map(tmp_path, capsys):
 def test_bench_and_info(tmp_path, capsys):
     assert cli.main(["bench", "--frames", "1", "--repeat", "1", "--csv", str(tmp_path / "b.csv")]) == 0
     out = capsys.readouterr().out
-    assert "flatten (C++)" in out and "faster" in out
+    assert "flatten (C++)" in out and "NumPy / C++ time" in out
     assert (tmp_path / "b.csv").is_file()
     seq = room_sequence(tmp_path / "room", frames=2)
     assert cli.main(["info", str(seq)]) == 0
