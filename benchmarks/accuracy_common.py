@@ -48,15 +48,16 @@ def limit_threads(n: int) -> None:
 
 def simulate_sequence(scenario: str, seed: int, frames: int, cache_dir: Path) -> Path:
     """A KITTI-style folder (velodyne/, poses.txt, gt.json) of `scenario`
-    with layout `seed` and `frames` frames, simulated once and cached."""
-    out = Path(cache_dir) / f"{scenario}_s{seed}_f{frames}"
+    with layout `seed` and `frames` frames (≤ 0: the scenario's own count,
+    the whole trajectory), simulated once (OS2-64 preset) and cached."""
+    out = Path(cache_dir) / f"{scenario}_s{seed}_f{frames if frames > 0 else 'all'}"
     if (out / "gt.json").is_file() and (out / "poses.txt").is_file():
         return out
     from bevstruct import sim
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
-    sim.simulate(scenario, tmp, seed=seed, frames=frames)
+    sim.simulate(scenario, tmp, seed=seed, frames=frames if frames > 0 else None)
     if out.exists():  # another process won the race
         import shutil
 
@@ -103,9 +104,9 @@ def _stage_key(name: str) -> Optional[str]:
 
 def frame_timings(result: Any) -> Dict[str, float]:
     """Per-stage milliseconds of one FrameResult, keyed by STAGES (+ 'total')."""
-    t = getattr(result, "timings", None)
+    t = getattr(result, "timings_ms", None)
     if t is None:
-        t = getattr(result, "timings_ms", None)
+        t = getattr(result, "timings", None)
     if t is None:
         raise AttributeError("FrameResult has no timings")
     if not isinstance(t, dict):
@@ -125,6 +126,8 @@ def frame_timings(result: Any) -> Dict[str, float]:
 
 def map_structure(pipeline: Any) -> Any:
     """The pipeline's final map in a form bevstruct.eval.load_structure reads."""
+    if callable(getattr(pipeline, "map_json", None)):  # _core.Pipeline: map.json text
+        return pipeline.map_json()
     m = pipeline.map
     for attr in ("to_dict", "to_json"):
         if hasattr(m, attr):

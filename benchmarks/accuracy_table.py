@@ -11,7 +11,10 @@ gt.json with bevstruct.eval at both tolerances, and write
   OUT/accuracy_<scenario>.png  map over GT (seed 0), one panel per detector
   OUT/maps/<scenario>_<detector>_s<seed>.json  every final map
 
-    /usr/bin/python3 benchmarks/accuracy_table.py --frames 40 --seeds 0 1 2 --jobs 2 --out build/accuracy
+    /usr/bin/python3 benchmarks/accuracy_table.py --seeds 0 1 2 --jobs 2 --out build/accuracy
+
+(--frames N spreads N frames over each trajectory; the default 0 takes every
+frame of the scenario's own trajectory.)
 
 Parallel over (scenario, seed) in --jobs processes, one thread each.
 """
@@ -21,6 +24,7 @@ import argparse
 import csv
 import json
 import math
+import multiprocessing
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -62,7 +66,12 @@ def run_group(args: Dict[str, Any]) -> List[Dict[str, Any]]:
     rows = []
     for det in detectors:
         t0 = time.perf_counter()
-        run = ac.run_pipeline(seq, det)
+        try:
+            run = ac.run_pipeline(seq, det)
+        except Exception as e:  # a detector this build lacks: a row that says so
+            print(f"  {scenario:<10} {det:<6} seed {seed}: FAILED: {e}", flush=True)
+            rows.append({"scenario": scenario, "detector": det, "seed": seed, "frames": 0, "error": str(e)})
+            continue
         report = bev.evaluate(run.map_doc, seq / "gt.json")
         (out / "maps").mkdir(parents=True, exist_ok=True)
         (out / "maps" / f"{scenario}_{det}_s{seed}.json").write_text(json.dumps(run.map_doc))
@@ -85,7 +94,7 @@ def aggregate(rows: List[Dict[str, Any]], scenarios: Sequence[str], detectors: S
     agg = {}
     for sc in scenarios:
         for det in detectors:
-            rs = [r for r in rows if r["scenario"] == sc and r["detector"] == det]
+            rs = [r for r in rows if r["scenario"] == sc and r["detector"] == det and not r.get("error")]
             if not rs:
                 continue
             a = {"n": len(rs)}
@@ -97,7 +106,7 @@ def aggregate(rows: List[Dict[str, Any]], scenarios: Sequence[str], detectors: S
 
 
 def write_table(agg: Dict[tuple, Dict], scenarios: Sequence[str], detectors: Sequence[str], out: Path,
-                frames: int, seeds: Sequence[int], elapsed_s: float) -> str:
+                frames: Any, seeds: Sequence[int], elapsed_s: float) -> str:
     # CSV: long form, one line per scenario × detector.
     with open(out / "accuracy_table.csv", "w", newline="") as fh:
         w = csv.writer(fh)
@@ -207,7 +216,8 @@ def main(argv: List[str] | None = None) -> int:
     ap.add_argument("--scenarios", nargs="+", default=list(ac.SCENARIOS), choices=ac.SCENARIOS)
     ap.add_argument("--detectors", nargs="+", default=list(ac.DETECTORS), choices=ac.DETECTORS)
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    ap.add_argument("--frames", type=int, default=40, help="frames per sequence (spread over the whole trajectory)")
+    ap.add_argument("--frames", type=int, default=0,
+                    help="frames per sequence, spread over the whole trajectory (0: the scenario's own count)")
     ap.add_argument("--jobs", type=int, default=2, help="parallel processes (one thread each)")
     ap.add_argument("--out", type=Path, default=ac.ROOT / "build" / "accuracy")
     ap.add_argument("--no-pictures", action="store_true")
@@ -218,18 +228,30 @@ def main(argv: List[str] | None = None) -> int:
               for sc in a.scenarios for s in a.seeds]
     rows: List[Dict[str, Any]] = []
     if a.jobs > 1:
-        with ProcessPoolExecutor(max_workers=a.jobs) as ex:
-            for r in ex.map(run_group, groups):
-                rows += r
+        # spawn: fresh interpreters, nothing inherited from the parent's threads
+        with ProcessPoolExecutor(max_workers=a.jobs, mp_context=multiprocessing.get_context("spawn")) as ex:
+            futures = [ex.submit(run_group, g) for g in groups]
+            for g, fut in zip(groups, futures):
+                try:
+                    rows += fut.result()
+                except Exception as e:  # a crashed worker: say which group, keep the rest
+                    print(f"  {g['scenario']} seed {g['seed']}: worker FAILED: {e!r}", flush=True)
+                    rows += [{"scenario": g["scenario"], "detector": d, "seed": g["seed"], "frames": 0,
+                              "error": repr(e)} for d in g["detectors"]]
     else:
         for g in groups:
             rows += run_group(g)
+    fields: List[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
     with open(a.out / "runs.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
+        w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
     agg = aggregate(rows, a.scenarios, a.detectors)
-    md = write_table(agg, a.scenarios, a.detectors, a.out, a.frames, a.seeds, time.perf_counter() - t0)
+    ok = [r for r in rows if not r.get("error")]
+    frames_desc = ", ".join(f"{sc} {max([r['frames'] for r in ok if r['scenario'] == sc] or [0])}" for sc in a.scenarios)
+    md = write_table(agg, a.scenarios, a.detectors, a.out, frames_desc, a.seeds, time.perf_counter() - t0)
     if not a.no_pictures:
         draw_pictures(a.out, a.scenarios, a.detectors, a.seeds[0])
     print(md)

@@ -58,9 +58,16 @@ def worker(a: argparse.Namespace) -> int:
         rec[f"{s}_p95_ms"] = ac.percentile(vals, 95)
     fusion = [f["local_fusion"] + f["global_fusion"] for f in t]
     totals = [f["total"] for f in t]
-    rec["fusion_fraction"] = sum(fusion) / max(1e-12, sum(totals))
+    # Median based, so that a frame pre-empted by another process on a shared
+    # machine does not decide the ratio.
+    rec["fusion_fraction"] = ac.percentile(fusion, 50) / max(1e-12, ac.percentile(totals, 50))
+    rec["fusion_fraction_of_sums"] = sum(fusion) / max(1e-12, sum(totals))
     rec["cpu_percent"] = 100.0 * run.cpu_s / max(1e-12, run.wall_s)
     rec["loop_ms_per_frame"] = 1000.0 * run.wall_s / max(1, run.frames)
+    # Process CPU time per frame (all frames, all threads): close to the
+    # uncontended latency of a one-thread run even when the machine is shared.
+    rec["cpu_ms_per_frame"] = 1000.0 * run.cpu_s / max(1, run.frames)
+    rec["load_average_1min"] = os.getloadavg()[0]
     rec["peak_rss_mb"] = usage.ru_maxrss / 1024.0
     rec["rss_before_pipeline_mb"] = rss_before_kb / 1024.0
     print("RESULT " + json.dumps(rec), flush=True)
@@ -99,15 +106,18 @@ def plot(recs: List[Dict[str, Any]], path: Path) -> None:
 
 
 def write_md(recs: List[Dict[str, Any]], out: Path, frames: int, warmup: int) -> str:
-    lines = [f"Garage, seed 0, {frames} frames ({warmup} warm-up frames not counted); medians [p95] in ms.", ""]
+    lines = [f"Garage, seed 0, {frames} frames ({warmup} warm-up frames not counted); wall-clock medians [p95] "
+             f"in ms as the pipeline reports them; CPU ms/frame = process CPU time / frames; load = 1-min load "
+             f"average of the machine during the run.", ""]
     lines.append("| Detector | Threads | Flatten | BEV | Detector | Local fusion | Global fusion | **Frame** | "
-                 "Fusion % | CPU % | Peak RSS [MB] |")
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
+                 "Fusion % | CPU % | CPU ms/frame | Peak RSS [MB] | Load |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in recs:
         cells = [f"{r[f'{s}_median_ms']:.2f} [{r[f'{s}_p95_ms']:.2f}]" for s in ac.STAGES]
         lines.append(f"| {r['detector']} | {r['threads']} | " + " | ".join(cells) +
                      f" | **{r['total_median_ms']:.2f}** [{r['total_p95_ms']:.2f}] | "
-                     f"{100 * r['fusion_fraction']:.1f} | {r['cpu_percent']:.0f} | {r['peak_rss_mb']:.0f} |")
+                     f"{100 * r['fusion_fraction']:.1f} | {r['cpu_percent']:.0f} | {r['cpu_ms_per_frame']:.1f} | "
+                     f"{r['peak_rss_mb']:.0f} | {r['load_average_1min']:.1f} |")
     lines += ["", "**Targets (one thread)**", ""]
     by = {(r["detector"], r["threads"]): r for r in recs}
     for det, tgt in TARGET_MS.items():
