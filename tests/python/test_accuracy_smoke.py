@@ -10,9 +10,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-# Loose-tolerance wall F1 that the short laboratory run must reach with Hough
-# (measured on the full table: see BENCHMARKS.md, issue 8 section).
-F1_BOUND = 0.5
+# Loose-tolerance wall F1 that the 12-frame laboratory run must reach with
+# Hough. Measured 0.77 when this test was written (the full 120-frame table
+# gives 0.62 ± 0.01, see BENCHMARKS.md, issue 8); the bound leaves room for
+# tuning elsewhere but fails on a broken pipeline, an empty map or a metric
+# that stops matching.
+F1_BOUND = 0.60
 
 
 def _require_pipeline():
