@@ -93,11 +93,13 @@ def plot(recs: List[Dict[str, Any]], path: Path) -> None:
         ax.plot([i - 0.4, i + 0.4], [r["total_p95_ms"]] * 2, color="k", lw=1, ls=":")
         tgt = TARGET_MS.get(r["detector"])
         if tgt is not None and r["threads"] == 1:
-            ax.plot([i - 0.4, i + 0.4], [tgt] * 2, color="#c44e52", lw=1.5, ls="--")
+            ax.plot([i - 0.45, i + 0.45], [tgt] * 2, color="#e377c2", lw=2, ls="--")
+        ax.plot([i], [r["cpu_ms_per_frame"]], marker="x", color="k", ms=7)
     ax.axhline(100.0, color="k", lw=1.5)
     ax.text(len(recs) - 0.5, 101, "100 ms (10 Hz)", ha="right", va="bottom", fontsize=8)
     ax.set_ylabel("median per frame [ms]")
-    ax.set_title("Garage: stage medians (stacked); dotted = frame p95, red dashed = 1-thread target")
+    ax.set_title("Garage: stage medians (stacked)\ndotted = frame p95, pink dashed = 1-thread target, x = CPU ms/frame",
+                 fontsize=9)
     ax.set_ylim(0, max(110.0, 1.1 * max(r["total_p95_ms"] for r in recs)))
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
