@@ -73,10 +73,21 @@ def _accepted(fn: Any, kw: Dict[str, Any]) -> Dict[str, Any]:
     return {k: v for k, v in kw.items() if k in params}
 
 
-def _open(path: str, loader: Optional[str] = None):
+def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] = None):
+    import yaml
+
     from .datasets import open_dataset
 
-    return open_dataset(path, loader=loader)
+    kw: Dict[str, Any] = {}
+    for it in options or []:
+        if "=" not in it:
+            raise CliError(f"--loader-opt {it!r}: expected KEY=VALUE (e.g. --loader-opt columns=6)")
+        k, v = it.split("=", 1)
+        kw[k.strip()] = yaml.safe_load(v)
+    try:
+        return open_dataset(path, loader=loader, **kw)
+    except TypeError as e:  # an option the loader does not take
+        raise CliError(f"--loader-opt: {e}") from e
 
 
 # ----------------------------------------------------------------------------- commands
@@ -84,7 +95,7 @@ def _open(path: str, loader: Optional[str] = None):
 def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_dataset
 
-    ds = _open(args.input, args.loader)
+    ds = _open(args.input, args.loader, args.loader_opt)
     cfg = _resolve_config(args)
     out = Path(args.out) if args.out else Path("results") / Path(args.input).stem
     res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
@@ -214,7 +225,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         for e in loaders():
             print(f"{e.name:>8}: {e.description}")
         return EXIT_OK
-    ds = _open(args.input, args.loader)
+    ds = _open(args.input, args.loader, args.loader_opt)
     print(f"{args.input}: loader {args.loader or guess_loader(args.input)}, {len(ds)} frames")
     if len(ds):
         f = ds[0]
@@ -245,6 +256,8 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("input", help="KITTI folder, PCD/PLY file or folder, .npy/.npz, CARMEN log, Ouster pcap, 3DTK folder")
     sp.add_argument("--out", metavar="DIR", help="results folder (default results/<input name>)")
     sp.add_argument("--loader", help="force a loader (see `bevstruct info`)")
+    sp.add_argument("--loader-opt", action="append", metavar="KEY=VALUE",
+                    help="loader option, e.g. metadata=sensor.json, poses=traj.txt, max_range_m=50, columns=6")
     sp.add_argument("--max-frames", type=int, metavar="N")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument("--candidates", action="store_true",
@@ -307,6 +320,7 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp = sub.add_parser("info", help="show the loader and frames of an input (or list the loaders)")
     sp.add_argument("input", nargs="?")
     sp.add_argument("--loader")
+    sp.add_argument("--loader-opt", action="append", metavar="KEY=VALUE")
     sp.set_defaults(func=cmd_info)
     return p
 

@@ -187,3 +187,11 @@ def test_a_single_scan_exports_its_candidate_walls(tmp_path, pipeline):
     assert cli.main(["run", str(tmp_path / "scan.pcd"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     m = json.loads((tmp_path / "o" / "map.json").read_text())
     assert len(m["walls"]) >= 4
+
+
+def test_loader_options(tmp_path, capsys):
+    np.ones((10, 6), np.float32).tofile(tmp_path / "s.bin")
+    assert cli.main(["info", str(tmp_path / "s.bin"), "--loader-opt", "columns=6"]) == 0
+    assert "10 points" in capsys.readouterr().out
+    assert cli.main(["info", str(tmp_path / "s.bin"), "--loader-opt", "colums=6"]) == 2
+    assert "colums" in capsys.readouterr().err

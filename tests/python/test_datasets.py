@@ -628,3 +628,21 @@ def test_real_3dtk(shared_data):
         assert np.linalg.norm(f.points, axis=1).max() < 32.7
     # odometry moves the scanner forward (REP +x), not up
     assert ds.poses[2][0, 3] > 3.0 and abs(ds.poses[2][2, 3]) < 0.5
+
+
+def test_raw_bin_file(tmp_path):
+    a = RNG.normal(size=(50, 6)).astype(np.float32)
+    a[3, 1] = np.nan
+    a.tofile(tmp_path / "s.bin")
+    assert guess_loader(tmp_path / "s.bin") == "bin"
+    fr = open_dataset(tmp_path / "s.bin", columns=6)[0]
+    ok = np.isfinite(a[:, :3]).all(axis=1)
+    assert np.array_equal(fr.points, a[ok, :3]) and np.array_equal(fr.extras["columns"], a[ok, 3:])
+    with pytest.raises(DatasetError, match="truncated"):
+        open_dataset(tmp_path / "s.bin", columns=7)
+
+
+def test_real_scannet_as_raw_bin(shared_data):
+    fr = open_dataset(shared_data / "scannet" / "scene0000_00.bin", columns=6)[0]
+    assert len(fr.points) == 40684
+    assert fr.points[:, 2].min() > -0.1 and 2.5 < fr.points[:, 2].max() < 3.5  # floor at z = 0, ~3 m high

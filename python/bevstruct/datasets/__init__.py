@@ -13,6 +13,7 @@ numpy      .npy, .npz, or a folder of .npy frames
 carmen     CARMEN 2D laser logs (.log / .log.gz / .clf): (N, 2) points
 ouster     Ouster .pcap + metadata .json (LEGACY, RNG19_RFL8_SIG16_NIR16, RNG15_RFL8_NIR8)
 3dtk       3DTK scanNNN.3d + scanNNN.pose folders (cm, left-handed → REP-103 m)
+bin        one raw float32 .bin scan (``columns=4``; ScanNet's x y z r g b: ``columns=6``)
 =========  ==================================================================
 
 Add a format with ``register_loader(name, guess_fn, factory)``. Each loader
@@ -54,6 +55,13 @@ def _lazy_guess(module: str):
     return guess
 
 
+def _lazy_guess_fn(module: str, fn: str):
+    def guess(path: Path) -> int:
+        return getattr(importlib.import_module(f".{module}", __name__), fn)(path)
+
+    return guess
+
+
 for _name, _module, _cls, _desc in (
     ("kitti", "kitti", "KittiSequence", "SEQ/velodyne/*.bin + poses.txt"),
     ("clouds", "clouds", "CloudFolder", ".pcd/.ply file or folder + KITTI/TUM poses"),
@@ -63,12 +71,14 @@ for _name, _module, _cls, _desc in (
     ("3dtk", "tdtk", "TdtkScans", "3DTK scanNNN.3d + .pose"),
 ):
     register_loader(_name, _lazy_guess(_module), _lazy(_module, _cls), _desc)
+register_loader("bin", _lazy_guess_fn("kitti", "guess_bin"), _lazy("kitti", "RawBinFile"),
+                "one raw float32 .bin scan (option columns=4; ScanNet: 6)")
 
 
 def __getattr__(name: str):
     # Lazy access to the loader classes and readers: bevstruct.datasets.read_pcd etc.
     table = {
-        "KittiSequence": "kitti", "read_kitti_bin": "kitti", "write_kitti_sequence": "kitti",
+        "KittiSequence": "kitti", "read_kitti_bin": "kitti", "RawBinFile": "kitti", "write_kitti_sequence": "kitti",
         "CloudFolder": "clouds", "read_cloud": "clouds",
         "read_pcd": "pcd", "write_pcd": "pcd", "read_ply": "ply", "write_ply": "ply",
         "NumpyDataset": "numpy_files", "CarmenLog": "carmen", "OusterPcap": "ouster", "read_pcap_udp": "ouster",

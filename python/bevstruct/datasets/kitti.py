@@ -90,6 +90,36 @@ def write_kitti_sequence(path: PathLike, clouds: Sequence[np.ndarray], poses: Op
     return p
 
 
+class RawBinFile(SequenceBase):
+    """One raw float32 scan file (e.g. a single KITTI .bin, or ScanNet's (N, 6)
+    x y z r g b): `columns` float32 per point, the first three are x y z [m];
+    the rest go to extras["columns"]."""
+
+    name = "bin"
+
+    def __init__(self, path: PathLike, columns: int = 4):
+        p = Path(path)
+        if not p.is_file():
+            raise DatasetError(f"{p}: not a file")
+        if int(columns) < 2:
+            raise DatasetError(f"columns must be >= 2, got {columns}")
+        self.path, self.columns = p, int(columns)
+        read_kitti_bin(p, self.columns)  # fail early on a size that is not a whole number of points
+
+    def __len__(self) -> int:
+        return 1
+
+    def _get(self, i: int) -> Frame:
+        raw = read_kitti_bin(self.path, self.columns)
+        pts = raw[:, : min(3, self.columns)]
+        ok = np.isfinite(pts).all(axis=1)
+        return Frame(points=pts[ok], index=0, extras={"columns": raw[ok, 3:]} if self.columns > 3 else {})
+
+
+def guess_bin(p: Path) -> int:
+    return 5 if p.is_file() and p.suffix.lower() == ".bin" else 0
+
+
 def guess(p: Path) -> int:
     if p.is_dir() and (p / "velodyne").is_dir():
         return 20
