@@ -473,6 +473,10 @@ def _encode_packet(profile, frame_id, first_col, rng_mm, valid=True):
             for r in range(ROWS):
                 out += struct.pack("<IHHHH", int(rng_mm[r, c]) | (0x5 << 20), 7, 9, 11, 0)  # high bits: noise to mask
             out += struct.pack("<I", 0xFFFFFFFF if valid else 0)
+        elif profile == "RNG19_RFL8_SIG16_NIR16":
+            out += struct.pack("<QHH", ts, c, 1 if valid else 0)
+            for r in range(ROWS):
+                out += struct.pack("<IBBHHH", int(rng_mm[r, c]) | (0x3 << 19), 7, 0, 9, 11, 0)
         else:
             out += struct.pack("<QHH", ts, c, 1 if valid else 0)
             for r in range(ROWS):
@@ -513,7 +517,7 @@ def _frames_images(n):
     return imgs
 
 
-@pytest.mark.parametrize("profile", ["LEGACY", "RNG15_RFL8_NIR8"])
+@pytest.mark.parametrize("profile", ["LEGACY", "RNG15_RFL8_NIR8", "RNG19_RFL8_SIG16_NIR16"])
 @pytest.mark.parametrize("fragment", [False, True])
 def test_ouster_pcap_decodes_range_images(tmp_path, profile, fragment):
     meta = _metadata(tmp_path, profile)
@@ -535,6 +539,7 @@ def test_ouster_pcap_decodes_range_images(tmp_path, profile, fragment):
     for fi, img in enumerate(imgs):
         fr = ds[fi]
         assert np.array_equal(fr.extras["range_image"], img)
+        assert (fr.extras["reflectivity"] == 7).all()  # every encoder writes 7
         assert fr.extras["frame_id"] == 10 + fi
         assert fr.points.shape == (int((img > 0).sum()), 3)
         r = np.linalg.norm(fr.points, axis=1)
