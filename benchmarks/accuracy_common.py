@@ -71,7 +71,9 @@ def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> 
     """The whole pipeline with `detector` and the project's default config."""
     from bevstruct import config as bcfg
 
-    ov = {"detector": detector}
+    ov: Dict[str, Any] = {"detector": detector}
+    if detector == "yolo":  # the shipped model, wherever the benchmark is started from
+        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
     ov.update(overrides or {})
     cfg = bcfg.load_config(None, overrides=ov)
     try:  # the packaging engineer's constructor (config Section -> _core.Pipeline)
