@@ -31,6 +31,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Dict, List, Sequence
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy_common as ac  # noqa: E402
 
@@ -55,6 +57,65 @@ def _row(scenario: str, detector: str, seed: int, frames: int, report: Any, wall
     return row
 
 
+FP_CLASSES = ("wall", "clutter", "column", "phantom", "duplicate")
+
+
+def _rect_distance(p: np.ndarray, center: Sequence[float], size: Sequence[float], yaw: float) -> np.ndarray:
+    """Distance of points p (N, 2) to a filled rectangle (0 inside)."""
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    d = p - np.asarray(center, dtype=float)
+    local = np.stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]], axis=1)
+    q = np.abs(local) - 0.5 * np.asarray(size, dtype=float)
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1)
+
+
+def fp_breakdown(report: Any, plan: Dict[str, Any], tol: str = "loose", step_m: float = 0.05) -> Dict[str, float]:
+    """Where the map length that is not credited to ground truth lies [m]:
+    'wall' = within 0.15 m of a wall prism of the floor plan (a wall face the
+    ground truth does not list, e.g. seen only through glass reflections or
+    outside the z band), 'clutter' = within 0.30 m of furniture or a vehicle,
+    'column' = within 0.30 m of a column, 'phantom' = none of these (glass
+    reflections and other artefacts), 'duplicate' = over ground truth already
+    credited to another map wall."""
+    r = report[tol]
+    walls = report.prediction.walls
+    out = {k: 0.0 for k in FP_CLASSES}
+    out["duplicate"] = float(r.walls.duplicate_pred_length_m)
+    ok = np.concatenate([r.detail["pred_matched"], r.detail["pred_duplicate"]]).reshape(-1, 3)
+    from bevstruct import eval as bev
+
+    unmatched = bev._complement(walls, ok)
+    if len(unmatched) == 0:
+        return out
+    pts, wts = [], []
+    for w, s0, s1 in unmatched:
+        x1, y1, x2, y2 = walls[int(w)]
+        L = math.hypot(x2 - x1, y2 - y1)
+        n = max(1, math.ceil((s1 - s0) / step_m))
+        t = np.array([x2 - x1, y2 - y1]) / L
+        ss = s0 + (np.arange(n) + 0.5) * (s1 - s0) / n
+        pts.append(np.array([x1, y1]) + ss[:, None] * t)
+        wts.append(np.full(n, (s1 - s0) / n))
+    P, W = np.concatenate(pts), np.concatenate(wts)
+    inf = np.full(len(P), np.inf)
+    d_wall, d_box, d_col = inf.copy(), inf.copy(), inf.copy()
+    for wl in plan.get("walls", []):
+        (x1, y1), (x2, y2) = wl["p1"], wl["p2"]
+        L = math.hypot(x2 - x1, y2 - y1)
+        if L <= 0:
+            continue
+        d_wall = np.minimum(d_wall, _rect_distance(P, ((x1 + x2) / 2, (y1 + y2) / 2), (L, wl.get("thickness", 0.0)),
+                                                   math.atan2(y2 - y1, x2 - x1)))
+    for b in plan.get("boxes", []):
+        d_box = np.minimum(d_box, _rect_distance(P, b["center"], b["size"], b.get("yaw", 0.0)))
+    for c in plan.get("columns", []):
+        d_col = np.minimum(d_col, np.linalg.norm(P - np.asarray(c["center"]), axis=1) - c["radius"] * math.sqrt(2))
+    cls = np.where(d_wall <= 0.15, 0, np.where(d_box <= 0.30, 1, np.where(d_col <= 0.30, 2, 3)))
+    for i, k in enumerate(("wall", "clutter", "column", "phantom")):
+        out[k] = float(W[cls == i].sum())
+    return out
+
+
 def run_group(args: Dict[str, Any]) -> List[Dict[str, Any]]:
     """One (scenario, seed): simulate once, then every detector."""
     ac.limit_threads(1)
@@ -76,6 +137,11 @@ def run_group(args: Dict[str, Any]) -> List[Dict[str, Any]]:
         (out / "maps").mkdir(parents=True, exist_ok=True)
         (out / "maps" / f"{scenario}_{det}_s{seed}.json").write_text(json.dumps(run.map_doc))
         rows.append(_row(scenario, det, seed, run.frames, report, time.perf_counter() - t0))
+        plan_path = seq / "plan.json"
+        if plan_path.is_file():
+            fp = fp_breakdown(report, json.loads(plan_path.read_text()))
+            total = max(1e-12, report["loose"].walls.pred_length_m)
+            rows[-1].update({f"fp_{k}_share": v / total for k, v in fp.items()})
         print(f"  {scenario:<10} {det:<6} seed {seed}: F1 {rows[-1]['loose_f1']:.3f} (strict "
               f"{rows[-1]['strict_f1']:.3f}) in {rows[-1]['runtime_s']:.1f} s", flush=True)
     return rows
@@ -101,6 +167,8 @@ def aggregate(rows: List[Dict[str, Any]], scenarios: Sequence[str], detectors: S
             for tol in TOLERANCES:
                 for k in METRICS + ("column_precision", "column_recall"):
                     a[f"{tol}_{k}"] = _mean_std([r[f"{tol}_{k}"] for r in rs])
+            for k in FP_CLASSES:
+                a[f"fp_{k}_share"] = _mean_std([r.get(f"fp_{k}_share") for r in rs])
             agg[(sc, det)] = a
     return agg
 
@@ -159,6 +227,20 @@ def write_table(agg: Dict[tuple, Dict], scenarios: Sequence[str], detectors: Seq
             f = lambda k, d=2: ("n/a" if math.isnan(a[f"loose_{k}"][0]) else f"{a[f'loose_{k}'][0]:.{d}f}")  # noqa: E731
             lines.append(f"| {names[sc]} | {det} | {f('precision')} | {f('recall')} | {f('distance_error_m', 3)} | "
                          f"{f('angle_error_deg')} | {f('column_precision')} | {f('column_recall')} |")
+    lines.append("")
+    lines += ["**Where the map length not credited to ground truth lies** (share of the map's wall length, "
+              "loose tolerance, means over seeds): *wall* = on a wall of the floor plan that the ground truth "
+              "does not list; *clutter* = on furniture or vehicles; *column* = on a column; *phantom* = "
+              "none of these (glass reflections); *duplicate* = over ground truth credited to another map wall.", ""]
+    lines.append("| Scenario | Detector | 1 − precision | wall | clutter | column | phantom | duplicate |")
+    lines.append("|---|---|---|---|---|---|---|---|")
+    for sc in scenarios:
+        for det in detectors:
+            a = agg.get((sc, det))
+            if a is None or math.isnan(a["fp_clutter_share"][0]):
+                continue
+            lines.append(f"| {names[sc]} | {det} | {1 - a['loose_precision'][0]:.2f} | " +
+                         " | ".join(f"{a[f'fp_{k}_share'][0]:.2f}" for k in FP_CLASSES) + " |")
     lines.append("")
     # Targets: best detector ≥ 0.90 in every scenario, every detector ≥ 0.75 (loose F1).
     lines += ["**Targets** (loose F1 means): best detector ≥ 0.90 per scenario; every detector ≥ 0.75.", ""]
