@@ -110,6 +110,7 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("hough", &PipelineConfig::hough)
       .def_readwrite("lsd", &PipelineConfig::lsd)
       .def_readwrite("ransac", &PipelineConfig::ransac)
+      .def_readwrite("yolo", &PipelineConfig::yolo)
       .def_readwrite("local", &PipelineConfig::local)
       .def_readwrite("global_", &PipelineConfig::global, "GlobalMapConfig (named global_ in Python)")
       .def_readwrite("level_with_pose", &PipelineConfig::level_with_pose)

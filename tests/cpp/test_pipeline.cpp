@@ -103,6 +103,10 @@ TEST_CASE("pipeline: empty frames, bad input and bad configs", "[pipeline]") {
   cfg.flatten.z_min_m = 5;
   CHECK_THROWS_WITH(Pipeline(cfg), Catch::Contains("z_min_m"));
   CHECK_THROWS_AS(detector_kind_from_string("sonar"), Error);
+  PipelineConfig yolo;
+  yolo.detector = DetectorKind::kYolo;
+  yolo.yolo.model_path = "/nonexistent/model.onnx";
+  CHECK_THROWS_WITH(Pipeline(yolo), Catch::Contains("/nonexistent/model.onnx"));
 }
 
 TEST_CASE("pipeline: same input gives the same map", "[pipeline]") {

@@ -5,8 +5,14 @@
 ///  1. range image + BeamLut → 3D points (0 or non-finite range = no return);
 ///  2. keep min_range ≤ ‖(x, y)‖ ≤ max_range and z_min ≤ z ≤ z_max
 ///     (drops the floor and ceiling);
-///  3. optionally keep only tall vertical structure: the points whose cell of a
-///     fine XY grid spans ≥ min_vertical_span_m in z (within the band);
+///  3. optionally keep only tall vertical structure, per cell of a fine XY grid
+///     (within the band):
+///       - span filter: keep a cell whose z span is ≥ min_vertical_span_m;
+///       - reach-top filter: keep a cell whose highest return reaches the top
+///         of what the sensor can see there, z_max(c) ≥ min(z_max_m, r·tan φ_up)
+///         − top_tolerance_m, with r the cell's range and φ_up the highest
+///         beam's elevation. Low furniture and parked cars seen from far
+///         enough stop short of it; walls and columns reach it;
 ///  4. project to (x, y).
 /// Buffers are members and reused, so a steady stream allocates nothing.
 
@@ -32,6 +38,9 @@ struct FlattenConfig {
   bool vertical_filter = false;       ///< keep only cells with tall vertical structure
   double vertical_cell_m = 0.05;      ///< XY cell of the vertical filter [m]
   double min_vertical_span_m = 0.6;   ///< z span a cell needs to be kept [m]
+  bool reach_top_filter = false;      ///< keep only cells whose top reaches the visible top (see file comment)
+  double sensor_fov_up_rad = 0.19635; ///< elevation of the highest beam φ_up [rad] (OS2: 11.25°), in (0, π/2)
+  double top_tolerance_m = 0.10;      ///< slack of the reach-top test [m], ≥ 0
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -44,7 +53,12 @@ struct FlattenConfig {
                     "FlattenConfig: min_range_m (" << min_range_m << ") must be < max_range_m (" << max_range_m << ")");
     check_positive(vertical_cell_m, "FlattenConfig.vertical_cell_m");
     check_non_negative(min_vertical_span_m, "FlattenConfig.min_vertical_span_m");
+    BEVSTRUCT_CHECK(std::isfinite(sensor_fov_up_rad) && sensor_fov_up_rad > 0 && sensor_fov_up_rad < 1.5707963,
+                    "FlattenConfig.sensor_fov_up_rad must be in (0, pi/2), got " << sensor_fov_up_rad);
+    check_non_negative(top_tolerance_m, "FlattenConfig.top_tolerance_m");
   }
+  /// True when any per-cell filter is on.
+  bool cell_filter() const { return vertical_filter || reach_top_filter; }
 };
 
 /// The flatten stage. T is the point scalar (float for sensor data).
@@ -60,7 +74,7 @@ class Flattener {
   /// An empty cloud gives an empty result.
   void run(std::span<const Vec3<T>> points, std::vector<Vec2<T>>& out) {
     out.clear();
-    if (!cfg_.vertical_filter) {
+    if (!cfg_.cell_filter()) {
       out.reserve(points.size());
       for (std::size_t i = 0; i < points.size(); ++i) {
         const Vec3<T>& p = points[i];
@@ -98,7 +112,7 @@ class Flattener {
     const T scale = T(range_scale);
     const T zmin = T(cfg_.z_min_m), zmax = T(cfg_.z_max_m);
     const T rmin2 = T(cfg_.min_range_m * cfg_.min_range_m), rmax2 = T(cfg_.max_range_m * cfg_.max_range_m);
-    const bool vf = cfg_.vertical_filter;
+    const bool vf = cfg_.cell_filter();
     if (!vf) out.reserve(range.size());
     for (std::size_t k = 0; k < range.size(); ++k) {
       const T r = T(range[k]) * scale;
@@ -136,8 +150,9 @@ class Flattener {
            rr <= cfg_.max_range_m * cfg_.max_range_m;
   }
 
-  // Sort the band points by XY cell; keep cells whose z span is tall enough.
+  // Sort the band points by XY cell; keep the cells that pass the filters.
   void vertical_filter(std::vector<Vec2<T>>& out) {
+    const double tan_up = std::tan(cfg_.sensor_fov_up_rad);
     const double inv = 1.0 / cfg_.vertical_cell_m;
     keyed_.resize(band_.size());
     for (std::size_t i = 0; i < band_.size(); ++i) {
@@ -155,7 +170,13 @@ class Flattener {
         hi = std::max(hi, z);
         ++b;
       }
-      if (double(hi - lo) >= cfg_.min_vertical_span_m)
+      bool keep_cell = !cfg_.vertical_filter || double(hi - lo) >= cfg_.min_vertical_span_m;
+      if (keep_cell && cfg_.reach_top_filter) {
+        const Vec3<T>& q = band_[keyed_[a].second];
+        const double r = std::hypot(double(q.x()), double(q.y()));
+        keep_cell = double(hi) >= std::min(cfg_.z_max_m, r * tan_up) - cfg_.top_tolerance_m;
+      }
+      if (keep_cell)
         for (std::size_t k = a; k < b; ++k) out.emplace_back(band_[keyed_[k].second].x(), band_[keyed_[k].second].y());
       a = b;
     }

@@ -20,6 +20,7 @@
 #include "bevstruct/cloud/level.hpp"
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/detect/detect.hpp"
+#include "bevstruct/detect/yolo_obb.hpp"
 #include "bevstruct/fusion/local_fusion.hpp"
 #include "bevstruct/map/global_map.hpp"
 
@@ -57,6 +58,7 @@ struct PipelineConfig {
   HoughConfig hough{};            ///< parameters of the Hough detector
   LsdConfig lsd{};                ///< parameters of the LSD detector
   RansacConfig ransac{};          ///< parameters of the DBSCAN-aided RANSAC detector
+  YoloObbConfig yolo{};           ///< parameters of the YOLO-OBB detector (model path, input size, thresholds)
   LocalFusionConfig local{};      ///< stage 4: per-frame clustering and fusion
   GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman, Manhattan, rooms
   bool level_with_pose = true;    ///< with an SE(3) pose, remove roll and pitch before the z band
@@ -76,7 +78,7 @@ struct PipelineConfig {
     hough.validate();
     lsd.validate();
     ransac.validate();
-    BEVSTRUCT_CHECK(detector != DetectorKind::kYolo, "PipelineConfig.detector: yolo is not available in this build yet");
+    if (detector == DetectorKind::kYolo) yolo.validate();
     local.validate();
     global.validate();
   }
@@ -106,12 +108,13 @@ struct FrameResult {
 };
 
 namespace detail {
-using DetectorVariant = std::variant<HoughDetector, LsdDetector, RansacDetector>;
+using DetectorVariant = std::variant<HoughDetector, LsdDetector, RansacDetector, YoloObbDetector<>>;
 
 inline DetectorVariant make_detector(const PipelineConfig& cfg) {
   switch (cfg.detector) {
     case DetectorKind::kLsd: return DetectorVariant(std::in_place_type<LsdDetector>, cfg.lsd);
     case DetectorKind::kRansac: return DetectorVariant(std::in_place_type<RansacDetector>, cfg.ransac);
+    case DetectorKind::kYolo: return DetectorVariant(std::in_place_type<YoloObbDetector<>>, cfg.yolo);
     case DetectorKind::kHough:
     default: return DetectorVariant(std::in_place_type<HoughDetector>, cfg.hough);
   }
