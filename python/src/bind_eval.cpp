@@ -36,38 +36,31 @@ std::vector<Circle2d> columns_from(py::handle obj, const char* name) {
   return out;
 }
 
-py::array_t<double> walls_to(const std::vector<Segment2d>& w) {
-  py::array_t<double> out({py::ssize_t(w.size()), py::ssize_t(4)});
+// A new (N, C) float64 array whose row i is written by fill(i, row pointer).
+template <int C, class Fill>
+py::array_t<double> rows_to(std::size_t n, Fill&& fill) {
+  py::array_t<double> out({py::ssize_t(n), py::ssize_t(C)});
   auto* o = out.mutable_data();
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    o[4 * i] = w[i].p1.x();
-    o[4 * i + 1] = w[i].p1.y();
-    o[4 * i + 2] = w[i].p2.x();
-    o[4 * i + 3] = w[i].p2.y();
-  }
+  for (std::size_t i = 0; i < n; ++i) fill(i, o + C * i);
   return out;
+}
+
+py::array_t<double> walls_to(const std::vector<Segment2d>& w) {
+  return rows_to<4>(w.size(), [&](std::size_t i, double* r) {
+    r[0] = w[i].p1.x(); r[1] = w[i].p1.y(); r[2] = w[i].p2.x(); r[3] = w[i].p2.y();
+  });
 }
 
 py::array_t<double> columns_to(const std::vector<Circle2d>& c) {
-  py::array_t<double> out({py::ssize_t(c.size()), py::ssize_t(3)});
-  auto* o = out.mutable_data();
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    o[3 * i] = c[i].center_m.x();
-    o[3 * i + 1] = c[i].center_m.y();
-    o[3 * i + 2] = c[i].radius_m;
-  }
-  return out;
+  return rows_to<3>(c.size(), [&](std::size_t i, double* r) {
+    r[0] = c[i].center_m.x(); r[1] = c[i].center_m.y(); r[2] = c[i].radius_m;
+  });
 }
 
 py::array_t<double> intervals_to(const std::vector<CoverageInterval<double>>& v) {
-  py::array_t<double> out({py::ssize_t(v.size()), py::ssize_t(3)});
-  auto* o = out.mutable_data();
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    o[3 * i] = double(v[i].wall);
-    o[3 * i + 1] = v[i].s0_m;
-    o[3 * i + 2] = v[i].s1_m;
-  }
-  return out;
+  return rows_to<3>(v.size(), [&](std::size_t i, double* r) {
+    r[0] = double(v[i].wall); r[1] = v[i].s0_m; r[2] = v[i].s1_m;
+  });
 }
 
 py::dict structure_to_dict(const StructureSetd& s) {
@@ -101,23 +94,14 @@ py::dict result_to_dict(const EvalResult<double>& r) {
   cols["n_gt"] = r.columns.n_gt;
   cols["n_pred"] = r.columns.n_pred;
   cols["n_matched"] = r.columns.n_matched;
-  py::array_t<double> wm({py::ssize_t(r.wall_matches.size()), py::ssize_t(5)});
-  auto* o = wm.mutable_data();
-  for (std::size_t i = 0; i < r.wall_matches.size(); ++i) {
+  py::array_t<double> wm = rows_to<5>(r.wall_matches.size(), [&](std::size_t i, double* o) {
     const auto& m = r.wall_matches[i];
-    o[5 * i] = m.pred;
-    o[5 * i + 1] = m.gt;
-    o[5 * i + 2] = m.matched_length_m;
-    o[5 * i + 3] = m.distance_m;
-    o[5 * i + 4] = m.angle_rad;
-  }
-  py::array_t<double> cm({py::ssize_t(r.column_matches.size()), py::ssize_t(3)});
-  auto* c = cm.mutable_data();
-  for (std::size_t i = 0; i < r.column_matches.size(); ++i) {
-    c[3 * i] = r.column_matches[i].pred;
-    c[3 * i + 1] = r.column_matches[i].gt;
-    c[3 * i + 2] = r.column_matches[i].distance_m;
-  }
+    o[0] = m.pred; o[1] = m.gt; o[2] = m.matched_length_m; o[3] = m.distance_m; o[4] = m.angle_rad;
+  });
+  py::array_t<double> cm = rows_to<3>(r.column_matches.size(), [&](std::size_t i, double* o) {
+    const auto& m = r.column_matches[i];
+    o[0] = m.pred; o[1] = m.gt; o[2] = m.distance_m;
+  });
   py::dict d;
   d["walls"] = walls;
   d["columns"] = cols;
