@@ -655,3 +655,19 @@ TEST_CASE("the YOLO dataset writer is deterministic and writes the Ultralytics l
   CHECK(cv::countNonZero(png != sa.image) == 0);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("collinear faces drawn either way form one face line", "[sim]") {
+  Scene s;
+  s.add_wall(Segment2d(0, -0.1, 0, 4.1), 0.2, 0, 2.5);  // along +y
+  s.add_wall(Segment2d(0, 8.1, 0, 3.9), 0.2, 0, 2.5);   // along −y, same line, overlapping
+  s.add_wall(Segment2d(3, -0.1, 3, 8.1), 0.2, 0, 2.5);
+  s.build_index();
+  const FaceLineIndex idx(s);
+  // Sides x = ±0.1 and 3 ± 0.1 (4 lines); caps y = −0.1 and 8.1 shared by two
+  // walls each, y = 4.1 and 3.9 alone (4 lines).
+  CHECK(idx.lines().size() == 8);
+  for (const auto& L : idx.lines()) {
+    CHECK(std::abs(L.normal.norm() - 1.0) < 1e-12);
+    CHECK((L.normal.x() == 0.0 || L.normal.y() == 0.0));  // axis-aligned normals are exact
+  }
+}

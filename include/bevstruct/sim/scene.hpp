@@ -453,9 +453,11 @@ class Scene {
     BEVSTRUCT_CHECK(std::isfinite(z0) && std::isfinite(z1) && z1 > z0,
                     who << ": need finite z_min_m < z_max_m, got [" << z0 << ", " << z1 << "]");
   }
-  static void canonical_zero(Vec2d& n) {  // −0.0 → +0.0 so equal lines compare equal
-    if (n.x() == 0.0) n.x() = 0.0;
-    if (n.y() == 0.0) n.y() = 0.0;
+  // Axis-aligned normals become exact (cos(π/2) = 6e-17 → 0, −0.0 → +0.0), so
+  // faces on the same line get bit-identical normals whatever the yaw sign.
+  static void canonical_zero(Vec2d& n) {
+    if (std::abs(n.x()) < 1e-12) n = Vec2d(0.0, n.y() > 0 ? 1.0 : -1.0);
+    else if (std::abs(n.y()) < 1e-12) n = Vec2d(n.x() > 0 ? 1.0 : -1.0, 0.0);
   }
   static Prism base_prism(PrimitiveKind kind, Material material, float reflectivity, double z0, double z1, int src) {
     BEVSTRUCT_CHECK(std::isfinite(reflectivity) && reflectivity > 0 && reflectivity <= 1,

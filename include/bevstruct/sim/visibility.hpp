@@ -3,8 +3,8 @@
 ///
 /// The rule (documented in gt.json of every simulated sequence):
 ///  1. Faces of kWall prisms that lie on the same line and face the same way
-///     (normal angle within 1e-6 rad, offset within 1 mm) form one *face
-///     line*: e.g. the two pieces of a wall split by a door, or a wall and the
+///     (normal angle equal after rounding to 1e-6 rad, offset within 1 mm)
+///     form one *face line*: e.g. the two pieces of a wall split by a door, or a wall and the
 ///     collinear end of the wall it meets in a corner.
 ///  2. A return counts for a face when it is direct (not a glass phantom,
 ///     kRayReflected), hit the side of a wall prism (the face), and its
@@ -86,7 +86,8 @@ class FaceLineIndex {
     line_of_face_.assign(faces.size(), -1);
     lines_.clear();
     struct Key {
-      double angle, offset;
+      long long angle_q;  // normal angle quantised to 1e-6 rad: rounding noise cannot interleave lines
+      double offset;
       bool glass;
       std::uint32_t face;
     };
@@ -96,11 +97,11 @@ class FaceLineIndex {
       if (p.kind != PrimitiveKind::kWall) continue;
       double a = std::atan2(faces[i].normal.y(), faces[i].normal.x());
       if (a <= -kPi<double> + 1e-9) a = kPi<double>;
-      keys.push_back({a, faces[i].offset, p.material == Material::kGlass, i});
+      keys.push_back({std::llround(a * 1e6), faces[i].offset, p.material == Material::kGlass, i});
     }
     std::sort(keys.begin(), keys.end(), [](const Key& x, const Key& y) {
       if (x.glass != y.glass) return x.glass < y.glass;
-      if (x.angle != y.angle) return x.angle < y.angle;
+      if (x.angle_q != y.angle_q) return x.angle_q < y.angle_q;
       return x.offset < y.offset;
     });
     // Sweep: a face joins the current line when its angle and offset are close.
@@ -109,8 +110,8 @@ class FaceLineIndex {
       bool join = false;
       if (!lines_.empty() && k > 0) {
         const Line& L = lines_.back();
-        join = keys[k].glass == L.glass && std::abs(keys[k].angle - keys[k - 1].angle) <= 1e-6 &&
-               std::abs(f.normal.dot(L.normal) - 1.0) <= 1e-10 && std::abs(keys[k].offset - L.offset) <= 1e-3;
+        join = keys[k].glass == L.glass && keys[k].angle_q == keys[k - 1].angle_q &&
+               std::abs(keys[k].offset - L.offset) <= 1e-3;
       }
       if (!join) {
         Line L;
