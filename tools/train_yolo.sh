@@ -1,18 +1,20 @@
 #!/usr/bin/env bash
 # Retrains the shipped YOLO-OBB detector from scratch on CPU (issue 7):
 #   1. builds the extension (the generator rasterises through bevstruct.Rasterizer),
-#   2. generates the seeded synthetic dataset (bevstruct.train.synth),
+#   2. generates the seeded dataset rendered from simulated scans (bevstruct.yolo_data, issue 6),
 #   3. trains the two model sizes (seeded, resumable: rerun to continue),
 #   4. evaluates on the held-out split and exports models/yolo_obb.onnx (+ the other size).
-# Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~70 min on 2 cores)
-# Env: SIZES="s xs" EPOCHS_s=4 EPOCHS_xs=6 N_TRAIN=4000 N_VAL=500 SEED=7 THREADS=1 (per run; the runs go in parallel)
+# Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~70 min on a busy 2-core machine)
+# Env: SIZES="s xs" EPOCHS_s=2 EPOCHS_xs=3 N_TRAIN=8000 N_VAL=800 LIMIT=5000 SEED=7 THREADS=1
+#      (THREADS per run; the runs go in parallel; LIMIT = training images used)
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${1:-/tmp/bevstruct_yolo}"
 PY=/usr/bin/python3
 SIZES="${SIZES:-s xs}"
-N_TRAIN="${N_TRAIN:-4000}"
-N_VAL="${N_VAL:-500}"
+N_TRAIN="${N_TRAIN:-8000}"
+N_VAL="${N_VAL:-800}"
+LIMIT="${LIMIT:-5000}"
 SEED="${SEED:-7}"
 THREADS="${THREADS:-1}"
 mkdir -p "$WORK/pkg/bevstruct"
@@ -25,19 +27,18 @@ cmake --build "$WORK/build" --target _core -j2
 cp -r "$ROOT"/python/bevstruct/. "$WORK/pkg/bevstruct/"
 export PYTHONPATH="$WORK/pkg"
 
-# 2. data (two seeded shards in parallel; resumable)
-for k in 0 1; do
-  OMP_NUM_THREADS=1 $PY -m bevstruct.train.synth "$WORK/data" --train "$N_TRAIN" --val "$N_VAL" --seed "$SEED" --shard $k 2 &
-done
-wait
+# 2. data: the simulator's generator (2 C++ threads); sample i is a pure function of (seed, i)
+if [ ! -f "$WORK/data/dataset.json" ]; then
+  $PY -c "from bevstruct import yolo_data; yolo_data.write_yolo_dataset('$WORK/data', n_train=$N_TRAIN, n_val=$N_VAL, seed=$SEED, threads=2, progress=False)"
+fi
 
 # 3. training (resumable with --resume; the runs go to models/train_runs/<size>)
 mkdir -p "$ROOT/models/train_runs"
 for s in $SIZES; do
   ep_var="EPOCHS_$s"
   $PY -m bevstruct.train.train_yolo train --data "$WORK/data" --out "$ROOT/models/train_runs/$s" --size "$s" \
-    --epochs "${!ep_var:-$([ "$s" = xs ] && echo 6 || echo 4)}" --threads "$THREADS" --seed 0 \
-    --eval-every 2 --eval-limit 100 --resume > "$ROOT/models/train_runs/$s.log" 2>&1 &
+    --epochs "${!ep_var:-$([ "$s" = xs ] && echo 3 || echo 2)}" --limit "$LIMIT" --threads "$THREADS" --seed 0 \
+    --eval-every 1 --eval-limit 100 --resume > "$ROOT/models/train_runs/$s.log" 2>&1 &
 done
 wait
 

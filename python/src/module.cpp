@@ -13,6 +13,7 @@ void define_detect(py::module_& m);
 void define_eval(py::module_& m);
 void define_map(py::module_& m);
 void define_pipeline(py::module_& m);
+void define_yolo(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "bevstruct C++ core: LiDAR → BEV → structural map (private; use the bevstruct package).";
@@ -25,4 +26,5 @@ PYBIND11_MODULE(_core, m) {
   define_eval(m);
   define_map(m);
   define_pipeline(m);
+  define_yolo(m);
 }

@@ -63,7 +63,8 @@ def probiou(b1: torch.Tensor, b2: torch.Tensor, eps: float = 1e-7) -> torch.Tens
     det = A * B - C * C
     t1 = (A * (y1 - y2).pow(2) + B * (x1 - x2).pow(2)) / (det + eps) * 0.25
     t2 = (C * (x2 - x1) * (y1 - y2)) / (det + eps) * 0.5
-    t3 = torch.log(det / (4 * torch.sqrt((a1 * bb1 - c1 * c1).clamp(0) * (a2 * bb2 - c2 * c2).clamp(0)) + eps)
+    # +eps inside the root: sqrt'(0) = inf would turn a degenerate box into NaN gradients.
+    t3 = torch.log(det / (4 * torch.sqrt((a1 * bb1 - c1 * c1).clamp(0) * (a2 * bb2 - c2 * c2).clamp(0) + 1e-9) + eps)
                    + eps) * 0.5
     bd = (t1 + t2 + t3).clamp(eps, 100.0)
     return 1 - torch.sqrt(1 - torch.exp(-bd) + eps)
@@ -138,7 +139,7 @@ class ObbLoss:
             g_i = idx[b_i, n_i]
             tgt[b_i, gt_cls[b_i, g_i].long(), n_i] = 1.0
             gtb = gt[b_i, g_i].clone()
-            gtb[:, 3] = gtb[:, 3].clamp(min=self.min_h)
+            gtb[:, 2:4] = gtb[:, 2:4].clamp(min=self.min_h)
             iou = probiou(pred[b_i, n_i], gtb)
             l_box = (1 - iou).mean()
         else:

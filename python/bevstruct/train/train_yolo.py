@@ -100,6 +100,7 @@ class ObbDataset:
                     for _, p in cs:
                         p[:, 1] = S - p[:, 1]
             bx = [(c, corners_to_xywht(torch.from_numpy(p).float()).numpy()) for c, p in cs]
+            bx = [(c, v) for c, v in bx if v[2] >= 1.0 and v[3] >= 0.5 and np.all(np.isfinite(v))]
             if rng is not None and crop_px and crop_px < S:
                 ox, oy = rng.integers(0, S - crop_px + 1, 2)
                 im = im[oy:oy + crop_px, ox:ox + crop_px]
@@ -265,6 +266,7 @@ def train(a) -> None:
         rng = np.random.default_rng([a.seed, ep])
         perm = rng.permutation(len(tr))
         agg = {"loss": 0.0, "box": 0.0, "cls": 0.0}
+        skipped = 0
         for it in range(steps_per_epoch):
             step = ep * steps_per_epoch + it
             lr = a.lr * (min(1.0, (step + 1) / a.warmup) * (0.5 * (1 + math.cos(math.pi * step / total)) * 0.99 + 0.01))
@@ -273,7 +275,14 @@ def train(a) -> None:
             x, gt, gc, gm = tr.batch(perm[it * a.batch:(it + 1) * a.batch], rng, a.crop_px)
             loss, parts = loss_fn(model.raw(x), gt, gc, gm)
             opt.zero_grad(set_to_none=True)
+            if not torch.isfinite(loss):  # never step on a non-finite loss; counted in the log
+                skipped += 1
+                continue
             loss.backward()
+            if not all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None):
+                skipped += 1
+                opt.zero_grad(set_to_none=True)
+                continue
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
             ema.update(model)
@@ -286,7 +295,8 @@ def train(a) -> None:
                       flush=True)
         dt = time.time() - t0
         t_used += dt
-        row = {"epoch": ep, "train_s": dt, **{k: v / steps_per_epoch for k, v in agg.items()}}
+        row = {"epoch": ep, "train_s": dt, "skipped_steps": skipped,
+               **{k: v / max(1, steps_per_epoch - skipped) for k, v in agg.items()}}
         if (ep + 1) % a.eval_every == 0 or ep + 1 == a.epochs:
             row.update(evaluate(ema.m, va, limit=a.eval_limit))
             score = row["wall_F1"] + row["mAP50"]

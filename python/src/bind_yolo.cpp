@@ -1,0 +1,168 @@
+// YOLO-OBB detector (OpenCV DNN backend). Results are returned as dicts of
+// new numpy arrays (copies of the C++ vectors), so this file registers no
+// shared detection types.
+#include <pybind11/numpy.h>
+#include <pybind11/stl.h>
+
+#include "bevstruct/detect/yolo_obb.hpp"
+#include "common.hpp"
+
+namespace py = pybind11;
+using namespace bevstruct;
+
+namespace {
+
+py::dict detections_to_dict(const Detections& d) {
+  const auto nw = py::ssize_t(d.walls.size()), nc = py::ssize_t(d.columns.size());
+  py::array_t<double> seg({nw, py::ssize_t(2), py::ssize_t(2)}), th(nw), ws(nw);
+  py::array_t<double> cc({nc, py::ssize_t(2)}), cr(nc), cs(nc);
+  for (py::ssize_t i = 0; i < nw; ++i) {
+    const auto& w = d.walls[std::size_t(i)];
+    seg.mutable_at(i, 0, 0) = w.segment.p1.x();
+    seg.mutable_at(i, 0, 1) = w.segment.p1.y();
+    seg.mutable_at(i, 1, 0) = w.segment.p2.x();
+    seg.mutable_at(i, 1, 1) = w.segment.p2.y();
+    th.mutable_at(i) = w.thickness_m;
+    ws.mutable_at(i) = w.score;
+  }
+  for (py::ssize_t i = 0; i < nc; ++i) {
+    const auto& c = d.columns[std::size_t(i)];
+    cc.mutable_at(i, 0) = c.center_m.x();
+    cc.mutable_at(i, 1) = c.center_m.y();
+    cr.mutable_at(i) = c.radius_m;
+    cs.mutable_at(i) = c.score;
+  }
+  py::dict out;
+  out["walls"] = seg;
+  out["wall_thickness_m"] = th;
+  out["wall_scores"] = ws;
+  out["column_centers"] = cc;
+  out["column_radii"] = cr;
+  out["column_scores"] = cs;
+  out["crop"] = py::make_tuple(d.raw.crop.x, d.raw.crop.y, d.raw.crop.width, d.raw.crop.height);
+  return out;
+}
+
+py::array_t<float> boxes_to_array(const std::vector<ObbBox>& v) {
+  py::array_t<float> a({py::ssize_t(v.size()), py::ssize_t(7)});
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const auto& b = v[i];
+    const float row[7] = {b.cx, b.cy, b.w, b.h, b.angle_rad, b.score, float(b.class_id)};
+    for (int k = 0; k < 7; ++k) a.mutable_at(py::ssize_t(i), k) = row[k];
+  }
+  return a;
+}
+
+std::vector<ObbBox> array_to_boxes(py::handle obj) {
+  auto a = py_detail::float_matrix<float>(obj, "boxes", 7, 7);
+  std::vector<ObbBox> v(std::size_t(a.shape(0)));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i)
+    v[std::size_t(i)] = {a.at(i, 0), a.at(i, 1), a.at(i, 2), a.at(i, 3), a.at(i, 4), a.at(i, 5), int(a.at(i, 6))};
+  return v;
+}
+
+/// (C, N) or (1, C, N) float32 array → a CV_32F Mat over a contiguous copy-free view.
+cv::Mat output_mat(py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
+  if (a.ndim() == 3) return cv::Mat(std::vector<int>{int(a.shape(0)), int(a.shape(1)), int(a.shape(2))}, CV_32F,
+                                    a.mutable_data());
+  if (a.ndim() == 2) return cv::Mat(int(a.shape(0)), int(a.shape(1)), CV_32F, a.mutable_data());
+  throw py::value_error("output: expected a (C, N) or (1, C, N) array, got ndim " + std::to_string(a.ndim()));
+}
+
+}  // namespace
+
+void define_yolo(py::module_& m) {
+  py::class_<YoloObbConfig>(m, "YoloObbConfig", "Configuration of the YOLO-OBB detector (see yolo_obb.hpp).")
+      .def(py::init<>())
+      .def_readwrite("model_path", &YoloObbConfig::model_path, "ONNX file (Ultralytics OBB output layout)")
+      .def_readwrite("input_px", &YoloObbConfig::input_px, "model input side [px], multiple of 32")
+      .def_readwrite("input_channels", &YoloObbConfig::input_channels, "1 (bevstruct models) or 3 (Ultralytics)")
+      .def_readwrite("num_classes", &YoloObbConfig::num_classes, "classes of the model")
+      .def_readwrite("crop_half_extent_m", &YoloObbConfig::crop_half_extent_m, "half side of the crop [m]")
+      .def_readwrite("conf_threshold", &YoloObbConfig::conf_threshold, "minimum class score")
+      .def_readwrite("nms_iou_threshold", &YoloObbConfig::nms_iou_threshold, "rotated NMS IoU threshold")
+      .def_readwrite("nms_min_side_px", &YoloObbConfig::nms_min_side_px, "side floor for the NMS IoU [input px]")
+      .def_readwrite("max_candidates", &YoloObbConfig::max_candidates, "boxes kept before NMS")
+      .def_readwrite("max_detections", &YoloObbConfig::max_detections, "boxes kept after NMS")
+      .def_readwrite("wall_class", &YoloObbConfig::wall_class, "class id of walls (-1 = none)")
+      .def_readwrite("column_class", &YoloObbConfig::column_class, "class id of columns (-1 = none)")
+      .def("validate", &YoloObbConfig::validate);
+
+  py::class_<YoloObbDetectorCv>(m, "YoloObbDetector",
+                                "YOLO-OBB detector on OpenCV DNN. Raises RuntimeError for a missing, corrupt or "
+                                "wrong-layout model and for a model exported for another input size.")
+      .def(py::init<const YoloObbConfig&>(), py::arg("config") = YoloObbConfig{})
+      .def_property_readonly("config", &YoloObbDetectorCv::config)
+      .def_property_readonly_static("name", [](py::object) { return YoloObbDetectorCv::name(); })
+      .def(
+          "run",
+          [](YoloObbDetectorCv& d, py::handle bev, const BevGrid& grid) {
+            py::array_t<std::uint8_t, py::array::c_style> keep;
+            Frame f;
+            f.bev = py_detail::array_to_mat(bev, "bev", keep);  // zero copy when C-contiguous
+            f.grid = grid;
+            Detections det;
+            {
+              py::gil_scoped_release rel;
+              d.run(f, det);
+            }
+            return detections_to_dict(det);
+          },
+          py::arg("bev"), py::arg("grid"),
+          "bev (H, W) uint8 of grid's size -> dict: walls (K, 2, 2) endpoints [m, sensor frame], "
+          "wall_thickness_m (K,), wall_scores (K,), column_centers (M, 2), column_radii (M,), column_scores (M,), "
+          "crop (x0, y0, side, side) in BEV px. All arrays are new copies.")
+      .def(
+          "preprocess",
+          [](YoloObbDetectorCv& d, py::handle bev, const BevGrid& grid) {
+            py::array_t<std::uint8_t, py::array::c_style> keep;
+            const cv::Mat img = py_detail::array_to_mat(bev, "bev", keep);
+            d.preprocess(img, grid);
+            const cv::Mat& in = d.input();
+            py::array_t<float> out({py::ssize_t(in.rows), py::ssize_t(in.cols)});
+            std::memcpy(out.mutable_data(), in.ptr<float>(), sizeof(float) * in.total());
+            return out;
+          },
+          py::arg("bev"), py::arg("grid"), "BEV -> model input (S, S) float32 in [0, 1] (a copy).")
+      .def(
+          "infer",
+          [](YoloObbDetectorCv& d, py::array_t<float, py::array::c_style | py::array::forcecast> input) {
+            if (input.ndim() != 2) throw py::value_error("input: expected an (S, S) float32 image");
+            const cv::Mat in(int(input.shape(0)), int(input.shape(1)), CV_32F, input.mutable_data());
+            const cv::Mat out = d.infer(in);
+            std::vector<py::ssize_t> shape(std::size_t(out.dims));
+            for (int i = 0; i < out.dims; ++i) shape[std::size_t(i)] = out.size[i];
+            py::array_t<float> res(shape);
+            std::memcpy(res.mutable_data(), out.ptr<float>(), sizeof(float) * out.total());
+            return res;
+          },
+          py::arg("input"), "(S, S) float32 model input -> raw output tensor (1, 4 + nc + 1, N) (a copy).")
+      .def("boxes", [](const YoloObbDetectorCv& d) { return boxes_to_array(d.boxes()); },
+           "Boxes kept by the last run: (K, 7) [cx, cy, w, h, angle_rad, score, class] in input px.")
+      .def("last_timing", [](const YoloObbDetectorCv& d) {
+        const auto& t = d.last_timing();
+        py::dict o;
+        o["preprocess_ms"] = t.preprocess_ms;
+        o["inference_ms"] = t.inference_ms;
+        o["postprocess_ms"] = t.postprocess_ms;
+        return o;
+      });
+
+  m.def(
+      "decode_obb_output",
+      [](py::array_t<float, py::array::c_style | py::array::forcecast> output, int num_classes, double conf,
+         int max_candidates) {
+        std::vector<ObbBox> v;
+        decode_obb_output(output_mat(output), num_classes, conf, max_candidates, v);
+        return boxes_to_array(v);
+      },
+      py::arg("output"), py::arg("num_classes") = 2, py::arg("conf") = 0.25, py::arg("max_candidates") = 2000,
+      "(1, 4 + nc + 1, N) or (C, N) output -> (K, 7) boxes [cx, cy, w, h, angle_rad, score, class] above conf.");
+  m.def(
+      "rotated_nms",
+      [](py::handle boxes, double iou, double min_side_px, int max_det) {
+        return boxes_to_array(rotated_nms(array_to_boxes(boxes), iou, min_side_px, max_det));
+      },
+      py::arg("boxes"), py::arg("iou_threshold") = 0.45, py::arg("min_side_px") = 6.0, py::arg("max_det") = 200,
+      "Class-wise rotated NMS on (K, 7) boxes (copied in and out).");
+}
