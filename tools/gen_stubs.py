@@ -39,6 +39,9 @@ def strip_brackets(t: str, head: str) -> str:
 def norm_type(t: str) -> str:
     t = t.strip()
     t = t.replace("bevstruct._core.", "")
+    # a type registered after the signature was built shows as its C++ name
+    t = re.sub(r"\bbevstruct::(detail::)?", "", t)
+    t = re.sub(r"[\w:]*::[\w:<>, ]*", "Any", t)
     t = strip_brackets(t, "numpy.ndarray[")
     t = re.sub(r"\bhandle\b|\bobject\b", "Any", t)
     t = re.sub(r"\bfunction\b", "Callable[..., Any]", t)
@@ -228,7 +231,11 @@ def main() -> None:
     import bevstruct._core as core
 
     dest = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "python" / "bevstruct" / "_core.pyi"
-    dest.write_text(generate(core))
+    text = generate(core)
+    import ast
+
+    ast.parse(text)  # never write a stub that does not parse
+    dest.write_text(text)
     print(f"wrote {dest}")
 
 

@@ -578,6 +578,7 @@ class PipelineConfig:
     hough: HoughConfig
     lsd: LsdConfig
     ransac: RansacConfig
+    yolo: YoloObbConfig
     local: LocalFusionConfig
     global_: GlobalMapConfig
     level_with_pose: bool
@@ -859,6 +860,43 @@ class WallRelation:
     @property
     def point_m(self) -> numpy.ndarray: ...
 
+class YoloObbConfig:
+    """Configuration of the YOLO-OBB detector (see yolo_obb.hpp)."""
+    def __init__(self) -> None: ...
+    model_path: str
+    input_px: int
+    input_channels: int
+    num_classes: int
+    crop_half_extent_m: float
+    conf_threshold: float
+    nms_iou_threshold: float
+    nms_min_side_px: float
+    max_candidates: int
+    max_detections: int
+    wall_class: int
+    column_class: int
+    def validate(self) -> None: ...
+
+class YoloObbDetector:
+    """YOLO-OBB detector on OpenCV DNN. Raises RuntimeError for a missing, corrupt or wrong-layout model and for a model exported for another input size."""
+    def __init__(self, config: YoloObbConfig = ...) -> None: ...
+    @property
+    def config(self) -> YoloObbConfig: ...
+    @property
+    def name(self) -> str: ...
+    def run(self, bev: Any, grid: BevGrid) -> dict:
+        """bev (H, W) uint8 of grid's size -> dict: walls (K, 2, 2) endpoints [m, sensor frame],
+        wall_thickness_m (K,), wall_scores (K,), column_centers (M, 2), column_radii (M,), column_scores
+        (M,), crop (x0, y0, side, side) in BEV px. All arrays are new copies.
+        """
+    def preprocess(self, bev: Any, grid: BevGrid) -> numpy.ndarray:
+        """BEV -> model input (S, S) float32 in [0, 1] (a copy)."""
+    def infer(self, input: numpy.ndarray) -> numpy.ndarray:
+        """(S, S) float32 model input -> raw output tensor (1, 4 + nc + 1, N) (a copy)."""
+    def boxes(self) -> numpy.ndarray:
+        """Boxes kept by the last run: (K, 7) [cx, cy, w, h, angle_rad, score, class] in input px."""
+    def last_timing(self) -> dict: ...
+
 class sim:
     """Submodule bevstruct._core.sim: LiDAR scene simulator (C++)."""
     class BevSampleConfig:
@@ -1117,6 +1155,10 @@ def dbscan_segments(segments: Any, metric: SegmentMetric = ..., eps: float = 1.0
     """DBSCAN of (N, 4) segments [x1, y1, x2, y2] under a SegmentMetric (eps = 1 means D <= 1). query:
     'grid' (exact index, default), 'brute_force' or 'precomputed'. Same result dict as dbscan_points.
     """
+def decode_obb_output(output: numpy.ndarray, num_classes: int = 2, conf: float = 0.25, max_candidates: int = 2000) -> numpy.ndarray:
+    """(1, 4 + nc + 1, N) or (C, N) output -> (K, 7) boxes [cx, cy, w, h, angle_rad, score, class] above
+    conf.
+    """
 def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None, gt_columns: Any = None, config: EvalConfig = ...) -> dict:
     """Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth
     (same frame, metres). None means empty. Inputs are copied once into C++ vectors. Returns a dict:
@@ -1143,6 +1185,8 @@ def read_structure_json(path: str) -> dict:
     """Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K,
     3)}. Raises RuntimeError naming the file and field on a bad file.
     """
+def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.0, max_det: int = 200) -> numpy.ndarray:
+    """Class-wise rotated NMS on (K, 7) boxes (copied in and out)."""
 def segments_to_polar(segments: Any) -> numpy.ndarray:
     """(N, 4) [x1, y1, x2, y2] -> (N, 4) [rho, alpha, d1, d2] (float64)."""
 def unproject_range_image(lut: BeamLut, range: numpy.ndarray, range_scale: float = 1.0) -> numpy.ndarray:
