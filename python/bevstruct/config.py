@@ -420,6 +420,21 @@ def _read_mapping(path: PathLike) -> Dict[str, Any]:
     return data
 
 
+def _resolve_paths(data: Any, base_dir: Path) -> Any:
+    """In a config file, a relative ``*_path`` value names a file beside the
+    config file when one exists there (so a config travels with its model)."""
+    if isinstance(data, dict):
+        out = {}
+        for k, v in data.items():
+            if isinstance(v, str) and str(k).endswith("_path") and v and not Path(v).is_absolute() \
+                    and (base_dir / v).exists():
+                out[k] = str(base_dir / v)
+            else:
+                out[k] = _resolve_paths(v, base_dir)
+        return out
+    return data
+
+
 def load_config(path: Optional[PathLike] = None, overrides: Optional[Mapping[str, Any]] = None,
                 base: Optional[Section] = None) -> Section:
     """Defaults (or `base`), then the YAML/JSON file at `path`, then dotted
@@ -427,7 +442,7 @@ def load_config(path: Optional[PathLike] = None, overrides: Optional[Mapping[str
     cfg = base if base is not None else default_config()
     if path is not None:
         try:
-            cfg = overlay(cfg, _read_mapping(path))
+            cfg = overlay(cfg, _resolve_paths(_read_mapping(path), Path(path).resolve().parent))
         except ConfigError as e:
             raise ConfigError(f"{path}: {e}") from e
     if overrides:

@@ -136,3 +136,19 @@ def test_enum_fields_are_written_by_name():
         assert C.overlay(cfg, C._unflatten({key: C.enum_label(members[0])})) is not None
         with pytest.raises(C.ConfigError, match="is not one of"):
             C.overlay(cfg, C._unflatten({key: "kNoSuchMember"}))
+
+
+def test_relative_paths_in_a_config_file_resolve_beside_it(tmp_path):
+    keys = [k for k in C.flat_keys(C.default_config()) if k.endswith("_path")]
+    if not keys:
+        pytest.skip("no *_path config field is bound")
+    key = keys[0]
+    section, field = key.rsplit(".", 1) if "." in key else ("", key)
+    (tmp_path / "cfgdir").mkdir()
+    (tmp_path / "cfgdir" / "model.bin").write_bytes(b"x")
+    text = (f"{section}:\n  {field}: model.bin\n" if section else f"{field}: model.bin\n")
+    (tmp_path / "cfgdir" / "c.yaml").write_text(text)
+    assert C.get_value(C.load_config(tmp_path / "cfgdir" / "c.yaml"), key) == str(tmp_path / "cfgdir" / "model.bin")
+    # a relative path with no such file beside the config is kept as written
+    (tmp_path / "cfgdir" / "d.yaml").write_text(text.replace("model.bin", "elsewhere/m.onnx"))
+    assert C.get_value(C.load_config(tmp_path / "cfgdir" / "d.yaml"), key) == "elsewhere/m.onnx"
