@@ -153,9 +153,10 @@ void define_pipeline(py::module_& m) {
             const PyPose pp = parse_pose(pose);
             auto a = py_detail::float_matrix<float>(points, "points", 2, 64);
             const py::ssize_t cols = a.shape(1);
-            if (cols == 2) {
+            if (cols == 2) {  // a planar scan: an SE(3) pose contributes its x, y and yaw
+              const SE2d T = pp.se3 ? level_pose(pp.M).T_map_level : pp.planar;
               py::gil_scoped_release nogil;
-              return p.process_2d(py_detail::as_points<float, 2>(a), pp.planar);
+              return p.process_2d(py_detail::as_points<float, 2>(a), T);
             }
             std::vector<Vec3f> xyz;
             std::span<const Vec3f> pts;
