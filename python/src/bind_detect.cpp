@@ -184,6 +184,7 @@ void define_detect(py::module_& m) {
       .def_readwrite("log_eps", &LsdConfig::log_eps, "detection threshold -log10(NFA) (LSD_REFINE_ADV only)")
       .def_readwrite("density_th", &LsdConfig::density_th, "minimal density of aligned points in the rectangle")
       .def_readwrite("n_bins", &LsdConfig::n_bins, "bins of the gradient-modulus pseudo-ordering")
+      .def_readwrite("dilate_px", &LsdConfig::dilate_px, "square dilation radius before LSD [px] (joins sparse dots)")
       .def_readwrite("use_crop", &LsdConfig::use_crop, "run on the occupied crop (True) or the full image")
       .def_readwrite("crop_margin_px", &LsdConfig::crop_margin_px, "margin around the occupied bounds [px]")
       .def_readwrite("min_length_m", &LsdConfig::min_length_m, "shortest raw LSD segment kept [m]")

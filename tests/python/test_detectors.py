@@ -165,3 +165,18 @@ def test_global_ransac_baseline_and_stats():
         assert match(gt, out.walls)[2] >= 0.85
     st = det.stats
     assert st["clusters"] == 1 and st["points_in"] == pts.shape[0] and st["hypotheses"] > 0
+
+
+def test_options_from_python():
+    pts = cast_room(seed=8)
+    img, grid = rasterize(pts)
+    full = detect(make_detector("lsd", use_crop=False, dilate_px=1), image=img, grid=grid)
+    assert full.crop == (0, 0, img.shape[1], img.shape[0])
+    for gt in ROOM:
+        assert match(gt, full.walls)[2] >= 0.85
+    cfg = bs.HoughConfig()
+    cfg.preprocess = bs.HoughPreprocess.kEdges
+    cfg.merge.max_thickness_m = 0.25
+    out = detect(bs.HoughDetector(cfg), image=img, grid=grid)
+    assert out.num_walls >= 4
+    assert bs.HoughDetector(cfg).config.merge.max_thickness_m == pytest.approx(0.25)
