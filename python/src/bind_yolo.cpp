@@ -82,6 +82,8 @@ void define_yolo(py::module_& m) {
       .def_readwrite("conf_threshold", &YoloObbConfig::conf_threshold, "minimum class score")
       .def_readwrite("nms_iou_threshold", &YoloObbConfig::nms_iou_threshold, "rotated NMS IoU threshold")
       .def_readwrite("nms_min_side_px", &YoloObbConfig::nms_min_side_px, "side floor for the NMS IoU [input px]")
+      .def_readwrite("nms_containment", &YoloObbConfig::nms_containment,
+                     "drop a box with at least this share of its area inside a kept one (> 1 = off)")
       .def_readwrite("max_candidates", &YoloObbConfig::max_candidates, "boxes kept before NMS")
       .def_readwrite("max_detections", &YoloObbConfig::max_detections, "boxes kept after NMS")
       .def_readwrite("wall_class", &YoloObbConfig::wall_class, "class id of walls (-1 = none)")
@@ -160,9 +162,10 @@ void define_yolo(py::module_& m) {
       "(1, 4 + nc + 1, N) or (C, N) output -> (K, 7) boxes [cx, cy, w, h, angle_rad, score, class] above conf.");
   m.def(
       "rotated_nms",
-      [](py::handle boxes, double iou, double min_side_px, int max_det) {
-        return boxes_to_array(rotated_nms(array_to_boxes(boxes), iou, min_side_px, max_det));
+      [](py::handle boxes, double iou, double min_side_px, int max_det, double containment) {
+        return boxes_to_array(rotated_nms(array_to_boxes(boxes), iou, min_side_px, max_det, containment));
       },
       py::arg("boxes"), py::arg("iou_threshold") = 0.45, py::arg("min_side_px") = 6.0, py::arg("max_det") = 200,
+      py::arg("containment") = 1.01,
       "Class-wise rotated NMS on (K, 7) boxes (copied in and out).");
 }

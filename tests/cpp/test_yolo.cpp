@@ -198,6 +198,11 @@ TEST_CASE("yolo NMS keeps one box for overlapping duplicates", "[yolo]") {
   // Without the side floor the thin duplicate survives: the floor is what removes it.
   CHECK(rotated_nms(boxes, 0.45, 0.0, 100).size() == 4);
   CHECK(rotated_nms(boxes, 0.45, 6.0, 2).size() == 2);
+  // A fragment lying inside a longer, stronger wall box: dropped by containment only.
+  const std::vector<ObbBox> frag = {{100.f, 100.f, 120.f, 4.f, 0.5f, 0.9f, 0},
+                                    {100.f + 30.f * std::cos(0.5f), 100.f + 30.f * std::sin(0.5f), 40.f, 4.f, 0.5f, 0.6f, 0}};
+  CHECK(rotated_nms(frag, 0.45, 6.0, 100, 0.7).size() == 1);
+  CHECK(rotated_nms(frag, 0.45, 6.0, 100, 1.01).size() == 2);
   CHECK(rotated_nms({}, 0.45, 6.0, 10).empty());
 }
 

@@ -23,9 +23,10 @@
 /// s·res exactly. The Python trainer (bevstruct.train.synth) uses the same map.
 ///
 /// Post-processing: best class per anchor, confidence threshold, class-wise
-/// rotated NMS (cv::dnn::NMSBoxes on RotatedRect; the IoU is taken on boxes
-/// whose sides are floored at nms_min_side_px, so two 2-px-thin duplicates of one
-/// wall still overlap), then
+/// greedy rotated NMS (exact intersections by convex polygon clipping;
+/// the IoU is taken on boxes whose sides are floored at nms_min_side_px, so two
+/// 2-px-thin duplicates of one wall still overlap; a box mostly inside a kept
+/// one, a fragment of a longer wall, is dropped too), then
 ///   wall   = the long-axis centre line, endpoints at the midpoints of the short
 ///            edges, thickness = short side;
 ///   column = centre, radius = (w + h)/4.
@@ -40,6 +41,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <concepts>
@@ -76,6 +78,7 @@ struct YoloObbConfig {
   double conf_threshold = 0.25;       ///< minimum class score, in (0, 1)
   double nms_iou_threshold = 0.45;    ///< rotated-IoU above which the weaker box is dropped, in (0, 1]
   double nms_min_side_px = 6.0;       ///< box sides are floored at this for the NMS IoU [input px], ≥ 0
+  double nms_containment = 0.7;       ///< drop a box with ≥ this share of its area inside a kept one, (0, 1]; > 1 = off
   int max_candidates = 2000;          ///< boxes kept (by score) before NMS, ≥ 1
   int max_detections = 200;           ///< boxes kept after NMS, ≥ 1
   int wall_class = 0;                 ///< class id of walls (−1 = none)
@@ -96,6 +99,8 @@ struct YoloObbConfig {
     BEVSTRUCT_CHECK(std::isfinite(nms_iou_threshold) && nms_iou_threshold > 0 && nms_iou_threshold <= 1,
                     "YoloObbConfig.nms_iou_threshold must be in (0, 1], got " << nms_iou_threshold);
     check_non_negative(nms_min_side_px, "YoloObbConfig.nms_min_side_px");
+    BEVSTRUCT_CHECK(std::isfinite(nms_containment) && nms_containment > 0,
+                    "YoloObbConfig.nms_containment must be > 0 (> 1 disables it), got " << nms_containment);
     BEVSTRUCT_CHECK(max_candidates >= 1, "YoloObbConfig.max_candidates must be >= 1, got " << max_candidates);
     BEVSTRUCT_CHECK(max_detections >= 1, "YoloObbConfig.max_detections must be >= 1, got " << max_detections);
     BEVSTRUCT_CHECK(wall_class >= -1 && wall_class < num_classes,
@@ -227,36 +232,80 @@ inline void decode_obb_output(const cv::Mat& output, int num_classes, double con
   }
 }
 
-/// Class-wise rotated NMS (cv::dnn::NMSBoxes on RotatedRect, IoU on boxes with
-/// sides floored at min_side_px). Keeps at most max_det boxes, sorted by score.
-inline std::vector<ObbBox> rotated_nms(const std::vector<ObbBox>& boxes, double iou_threshold, double min_side_px,
-                                       int max_det) {
-  std::vector<ObbBox> result;
-  std::vector<int> classes;
-  for (const auto& b : boxes)
-    if (std::find(classes.begin(), classes.end(), b.class_id) == classes.end()) classes.push_back(b.class_id);
-  std::vector<cv::RotatedRect> rects;
-  std::vector<float> scores;
-  std::vector<int> idx, keep;
-  for (int c : classes) {
-    rects.clear();
-    scores.clear();
-    idx.clear();
-    for (int i = 0; i < int(boxes.size()); ++i) {
-      const auto& b = boxes[std::size_t(i)];
-      if (b.class_id != c) continue;
-      const float ms = float(min_side_px);
-      rects.emplace_back(cv::Point2f(b.cx, b.cy), cv::Size2f(std::max(b.w, ms), std::max(b.h, ms)),
-                         float(b.angle_rad * 180.0 / std::numbers::pi));
-      scores.push_back(b.score);
-      idx.push_back(i);
+namespace detail {
+/// Corners of a box with both sides floored at `min_side` (counter-clockwise in a y-down image).
+inline std::array<Vec2d, 4> obb_corners(const ObbBox& b, double min_side) {
+  const double c = std::cos(double(b.angle_rad)), s = std::sin(double(b.angle_rad));
+  const double hw = 0.5 * std::max(double(b.w), min_side), hh = 0.5 * std::max(double(b.h), min_side);
+  const Vec2d ctr(b.cx, b.cy), v1(c * hw, s * hw), v2(-s * hh, c * hh);
+  return {ctr + v1 + v2, ctr + v1 - v2, ctr - v1 - v2, ctr - v1 + v2};
+}
+/// Exact intersection area of two convex quadrilaterals (Sutherland–Hodgman;
+/// points on a clipping edge count as inside, so coincident edges are exact).
+inline double convex_intersection_area(const std::array<Vec2d, 4>& p, const std::array<Vec2d, 4>& q) {
+  std::array<Vec2d, 16> buf_a, buf_b;
+  int n = 4;
+  for (int i = 0; i < 4; ++i) buf_a[std::size_t(i)] = p[std::size_t(i)];
+  const auto cross = [](const Vec2d& a, const Vec2d& b) { return a.x() * b.y() - a.y() * b.x(); };
+  const double orient = cross(q[1] - q[0], q[2] - q[1]) >= 0 ? 1.0 : -1.0;
+  auto* cur = &buf_a;
+  auto* nxt = &buf_b;
+  for (int e = 0; e < 4 && n > 0; ++e) {
+    const Vec2d a = q[std::size_t(e)], d = q[std::size_t((e + 1) % 4)] - a;
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      const Vec2d& u = (*cur)[std::size_t(i)];
+      const Vec2d& v = (*cur)[std::size_t((i + 1) % n)];
+      const double su = orient * cross(d, u - a), sv = orient * cross(d, v - a);
+      if (su >= 0 && m < 16) (*nxt)[std::size_t(m++)] = u;
+      if ((su >= 0) != (sv >= 0) && m < 16) (*nxt)[std::size_t(m++)] = u + (su / (su - sv)) * (v - u);
     }
-    keep.clear();
-    cv::dnn::NMSBoxes(rects, scores, 0.0f, float(iou_threshold), keep);
-    for (int k : keep) result.push_back(boxes[std::size_t(idx[std::size_t(k)])]);
+    n = m;
+    std::swap(cur, nxt);
   }
-  std::stable_sort(result.begin(), result.end(), [](const ObbBox& a, const ObbBox& b) { return a.score > b.score; });
-  if (int(result.size()) > max_det) result.resize(std::size_t(max_det));
+  double area2 = 0;
+  for (int i = 0; i < n; ++i) area2 += cross((*cur)[std::size_t(i)], (*cur)[std::size_t((i + 1) % n)]);
+  return 0.5 * std::abs(area2);
+}
+}  // namespace detail
+
+/// Class-wise greedy rotated NMS. In score order, a box is dropped when, with
+/// both boxes' sides floored at min_side_px, its IoU with a kept box of its
+/// class exceeds iou_threshold, or ≥ `containment` of its own area lies inside
+/// a kept box (a fragment of a longer wall; > 1 disables). Intersections are
+/// exact (convex polygon clipping). Keeps at most max_det boxes,
+/// sorted by score. Same rule as bevstruct.train.metrics.nms_rotated.
+inline std::vector<ObbBox> rotated_nms(const std::vector<ObbBox>& boxes, double iou_threshold, double min_side_px,
+                                       int max_det, double containment = 1.01) {
+  std::vector<int> order(boxes.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = int(i);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return boxes[std::size_t(a)].score > boxes[std::size_t(b)].score; });
+  struct Kept {
+    std::array<Vec2d, 4> corners;
+    Vec2d center;
+    double area, radius;
+  };
+  std::vector<ObbBox> result;
+  std::vector<Kept> kept;
+  for (int i : order) {
+    const ObbBox& b = boxes[std::size_t(i)];
+    const double w = std::max(double(b.w), min_side_px), h = std::max(double(b.h), min_side_px);
+    const Kept r{detail::obb_corners(b, min_side_px), Vec2d(b.cx, b.cy), w * h, 0.5 * std::hypot(w, h)};
+    bool keep = true;
+    for (std::size_t k = 0; k < result.size() && keep; ++k) {
+      if (result[k].class_id != b.class_id) continue;
+      const Kept& q = kept[k];
+      if ((r.center - q.center).norm() > r.radius + q.radius) continue;  // circumscribed circles apart
+      const double inter = detail::convex_intersection_area(r.corners, q.corners);
+      const double uni = r.area + q.area - inter;
+      if ((uni > 0 && inter / uni > iou_threshold) || inter >= containment * r.area) keep = false;
+    }
+    if (!keep) continue;
+    result.push_back(b);
+    kept.push_back(r);
+    if (int(result.size()) >= max_det) break;
+  }
   return result;
 }
 
@@ -454,7 +503,8 @@ class YoloObbDetector {
   /// Output tensor → detections (threshold, NMS, metric conversion).
   void postprocess(const cv::Mat& out, const CropTransform& t, const BevGrid& grid, Detections& det) {
     decode_obb_output(out, cfg_.num_classes, cfg_.conf_threshold, cfg_.max_candidates, cand_);
-    boxes_ = rotated_nms(cand_, cfg_.nms_iou_threshold, cfg_.nms_min_side_px, cfg_.max_detections);
+    boxes_ = rotated_nms(cand_, cfg_.nms_iou_threshold, cfg_.nms_min_side_px, cfg_.max_detections,
+                         cfg_.nms_containment);
     det.raw.crop = t.rect();
     for (const auto& b : boxes_) {
       if (b.class_id == cfg_.wall_class) {

@@ -56,6 +56,13 @@ def _clip(subject: List[np.ndarray], a: np.ndarray, b: np.ndarray, sign: float) 
 
 def rotated_iou(b1: Sequence[float], b2: Sequence[float]) -> float:
     """Exact IoU of two rotated rectangles (Sutherland–Hodgman clipping)."""
+    inter = intersection_area(b1, b2)
+    union = b1[2] * b1[3] + b2[2] * b2[3] - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+def intersection_area(b1: Sequence[float], b2: Sequence[float]) -> float:
+    """Exact intersection area of two rotated rectangles."""
     p, q = box_corners(b1), box_corners(b2)
     # Orientation of q decides which side is inside.
     sign = 1.0 if (np.cross(q[1] - q[0], q[2] - q[1]) > 0) else -1.0
@@ -64,9 +71,7 @@ def rotated_iou(b1: Sequence[float], b2: Sequence[float]) -> float:
         poly = _clip(poly, q[i], q[(i + 1) % 4], sign)
         if not poly:
             return 0.0
-    inter = _area(np.array(poly))
-    union = b1[2] * b1[3] + b2[2] * b2[3] - inter
-    return float(inter / union) if union > 0 else 0.0
+    return _area(np.array(poly))
 
 
 def _aabb(b: np.ndarray) -> np.ndarray:
@@ -77,8 +82,11 @@ def _aabb(b: np.ndarray) -> np.ndarray:
     return np.stack([b[:, 0] - ex, b[:, 1] - ey, b[:, 0] + ex, b[:, 1] + ey], 1)
 
 
-def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_px: float) -> List[int]:
-    """Greedy NMS; IoU computed on boxes with both sides floored at min_side_px."""
+def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_px: float,
+                containment: float = 1.01) -> List[int]:
+    """Greedy NMS; IoU computed on boxes with both sides floored at min_side_px.
+    A box is also dropped when ≥ `containment` of its (floored) area lies in a
+    kept, higher-scoring box (a fragment of a longer wall); > 1 disables it."""
     if len(boxes) == 0:
         return []
     bb = boxes.copy()
@@ -91,7 +99,9 @@ def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_
         for j in keep:
             if (ab[i, 0] > ab[j, 2] or ab[j, 0] > ab[i, 2] or ab[i, 1] > ab[j, 3] or ab[j, 1] > ab[i, 3]):
                 continue
-            if rotated_iou(bb[i], bb[j]) > iou_thr:
+            inter = intersection_area(bb[i], bb[j])
+            union = bb[i, 2] * bb[i, 3] + bb[j, 2] * bb[j, 3] - inter
+            if (union > 0 and inter / union > iou_thr) or inter >= containment * bb[i, 2] * bb[i, 3]:
                 ok = False
                 break
         if ok:
@@ -100,7 +110,7 @@ def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_
 
 
 def postprocess(out: np.ndarray, conf: float = 0.25, iou_thr: float = 0.45, min_side_px: float = 6.0,
-                max_det: int = 100) -> List[Tuple[int, float, np.ndarray]]:
+                max_det: int = 100, containment: float = 0.7) -> List[Tuple[int, float, np.ndarray]]:
     """One decoded output (4 + nc + 1, N) → [(class, score, (cx, cy, w, h, θ))]."""
     nc = out.shape[0] - 5
     cls = out[4:4 + nc]
@@ -115,7 +125,7 @@ def postprocess(out: np.ndarray, conf: float = 0.25, iou_thr: float = 0.45, min_
         if len(s) == 0:
             continue
         b = np.stack([out[0, s], out[1, s], out[2, s], out[3, s], out[4 + nc, s]], 1)
-        for k in nms_rotated(b, sc[s], iou_thr, min_side_px):
+        for k in nms_rotated(b, sc[s], iou_thr, min_side_px, containment):
             dets.append((c, float(sc[s][k]), b[k]))
     dets.sort(key=lambda d: -d[1])
     return dets[:max_det]
@@ -205,7 +215,9 @@ def segments_match(p1, p2, g1, g2, band: float, max_angle_deg: float = 10.0, min
     return inter / union >= min_iou
 
 
-THICKNESS_BINS = (("sharp (<8 cm)", 0.0, 0.08), ("medium (8-25 cm)", 0.08, 0.25), ("thick band (>=25 cm)", 0.25, 1e9))
+#: Bins of the visible band width [m]. The simulator floors boxes at 2 output px (10 cm at 5 cm/px), so
+#: "thin" is the sharp thin-wall case at that floor.
+THICKNESS_BINS = (("thin (<=12 cm)", 0.0, 0.121), ("medium (12-25 cm)", 0.121, 0.25), ("thick band (>=25 cm)", 0.25, 1e9))
 
 
 def wall_f1(preds, gt_walls, m_per_px: Sequence[float], conf: float = 0.25) -> Dict[str, float]:
