@@ -671,3 +671,26 @@ TEST_CASE("collinear faces drawn either way form one face line", "[sim]") {
     CHECK((L.normal.x() == 0.0 || L.normal.y() == 0.0));  // axis-aligned normals are exact
   }
 }
+
+TEST_CASE("scenario ground truth has no duplicated faces", "[sim]") {
+  LidarConfig cfg = LidarConfig::os2_32();
+  for (const std::string& name : scenario_names()) {
+    const Scenario sc = make_scenario(name, 1, 15);
+    LidarSimulator sim(cfg);
+    VisibilityAccumulator acc(sc.scene);
+    for (std::size_t i = 0; i < sc.size(); ++i) acc.add(sim(sc.scene, sc.T_map_sensor[i], sc.time_s(i), i), sc.T_map_sensor[i]);
+    const GroundTruth gt = acc.result();
+    REQUIRE(gt.walls.size() >= 4);
+    for (std::size_t a = 0; a < gt.walls.size(); ++a)
+      for (std::size_t b = a + 1; b < gt.walls.size(); ++b) {
+        const GtWall &u = gt.walls[a], &v = gt.walls[b];
+        if (u.glass != v.glass || u.normal.dot(v.normal) < 1 - 1e-9) continue;
+        if (std::abs(u.normal.dot(u.segment.p1) - v.normal.dot(v.segment.p1)) > 1e-3) continue;
+        const Vec2d t(-u.normal.y(), u.normal.x());
+        const double u0 = t.dot(u.segment.p1), u1 = t.dot(u.segment.p2), v0 = t.dot(v.segment.p1), v1 = t.dot(v.segment.p2);
+        const double overlap = std::min(std::max(u0, u1), std::max(v0, v1)) - std::max(std::min(u0, u1), std::min(v0, v1));
+        INFO(name << " walls " << a << " and " << b);
+        CHECK(overlap < 0.0);  // pieces of one face line never overlap (they are split at gaps)
+      }
+  }
+}
