@@ -88,6 +88,9 @@ TEST_CASE("bad map files throw IoError naming the problem", "[io][json][errors]"
                         R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [0, 0]}], "columns": [], "rooms": []})"),
                     Catch::Contains("walls[0]"));
   CHECK_THROWS_WITH(read_map_json("/nonexistent/map.json"), Catch::Contains("/nonexistent/map.json"));
+  CHECK_THROWS_AS(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
+                                          "rooms": [{"id": 1, "polygon": [], "walls": ["seven"]}]})"),
+                  IoError);
 }
 
 TEST_CASE("the floor plan is written as SVG and as PNG", "[io][pictures]") {

@@ -149,8 +149,18 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
 /// The map as JSON text (`indent` < 0: one line).
 inline std::string map_to_json_string(const StructuralMap& m, int indent = 1) { return map_to_json(m).dump(indent); }
 
+namespace detail {
+inline StructuralMap map_from_json_unchecked(const nlohmann::json& j);
+}
 /// Parses a map from a JSON value; throws bevstruct::IoError naming the bad field.
 inline StructuralMap map_from_json(const nlohmann::json& j) {
+  try {
+    return detail::map_from_json_unchecked(j);
+  } catch (const nlohmann::json::exception& e) {  // a value of the wrong type deep inside
+    throw IoError(std::string("map.json: ") + e.what());
+  }
+}
+inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
   BEVSTRUCT_CHECK_IO(j.is_object(), "map.json: top level is not an object");
   BEVSTRUCT_CHECK_IO(j.contains("units") && j["units"] == "m", "map.json: 'units' must be \"m\"");
   BEVSTRUCT_CHECK_IO(j.contains("frame") && j["frame"].is_string(), "map.json: missing string 'frame'");

@@ -177,7 +177,8 @@ struct GlobalUpdateStats {
   int map_columns = 0;         ///< columns in the state after the update
 };
 
-/// The global fusion stage.
+/// The global fusion stage. Not thread-safe: map() updates the room-id
+/// registry (a mutable member), so use one mapper per thread.
 class GlobalMapper {
  public:
   GlobalMapper() { reset(); }
@@ -259,6 +260,7 @@ class GlobalMapper {
   StructuralMap raw_map(bool include_candidates = false) const {
     StructuralMap m;
     m.frame_index = last_frame_;
+    m.walls.reserve(walls_.size());
     for (const auto& w : walls_) {
       if (!w.alive || (!include_candidates && w.status != ElementStatus::kConfirmed)) continue;
       MapWall o;
@@ -500,15 +502,20 @@ class GlobalMapper {
     }
   }
 
-  int new_wall(const Meas& z, int frame) {
-    int s;
-    if (!free_walls_.empty()) {
-      s = free_walls_.back();
-      free_walls_.pop_back();
-    } else {
-      s = int(walls_.size());
-      walls_.emplace_back();
+  // A free slot of `v` (reused from `free` when possible). Slots are storage; ids are never reused.
+  template <class Track>
+  static int take_slot(std::vector<Track>& v, std::vector<int>& free) {
+    if (!free.empty()) {
+      const int s = free.back();
+      free.pop_back();
+      return s;
     }
+    v.emplace_back();
+    return int(v.size()) - 1;
+  }
+
+  int new_wall(const Meas& z, int frame) {
+    const int s = take_slot(walls_, free_walls_);
     WallTrack& w = walls_[s];
     w = WallTrack{};
     w.id = next_wall_id_++;
@@ -710,14 +717,7 @@ class GlobalMapper {
   }
 
   void new_column(const Circle2d& z) {
-    int s;
-    if (!free_columns_.empty()) {
-      s = free_columns_.back();
-      free_columns_.pop_back();
-    } else {
-      s = int(columns_.size());
-      columns_.emplace_back();
-    }
+    const int s = take_slot(columns_, free_columns_);
     ColumnTrack& c = columns_[s];
     c = ColumnTrack{};
     c.id = next_column_id_++;
@@ -805,6 +805,14 @@ class GlobalMapper {
     return std::min(cfg_.confirmed_max_consecutive_misses, std::max(cfg_.candidate_max_misses, hits));
   }
 
+  // Candidates: too many misses or unseen for too long. Confirmed: contradicted for long.
+  template <class Track>
+  bool expired(const Track& t) const {
+    if (t.status == ElementStatus::kCandidate)
+      return t.misses >= cfg_.candidate_max_misses || last_frame_ - t.last_frame > cfg_.candidate_max_idle_frames;
+    return t.consecutive_misses >= contradiction_limit(t.hits);
+  }
+
   void life_cycle(GlobalUpdateStats& st) {
     for (int s = 0; s < int(walls_.size()); ++s) {
       WallTrack& w = walls_[s];
@@ -820,13 +828,7 @@ class GlobalMapper {
           ++st.walls_confirmed;
         }
       }
-      if (w.status == ElementStatus::kCandidate) {
-        if (w.misses >= cfg_.candidate_max_misses || last_frame_ - w.last_frame > cfg_.candidate_max_idle_frames)
-          remove = true;
-      } else if (w.consecutive_misses >= contradiction_limit(w.hits)) {
-        remove = true;
-      }
-      if (remove) {
+      if (remove || expired(w)) {
         kill_wall(s);
         ++st.walls_removed;
       }
@@ -839,13 +841,7 @@ class GlobalMapper {
         if (c.drift_m > cfg_.max_drift_m) remove = true;
         if (!remove && c.status == ElementStatus::kCandidate && c.hits >= cfg_.confirm_hits) c.status = ElementStatus::kConfirmed;
       }
-      if (c.status == ElementStatus::kCandidate) {
-        if (c.misses >= cfg_.candidate_max_misses || last_frame_ - c.last_frame > cfg_.candidate_max_idle_frames)
-          remove = true;
-      } else if (c.consecutive_misses >= contradiction_limit(c.hits)) {
-        remove = true;
-      }
-      if (remove) {
+      if (remove || expired(c)) {
         c.alive = false;
         free_columns_.push_back(s);
         ++st.columns_removed;

@@ -72,6 +72,26 @@ inline bool for_each_bin_of_segment(const Vec2d& a, const Vec2d& b, int B, F&& f
   for (long k = k0; (k + 0.5) * w <= last; ++k) f(int(((k % B) + B) % B));
   return true;
 }
+/// A segment seen from the sensor: endpoints a, b relative to it, unit normal
+/// n and signed offset ρ = n·a of its line (ok = false when degenerate or
+/// edge-on through the sensor).
+struct RelativeLine {
+  Vec2d a, b, n;
+  double rho = 0;
+  bool ok = false;
+};
+inline RelativeLine relative_line(const Segment2d& seg, const Vec2d& sensor_m) {
+  RelativeLine l;
+  l.a = seg.p1 - sensor_m;
+  l.b = seg.p2 - sensor_m;
+  const Vec2d d = l.b - l.a;
+  const double len = d.norm();
+  if (!(len > 0)) return l;
+  l.n = Vec2d(d.y() / len, -d.x() / len);
+  l.rho = l.n.dot(l.a);
+  l.ok = std::abs(l.rho) >= 1e-9;
+  return l;
+}
 /// Ray (from the origin, direction u) – circle intersection range, +∞ if none.
 inline double ray_circle(const Vec2d& u, const Vec2d& c, double R) {
   const double proj = u.dot(c);
@@ -122,14 +142,11 @@ class AngularDepthBuffer {
 
   /// Rasterises an occluding segment (map frame).
   void add_segment(const Segment2d& seg) {
-    const Vec2d a = seg.p1 - s_, b = seg.p2 - s_;
-    const Vec2d d = b - a;
-    const double len = d.norm();
-    if (!(len > 0)) return;
-    const Vec2d n(d.y() / len, -d.x() / len);
-    const double rho = n.dot(a);  // signed offset of the line from the sensor
-    if (std::abs(rho) < 1e-9) return;  // edge-on through the sensor
-    detail::for_each_bin_of_segment(a, b, cfg_.bins, [&](int bin) {
+    const detail::RelativeLine l = detail::relative_line(seg, s_);
+    if (!l.ok) return;  // degenerate, or edge-on through the sensor
+    const Vec2d& n = l.n;
+    const double rho = l.rho;
+    detail::for_each_bin_of_segment(l.a, l.b, cfg_.bins, [&](int bin) {
       const double nu = n.x() * ux_[bin] + n.y() * uy_[bin];
       if (std::abs(nu) < 1e-12) return;
       const double r = rho / nu;
@@ -155,17 +172,14 @@ class AngularDepthBuffer {
   /// Σ r Δθ / |n·u| over the rays where it is the nearest surface (within tol),
   /// in range, in the field of view and not grazing.
   double visible_length(const Segment2d& seg) const {
-    const Vec2d a = seg.p1 - s_, b = seg.p2 - s_;
-    const Vec2d d = b - a;
-    const double len = d.norm();
-    if (!(len > 0)) return 0.0;
-    const Vec2d n(d.y() / len, -d.x() / len);
-    const double rho = n.dot(a);
-    if (std::abs(rho) < 1e-9) return 0.0;
+    const detail::RelativeLine l = detail::relative_line(seg, s_);
+    if (!l.ok) return 0.0;
+    const Vec2d& n = l.n;
+    const double rho = l.rho;
     const double w = 2.0 * kPi<double> / cfg_.bins;
     const double cos_max = std::cos(cfg_.max_incidence_rad);
     double total = 0.0;
-    detail::for_each_bin_of_segment(a, b, cfg_.bins, [&](int bin) {
+    detail::for_each_bin_of_segment(l.a, l.b, cfg_.bins, [&](int bin) {
       if (!in_fov_[bin]) return;
       const double nu = std::abs(n.x() * ux_[bin] + n.y() * uy_[bin]);
       if (nu < cos_max) return;
@@ -212,19 +226,16 @@ class AngularDepthBuffer {
 inline double visible_length_bruteforce(const Segment2d& target, std::span<const Segment2d> walls,
                                         std::span<const Circle2d> columns, const Vec2d& sensor_m,
                                         double heading_rad, const VisibilityConfig& cfg) {
-  const Vec2d a = target.p1 - sensor_m, b = target.p2 - sensor_m;
-  const Vec2d d = b - a;
-  const double len = d.norm();
-  if (!(len > 0)) return 0.0;
-  const Vec2d n(d.y() / len, -d.x() / len);
-  const double rho = n.dot(a);
-  if (std::abs(rho) < 1e-9) return 0.0;
+  const detail::RelativeLine l = detail::relative_line(target, sensor_m);
+  if (!l.ok) return 0.0;
+  const Vec2d& n = l.n;
+  const double rho = l.rho;
   const int B = cfg.bins;
   const double w = 2.0 * kPi<double> / B;
   const double cos_max = std::cos(cfg.max_incidence_rad);
   const bool full = cfg.fov_rad >= 2.0 * kPi<double> - 1e-12;
   double total = 0.0;
-  detail::for_each_bin_of_segment(a, b, B, [&](int bin) {
+  detail::for_each_bin_of_segment(l.a, l.b, B, [&](int bin) {
     const double th = (bin + 0.5) * w;
     const Vec2d u(std::cos(th), std::sin(th));
     if (!full && std::abs(angle_diff(std::atan2(u.y(), u.x()), heading_rad)) > 0.5 * cfg.fov_rad) return;
