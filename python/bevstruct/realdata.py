@@ -1,0 +1,302 @@
+"""Floor-plan-free measures of a map against real laser data (issue 10).
+
+A real recording has poses but no floor plan, so the map is checked against
+the laser endpoints themselves, accumulated in the map frame with the given
+poses:
+
+* **static endpoints** (:func:`static_mask`): an endpoint is static when the
+  ``cell_m`` grid cell that holds it, or one of its 8 neighbours, was hit by
+  at least ``min_scans`` distinct scans whose indices span at least
+  ``min_span`` scans of the log (in the original line order). A person walking
+  past hits a place in a few consecutive scans only, so fails the span test;
+  a wall, a cupboard or a parked chair is hit from many scans far apart in
+  time and passes. (So "static" means static over the recording: furniture
+  that stays put is static too.)
+* **explained points** (:func:`explained_share`): the share of static
+  endpoints whose exact Euclidean distance to the nearest mapped wall segment
+  is ≤ ``tol_m`` (0.10 m).
+* **supported length** (:func:`supported_share`): each mapped wall is cut
+  into bins of ``bin_m`` (0.05 m) along its length (the last bin is shorter);
+  a bin is supported when at least one static endpoint lies within
+  ``tol_m`` (0.05 m) of the wall's line (perpendicular distance) with its
+  projection inside the bin. Supported length = supported bin length / total
+  wall length (over all walls of the map, so long walls weigh more).
+
+Both use a k-d tree (scipy ``cKDTree``) for the candidate search, then an
+exact point-segment test, so they are O((N + S) log) rather than O(N·M).
+
+:func:`carmen_endpoints` accumulates the endpoints of a CARMEN (or any 2D)
+dataset; :func:`run_and_measure` runs the pipeline on a dataset and returns
+both measures plus the map.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+PathLike = Union[str, Path]
+
+
+def walls_array(map_data: Union[Mapping[str, Any], np.ndarray, Sequence]) -> np.ndarray:
+    """(M, 4) float64 x1 y1 x2 y2 [m] of a map.json dict (its "walls") or an array."""
+    if isinstance(map_data, Mapping):
+        rows = [[*w["p1"], *w["p2"]] for w in map_data.get("walls", []) or []]
+        a = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+    else:
+        a = np.asarray(map_data, dtype=np.float64).reshape(-1, 4)
+    if not np.isfinite(a).all():
+        raise ValueError("walls: non-finite coordinates")
+    return a
+
+
+def _points(points: Any, name: str = "points") -> np.ndarray:
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] < 2:
+        raise ValueError(f"{name}: expected shape (N, 2), got {p.shape}")
+    p = p[:, :2]
+    if not np.isfinite(p).all():
+        raise ValueError(f"{name}: non-finite coordinates")
+    return p
+
+
+def point_segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """Exact distance [m] of points[i] to segs[i] (row-wise; (N, 2) and (N, 4)).
+
+    d = |p − (a + clamp(t, 0, 1)(b − a))| with t = (p − a)·(b − a)/|b − a|²
+    (a zero-length segment is its point)."""
+    a, b = segs[:, :2], segs[:, 2:]
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    t = np.einsum("ij,ij->i", points - a, ab) / np.where(den > 0, den, 1.0)
+    t = np.clip(np.where(den > 0, t, 0.0), 0.0, 1.0)
+    return np.hypot(*(points - (a + t[:, None] * ab)).T)
+
+
+def _wall_samples(walls: np.ndarray, step_m: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Points every ≤ step_m along each wall, endpoints included, and their wall index."""
+    pts, idx = [], []
+    for k, (x1, y1, x2, y2) in enumerate(walls):
+        n = max(1, int(np.ceil(np.hypot(x2 - x1, y2 - y1) / step_m)))
+        t = np.linspace(0.0, 1.0, n + 1)
+        pts.append(np.column_stack([x1 + t * (x2 - x1), y1 + t * (y2 - y1)]))
+        idx.append(np.full(n + 1, k))
+    return np.concatenate(pts), np.concatenate(idx)
+
+
+def distance_to_walls(points: Any, walls: Any, max_m: float) -> np.ndarray:
+    """Exact distance [m] of each point to the nearest wall segment, or +inf
+    when it is farther than max_m.
+
+    Candidates: every wall with a sample (spacing h = max_m/2, endpoints
+    included) within r = sqrt(max_m² + (h/2)²) of the point; a wall within
+    max_m has its nearest point within h/2 of a sample, so within r of it."""
+    p = _points(points)
+    w = walls_array(walls)
+    out = np.full(len(p), np.inf)
+    if len(p) == 0 or len(w) == 0:
+        return out
+    from scipy.spatial import cKDTree
+
+    h = max_m / 2.0
+    samples, owner = _wall_samples(w, h)
+    tree = cKDTree(samples)
+    r = float(np.hypot(max_m, h / 2)) + 1e-9
+    pairs = tree.query_ball_point(p, r)
+    lens = np.fromiter((len(x) for x in pairs), dtype=np.int64, count=len(p))
+    if lens.sum() == 0:
+        return out
+    pi = np.repeat(np.arange(len(p)), lens)
+    si = np.fromiter((s for x in pairs for s in x), dtype=np.int64, count=int(lens.sum()))
+    wi = owner[si]
+    key = np.unique(pi * len(w) + wi)  # (point, wall) pairs once each
+    pi, wi = key // len(w), key % len(w)
+    d = point_segment_distance(p[pi], w[wi])
+    np.minimum.at(out, pi, d)
+    out[out > max_m] = np.inf
+    return out
+
+
+def explained_share(points: Any, walls: Any, tol_m: float = 0.10) -> float:
+    """Share of `points` (static endpoints, map frame) within tol_m of a wall
+    segment (exact distance); NaN for no points."""
+    p = _points(points)
+    if len(p) == 0:
+        return float("nan")
+    return float(np.mean(distance_to_walls(p, walls, tol_m) <= tol_m))
+
+
+def supported_bins(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 0.05) -> list:
+    """Per wall, a bool array: bin k (along the wall, from p1, width bin_m, the
+    last one shorter) has an endpoint with perpendicular distance ≤ tol_m to
+    the wall's line and projection inside the bin."""
+    p = _points(points)
+    w = walls_array(walls)
+    if tol_m <= 0 or bin_m <= 0:
+        raise ValueError(f"tol_m and bin_m must be positive, got {tol_m}, {bin_m}")
+    out = []
+    tree = None
+    if len(p):
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(p)
+    r = float(np.hypot(tol_m, bin_m / 2)) + 1e-9  # a qualifying point is within r of its bin's centre
+    for x1, y1, x2, y2 in w:
+        L = float(np.hypot(x2 - x1, y2 - y1))
+        n = max(1, int(np.ceil(L / bin_m - 1e-9)))
+        sup = np.zeros(n, dtype=bool)
+        if tree is None or L == 0:
+            out.append(sup)
+            continue
+        u = np.array([x2 - x1, y2 - y1]) / L
+        nrm = np.array([-u[1], u[0]])
+        centres_s = np.minimum((np.arange(n) + 0.5) * bin_m, L)
+        centres = np.array([x1, y1]) + centres_s[:, None] * u
+        cand = tree.query_ball_point(centres, r)
+        ids = np.unique(np.fromiter((i for c in cand for i in c), dtype=np.int64))
+        if len(ids):
+            q = p[ids] - np.array([x1, y1])
+            s, dperp = q @ u, np.abs(q @ nrm)
+            ok = (dperp <= tol_m) & (s >= 0) & (s <= L)
+            k = np.minimum((s[ok] / bin_m).astype(np.int64), n - 1)
+            sup[k] = True
+        out.append(sup)
+    return out
+
+
+def supported_share(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 0.05) -> float:
+    """Supported wall length / total wall length (see the module doc); NaN for no walls."""
+    w = walls_array(walls)
+    bins = supported_bins(points, w, tol_m, bin_m)
+    total = sup_len = 0.0
+    for (x1, y1, x2, y2), b in zip(w, bins):
+        L = float(np.hypot(x2 - x1, y2 - y1))
+        widths = np.full(len(b), bin_m)
+        widths[-1] = L - bin_m * (len(b) - 1)
+        total += L
+        sup_len += float(widths[b].sum())
+    return float("nan") if total == 0 else sup_len / total
+
+
+def static_mask(points: Any, scan_ids: Any, cell_m: float = 0.10, min_scans: int = 3,
+                min_span: int = 10) -> np.ndarray:
+    """Static endpoints (module doc): the 3x3 cell block around the point was
+    hit by ≥ min_scans distinct scans whose ids span ≥ min_span."""
+    p = _points(points)
+    sid = np.asarray(scan_ids, dtype=np.int64).reshape(-1)
+    if len(sid) != len(p):
+        raise ValueError(f"scan_ids: {len(sid)} ids for {len(p)} points")
+    if cell_m <= 0 or min_scans < 1 or min_span < 0:
+        raise ValueError(f"cell_m > 0, min_scans >= 1, min_span >= 0 required, got {cell_m}, {min_scans}, {min_span}")
+    if len(p) == 0:
+        return np.zeros(0, dtype=bool)
+    c = np.floor(p / cell_m).astype(np.int64)
+    c -= c.min(axis=0) - 1  # room for the neighbours
+    W = int(c[:, 0].max()) + 2
+    cell = c[:, 1] * W + c[:, 0]
+    pair = np.unique(np.column_stack([cell, sid]), axis=0)  # (cell, scan) once each
+    # each (cell, scan) pair votes for the 3x3 block around it; distinct
+    # (block centre, scan) pairs give the exact distinct-scan count per block
+    offs = np.array([dy * W + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    blk = (pair[:, 0][:, None] + offs[None, :]).reshape(-1)
+    bsid = np.repeat(pair[:, 1], len(offs))
+    bp = np.unique(np.column_stack([blk, bsid]), axis=0)
+    bcell, binv = np.unique(bp[:, 0], return_inverse=True)
+    bcnt = np.bincount(binv)
+    blo = np.full(len(bcell), np.iinfo(np.int64).max)
+    bhi = np.full(len(bcell), np.iinfo(np.int64).min)
+    np.minimum.at(blo, binv, bp[:, 1])
+    np.maximum.at(bhi, binv, bp[:, 1])
+    good = (bcnt >= min_scans) & (bhi - blo >= min_span)
+    j = np.searchsorted(bcell, cell)  # every occupied cell is a block centre
+    return good[j]
+
+
+def carmen_endpoints(dataset: Any, every: int = 1) -> Tuple[np.ndarray, np.ndarray]:
+    """((N, 2) endpoints in the map frame, (N,) scan index in the log) of every
+    `every`-th frame of a 2D dataset with poses (no-return readings are already
+    dropped by the loader)."""
+    pts, ids = [], []
+    for i in range(0, len(dataset), every):
+        f = dataset[i]
+        if f.pose is None:
+            raise ValueError(f"frame {i} has no pose; the measures need poses")
+        q = f.points[:, :2].astype(np.float64) @ f.pose[:2, :2].T + f.pose[:2, 3]
+        pts.append(q)
+        ids.append(np.full(len(q), i))
+    if not pts:
+        return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    return np.concatenate(pts), np.concatenate(ids)
+
+
+@dataclass
+class RealScore:
+    """Measures of one map against the endpoints of its recording."""
+
+    explained: float
+    supported: float
+    walls: int
+    wall_length_m: float
+    static_points: int
+    points: int
+
+    def to_dict(self) -> Dict[str, Any]:
+        return asdict(self)
+
+
+def score_map(map_data: Any, points: Any, scan_ids: Any, explained_tol_m: float = 0.10,
+              support_tol_m: float = 0.05, bin_m: float = 0.05, **static_kw: Any) -> RealScore:
+    """Both measures of a map against accumulated endpoints (static rule: static_kw → :func:`static_mask`)."""
+    p = _points(points)
+    w = walls_array(map_data)
+    st = p[static_mask(p, scan_ids, **static_kw)]
+    return RealScore(explained=explained_share(st, w, explained_tol_m),
+                     supported=supported_share(st, w, support_tol_m, bin_m), walls=len(w),
+                     wall_length_m=float(np.hypot(w[:, 2] - w[:, 0], w[:, 3] - w[:, 1]).sum()),
+                     static_points=len(st), points=len(p))
+
+
+class _Every:
+    """Every k-th frame of a dataset, as a dataset."""
+
+    def __init__(self, ds: Any, k: int):
+        self.ds, self.k = ds, k
+
+    def __len__(self) -> int:
+        return (len(self.ds) + self.k - 1) // self.k
+
+    def __getitem__(self, i: int) -> Any:
+        return self.ds[i * self.k]
+
+
+def run_and_measure(dataset: Any, cfg: Any, out_dir: PathLike, every: int = 1, title: str = "",
+                    **score_kw: Any) -> Dict[str, Any]:
+    """Runs the pipeline on every `every`-th frame (runner.run_dataset writes
+    map.json and pictures to out_dir), scores the map against the same frames'
+    endpoints, writes realdata.json and realdata.png (map over all endpoints,
+    static ones dark) and returns the score dict (plus seconds and frames)."""
+    from . import runner
+    from .plot import _plt, plot_map
+
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    res = runner.run_dataset(_Every(dataset, every), cfg, out, progress=False)
+    secs = time.perf_counter() - t0
+    pts, ids = carmen_endpoints(dataset, every)
+    sc = score_map(res.map, pts, ids, **score_kw)
+    d = {**sc.to_dict(), "frames": res.frames, "every": every, "seconds": secs}
+    (out / "realdata.json").write_text(json.dumps(d, indent=1))
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 8))
+    m = static_mask(pts, ids, **{k: v for k, v in score_kw.items() if k in ("cell_m", "min_scans", "min_span")})
+    ax.scatter(pts[~m, 0], pts[~m, 1], s=0.2, c="tab:orange", linewidths=0, rasterized=True)
+    plot_map(res.map, ax=ax, points=pts[m][::2],
+             title=f"{title}  explained {sc.explained:.1%}  supported {sc.supported:.1%}  walls {sc.walls}")
+    fig.tight_layout()
+    fig.savefig(out / "realdata.png", dpi=130)
+    plt.close(fig)
+    return d

@@ -1,0 +1,125 @@
+"""Floor-plan-free measures (bevstruct.realdata, issue 10): hand-checked
+answers on tiny inputs, a brute-force oracle for the distance search, and a
+short run on a real CARMEN log when ../shared/data is present."""
+import numpy as np
+import pytest
+
+from bevstruct import realdata as rd
+
+
+def brute_distance(points, walls):
+    d = np.full(len(points), np.inf)
+    for w in walls:
+        d = np.minimum(d, rd.point_segment_distance(points, np.repeat(w[None], len(points), axis=0)))
+    return d
+
+
+def test_explained_by_hand():
+    walls = [[0, 0, 1, 0]]
+    pts = [[0.5, 0.05],   # 5 cm off the middle: in
+           [0.5, 0.2],    # 20 cm: out
+           [1.08, 0.0],   # 8 cm past the end: in (distance to the end point)
+           [1.0, 0.11]]   # 11 cm above the end: out
+    assert rd.explained_share(pts, walls, 0.10) == pytest.approx(0.5)
+    assert rd.explained_share(pts, [], 0.10) == 0.0
+    assert np.isnan(rd.explained_share(np.zeros((0, 2)), walls))
+
+
+def test_distance_matches_brute_force():
+    rng = np.random.default_rng(3)
+    walls = rng.uniform(-3, 3, (25, 4))
+    walls[0] = [1, 1, 1, 1]          # zero-length wall
+    walls[1] = [-2, 0, 2, 0]         # through the origin, horizontal
+    walls[2] = [0, -2, 0, 2]         # vertical
+    pts = rng.uniform(-3.5, 3.5, (3000, 2))
+    for tol in (0.05, 0.1, 0.3):
+        got = rd.distance_to_walls(pts, walls, tol)
+        ref = brute_distance(pts, walls)
+        inside = ref <= tol
+        np.testing.assert_allclose(got[inside], ref[inside], atol=1e-12)
+        assert np.all(np.isinf(got[~inside]))
+
+
+def test_supported_by_hand():
+    wall = [[0, 0, 1, 0]]  # 20 bins of 5 cm
+    xs = np.arange(0.005, 0.5, 0.01)
+    near = np.column_stack([xs, np.full_like(xs, 0.03)])     # 3 cm off: supports bins 0..9
+    far = np.column_stack([xs + 0.5, np.full_like(xs, 0.06)])  # 6 cm off: supports nothing
+    assert rd.supported_share(np.vstack([near, far]), wall, 0.05, 0.05) == pytest.approx(0.5)
+    bins = rd.supported_bins(near, wall, 0.05, 0.05)[0]
+    assert bins[:10].all() and not bins[10:].any()
+    # a point beyond the end does not support the last bin
+    assert rd.supported_share([[1.02, 0.0]], wall) == 0.0
+
+
+def test_supported_short_last_bin_and_direction():
+    wall = [[0.12, 0, 0, 0]]  # drawn right to left: bins from p1 = (0.12, 0): 5, 5 and 2 cm
+    assert rd.supported_share([[0.01, 0.0]], wall, 0.05, 0.05) == pytest.approx(0.02 / 0.12)
+    assert rd.supported_share([[0.11, 0.0]], wall, 0.05, 0.05) == pytest.approx(0.05 / 0.12)
+    # length-weighted over walls: a 1 m wall fully supported, a 3 m wall not at all
+    walls = [[0, 0, 1, 0], [0, 5, 3, 5]]
+    xs = np.arange(0.0, 1.0, 0.02)
+    assert rd.supported_share(np.column_stack([xs, 0 * xs]), walls) == pytest.approx(0.25)
+    assert np.isnan(rd.supported_share([[0, 0]], []))
+
+
+def test_static_mask_rules():
+    place = [2.0, 3.0]
+    pts = np.array([place, place, place,            # wall: scans 0, 20, 40 -> static
+                    [5.0, 5.0], [5.02, 5.01], [5.0, 4.99],  # person: scans 5, 6, 7 (span 2) -> not
+                    [8.0, 8.0], [8.0, 8.0],            # seen by 2 scans only -> not
+                    [2.09, 3.0]])                      # neighbour cell of the wall point -> static
+    ids = np.array([0, 20, 40, 5, 6, 7, 3, 50, 60])
+    m = rd.static_mask(pts, ids, cell_m=0.10, min_scans=3, min_span=10)
+    assert m.tolist() == [True, True, True, False, False, False, False, False, True]
+    # the same scan repeated does not count as several scans
+    m2 = rd.static_mask([place] * 5, [4] * 5, min_scans=2, min_span=0)
+    assert not m2.any()
+    with pytest.raises(ValueError):
+        rd.static_mask([[0, 0]], [1, 2])
+    with pytest.raises(ValueError):
+        rd.static_mask([[np.nan, 0]], [1])
+    assert rd.static_mask(np.zeros((0, 2)), []).shape == (0,)
+
+
+def test_score_map_perfect_square_room():
+    # a 4 x 4 m room scanned from 12 places: every endpoint on a wall
+    walls = np.array([[0, 0, 4, 0], [4, 0, 4, 4], [4, 4, 0, 4], [0, 4, 0, 0]], float)
+    rng = np.random.default_rng(0)
+    pts, ids = [], []
+    for scan in range(12):
+        t = rng.uniform(0, 1, 400)
+        w = walls[rng.integers(0, 4, 400)]
+        pts.append(w[:, :2] + t[:, None] * (w[:, 2:] - w[:, :2]) + rng.normal(0, 0.01, (400, 2)))
+        ids.append(np.full(400, scan * 5))
+    sc = rd.score_map({"walls": [{"p1": w[:2].tolist(), "p2": w[2:].tolist()} for w in walls]},
+                      np.concatenate(pts), np.concatenate(ids))
+    assert sc.explained > 0.999
+    assert sc.supported > 0.98
+    assert sc.wall_length_m == pytest.approx(16.0)
+    # a phantom wall through the middle halves nothing explained but is unsupported
+    phantom = np.vstack([walls, [[0.5, 2, 3.5, 2]]])
+    sc2 = rd.score_map(phantom, np.concatenate(pts), np.concatenate(ids))
+    assert sc2.supported == pytest.approx(sc.supported * 16 / 19, abs=0.01)
+
+
+def test_real_carmen_short_run(shared_data, tmp_path):
+    import bevstruct as b
+
+    path = shared_data / "carmen" / "freiburg-101-corrected.log.gz"
+    ds = b.open_dataset(path)
+
+    class First:  # the first 40 scans keep it fast
+        def __len__(self):
+            return 40
+
+        def __getitem__(self, i):
+            return ds[i]
+
+    cfg = b.load_config(None, overrides={"detector": "ransac"})
+    d = rd.run_and_measure(First(), cfg, tmp_path, every=2, title="freiburg-101")
+    assert (tmp_path / "map.json").is_file() and (tmp_path / "realdata.png").is_file()
+    assert d["frames"] == 20 and d["static_points"] > 0
+    assert 0.0 <= d["explained"] <= 1.0
+    if d["walls"]:
+        assert 0.0 <= d["supported"] <= 1.0
