@@ -157,9 +157,11 @@ Detections detections_from_arrays(py::handle walls, py::handle scores, py::handl
 py::object attr_or(py::handle obj, const char* name) {
   if (py::isinstance<py::dict>(obj)) {
     py::dict d = py::reinterpret_borrow<py::dict>(obj);
-    return d.contains(name) ? py::object(d[name]) : py::none();
+    if (d.contains(name)) return py::object(d[name]);
+    return py::none();
   }
-  return py::hasattr(obj, name) ? obj.attr(name) : py::none();
+  if (py::hasattr(obj, name)) return py::object(obj.attr(name));
+  return py::none();
 }
 
 template <class Get>

@@ -221,3 +221,18 @@ def test_local_fusion_grid_equals_brute_force_on_clutter():
     rb = bs.LocalFusion(c).run(segs)
     np.testing.assert_array_equal(rg.labels, rb.labels)
     np.testing.assert_array_equal(rg.walls_polar, rb.walls_polar)
+
+
+def test_local_fusion_takes_a_detector_output():
+    walls = np.vstack([fragments([0, 0], [4, 0], 3, 0.1), fragments([4.1, 0.1], [4.1, 3], 2, 0.1)])
+    det = bs.Detections.from_core({
+        "walls": walls, "wall_scores": np.full(len(walls), 0.7), "wall_thickness_m": np.full(len(walls), 0.1),
+        "wall_support": np.arange(len(walls), dtype=np.int32), "columns": np.array([[1.0, 1.0, 0.2]]),
+        "column_scores": np.array([0.9]), "pixel_segments": np.zeros((0, 4)), "point_labels": np.zeros(0, np.int32),
+        "crop": (0, 0, 0, 0)})
+    r = bs.LocalFusion().run(det)
+    assert len(r) == 2
+    np.testing.assert_allclose(r.wall_scores, 0.7)
+    np.testing.assert_allclose(r.wall_thickness_m, 0.1)
+    np.testing.assert_array_equal(r.wall_support, [0 + 1 + 2, 3 + 4])
+    np.testing.assert_array_equal(r.column_members, [1])
