@@ -11,6 +11,7 @@ void define_bev(py::module_& m);
 void define_sim(py::module_& m);
 void define_detect(py::module_& m);
 void define_eval(py::module_& m);
+void define_cluster(py::module_& m);
 void define_map(py::module_& m);
 void define_pipeline(py::module_& m);
 void define_yolo(py::module_& m);
@@ -24,6 +25,7 @@ PYBIND11_MODULE(_core, m) {
   define_sim(m);
   define_detect(m);
   define_eval(m);
+  define_cluster(m);
   define_map(m);
   define_pipeline(m);
   define_yolo(m);
