@@ -29,10 +29,13 @@ PyPose parse_pose(py::handle pose) {
     return p;
   }
   py::array arr = py::array::ensure(pose);
-  if (!arr || arr.dtype().kind() == 'O')
-    throw py::type_error("pose: expected None, SE2, (x, y, yaw) or a 4x4 / 3x4 matrix");
+  // Only numbers convert: a string or object array would make forcecast fail
+  // with no Python error set (ensure() clears it), so refuse it here.
+  const char kind = arr ? arr.dtype().kind() : 'O';
+  if (kind != 'f' && kind != 'i' && kind != 'u' && kind != 'b')
+    throw py::type_error("pose: expected None, SE2, (x, y, yaw) or a 4x4 / 3x4 matrix of numbers");
   auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(arr);
-  if (!a) throw py::error_already_set();
+  if (!a) throw py::type_error("pose: cannot convert to a float64 array");
   if (a.ndim() == 1 && a.shape(0) == 3) {
     p.planar = SE2d(a.at(0), a.at(1), a.at(2));  // SE2 checks finiteness
     return p;

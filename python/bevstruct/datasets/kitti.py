@@ -21,9 +21,13 @@ from .poses import read_kitti_poses, write_kitti_poses
 def read_kitti_bin(path: PathLike, columns: int = 4) -> np.ndarray:
     """(N, columns) float32 from a raw float32 .bin scan (KITTI: x y z intensity)."""
     p = Path(path)
+    if columns < 1:
+        raise DatasetError(f"{p}: columns must be >= 1, got {columns}")
+    nbytes = p.stat().st_size
+    # The byte count, not the float count: np.fromfile silently drops a trailing partial float.
+    if nbytes % (4 * columns):
+        raise DatasetError(f"{p}: {nbytes} bytes is not a whole number of {columns}-float32 points (truncated?)")
     raw = np.fromfile(p, dtype="<f4")
-    if raw.size % columns:
-        raise DatasetError(f"{p}: {raw.size * 4} bytes is not a whole number of {columns}-float32 points (truncated?)")
     return raw.reshape(-1, columns)
 
 

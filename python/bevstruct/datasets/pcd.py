@@ -196,8 +196,13 @@ def _parse_header(buf: bytes, path: Path) -> Tuple[PcdHeader, int]:
         raise DatasetError(f"{path}: PCD header FIELDS/SIZE/TYPE/COUNT lengths differ "
                            f"({len(names)}/{len(sizes)}/{len(types)}/{len(counts)})")
     h.fields = list(zip(names, types, sizes, counts))
+    if min(h.width, h.height, h.points) < 0 or any(c < 1 for c in counts) or any(sz < 1 for sz in sizes):
+        raise DatasetError(f"{path}: PCD header has a negative WIDTH/HEIGHT/POINTS or a SIZE/COUNT below 1 "
+                           f"(WIDTH {h.width}, HEIGHT {h.height}, POINTS {h.points}, SIZE {sizes}, COUNT {counts})")
     if h.points == 0:
         h.points = h.width * h.height
+    elif h.width * h.height not in (0, h.points):
+        raise DatasetError(f"{path}: PCD header says WIDTH {h.width} x HEIGHT {h.height} but POINTS {h.points}")
     if h.data not in ("ascii", "binary", "binary_compressed"):
         raise DatasetError(f"{path}: unsupported PCD DATA {h.data!r} (ascii, binary, binary_compressed)")
     return h, pos
