@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""Issue 10: the pipeline on the real CARMEN logs, scored with the
+floor-plan-free measures of bevstruct.realdata (explained points, supported
+length).
+
+    PYTHONPATH=/tmp/<you> /usr/bin/python3 benchmarks/real_carmen.py \
+        --detectors hough lsd ransac --every 1 --config configs/carmen.yaml --out /tmp/<you>/carmen
+
+Each (log, detector) runs in its own process (a crash in one run is a row,
+not the end of the table) and writes OUT/<log>/<detector>/ with map.json,
+map.png, realdata.png (the map over the endpoints: grey static, orange not
+static) and realdata.json. The table goes to stdout and OUT/summary.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("BEVSTRUCT_SHARED_DATA", ROOT.parent / "shared" / "data"))
+LOGS = ["aces", "csail", "freiburg-101", "belgioioso", "orebro", "seattle", "edmonton"]
+
+
+def parse_set(items):
+    out = {}
+    for it in items or []:
+        k, v = it.split("=", 1)
+        try:
+            v = json.loads(v)
+        except ValueError:
+            pass
+        out[k] = v
+    return out
+
+
+def one(log: str, det: str, every: int, config: str, sets: dict, out: Path) -> dict:
+    import bevstruct as b
+    from bevstruct import realdata
+
+    ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
+    cfg = b.load_config(config or None, overrides={"detector": det, **sets})
+    return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--logs", nargs="+", default=LOGS)
+    ap.add_argument("--detectors", nargs="+", default=["hough", "lsd", "ransac"])
+    ap.add_argument("--every", type=int, default=1, help="use every k-th scan")
+    ap.add_argument("--config", default="", help="config file (e.g. configs/carmen.yaml)")
+    ap.add_argument("--set", action="append", help="KEY=VALUE config override (dotted)")
+    ap.add_argument("--out", default="/tmp/real_carmen")
+    ap.add_argument("--one", nargs=2, metavar=("LOG", "DET"), help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    sets = parse_set(a.set)
+    out = Path(a.out)
+    if a.one:
+        d = one(a.one[0], a.one[1], a.every, a.config, sets, out / a.one[0] / a.one[1])
+        print(json.dumps(d))
+        return 0
+    rows = []
+    print(f"{'log':14s} {'detector':8s} {'frames':>6s} {'walls':>5s} {'length_m':>8s} {'explained':>9s} {'supported':>9s} {'s':>6s}")
+    for log in a.logs:
+        for det in a.detectors:
+            cmd = [sys.executable, __file__, "--one", log, det, "--every", str(a.every), "--out", str(out)]
+            if a.config:
+                cmd += ["--config", a.config]
+            for it in a.set or []:
+                cmd += ["--set", it]
+            t0 = time.time()
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            if p.returncode != 0:
+                row = {"log": log, "detector": det, "error": (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]}
+                print(f"{log:14s} {det:8s} FAILED rc={p.returncode}: {row['error']}", flush=True)
+            else:
+                row = {"log": log, "detector": det, **json.loads(p.stdout.strip().splitlines()[-1])}
+                print(f"{log:14s} {det:8s} {row['frames']:6d} {row['walls']:5d} {row['wall_length_m']:8.1f} "
+                      f"{row['explained']:9.1%} {row['supported']:9.1%} {time.time() - t0:6.1f}", flush=True)
+            rows.append(row)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps({"every": a.every, "config": a.config, "set": sets, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
