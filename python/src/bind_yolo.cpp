@@ -84,6 +84,11 @@ void define_yolo(py::module_& m) {
       .def_readwrite("nms_min_side_px", &YoloObbConfig::nms_min_side_px, "side floor for the NMS IoU [input px]")
       .def_readwrite("nms_containment", &YoloObbConfig::nms_containment,
                      "drop a box with at least this share of its area inside a kept one (> 1 = off)")
+      .def_readwrite("nms_max_short_side_px", &YoloObbConfig::nms_max_short_side_px,
+                     "short side cap for the NMS overlap [input px]")
+      .def_readwrite("collinear_angle_rad", &YoloObbConfig::collinear_angle_rad, "collinear wall suppression angle [rad]")
+      .def_readwrite("collinear_dist_px", &YoloObbConfig::collinear_dist_px, "… distance [input px]; 0 = off")
+      .def_readwrite("collinear_overlap", &YoloObbConfig::collinear_overlap, "… length share in (0, 1]")
       .def_readwrite("max_candidates", &YoloObbConfig::max_candidates, "boxes kept before NMS")
       .def_readwrite("max_detections", &YoloObbConfig::max_detections, "boxes kept after NMS")
       .def_readwrite("wall_class", &YoloObbConfig::wall_class, "class id of walls (-1 = none)")
@@ -162,10 +167,10 @@ void define_yolo(py::module_& m) {
       "(1, 4 + nc + 1, N) or (C, N) output -> (K, 7) boxes [cx, cy, w, h, angle_rad, score, class] above conf.");
   m.def(
       "rotated_nms",
-      [](py::handle boxes, double iou, double min_side_px, int max_det, double containment) {
-        return boxes_to_array(rotated_nms(array_to_boxes(boxes), iou, min_side_px, max_det, containment));
+      [](py::handle boxes, double iou, double min_side_px, int max_det, double containment, double max_short) {
+        return boxes_to_array(rotated_nms(array_to_boxes(boxes), iou, min_side_px, max_det, containment, max_short));
       },
       py::arg("boxes"), py::arg("iou_threshold") = 0.45, py::arg("min_side_px") = 6.0, py::arg("max_det") = 200,
-      py::arg("containment") = 1.01,
+      py::arg("containment") = 1.01, py::arg("max_short_side_px") = 1e9,
       "Class-wise rotated NMS on (K, 7) boxes (copied in and out).");
 }

@@ -51,6 +51,7 @@
 #include <numbers>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "bevstruct/bev/bev_grid.hpp"
@@ -75,10 +76,14 @@ struct YoloObbConfig {
   int input_channels = 1;             ///< 1 (bevstruct models) or 3 (Ultralytics exports)
   int num_classes = 2;                ///< nc of the model, ≥ 1
   double crop_half_extent_m = 8.0;    ///< half side E of the square crop around the sensor [m], > 0
-  double conf_threshold = 0.25;       ///< minimum class score, in (0, 1)
+  double conf_threshold = 0.5;        ///< minimum class score, in (0, 1)
   double nms_iou_threshold = 0.45;    ///< rotated-IoU above which the weaker box is dropped, in (0, 1]
   double nms_min_side_px = 6.0;       ///< box sides are floored at this for the NMS IoU [input px], ≥ 0
-  double nms_containment = 0.7;       ///< drop a box with ≥ this share of its area inside a kept one, (0, 1]; > 1 = off
+  double nms_containment = 0.6;       ///< drop a box with ≥ this share of its area inside a kept one, (0, 1]; > 1 = off
+  double nms_max_short_side_px = 6.0; ///< the short side is capped at this for the NMS overlap [input px]
+  double collinear_angle_rad = 10.0 * std::numbers::pi / 180.0;  ///< collinear wall suppression: angle tolerance [rad]
+  double collinear_dist_px = 5.0;     ///< … midpoint-to-line distance [input px]; 0 = off
+  double collinear_overlap = 0.5;     ///< … share of the weaker wall's length on the stronger one, (0, 1]
   int max_candidates = 2000;          ///< boxes kept (by score) before NMS, ≥ 1
   int max_detections = 200;           ///< boxes kept after NMS, ≥ 1
   int wall_class = 0;                 ///< class id of walls (−1 = none)
@@ -99,6 +104,11 @@ struct YoloObbConfig {
     BEVSTRUCT_CHECK(std::isfinite(nms_iou_threshold) && nms_iou_threshold > 0 && nms_iou_threshold <= 1,
                     "YoloObbConfig.nms_iou_threshold must be in (0, 1], got " << nms_iou_threshold);
     check_non_negative(nms_min_side_px, "YoloObbConfig.nms_min_side_px");
+    check_positive(nms_max_short_side_px, "YoloObbConfig.nms_max_short_side_px");
+    check_positive(collinear_angle_rad, "YoloObbConfig.collinear_angle_rad");
+    check_non_negative(collinear_dist_px, "YoloObbConfig.collinear_dist_px");
+    BEVSTRUCT_CHECK(std::isfinite(collinear_overlap) && collinear_overlap > 0 && collinear_overlap <= 1,
+                    "YoloObbConfig.collinear_overlap must be in (0, 1], got " << collinear_overlap);
     BEVSTRUCT_CHECK(std::isfinite(nms_containment) && nms_containment > 0,
                     "YoloObbConfig.nms_containment must be > 0 (> 1 disables it), got " << nms_containment);
     BEVSTRUCT_CHECK(max_candidates >= 1, "YoloObbConfig.max_candidates must be >= 1, got " << max_candidates);
@@ -233,10 +243,18 @@ inline void decode_obb_output(const cv::Mat& output, int num_classes, double con
 }
 
 namespace detail {
-/// Corners of a box with both sides floored at `min_side` (counter-clockwise in a y-down image).
-inline std::array<Vec2d, 4> obb_corners(const ObbBox& b, double min_side) {
+/// The box NMS compares: both sides floored at `min_side`, then the short side
+/// capped at max(min_side, max_short). Returns (w, h).
+inline std::pair<double, double> nms_sides(const ObbBox& b, double min_side, double max_short) {
+  double w = std::max(double(b.w), min_side), h = std::max(double(b.h), min_side);
+  const double cap = std::max(min_side, max_short);
+  (w < h ? w : h) = std::min(w < h ? w : h, cap);
+  return {w, h};
+}
+/// Corners of a (cx, cy, w, h, θ) box (counter-clockwise in a y-down image).
+inline std::array<Vec2d, 4> obb_corners(const ObbBox& b, double w, double h) {
   const double c = std::cos(double(b.angle_rad)), s = std::sin(double(b.angle_rad));
-  const double hw = 0.5 * std::max(double(b.w), min_side), hh = 0.5 * std::max(double(b.h), min_side);
+  const double hw = 0.5 * w, hh = 0.5 * h;
   const Vec2d ctr(b.cx, b.cy), v1(c * hw, s * hw), v2(-s * hh, c * hh);
   return {ctr + v1 + v2, ctr + v1 - v2, ctr - v1 - v2, ctr - v1 + v2};
 }
@@ -270,13 +288,15 @@ inline double convex_intersection_area(const std::array<Vec2d, 4>& p, const std:
 }  // namespace detail
 
 /// Class-wise greedy rotated NMS. In score order, a box is dropped when, with
-/// both boxes' sides floored at min_side_px, its IoU with a kept box of its
+/// both boxes' sides floored at min_side_px and their short sides capped at
+/// max(min_side_px, max_short_side_px) (so fat fragments and thin duplicates of
+/// one wall become bands of one width along their centre lines), its IoU with a kept box of its
 /// class exceeds iou_threshold, or ≥ `containment` of its own area lies inside
 /// a kept box (a fragment of a longer wall; > 1 disables). Intersections are
 /// exact (convex polygon clipping). Keeps at most max_det boxes,
 /// sorted by score. Same rule as bevstruct.train.metrics.nms_rotated.
 inline std::vector<ObbBox> rotated_nms(const std::vector<ObbBox>& boxes, double iou_threshold, double min_side_px,
-                                       int max_det, double containment = 1.01) {
+                                       int max_det, double containment = 1.01, double max_short_side_px = 1e9) {
   std::vector<int> order(boxes.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = int(i);
   std::stable_sort(order.begin(), order.end(),
@@ -290,8 +310,8 @@ inline std::vector<ObbBox> rotated_nms(const std::vector<ObbBox>& boxes, double 
   std::vector<Kept> kept;
   for (int i : order) {
     const ObbBox& b = boxes[std::size_t(i)];
-    const double w = std::max(double(b.w), min_side_px), h = std::max(double(b.h), min_side_px);
-    const Kept r{detail::obb_corners(b, min_side_px), Vec2d(b.cx, b.cy), w * h, 0.5 * std::hypot(w, h)};
+    const auto [w, h] = detail::nms_sides(b, min_side_px, max_short_side_px);
+    const Kept r{detail::obb_corners(b, w, h), Vec2d(b.cx, b.cy), w * h, 0.5 * std::hypot(w, h)};
     bool keep = true;
     for (std::size_t k = 0; k < result.size() && keep; ++k) {
       if (result[k].class_id != b.class_id) continue;
@@ -307,6 +327,48 @@ inline std::vector<ObbBox> rotated_nms(const std::vector<ObbBox>& boxes, double 
     if (int(result.size()) >= max_det) break;
   }
   return result;
+}
+
+/// Drops, in score order, a wall box (class `wall_class`) whose centre line runs
+/// along a kept, stronger wall: angle ≤ max_angle_rad, its midpoint within
+/// max_dist_px of the kept line, and ≥ min_overlap of its length projecting onto
+/// the kept segment (fragments and offset duplicates that IoU-NMS lets through).
+/// `boxes` must be sorted by score; other classes pass unchanged.
+inline std::vector<ObbBox> suppress_collinear_walls(const std::vector<ObbBox>& boxes, int wall_class,
+                                                    double max_angle_rad, double max_dist_px, double min_overlap) {
+  std::vector<ObbBox> out;
+  std::vector<std::pair<Vec2d, Vec2d>> segs;
+  const double cos_t = std::cos(max_angle_rad);
+  for (const auto& b : boxes) {
+    if (b.class_id != wall_class) {
+      out.push_back(b);
+      continue;
+    }
+    const double c = std::cos(double(b.angle_rad)), s = std::sin(double(b.angle_rad));
+    const bool w_long = b.w >= b.h;
+    const Vec2d dir = w_long ? Vec2d(c, s) : Vec2d(-s, c);
+    const double L = w_long ? b.w : b.h;
+    const Vec2d ctr(b.cx, b.cy), p1 = ctr - dir * (0.5 * L), p2 = ctr + dir * (0.5 * L);
+    bool drop = false;
+    for (const auto& [g1, g2] : segs) {
+      const Vec2d gd = g2 - g1;
+      const double gl = gd.norm();
+      if (gl < 1e-9 || L < 1e-9) continue;
+      const Vec2d gu = gd / gl;
+      if (std::abs(gu.dot(dir)) < cos_t) continue;
+      if (std::abs((ctr - g1).dot(Vec2d(-gu.y(), gu.x()))) > max_dist_px) continue;
+      double a = (p1 - g1).dot(gu), e = (p2 - g1).dot(gu);
+      if (a > e) std::swap(a, e);
+      if (std::max(0.0, std::min(e, gl) - std::max(a, 0.0)) >= min_overlap * L) {
+        drop = true;
+        break;
+      }
+    }
+    if (drop) continue;
+    out.push_back(b);
+    segs.emplace_back(p1, p2);
+  }
+  return out;
 }
 
 /// A box (input px) → a metric wall: the long-axis centre line with endpoints at
@@ -504,7 +566,10 @@ class YoloObbDetector {
   void postprocess(const cv::Mat& out, const CropTransform& t, const BevGrid& grid, Detections& det) {
     decode_obb_output(out, cfg_.num_classes, cfg_.conf_threshold, cfg_.max_candidates, cand_);
     boxes_ = rotated_nms(cand_, cfg_.nms_iou_threshold, cfg_.nms_min_side_px, cfg_.max_detections,
-                         cfg_.nms_containment);
+                         cfg_.nms_containment, cfg_.nms_max_short_side_px);
+    if (cfg_.collinear_dist_px > 0 && cfg_.wall_class >= 0)
+      boxes_ = suppress_collinear_walls(boxes_, cfg_.wall_class, cfg_.collinear_angle_rad, cfg_.collinear_dist_px,
+                                        cfg_.collinear_overlap);
     det.raw.crop = t.rect();
     for (const auto& b : boxes_) {
       if (b.class_id == cfg_.wall_class) {

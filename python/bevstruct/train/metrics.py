@@ -82,15 +82,27 @@ def _aabb(b: np.ndarray) -> np.ndarray:
     return np.stack([b[:, 0] - ex, b[:, 1] - ey, b[:, 0] + ex, b[:, 1] + ey], 1)
 
 
+def nms_boxes(boxes: np.ndarray, min_side_px: float, max_short_side_px: float) -> np.ndarray:
+    """The boxes NMS compares: both sides floored at min_side_px, then the short
+    side capped at max(min_side_px, max_short_side_px), so the fat fragments and
+    thin duplicates of one wall all become bands of one width along their centre lines."""
+    bb = np.array(boxes, np.float64, copy=True).reshape(-1, 5)
+    bb[:, 2:4] = np.maximum(bb[:, 2:4], min_side_px)
+    cap = max(min_side_px, max_short_side_px)
+    short = np.argmin(bb[:, 2:4], axis=1) + 2
+    rows = np.arange(len(bb))
+    bb[rows, short] = np.minimum(bb[rows, short], cap)
+    return bb
+
+
 def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_px: float,
-                containment: float = 1.01) -> List[int]:
-    """Greedy NMS; IoU computed on boxes with both sides floored at min_side_px.
-    A box is also dropped when ≥ `containment` of its (floored) area lies in a
-    kept, higher-scoring box (a fragment of a longer wall); > 1 disables it."""
+                containment: float = 1.01, max_short_side_px: float = 1e9) -> List[int]:
+    """Greedy NMS on :func:`nms_boxes`. A box is dropped when its IoU with a
+    kept, higher-scoring box exceeds iou_thr, or when ≥ `containment` of its
+    area lies inside one (a fragment of a longer wall); > 1 disables that."""
     if len(boxes) == 0:
         return []
-    bb = boxes.copy()
-    bb[:, 2:4] = np.maximum(bb[:, 2:4], min_side_px)
+    bb = nms_boxes(boxes, min_side_px, max_short_side_px)
     order = np.argsort(-scores, kind="stable")
     ab = _aabb(bb)
     keep: List[int] = []
@@ -109,8 +121,10 @@ def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_
     return keep
 
 
-def postprocess(out: np.ndarray, conf: float = 0.25, iou_thr: float = 0.45, min_side_px: float = 6.0,
-                max_det: int = 100, containment: float = 0.7) -> List[Tuple[int, float, np.ndarray]]:
+def postprocess(out: np.ndarray, conf: float = 0.5, iou_thr: float = 0.45, min_side_px: float = 6.0,
+                max_det: int = 100, containment: float = 0.6,
+                max_short_side_px: float = 6.0, collinear_angle_deg: float = 10.0, collinear_dist_px: float = 5.0,
+                collinear_overlap: float = 0.5) -> List[Tuple[int, float, np.ndarray]]:
     """One decoded output (4 + nc + 1, N) → [(class, score, (cx, cy, w, h, θ))]."""
     nc = out.shape[0] - 5
     cls = out[4:4 + nc]
@@ -125,10 +139,47 @@ def postprocess(out: np.ndarray, conf: float = 0.25, iou_thr: float = 0.45, min_
         if len(s) == 0:
             continue
         b = np.stack([out[0, s], out[1, s], out[2, s], out[3, s], out[4 + nc, s]], 1)
-        for k in nms_rotated(b, sc[s], iou_thr, min_side_px, containment):
+        for k in nms_rotated(b, sc[s], iou_thr, min_side_px, containment, max_short_side_px):
             dets.append((c, float(sc[s][k]), b[k]))
     dets.sort(key=lambda d: -d[1])
+    if collinear_dist_px > 0:
+        dets = suppress_collinear(dets, 0, collinear_angle_deg, collinear_dist_px, collinear_overlap)
     return dets[:max_det]
+
+
+def suppress_collinear(dets, wall_class: int = 0, max_angle_deg: float = 10.0, max_dist_px: float = 5.0,
+                       min_overlap: float = 0.5):
+    """Drops a wall (score order) whose centre line runs along a kept, stronger
+    wall: angle ≤ max_angle_deg, its midpoint within max_dist_px of the kept
+    line, and ≥ min_overlap of its length projecting onto the kept segment.
+    Same rule as suppress_collinear_walls in yolo_obb.hpp."""
+    kept, segs = [], []
+    cos_t = math.cos(math.radians(max_angle_deg))
+    for d in dets:
+        if d[0] != wall_class:
+            kept.append(d)
+            continue
+        p1, p2, _ = box_to_segment(d[2])
+        L = float(np.hypot(*(p2 - p1)))
+        drop = False
+        for g1, g2 in segs:
+            gd = g2 - g1
+            gl = float(np.hypot(*gd))
+            if gl < 1e-9 or L < 1e-9:
+                continue
+            gu = gd / gl
+            if abs(float(np.dot(gu, (p2 - p1) / L))) < cos_t:
+                continue
+            if abs(float(np.dot((p1 + p2) / 2 - g1, np.array([-gu[1], gu[0]])))) > max_dist_px:
+                continue
+            a, b = sorted((float(np.dot(p1 - g1, gu)), float(np.dot(p2 - g1, gu))))
+            if max(0.0, min(b, gl) - max(a, 0.0)) >= min_overlap * L:
+                drop = True
+                break
+        if not drop:
+            kept.append(d)
+            segs.append((p1, p2))
+    return kept
 
 
 def average_precision(tp: np.ndarray, scores: np.ndarray, n_gt: int) -> float:

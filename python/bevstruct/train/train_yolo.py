@@ -165,7 +165,7 @@ def predict(model: ObbNet, x: torch.Tensor) -> np.ndarray:
     return torch.cat([xy, wh, torch.sigmoid(logits), ang], 1).numpy()
 
 
-def evaluate(model: ObbNet, ds: ObbDataset, conf: float = 0.25, limit: Optional[int] = None,
+def evaluate(model: ObbNet, ds: ObbDataset, conf: float = 0.5, limit: Optional[int] = None,
              batch: int = 16) -> Dict[str, float]:
     """mAP50 (rotated IoU) and wall-segment F1 (metric, by thickness)."""
     model.eval()
@@ -355,7 +355,8 @@ def main(argv=None) -> None:
     e.add_argument("--ckpt", required=True)
     e.add_argument("--data", required=True)
     e.add_argument("--input-px", type=int, default=320)
-    e.add_argument("--conf", type=float, default=0.25)
+    e.add_argument("--conf", type=float, default=0.5)
+    e.add_argument("--limit", type=int, default=None)
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", default=None)
     x = sub.add_parser("export")
@@ -367,7 +368,7 @@ def main(argv=None) -> None:
         train(a)
     elif a.cmd == "eval":
         torch.set_num_threads(a.threads)
-        r = evaluate(load_ckpt(a.ckpt), ObbDataset(a.data, "val", a.input_px), conf=a.conf)
+        r = evaluate(load_ckpt(a.ckpt), ObbDataset(a.data, "val", a.input_px, a.limit), conf=a.conf)
         print(json.dumps(r, indent=1))
         if a.json:
             with open(a.json, "w") as f:
