@@ -1,12 +1,31 @@
 #pragma once
 /// @file Umbrella header: the whole pipeline, in the order data flows.
+/// (The simulator, bevstruct/sim/*, is a tool for tests and experiments and is
+/// included on its own.)
 #include "bevstruct/version.hpp"
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/geometry/geometry.hpp"
+// 1. flatten
 #include "bevstruct/cloud/sensor_model.hpp"
 #include "bevstruct/cloud/flatten.hpp"
 #include "bevstruct/cloud/level.hpp"
+// 2. BEV image
 #include "bevstruct/bev/bev_grid.hpp"
 #include "bevstruct/bev/rasterize.hpp"
+// 3. detect
+#include "bevstruct/detect/detect.hpp"
+#include "bevstruct/detect/yolo_obb.hpp"
+// 4. local fusion
+#include "bevstruct/cluster/dbscan.hpp"
+#include "bevstruct/cluster/segment_metric.hpp"
+#include "bevstruct/fusion/local_fusion.hpp"
+// 5. global fusion
 #include "bevstruct/map/global_map.hpp"
+// 6. output
 #include "bevstruct/io/map_json.hpp"
+#include "bevstruct/io/gt_json.hpp"
+#include "bevstruct/io/kitti.hpp"
+// 7. evaluate
+#include "bevstruct/eval/metrics.hpp"
+// the composed pipeline
+#include "bevstruct/pipeline/pipeline.hpp"

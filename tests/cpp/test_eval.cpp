@@ -14,8 +14,8 @@ using namespace bevstruct;
 
 template class bevstruct::Evaluator<double>;
 template class bevstruct::Evaluator<float>;
-template class bevstruct::detail::SegmentGrid<double>;
-template class bevstruct::detail::SegmentGrid<float>;
+template class bevstruct::detail::StaticSegmentGrid<double>;
+template class bevstruct::detail::StaticSegmentGrid<float>;
 
 namespace {
 

@@ -50,7 +50,7 @@
 #include <vector>
 
 #include "bevstruct/core/error.hpp"
-#include "bevstruct/eval/detail/segment_grid.hpp"
+#include "bevstruct/eval/detail/static_segment_grid.hpp"
 #include "bevstruct/eval/structure.hpp"
 #include "bevstruct/geometry/angles.hpp"
 #include "bevstruct/geometry/segment.hpp"
@@ -455,7 +455,7 @@ class Evaluator {
 
   Config cfg_{};
   std::vector<WallGeom> pred_geom_, gt_geom_;
-  detail::SegmentGrid<T> pred_grid_, gt_grid_;
+  detail::StaticSegmentGrid<T> pred_grid_, gt_grid_;
   std::vector<unsigned char> gt_flags_, pred_flags_;  // per piece: 0 none, 1 matched/covered, 2 duplicate
   std::vector<int> owner_;                            // per GT piece: claiming prediction or −1
   std::vector<int> order_;

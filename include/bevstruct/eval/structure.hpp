@@ -4,17 +4,11 @@
 #include <string>
 #include <vector>
 
+#include "bevstruct/geometry/circle.hpp"
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/geometry/types.hpp"
 
 namespace bevstruct {
-
-/// A round column (or small structural element) seen from above.
-template <class T>
-struct Circle2 {
-  Vec2<T> center_m = Vec2<T>::Zero();  ///< centre [m]
-  T radius_m = T(0);                   ///< radius [m], ≥ 0
-};
 
 /// Walls and columns in one frame, as gt.json and map.json hold them.
 template <class T>
@@ -24,8 +18,6 @@ struct StructureSet {
   std::vector<Circle2<T>> columns;  ///< columns [m]
 };
 
-using Circle2d = Circle2<double>;
-using Circle2f = Circle2<float>;
 using StructureSetd = StructureSet<double>;
 using StructureSetf = StructureSet<float>;
 

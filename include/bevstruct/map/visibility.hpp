@@ -21,15 +21,12 @@
 
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/geometry/angles.hpp"
+#include "bevstruct/geometry/circle.hpp"
 #include "bevstruct/geometry/segment.hpp"
 
 namespace bevstruct {
 
-/// A column as an occluder: centre [m] and radius [m].
-struct Circle2d {
-  Vec2d center_m = Vec2d::Zero();
-  double radius_m = 0.0;
-};
+// A column as an occluder is a Circle2d (geometry/circle.hpp).
 
 /// Parameters of the visibility test.
 struct VisibilityConfig {

@@ -18,7 +18,7 @@
 namespace bevstruct::detail {
 
 template <class T>
-class SegmentGrid {
+class StaticSegmentGrid {
  public:
   /// Indexes `segs` (finite endpoints) so that query() finds every segment
   /// within `margin_m` ≥ 0 of a point. Reuses its buffers between builds.
