@@ -5,13 +5,13 @@
 #   3. trains the two model sizes (seeded, resumable: rerun to continue),
 #   4. evaluates on the held-out split and exports models/yolo_obb.onnx (+ the other size).
 # Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~70 min on a busy 2-core machine)
-# Env: SIZES="s xs" EPOCHS_s=2 EPOCHS_xs=3 N_TRAIN=8000 N_VAL=800 LIMIT=5000 SEED=7 THREADS=1
+# Env: SIZES="xs s" EPOCHS_s=2 EPOCHS_xs=3 N_TRAIN=8000 N_VAL=800 LIMIT=5000 SEED=7 THREADS=1
 #      (THREADS per run; the runs go in parallel; LIMIT = training images used)
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${1:-/tmp/bevstruct_yolo}"
 PY=/usr/bin/python3
-SIZES="${SIZES:-s xs}"
+SIZES="${SIZES:-xs s}"
 N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"
 LIMIT="${LIMIT:-5000}"
@@ -42,13 +42,18 @@ for s in $SIZES; do
 done
 wait
 
-# 4. held-out evaluation and export (the default model is the first size)
+# 4. held-out evaluation (first 200 val images) and export (the default model is the first size)
 first=1
 for s in $SIZES; do
-  $PY -m bevstruct.train.train_yolo eval --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" --data "$WORK/data" \
+  $PY -m bevstruct.train.train_yolo eval --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" --data "$WORK/data" --limit 200 \
     --json "$ROOT/models/train_runs/$s/val_metrics.json"
   $PY -m bevstruct.train.train_yolo export --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" \
     --onnx "$ROOT/models/yolo_obb_$s.onnx" --input-px 320
   if [ $first = 1 ]; then cp "$ROOT/models/yolo_obb_$s.onnx" "$ROOT/models/yolo_obb.onnx"; first=0; fi
+  for px in 256 384; do  # other input sizes, for benchmarks/bench_yolo.cpp only
+    mkdir -p "$WORK/bench_models"
+    $PY -m bevstruct.train.train_yolo export --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" \
+      --onnx "$WORK/bench_models/yolo_obb_${s}_$px.onnx" --input-px $px
+  done
 done
 echo "models/yolo_obb.onnx written"

@@ -212,23 +212,28 @@ def test_committed_model_finds_the_walls_of_the_bundled_frames():
 
 @needs_model
 def test_committed_model_matches_its_checkpoint():
-    ck = ROOT / "models" / "train_runs" / "s" / "ema_last.pt"
-    if not ck.exists():
-        pytest.skip("checkpoint absent")
+    """The shipped ONNX equals (1e-4) PyTorch on the checkpoint it was exported from."""
     from bevstruct.train.train_yolo import load_ckpt
+    import copy
 
-    m = load_ckpt(str(ck))
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(MODEL)
     det = _core.YoloObbDetector(cfg)
     x = (np.random.default_rng(5).random((320, 320)) > 0.95).astype(np.float32)
-    import copy
-
-    ref = copy.deepcopy(m).set_export_size(320)(torch.from_numpy(x)[None, None]).detach().numpy()
     got = det.infer(x)
-    if got.shape != ref.shape or np.abs(got - ref).max() > 1e-2:
-        pytest.skip("models/yolo_obb.onnx was exported from another checkpoint")
-    assert (np.abs(got - ref) / np.maximum(1.0, np.abs(ref))).max() < 1e-4
+    tried = 0
+    for size in ("xs", "s"):
+        ck = ROOT / "models" / "train_runs" / size / "ema_last.pt"
+        if not ck.exists():
+            continue
+        tried += 1
+        ref = copy.deepcopy(load_ckpt(str(ck))).set_export_size(320)(torch.from_numpy(x)[None, None]).detach().numpy()
+        if got.shape == ref.shape and np.abs(got - ref).max() < 1e-2:
+            assert (np.abs(got - ref) / np.maximum(1.0, np.abs(ref))).max() < 1e-4
+            return
+    if not tried:
+        pytest.skip("checkpoints absent")
+    pytest.fail("models/yolo_obb.onnx matches none of the committed checkpoints")
 
 
 def test_training_step_reduces_the_loss_on_a_tiny_batch():
