@@ -334,7 +334,8 @@ void define_map(py::module_& m) {
                            "Global fusion: a persistent map with stable ids. update() takes one frame's local "
                            "walls/columns in the sensor frame and the pose T_map_sensor.")
       .def(py::init<const GlobalMapConfig&>(), py::arg("config") = GlobalMapConfig{})
-      .def_property_readonly("config", &GlobalMapper::config)
+      .def_property_readonly("config", [](const GlobalMapper& g) { return g.config(); },
+                             "A copy of the config (the mapper's own cannot be changed after construction).")
       .def(
           "update",
           [](GlobalMapper& g, py::object local, py::object pose, py::object frame_index, py::object columns) {
@@ -347,7 +348,12 @@ void define_map(py::module_& m) {
               lr = &owned;
             } else {
               if (!columns.is_none()) throw py::type_error("columns: pass columns inside the LocalFusionResult");
-              lr = &local.cast<const LocalFusionResult&>();  // no copy
+              try {
+                lr = &local.cast<const LocalFusionResult&>();  // no copy
+              } catch (const py::cast_error&) {
+                throw py::type_error("local: expected a LocalFusionResult or an (N, 4) array of walls x1 y1 x2 y2, got " +
+                                     std::string(py::str(local.get_type())));
+              }
             }
             const bool next = frame_index.is_none();
             const int k = next ? 0 : frame_index.cast<int>();

@@ -195,3 +195,12 @@ def test_build_map_helper_and_config_fields():
     assert mapper.config.wall_filter == bs.WallFilterModel.kJoint4
     assert mapper.config.association.policy == bs.AssociationPolicy.kGreedy
     assert mapper.last_wall_id == 4
+
+
+def test_config_is_a_copy_and_wrong_input_types_are_named():
+    mapper = bs.GlobalMapper()
+    c = mapper.config
+    c.confirm_hits = 99
+    assert mapper.config.confirm_hits == bs.GlobalMapConfig().confirm_hits
+    with pytest.raises(TypeError, match="local"):
+        mapper.update("not walls")
