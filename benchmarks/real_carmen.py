@@ -47,6 +47,34 @@ def one(log: str, det: str, every: int, config: str, sets: dict, out: Path) -> d
     return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
 
 
+def rescore(out: Path, logs, detectors, every: int) -> list:
+    """Diagnostics of finished runs (OUT/<log>/<det>/map.json): supported
+    length with all endpoints instead of the static ones, and with a 10 cm
+    instead of a 5 cm band; says whether unsupported length is missing
+    evidence (the static rule), small offsets (pose/noise), or phantom walls."""
+    import bevstruct as b
+    from bevstruct import realdata as rd
+
+    rows = []
+    for log in logs:
+        ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
+        pts, ids = rd.carmen_endpoints(ds, every)
+        st = pts[rd.static_mask(pts, ids)]
+        for det in detectors:
+            f = out / log / det / "map.json"
+            if not f.is_file():
+                continue
+            w = rd.walls_array(json.loads(f.read_text()))
+            sc = rd.score_map(w, pts, ids)
+            row = {"log": log, "detector": det, **sc.to_dict(), "static_share": len(st) / max(1, len(pts)),
+                   "supported_all_5cm": rd.supported_share(pts, w, 0.05), "supported_static_10cm": rd.supported_share(st, w, 0.10),
+                   "explained_all_10cm": rd.explained_share(pts, w, 0.10)}
+            print(json.dumps(row), flush=True)
+            rows.append(row)
+    (out / "diagnostics.json").write_text(json.dumps(rows, indent=1))
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--logs", nargs="+", default=LOGS)
@@ -55,10 +83,14 @@ def main() -> int:
     ap.add_argument("--config", default="", help="config file (e.g. configs/carmen.yaml)")
     ap.add_argument("--set", action="append", help="KEY=VALUE config override (dotted)")
     ap.add_argument("--out", default="/tmp/real_carmen")
+    ap.add_argument("--rescore", action="store_true", help="diagnostics of the runs already in --out")
     ap.add_argument("--one", nargs=2, metavar=("LOG", "DET"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     sets = parse_set(a.set)
     out = Path(a.out)
+    if a.rescore:
+        rescore(out, a.logs, a.detectors, a.every)
+        return 0
     if a.one:
         d = one(a.one[0], a.one[1], a.every, a.config, sets, out / a.one[0] / a.one[1])
         print(json.dumps(d))

@@ -7,11 +7,15 @@ poses:
 * **static endpoints** (:func:`static_mask`): an endpoint is static when the
   ``cell_m`` grid cell that holds it, or one of its 8 neighbours, was hit by
   at least ``min_scans`` distinct scans whose indices span at least
-  ``min_span`` scans of the log (in the original line order). A person walking
-  past hits a place in a few consecutive scans only, so fails the span test;
-  a wall, a cupboard or a parked chair is hit from many scans far apart in
-  time and passes. (So "static" means static over the recording: furniture
-  that stays put is static too.)
+  ``min_span`` scans of the log (in the original line order); defaults 10 cm,
+  3 scans, span 2. The corrected CARMEN logs keep only the SLAM key scans
+  (about 0.3-1 m of travel apart), so a walking person is in the same
+  30 x 30 cm block in 3 key scans only when standing still, while a wall is
+  hit by every key scan that sees it. A stricter span (e.g. 10 scans) was
+  tried and rejected: walls passed once along a long corridor are seen over
+  fewer than 10 key scans, and a quarter of the endpoints of belgioioso,
+  mostly walls, were called dynamic. (So "static" means static while it was
+  in view: furniture that stays put is static too.)
 * **explained points** (:func:`explained_share`): the share of static
   endpoints whose exact Euclidean distance to the nearest mapped wall segment
   is ≤ ``tol_m`` (0.10 m).
@@ -183,7 +187,7 @@ def supported_share(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float =
 
 
 def static_mask(points: Any, scan_ids: Any, cell_m: float = 0.10, min_scans: int = 3,
-                min_span: int = 10) -> np.ndarray:
+                min_span: int = 2) -> np.ndarray:
     """Static endpoints (module doc): the 3x3 cell block around the point was
     hit by ≥ min_scans distinct scans whose ids span ≥ min_span."""
     p = _points(points)
