@@ -43,7 +43,10 @@ def one(log: str, det: str, every: int, config: str, sets: dict, out: Path) -> d
     from bevstruct import realdata
 
     ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
-    cfg = b.load_config(config or None, overrides={"detector": det, **sets})
+    ov = {"detector": det}
+    if det == "yolo":  # the shipped model, from the repository root
+        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
+    cfg = b.load_config(config or None, overrides={**ov, **sets})
     return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
 
 
