@@ -35,6 +35,7 @@ from ._core import (  # noqa: E402,F401  (detectors, issue 3)
     RansacDetector,
     merge_envelopes,
 )
+from ._core import YoloObbConfig, YoloObbDetector  # noqa: E402,F401  (YOLO-OBB, issue 7)
 from .detect import Detections, detect, make_detector  # noqa: E402,F401
 from .config import default_config, load_config  # noqa: E402,F401  (config mirror, issue 9)
 from .datasets import Frame, open_dataset, register_loader  # noqa: E402,F401  (loaders, issue 9)
@@ -113,4 +114,6 @@ __all__ = [
     "map",
     "save_map",
     "wall_match_score",
+    "YoloObbConfig",
+    "YoloObbDetector",
 ]

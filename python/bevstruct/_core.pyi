@@ -871,6 +871,11 @@ class YoloObbConfig:
     conf_threshold: float
     nms_iou_threshold: float
     nms_min_side_px: float
+    nms_containment: float
+    nms_max_short_side_px: float
+    collinear_angle_rad: float
+    collinear_dist_px: float
+    collinear_overlap: float
     max_candidates: int
     max_detections: int
     wall_class: int
@@ -1185,7 +1190,7 @@ def read_structure_json(path: str) -> dict:
     """Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K,
     3)}. Raises RuntimeError naming the file and field on a bad file.
     """
-def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.0, max_det: int = 200) -> numpy.ndarray:
+def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.0, max_det: int = 200, containment: float = 1.01, max_short_side_px: float = 1000000000.0) -> numpy.ndarray:
     """Class-wise rotated NMS on (K, 7) boxes (copied in and out)."""
 def segments_to_polar(segments: Any) -> numpy.ndarray:
     """(N, 4) [x1, y1, x2, y2] -> (N, 4) [rho, alpha, d1, d2] (float64)."""
