@@ -75,7 +75,13 @@ def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> 
     if detector == "yolo":  # the shipped model, wherever the benchmark is started from
         ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
     ov.update(overrides or {})
-    cfg = bcfg.load_config(None, overrides=ov)
+    try:
+        cfg = bcfg.load_config(None, overrides=ov)
+    except bcfg.ConfigError:
+        if "yolo.model_path" not in ov:
+            raise
+        ov.pop("yolo.model_path")  # a build whose config has no yolo section yet
+        cfg = bcfg.load_config(None, overrides=ov)
     try:  # the packaging engineer's constructor (config Section -> _core.Pipeline)
         from bevstruct.runner import make_pipeline as _make
     except ImportError:

@@ -27,7 +27,7 @@ import math
 import multiprocessing
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Dict, List, Sequence
 
@@ -310,16 +310,27 @@ def main(argv: List[str] | None = None) -> int:
               for sc in a.scenarios for s in a.seeds]
     rows: List[Dict[str, Any]] = []
     if a.jobs > 1:
-        # spawn: fresh interpreters, nothing inherited from the parent's threads
-        with ProcessPoolExecutor(max_workers=a.jobs, mp_context=multiprocessing.get_context("spawn")) as ex:
-            futures = [ex.submit(run_group, g) for g in groups]
-            for g, fut in zip(groups, futures):
+        # One single-use spawned process per (scenario, seed, detector), driven
+        # from `jobs` threads: a crash of one pipeline costs only its own row.
+        tasks = [dict(g, detectors=[d]) for g in groups for d in g["detectors"]]
+
+        def isolated(task: Dict[str, Any]) -> List[Dict[str, Any]]:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as ex:
                 try:
-                    rows += fut.result()
-                except Exception as e:  # a crashed worker: say which group, keep the rest
-                    print(f"  {g['scenario']} seed {g['seed']}: worker FAILED: {e!r}", flush=True)
-                    rows += [{"scenario": g["scenario"], "detector": d, "seed": g["seed"], "frames": 0,
-                              "error": repr(e)} for d in g["detectors"]]
+                    return ex.submit(run_group, task).result()
+                except Exception as e:
+                    d = task["detectors"][0]
+                    print(f"  {task['scenario']:<10} {d:<6} seed {task['seed']}: worker FAILED: {e!r}", flush=True)
+                    return [{"scenario": task["scenario"], "detector": d, "seed": task["seed"], "frames": 0,
+                             "error": repr(e)}]
+
+        # Simulate every sequence first (cheap, and no two tasks race on one).
+        for g in groups:
+            ac.simulate_sequence(g["scenario"], g["seed"], g["frames"], a.out / "sequences")
+        with ThreadPoolExecutor(max_workers=a.jobs) as tp:
+            for r in tp.map(isolated, tasks):
+                rows += r
     else:
         for g in groups:
             rows += run_group(g)

@@ -5,13 +5,13 @@
 #   benchmarks/accuracy_table.py    -> OUT/accuracy/{accuracy_table.md,.csv,runs.csv,accuracy_*.png}
 #   benchmarks/latency_breakdown.py -> OUT/latency/{latency.md,.csv,latency_breakdown.png}
 # Usage: tools/run_accuracy.sh [OUT_DIR]   (default build/issue8)
-# Env: FRAMES (accuracy frames per sequence, 40), SEEDS ("0 1 2"), JOBS (2),
+# Env: FRAMES (accuracy frames per sequence; 0 = every frame of each trajectory, the default), SEEDS ("0 1 2"), JOBS (2),
 #      LAT_FRAMES (latency frames, 60), SKIP_LATENCY=1, SKIP_ACCURACY=1.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 OUT="${1:-$ROOT/build/issue8}"
 PY=/usr/bin/python3
-FRAMES="${FRAMES:-40}"
+FRAMES="${FRAMES:-0}"
 SEEDS="${SEEDS:-0 1 2}"
 JOBS="${JOBS:-2}"
 LAT_FRAMES="${LAT_FRAMES:-60}"
