@@ -78,6 +78,24 @@ def rescore(out: Path, logs, detectors, every: int) -> list:
     return rows
 
 
+def table(out: Path) -> str:
+    """Markdown table of OUT/diagnostics.json (one row per log, a column pair per detector)."""
+    rows = json.loads((out / "diagnostics.json").read_text())
+    dets = list(dict.fromkeys(r["detector"] for r in rows))
+    logs = list(dict.fromkeys(r["log"] for r in rows))
+    by = {(r["log"], r["detector"]): r for r in rows}
+    head = "| log | static share | " + " | ".join(f"{d} expl. / supp. (walls)" for d in dets) + " |"
+    lines = [head, "|---|---:|" + "---:|" * len(dets)]
+    for log in logs:
+        cells = []
+        for d in dets:
+            r = by.get((log, d))
+            cells.append("—" if r is None else f"{r['explained']:.1%} / {r['supported']:.1%} ({r['walls']})")
+        st = next(by[(log, d)]["static_share"] for d in dets if (log, d) in by)
+        lines.append(f"| {log} | {st:.0%} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--logs", nargs="+", default=LOGS)
@@ -87,10 +105,14 @@ def main() -> int:
     ap.add_argument("--set", action="append", help="KEY=VALUE config override (dotted)")
     ap.add_argument("--out", default="/tmp/real_carmen")
     ap.add_argument("--rescore", action="store_true", help="diagnostics of the runs already in --out")
+    ap.add_argument("--table", action="store_true", help="markdown table of OUT/diagnostics.json")
     ap.add_argument("--one", nargs=2, metavar=("LOG", "DET"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     sets = parse_set(a.set)
     out = Path(a.out)
+    if a.table:
+        print(table(out))
+        return 0
     if a.rescore:
         rescore(out, a.logs, a.detectors, a.every)
         return 0
