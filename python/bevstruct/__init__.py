@@ -43,6 +43,7 @@ from . import cluster  # noqa: E402,F401  (DBSCAN and local fusion, issue 4)
 from .cluster import DbscanResult, LocalFusion, LocalFusionConfig, SegmentMetric, dbscan  # noqa: E402,F401
 from .sim import read_kitti_sequence, simulate  # noqa: E402,F401  (simulator, issue 6)
 from . import map  # noqa: E402,F401  (global fusion, issue 5)
+from . import realdata  # noqa: E402,F401  (floor-plan-free measures on real recordings, issue 10)
 from .map import (  # noqa: E402,F401
     AssociationConfig, AssociationPolicy, ElementStatus, GlobalMapConfig, GlobalMapper, ManhattanConfig, RoomConfig,
     StructuralMap, VisibilityConfig, WallFilterModel, assign, level_pose, load_map, save_map, wall_match_score,
