@@ -129,7 +129,10 @@ def one(plan_file: Path, detectors, frames: int, out: Path) -> dict:
     ds = b.open_dataset(seq)
     gt = json.loads((seq / "gt.json").read_text())
     for det in detectors:
-        cfg = b.load_config(None, overrides={"detector": det})
+        ov = {"detector": det}
+        if det == "yolo":  # the shipped model, from the repository root
+            ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
+        cfg = b.load_config(None, overrides=ov)
         from bevstruct import runner
 
         r = runner.run_dataset(ds, cfg, out / det, progress=False)
