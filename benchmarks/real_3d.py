@@ -52,57 +52,6 @@ def band_points(frame, cfg):
     return (p @ T[:3, :3].T + T[:3, 3])[:, :2]
 
 
-def dominant_angle(walls):
-    """Length-weighted dominant wall direction mod π/2 [rad] (doubled-angle... quadrupled mean)."""
-    d = walls[:, 2:] - walls[:, :2]
-    L = np.hypot(d[:, 0], d[:, 1])
-    a = np.arctan2(d[:, 1], d[:, 0])
-    z = (L * np.exp(4j * a)).sum()
-    return float(np.angle(z) / 4)
-
-
-def wall_offset(w1, w2, tol_m=0.05, angle_tol_rad=np.radians(5)):
-    """SE(2) (x, y, yaw) of scan 2 in scan 1's frame from walls alone.
-
-    Yaw: difference of the dominant directions (mod π/2; the smallest of the
-    four candidates, then all four tried). Translation: for each of the two
-    dominant normals n, every pair (wall i of map 1, wall j of map 2, both
-    ⟂ n) proposes the shift δ = n·m1_i − n·m2_j (m = wall midpoint); the δ
-    with the most matched wall length (|δ' − δ| ≤ tol_m) wins. Returns
-    (x, y, yaw, score) with score = matched length share of map 2."""
-    best = None
-    base = dominant_angle(w1) - dominant_angle(w2)
-    for k in range(4):
-        yaw = float(np.angle(np.exp(1j * (base + k * np.pi / 2))))
-        c, s = np.cos(yaw), np.sin(yaw)
-        R = np.array([[c, -s], [s, c]])
-        r2 = np.hstack([w2[:, :2] @ R.T, w2[:, 2:] @ R.T])
-        t = np.zeros(2)
-        score = 0.0
-        th = dominant_angle(w1)
-        for nrm in (np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])):
-            def perp(w):
-                d = w[:, 2:] - w[:, :2]
-                L = np.hypot(d[:, 0], d[:, 1])
-                cosang = np.abs(d @ nrm) / np.maximum(L, 1e-9)
-                sel = cosang < np.sin(angle_tol_rad)  # wall direction ⟂ n
-                return ((w[:, :2] + w[:, 2:]) / 2)[sel] @ nrm, L[sel]
-            o1, l1 = perp(w1)
-            o2, l2 = perp(r2)
-            if not len(o1) or not len(o2):
-                continue
-            cand = (o1[:, None] - o2[None, :]).ravel()
-            sc = [(l2 * (np.abs((o2[:, None] + dlt) - o1[None, :]).min(axis=1) <= tol_m)).sum() for dlt in cand]
-            j = int(np.argmax(sc))
-            t += cand[j] * nrm
-            score += sc[j]
-        total = np.hypot(*(w2[:, 2:] - w2[:, :2]).T).sum()
-        res = (float(t[0]), float(t[1]), yaw, float(score / total))
-        if best is None or res[3] > best[3]:
-            best = res
-    return best
-
-
 def icp(src, dst, x, y, yaw, iters=30, max_d=0.3):
     """Point-to-point 2D ICP of src onto dst from (x, y, yaw); returns (x, y, yaw, rms, inlier share)."""
     from scipy.spatial import cKDTree
@@ -162,6 +111,8 @@ def pcl_room(out):
         pts.append(band_points(ds[i], cfg))
         res[f"scan{i + 1}_walls"] = len(w)
         res[f"scan{i + 1}_wall_length_m"] = float(np.hypot(*(w[:, 2:] - w[:, :2]).T).sum())
+    from bevstruct.realdata import wall_offset
+
     x, y, yaw, score = wall_offset(maps[0], maps[1])
     res["wall_offset"] = {"x_m": x, "y_m": y, "yaw_deg": float(np.degrees(yaw)), "matched_length_share": score}
     ix, iy, iyaw, rms, inl = icp(pts[1][::4], pts[0], x, y, yaw)

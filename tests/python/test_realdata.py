@@ -123,3 +123,35 @@ def test_real_carmen_short_run(shared_data, tmp_path):
     assert 0.0 <= d["explained"] <= 1.0
     if d["walls"]:
         assert 0.0 <= d["supported"] <= 1.0
+
+
+def _transform_walls(w, x, y, yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.array([[c, -s], [s, c]])
+    return np.hstack([w[:, :2] @ R.T + [x, y], w[:, 2:] @ R.T + [x, y]])
+
+
+def test_dominant_angle_mod_quarter_turn():
+    w = np.array([[0, 0, 3, 0], [0, 0, 0, 2], [1, 1, 1, -1]], float)
+    assert rd.dominant_angle(w) == pytest.approx(0.0, abs=1e-12)
+    for a in (0.2, -0.5, 1.3, 3.0):
+        got = rd.dominant_angle(_transform_walls(w, 0, 0, a))
+        assert np.angle(np.exp(4j * (got - a))) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_wall_offset_recovers_known_motion():
+    # an L-shaped flat (asymmetric, so the quarter-turn candidates differ)
+    room = np.array([[0, 0, 6, 0], [6, 0, 6, 3], [6, 3, 2.5, 3], [2.5, 3, 2.5, 5], [2.5, 5, 0, 5], [0, 5, 0, 0],
+                     [4, 0, 4, 1.5]], float)
+    for x, y, yaw in ((1.2, -0.7, 0.3), (-2.0, 0.5, -1.1), (0.0, 0.0, 0.0)):
+        # scan 2 sees the room from a pose (x, y, yaw): its walls are the room in that frame
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s], [s, c]])
+        inv_t = -R.T @ np.array([x, y])
+        w2 = _transform_walls(room, *inv_t, -yaw)
+        ex, ey, eyaw, score = rd.wall_offset(room, w2)
+        assert np.angle(np.exp(1j * (eyaw - yaw))) == pytest.approx(0.0, abs=1e-6)
+        assert (ex, ey) == pytest.approx((x, y), abs=0.05)
+        assert score == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        rd.wall_offset(room, [])
