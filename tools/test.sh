@@ -20,6 +20,11 @@ cmake --build build/asan -j "$JOBS"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build/asan --output-on-failure -j "$JOBS"
 
+# -- fuzz smoke (issue #11, owner: reliability): builds tests/fuzz/ with clang-14
+#    libFuzzer + ASan + UBSan and runs each target ~5 s on its seed corpus.
+echo "== Fuzz smoke (libFuzzer) =="
+bash tools/fuzz.sh --smoke
+
 echo "== Python tests =="
 bash tools/setup_venv.sh
 .venv/bin/python -m pytest -q tests/python

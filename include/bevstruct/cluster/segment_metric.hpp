@@ -189,12 +189,18 @@ struct SegmentGridQuery {
     bin_.resize(n);
     for (std::size_t i = 0; i < n; ++i)
       bin_[i] = std::min(bins_ - 1, std::max(0, int(double(segs[i].theta_rad) / bin_w)));
-    for (int iter = 0; iter < 60; ++iter) {
+    // Terminates: once cell ≥ the whole span every box touches ≤ 2 × 2 cells.
+    // (A fixed iteration cap let one huge segment among tiny ones, e.g. at
+    // 1e30 m, insert ~2^52 entries: found by tests/fuzz/fuzz_local_fusion.)
+    // The count is a double: n boxes × 2^52 cells overflows int64.
+    const double span = std::max(x1 - x0, y1 - y0);
+    const double budget = double(8 * n + 1024);
+    for (;;) {
       grid_.reset(x0, y0, x1, y1, cell, bins_);
-      std::int64_t total = 0;
-      for (const Box& b : boxes_) total += grid_.box_cells(b.x0, b.y0, b.x1, b.y1);
-      if (total <= std::int64_t(8 * n + 1024)) break;
-      cell *= 1.5;
+      double total = 0;
+      for (const Box& b : boxes_) total += double(grid_.box_cells(b.x0, b.y0, b.x1, b.y1));
+      if (total <= budget || !(cell < span)) break;
+      cell *= std::max(1.5, std::sqrt(total / budget));
     }
     for (std::size_t i = 0; i < n; ++i)
       grid_.insert_box(std::uint32_t(i), boxes_[i].x0, boxes_[i].y0, boxes_[i].x1, boxes_[i].y1, bin_[i]);

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets of tests/fuzz/ with clang++-14
+# (-fsanitize=fuzzer,address,undefined -O1) and runs each one.
+#
+#   bash tools/fuzz.sh --smoke            # build all, ~5 s per target (test.sh stage)
+#   bash tools/fuzz.sh --time 600 [T...]  # longer run of the named targets (default all)
+#   bash tools/fuzz.sh --runs 10000000 T  # until N executions
+#   bash tools/fuzz.sh --build-only
+#   --no-rebuild: run existing binaries even if headers changed since
+#
+# Seeds: tests/fuzz/corpus/<target>/ (read only); new inputs go to
+# build/fuzz/corpus/<target>/ and crashes to build/fuzz/artifacts/. Prints one
+# line per target: executions, exec/s, coverage. Exit status non-zero when a
+# target crashes, leaks or trips a sanitizer.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+MODE=smoke
+SECONDS_PER_TARGET=5
+RUNS=0
+NO_REBUILD=0
+TARGETS=()
+while (($#)); do
+  case "$1" in
+    --smoke) MODE=smoke; SECONDS_PER_TARGET=${BEVSTRUCT_FUZZ_SECONDS:-5}; shift ;;
+    --time) MODE=long; SECONDS_PER_TARGET=$2; shift 2 ;;
+    --runs) MODE=long; RUNS=$2; SECONDS_PER_TARGET=0; shift 2 ;;
+    --build-only) MODE=build; shift ;;
+    --no-rebuild) NO_REBUILD=1; shift ;;
+    -h|--help) sed -n 2,14p "$0"; exit 0 ;;
+    *) TARGETS+=("$1"); shift ;;
+  esac
+done
+
+CXX=${BEVSTRUCT_FUZZ_CXX:-clang++-14}
+if ! command -v "$CXX" >/dev/null; then
+  echo "fuzz.sh: $CXX not found (apt-get install clang-14 libfuzzer-14-dev)" >&2
+  exit 1
+fi
+if ((${#TARGETS[@]} == 0)); then
+  for f in tests/fuzz/fuzz_*.cpp; do TARGETS+=("$(basename "$f" .cpp)"); done
+fi
+
+OUT=build/fuzz
+mkdir -p "$OUT/artifacts"
+FLAGS=(-std=c++20 -O1 -gline-tables-only -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
+       -fno-omit-frame-pointer -Iinclude -isystem /usr/include/eigen3 -isystem /usr/include/opencv4)
+LIBS=$(pkg-config --libs opencv4)
+
+# Build, BEVSTRUCT_JOBS (2) at a time, only what changed: a target is rebuilt
+# when its source or any header is newer than its binary.
+JOBS=${BEVSTRUCT_JOBS:-2}
+build_one() {
+  local t=$1 src=tests/fuzz/$1.cpp bin=$OUT/$1
+  [[ -f $src ]] || { echo "fuzz.sh: no $src" >&2; return 1; }
+  if [[ ! -x $bin ]] || { ((NO_REBUILD == 0)) && [[ -n $(find "$src" tests/fuzz/fuzz_common.hpp include -newer "$bin" -print -quit) ]]; }; then
+    echo "== build $t"
+    # shellcheck disable=SC2086
+    "$CXX" "${FLAGS[@]}" "$src" -o "$bin.tmp" $LIBS >"$OUT/$t.build.log" 2>&1 \
+      || { cat "$OUT/$t.build.log" >&2; echo "fuzz.sh: build of $t failed" >&2; return 1; }
+    mv "$bin.tmp" "$bin"
+  fi
+}
+pids=()
+build_failed=0
+for t in "${TARGETS[@]}"; do
+  build_one "$t" &
+  pids+=($!)
+  if ((${#pids[@]} >= JOBS)); then wait "${pids[0]}" || build_failed=1; pids=("${pids[@]:1}"); fi
+done
+for p in "${pids[@]}"; do wait "$p" || build_failed=1; done
+((build_failed == 0)) || exit 1
+[[ $MODE == build ]] && exit 0
+
+# Run.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+status=0
+for t in "${TARGETS[@]}"; do
+  seeds=tests/fuzz/corpus/$t
+  work=$OUT/corpus/$t
+  mkdir -p "$work" "$seeds"
+  args=(-print_final_stats=1 -timeout=10 -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$OUT/artifacts/$t-")
+  ((SECONDS_PER_TARGET > 0)) && args+=(-max_total_time="$SECONDS_PER_TARGET")
+  ((RUNS > 0)) && args+=(-runs="$RUNS")
+  log=$OUT/$t.log
+  if "$OUT/$t" "${args[@]}" "$work" "$seeds" >"$log" 2>&1; then
+    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
+    rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
+    cov=$(grep -o 'cov: [0-9]*' "$log" | tail -n 1 || true)
+    printf '%-22s ok   %10s execs  %7s exec/s  %s\n' "$t" "$execs" "$rate" "$cov"
+  else
+    status=1
+    printf '%-22s FAIL (see %s)\n' "$t" "$log"
+    grep -E 'ERROR|SUMMARY|runtime error|deadly signal|Test unit written' "$log" | head -n 8 || true
+  fi
+done
+exit $status
