@@ -59,7 +59,8 @@ void define_cloud(py::module_& m) {
       .def_readwrite("min_vertical_span_m", &FlattenConfig::min_vertical_span_m)
       .def_readwrite("reach_top_filter", &FlattenConfig::reach_top_filter,
                      "keep only cells whose highest return reaches min(z_max_m, r tan(sensor_fov_up_rad)) - tol")
-      .def_readwrite("sensor_fov_up_rad", &FlattenConfig::sensor_fov_up_rad, "elevation of the highest beam [rad]")
+      .def_readwrite("sensor_fov_up_rad", &FlattenConfig::sensor_fov_up_rad,
+                     "elevation of the highest beam [rad]; 0 = auto (beam table or the frame's highest return)")
       .def_readwrite("top_tolerance_m", &FlattenConfig::top_tolerance_m, "slack of the reach-top test [m]")
       .def("validate", &FlattenConfig::validate);
 

@@ -64,6 +64,9 @@ TEST_CASE("pipeline levels a tilted cloud with an SE(3) pose", "[pipeline]") {
   // Rotate the sensor by 10° of pitch: without levelling, the z band would cut
   // the far walls. The map must still hold the 4 walls.
   PipelineConfig cfg;
+  // The band alone: the reach-top filter's per-cell thresholds would turn the
+  // float rounding of levelling into a few whole cells more or less.
+  cfg.flatten.reach_top_filter = false;
   Pipeline pipe(cfg);
   const double pitch = deg2rad(10.0);
   Mat4<double> T = Mat4<double>::Identity();

@@ -12,7 +12,17 @@
 ///         of what the sensor can see there, z_max(c) ≥ min(z_max_m, r·tan φ_up)
 ///         − top_tolerance_m, with r the cell's range and φ_up the highest
 ///         beam's elevation. Low furniture and parked cars seen from far
-///         enough stop short of it; walls and columns reach it;
+///         enough stop short of it; walls and columns reach it. φ_up is
+///         sensor_fov_up_rad when set (> 0); when 0 (auto) it is the sensor's
+///         own: the range-image path takes the beam table's highest beam, the
+///         cloud path the highest elevation among the frame's returns,
+///         tan φ_up = max z / ‖(x, y)‖ over returns with ‖(x, y)‖ ≥ min_range_m
+///         (a return's elevation is its beam's, whatever it hit; a top beam that
+///         sees only sky makes the estimate lower, i.e. the test more lenient;
+///         a levelled tilted sensor makes it up to the tilt higher, which the
+///         tolerance absorbs at short range). Close up (r·tan φ_up below a low
+///         object's top) the test cannot tell clutter from walls and keeps both;
+///         global fusion sees such clutter again from farther away;
 ///  4. project to (x, y).
 /// Buffers are members and reused, so a steady stream allocates nothing.
 
@@ -39,7 +49,8 @@ struct FlattenConfig {
   double vertical_cell_m = 0.05;      ///< XY cell of the vertical filter [m]
   double min_vertical_span_m = 0.6;   ///< z span a cell needs to be kept [m]
   bool reach_top_filter = false;      ///< keep only cells whose top reaches the visible top (see file comment)
-  double sensor_fov_up_rad = 0.19635; ///< elevation of the highest beam φ_up [rad] (OS2: 11.25°), in (0, π/2)
+  double sensor_fov_up_rad = 0.0;     ///< elevation of the highest beam φ_up [rad] in (0, π/2) (OS2: 0.19635 = 11.25°);
+                                      ///< 0 = auto, from the beam table or the frame's returns (see file comment)
   double top_tolerance_m = 0.10;      ///< slack of the reach-top test [m], ≥ 0
 
   /// Throws bevstruct::Error naming the first bad field.
@@ -53,8 +64,8 @@ struct FlattenConfig {
                     "FlattenConfig: min_range_m (" << min_range_m << ") must be < max_range_m (" << max_range_m << ")");
     check_positive(vertical_cell_m, "FlattenConfig.vertical_cell_m");
     check_non_negative(min_vertical_span_m, "FlattenConfig.min_vertical_span_m");
-    BEVSTRUCT_CHECK(std::isfinite(sensor_fov_up_rad) && sensor_fov_up_rad > 0 && sensor_fov_up_rad < 1.5707963,
-                    "FlattenConfig.sensor_fov_up_rad must be in (0, pi/2), got " << sensor_fov_up_rad);
+    BEVSTRUCT_CHECK(std::isfinite(sensor_fov_up_rad) && sensor_fov_up_rad >= 0 && sensor_fov_up_rad < 1.5707963,
+                    "FlattenConfig.sensor_fov_up_rad must be 0 (auto) or in (0, pi/2), got " << sensor_fov_up_rad);
     check_non_negative(top_tolerance_m, "FlattenConfig.top_tolerance_m");
   }
   /// True when any per-cell filter is on.
@@ -85,12 +96,20 @@ class Flattener {
       return;
     }
     band_.clear();
+    const bool auto_up = cfg_.reach_top_filter && cfg_.sensor_fov_up_rad == 0.0;
+    const double rmin2 = std::max(cfg_.min_range_m * cfg_.min_range_m, 1e-6);
+    double tan_up = auto_up ? 0.0 : std::tan(cfg_.sensor_fov_up_rad);
     for (std::size_t i = 0; i < points.size(); ++i) {
       const Vec3<T>& p = points[i];
       BEVSTRUCT_CHECK(p.allFinite(), "flatten: point " << i << " is not finite");
       if (keep(p)) band_.push_back(p);
+      if (auto_up) {  // highest elevation: z / r > tan_up  ⇔  z > tan_up · r (no division, r > 0)
+        const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
+        if (rr >= rmin2 && double(p.z()) > 0.0 && double(p.z()) * double(p.z()) > tan_up * tan_up * rr)
+          tan_up = double(p.z()) / std::sqrt(rr);
+      }
     }
-    vertical_filter(out);
+    vertical_filter(out, tan_up);
   }
 
   /// Range image (rows × cols, row-major, `range_scale` metres per unit; 0 or
@@ -125,7 +144,18 @@ class Flattener {
       else
         out.emplace_back(p.x(), p.y());
     }
-    if (vf) vertical_filter(out);
+    if (vf) {
+      double tan_up = std::tan(cfg_.sensor_fov_up_rad);
+      if (cfg_.reach_top_filter && cfg_.sensor_fov_up_rad == 0.0) {  // auto: the table's highest beam
+        tan_up = 0.0;
+        for (std::size_t k = 0; k < range.size(); ++k) {
+          const Vec3<T>& d = lut.dir(k);
+          const double h = std::hypot(double(d.x()), double(d.y()));
+          if (h > 1e-9) tan_up = std::max(tan_up, double(d.z()) / h);
+        }
+      }
+      vertical_filter(out, tan_up);
+    }
   }
 
   /// Range image → 3D points (no band, no range limits), for inspection.
@@ -151,8 +181,9 @@ class Flattener {
   }
 
   // Sort the band points by XY cell; keep the cells that pass the filters.
-  void vertical_filter(std::vector<Vec2<T>>& out) {
-    const double tan_up = std::tan(cfg_.sensor_fov_up_rad);
+  // tan_up = tan φ_up of the reach-top test (≤ 0: no beam looks up, the
+  // visible top is the sensor's height, every cell reaches it).
+  void vertical_filter(std::vector<Vec2<T>>& out, double tan_up) {
     const double inv = 1.0 / cfg_.vertical_cell_m;
     keyed_.resize(band_.size());
     for (std::size_t i = 0; i < band_.size(); ++i) {
