@@ -187,8 +187,12 @@ class Flattener {
     const double inv = 1.0 / cfg_.vertical_cell_m;
     keyed_.resize(band_.size());
     for (std::size_t i = 0; i < band_.size(); ++i) {
-      const std::int64_t cx = static_cast<std::int64_t>(std::floor(band_[i].x() * inv));
-      const std::int64_t cy = static_cast<std::int64_t>(std::floor(band_[i].y() * inv));
+      // Clamped to the int32 cell range before the cast (a float → int64 cast
+      // out of range is UB: points ~1e20 m away with a huge max_range_m, found
+      // by tests/fuzz/fuzz_pipeline); beyond ±2^31 cells all share the edge cell.
+      const double lim = 2147483647.0;
+      const std::int64_t cx = static_cast<std::int64_t>(std::clamp(std::floor(double(band_[i].x()) * inv), -lim, lim));
+      const std::int64_t cy = static_cast<std::int64_t>(std::clamp(std::floor(double(band_[i].y()) * inv), -lim, lim));
       keyed_[i] = {(cx << 32) ^ (cy & 0xffffffff), static_cast<std::uint32_t>(i)};
     }
     std::sort(keyed_.begin(), keyed_.end());
