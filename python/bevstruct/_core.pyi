@@ -321,6 +321,7 @@ class HoughConfig:
     merge: EnvelopeMergeConfig
     refine: bool
     min_wall_length_m: float
+    columns: ImageColumnConfig
     def validate(self) -> None: ...
 
 class HoughDetector:
@@ -348,6 +349,13 @@ class HoughPreprocess:
     name: str
     def __init__(self, value: int) -> None: ...
     def __int__(self) -> int: ...
+
+class ImageColumnConfig:
+    """Compact-blob columns of the Hough/LSD detectors (detect/detail/image_common.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    max_radius_m: float
+    min_pixels: int
 
 class LevelledPose:
     """An SE(3) pose split into tilt and SE(2)."""
@@ -437,12 +445,14 @@ class LsdConfig:
     log_eps: float
     density_th: float
     n_bins: int
+    dilate_px: int
     use_crop: bool
     crop_margin_px: int
     min_length_m: float
     merge: EnvelopeMergeConfig
     refine: bool
     min_wall_length_m: float
+    columns: ImageColumnConfig
     def validate(self) -> None: ...
 
 class LsdDetector:

@@ -161,6 +161,14 @@ void define_detect(py::module_& m) {
       .value("kEdges", HoughPreprocess::kEdges)
       .value("kThin", HoughPreprocess::kThin);
 
+  py::class_<detail::ImageColumnConfig>(m, "ImageColumnConfig",
+                                        "Compact-blob columns of the Hough/LSD detectors (detect/detail/image_common.hpp).")
+      .def(py::init<>())
+      .def_readwrite("enabled", &detail::ImageColumnConfig::enabled, "emit small compact occupied blobs as columns")
+      .def_readwrite("max_radius_m", &detail::ImageColumnConfig::max_radius_m,
+                     "a blob whose larger side is <= 2 max_radius_m is a column [m]")
+      .def_readwrite("min_pixels", &detail::ImageColumnConfig::min_pixels, "fewer occupied pixels = noise");
+
   py::class_<HoughConfig>(m, "HoughConfig", "Parameters of HoughDetector (see detect/hough.hpp).")
       .def(py::init<>())
       .def_readwrite("rho_px", &HoughConfig::rho_px, "accumulator distance resolution [px]")
@@ -173,6 +181,7 @@ void define_detect(py::module_& m) {
       .def_readwrite("merge", &HoughConfig::merge, "envelope merge (member_width_m is set to 1 px)")
       .def_readwrite("refine", &HoughConfig::refine, "TLS refit of merged walls on their band pixels")
       .def_readwrite("min_wall_length_m", &HoughConfig::min_wall_length_m, "shortest reported wall [m]")
+      .def_readwrite("columns", &HoughConfig::columns, "compact blobs -> columns; walls inside them dropped")
       .def("validate", &HoughConfig::validate);
 
   py::class_<LsdConfig>(m, "LsdConfig", "Parameters of LsdDetector (see detect/lsd.hpp).")
@@ -191,6 +200,7 @@ void define_detect(py::module_& m) {
       .def_readwrite("merge", &LsdConfig::merge, "envelope merge of the two faces")
       .def_readwrite("refine", &LsdConfig::refine, "TLS refit of merged walls on their band pixels")
       .def_readwrite("min_wall_length_m", &LsdConfig::min_wall_length_m, "shortest reported wall [m]")
+      .def_readwrite("columns", &LsdConfig::columns, "compact blobs -> columns; walls inside them dropped")
       .def("validate", &LsdConfig::validate);
 
   py::class_<RansacConfig>(m, "RansacConfig", "Parameters of RansacDetector (see detect/ransac.hpp).")

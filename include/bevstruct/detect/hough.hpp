@@ -53,6 +53,9 @@ struct HoughConfig {
   EnvelopeMergeConfig merge{};
   bool refine = true;                  ///< TLS refit of each merged wall on its band pixels
   double min_wall_length_m = 0.5;      ///< merged walls shorter than this are dropped [m], ≥ 0
+  /// Small compact occupied blobs (≤ 2·max_radius_m across) become columns, and
+  /// walls lying inside one are dropped (detail/image_common.hpp, find_columns).
+  detail::ImageColumnConfig columns{};
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -68,6 +71,7 @@ struct HoughConfig {
     BEVSTRUCT_CHECK(crop_margin_px >= 0, "HoughConfig.crop_margin_px must be >= 0, got " << crop_margin_px);
     merge.validate();
     check_non_negative(min_wall_length_m, "HoughConfig.min_wall_length_m");
+    columns.validate("HoughConfig");
   }
 };
 
@@ -120,6 +124,8 @@ class HoughDetector {
     }
     merger_.run(segs_m_, merged_);
     detail::emit_walls(merged_, frame, cfg_.refine, cfg_.merge.max_thickness_m, cfg_.min_wall_length_m, bins_, out);
+    detail::find_columns(frame.bev(crop), crop, frame.grid, cfg_.columns, col_buf_, out);
+    detail::drop_walls_in_columns(frame.grid, col_buf_.boxes_px, out);
     return out;
   }
 
@@ -132,6 +138,7 @@ class HoughDetector {
   std::vector<Segment2d> segs_m_;
   std::vector<MergedWall> merged_;
   std::vector<std::uint8_t> bins_;
+  detail::ColumnBuffers col_buf_;
   std::vector<std::pair<int, int>> marks_;
 };
 

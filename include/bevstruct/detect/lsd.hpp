@@ -48,6 +48,9 @@ struct LsdConfig {
   }();
   bool refine = true;          ///< TLS refit of each merged wall on its band pixels
   double min_wall_length_m = 0.5;  ///< merged walls shorter than this are dropped [m], ≥ 0
+  /// Small compact occupied blobs (≤ 2·max_radius_m across) become columns, and
+  /// walls lying inside one are dropped (detail/image_common.hpp, find_columns).
+  detail::ImageColumnConfig columns{};
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -66,6 +69,7 @@ struct LsdConfig {
     check_non_negative(min_length_m, "LsdConfig.min_length_m");
     merge.validate();
     check_non_negative(min_wall_length_m, "LsdConfig.min_wall_length_m");
+    columns.validate("LsdConfig");
   }
 };
 
@@ -117,6 +121,8 @@ class LsdDetector {
     for (MergedWall& w : merged_)
       if (std::isfinite(w.thickness_m)) w.thickness_m = std::max(0.0, w.thickness_m - 2.0 * cfg_.dilate_px * res);
     detail::emit_walls(merged_, frame, cfg_.refine, cfg_.merge.max_thickness_m, cfg_.min_wall_length_m, bins_, out);
+    detail::find_columns(frame.bev(crop), crop, frame.grid, cfg_.columns, col_buf_, out);
+    detail::drop_walls_in_columns(frame.grid, col_buf_.boxes_px, out);
     return out;
   }
 
@@ -129,6 +135,7 @@ class LsdDetector {
   std::vector<Segment2d> segs_m_;
   std::vector<MergedWall> merged_;
   std::vector<std::uint8_t> bins_;
+  detail::ColumnBuffers col_buf_;
 };
 
 static_assert(Detector<LsdDetector>);

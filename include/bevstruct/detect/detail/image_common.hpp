@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <vector>
 
 #include "bevstruct/bev/rasterize.hpp"
@@ -58,6 +59,87 @@ inline void emit_walls(const std::vector<MergedWall>& merged, const Frame& f, bo
     }
     if (d.segment.length() >= min_wall_length_m) out.walls.push_back(d);
   }
+}
+
+/// Parameters of the compact-blob column step of the image detectors.
+struct ImageColumnConfig {
+  bool enabled = true;             ///< emit small compact occupied blobs as columns
+  double max_radius_m = 0.40;      ///< a blob whose larger side is ≤ 2·max_radius_m is a column [m], > 0
+  int min_pixels = 8;              ///< fewer occupied pixels = noise, not a column, ≥ 1
+  /// Throws bevstruct::Error naming the first bad field (prefix = owner's name).
+  void validate(const char* owner) const {
+    BEVSTRUCT_CHECK(std::isfinite(max_radius_m) && max_radius_m > 0,
+                    owner << ".columns.max_radius_m must be > 0, got " << max_radius_m);
+    BEVSTRUCT_CHECK(min_pixels >= 1, owner << ".columns.min_pixels must be >= 1, got " << min_pixels);
+  }
+};
+
+/// Buffers of find_columns (kept by the detector, reused every frame).
+struct ColumnBuffers {
+  cv::Mat closed, labels, stats, centroids;
+  std::vector<cv::Rect> boxes_px;  ///< full-image pixel boxes of the emitted columns
+};
+
+/// Columns from the occupied crop `roi` (at `crop` in the full image): the
+/// 8-connected components of the image dilated by one pixel (which joins the
+/// dots of a sparsely sampled far column) whose box, less that pixel, fits in
+/// 2·max_radius_m. A scan sees the near arc of a column only, so the box
+/// centre lies in front of the true centre; the centre is pushed away from
+/// the sensor (grid origin) by max(0, r − d/2), r = half the box's larger
+/// side, d = its extent along the view ray: exact for a square column seen
+/// face-on (d = 0), ≈ 0.06 R short for a round one seen over ±70°.
+/// Score = occupied pixels / (2 · box perimeter), clamped to [0, 1].
+inline void find_columns(const cv::Mat& roi, const cv::Rect& crop, const BevGrid& grid, const ImageColumnConfig& cfg,
+                         ColumnBuffers& buf, Detections& out) {
+  buf.boxes_px.clear();
+  if (!cfg.enabled || roi.empty()) return;
+  cv::dilate(roi, buf.closed, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)), cv::Point(-1, -1), 1,
+             cv::BORDER_CONSTANT, cv::Scalar(0));
+  const int n = cv::connectedComponentsWithStats(buf.closed, buf.labels, buf.stats, buf.centroids, 8, CV_32S);
+  const double res = grid.resolution_m_per_px();
+  const double max_side_px = 2.0 * cfg.max_radius_m / res;
+  for (int k = 1; k < n; ++k) {
+    const int x = buf.stats.at<int>(k, cv::CC_STAT_LEFT) + 1, y = buf.stats.at<int>(k, cv::CC_STAT_TOP) + 1;
+    const int w = std::max(1, buf.stats.at<int>(k, cv::CC_STAT_WIDTH) - 2);
+    const int h = std::max(1, buf.stats.at<int>(k, cv::CC_STAT_HEIGHT) - 2);
+    if (double(std::max(w, h)) > max_side_px) continue;
+    const cv::Rect box(x + crop.x, y + crop.y, w, h);
+    const int occupied = cv::countNonZero(roi(cv::Rect(x, y, w, h) & cv::Rect(0, 0, roi.cols, roi.rows)));
+    if (occupied < cfg.min_pixels) continue;
+    // Box corners in metres (pixel edges), then the view-ray correction.
+    const Vec2d a = grid.pixel_to_metric(Vec2d(box.x - 0.5, box.y - 0.5));
+    const Vec2d b = grid.pixel_to_metric(Vec2d(box.x + box.width - 0.5, box.y + box.height - 0.5));
+    const Vec2d lo = a.cwiseMin(b), hi = a.cwiseMax(b);
+    const Vec2d centre = 0.5 * (lo + hi), size = hi - lo;
+    const double r = 0.5 * size.maxCoeff();
+    ColumnDetection c;
+    c.center_m = centre;
+    const double dist = centre.norm();
+    if (dist > 1e-9) {
+      const Vec2d u = centre / dist;
+      const double depth = std::abs(u.x()) * size.x() + std::abs(u.y()) * size.y();  // box extent along u
+      c.center_m += std::max(0.0, r - 0.5 * std::min(depth, size.maxCoeff())) * u;
+    }
+    c.radius_m = std::max(r, 0.5 * res);
+    c.score = std::clamp(double(occupied) / (2.0 * double(box.width + box.height)), 0.0, 1.0);
+    out.columns.push_back(c);
+    buf.boxes_px.push_back(box);
+  }
+}
+
+/// Drops the walls whose both ends lie in one column's box (grown by 2 px):
+/// the short faces of a column are not walls.
+inline void drop_walls_in_columns(const BevGrid& grid, const std::vector<cv::Rect>& boxes_px, Detections& out) {
+  if (boxes_px.empty()) return;
+  auto inside = [&](const Vec2d& p, const cv::Rect& r) {
+    return p.x() >= r.x - 2.5 && p.x() <= r.x + r.width + 1.5 && p.y() >= r.y - 2.5 && p.y() <= r.y + r.height + 1.5;
+  };
+  std::erase_if(out.walls, [&](const WallDetection& w) {
+    const Segment2d s = grid.metric_to_pixel(w.segment);
+    for (const cv::Rect& r : boxes_px)
+      if (inside(s.p1, r) && inside(s.p2, r)) return true;
+    return false;
+  });
 }
 
 }  // namespace bevstruct::detail
