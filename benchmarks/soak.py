@@ -122,6 +122,9 @@ def main(argv: List[str] | None = None) -> int:
                        ms_median=round(float(np.median(ms[-every:])), 1))
             rows.append(row)
             print("  " + "  ".join(f"{k2}={v}" for k2, v in row.items()), flush=True)
+            if a.json:  # progress so far, in case a long run is stopped early
+                with open(a.json, "w") as f:
+                    json.dump(dict(summary=None, rows=rows), f, indent=1)
     run_s = time.time() - t_run
     nw, nc, ids, top = map_state()
     max_id = max(max_id, top)
