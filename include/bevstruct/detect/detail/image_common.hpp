@@ -65,7 +65,8 @@ inline void emit_walls(const std::vector<MergedWall>& merged, const Frame& f, bo
 struct ImageColumnConfig {
   bool enabled = true;             ///< emit small compact occupied blobs as columns
   double max_radius_m = 0.40;      ///< a blob whose larger side is ≤ 2·max_radius_m is a column [m], > 0
-  int min_pixels = 8;              ///< fewer occupied pixels = noise, not a column, ≥ 1
+  int min_pixels = 25;             ///< fewer occupied pixels = noise or clutter, not a column, ≥ 1 (25 px =
+                                   ///< 0.5 m of 1-px arc at 2 cm/px; 8 kept 3–10× more false columns)
   /// Throws bevstruct::Error naming the first bad field (prefix = owner's name).
   void validate(const char* owner) const {
     BEVSTRUCT_CHECK(std::isfinite(max_radius_m) && max_radius_m > 0,
