@@ -49,6 +49,7 @@ PROCESS_ROWS = [
     ("all points at one location", np.tile(np.float32([[1.0, 1.0, 0.5]]), (5000, 1)), None, None, ""),
     ("points at 1e9 m", np.full((500, 3), [1e9, -1e9, 0.5], np.float32), None, None, ""),
     ("pose at 1e9 m", CLOUD, (1e9, -1e9, 0.3), None, ""),
+    ("pose beyond 1e9 m", CLOUD, (1e23, 0.0, 0.0), ValueError, "1e9"),
 ]
 
 
@@ -68,7 +69,7 @@ def test_pipeline_process_row(name, points, pose, exc, word):
     assert word in str(ei.value), str(ei.value)
     # A refused frame leaves the pipeline usable and the map untouched.
     p.process(CLOUD)
-    assert p.frames() if callable(p.frames) else p.frames == 1
+    assert p.frames == 1
 
 
 def test_far_points_with_huge_range_limit():

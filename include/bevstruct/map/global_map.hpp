@@ -210,6 +210,12 @@ class GlobalMapper {
   /// it into the map, `frame_index` is recorded as first/last frame (must not
   /// decrease). Throws bevstruct::Error on non-finite input.
   GlobalUpdateStats run(const LocalFusionResult& local, const SE2d& T_map_sensor, int frame_index) {
+    // Map coordinates must stay where the cell indices of the spatial grids
+    // fit in int (2 m cells: ±4e9 m); a pose at ~1e23 m was UB there (found
+    // by tests/fuzz/fuzz_pipeline). 1e9 m is far beyond any real map.
+    BEVSTRUCT_CHECK(std::abs(T_map_sensor.x_m) <= 1e9 && std::abs(T_map_sensor.y_m) <= 1e9,
+                    "GlobalMapper.run: T_map_sensor translation (" << T_map_sensor.x_m << ", " << T_map_sensor.y_m
+                                                                  << ") is beyond 1e9 m");
     BEVSTRUCT_CHECK(frame_index >= last_frame_, "GlobalMapper.run: frame_index " << frame_index
                                                    << " is before the previous frame " << last_frame_);
     last_frame_ = frame_index;

@@ -3,6 +3,7 @@
 /// spatial index of global fusion. A segment is stored in every cell whose
 /// centre lies within half a cell diagonal of it (so every cell it crosses).
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <unordered_map>
@@ -92,7 +93,9 @@ class SegmentGrid {
   }
 
  private:
-  int cell(double v) const { return static_cast<int>(std::floor(v / cell_m_)); }
+  // Clamped before the cast (out-of-range float → int is UB); ±2^30 leaves
+  // room for the loops' ++cx. Far coordinates share the edge cells.
+  int cell(double v) const { return static_cast<int>(std::clamp(std::floor(v / cell_m_), -1073741824.0, 1073741823.0)); }
   static std::int64_t key(int cx, int cy) {
     return (std::int64_t(cx) << 32) ^ (std::int64_t(std::uint32_t(cy)));
   }
