@@ -141,3 +141,26 @@ TEST_CASE("global fusion of a simulated closed room yields the room with the rig
   for (const auto& w : sm.walls) CHECK(w.room_ids == std::vector<int>{sm.rooms[0].id});
   CHECK(m.map().rooms.at(0).id == sm.rooms[0].id);
 }
+
+TEST_CASE("a tangle of crossing walls builds a consistent graph", "[rooms]") {
+  // Many crossings and T junctions in a small area: every crossing creates a
+  // node while the neighbour list of the current wall is being walked (this
+  // once invalidated that list; the ASan build of this test caught it).
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 8.0);
+  std::vector<MapWall> walls;
+  for (int i = 0; i < 150; ++i) {
+    const double x1 = u(rng), y1 = u(rng), x2 = u(rng), y2 = u(rng);
+    if (std::hypot(x2 - x1, y2 - y1) < 0.5) continue;
+    walls.push_back(wall(i + 1, x1, y1, x2, y2));
+  }
+  RoomExtractor rx;
+  const RoomsResult r = rx.run(walls);
+  double total = 0;
+  for (const auto& room : r.rooms) {
+    CHECK(room.area_m2 > 0);
+    CHECK(room.polygon.size() >= 3);
+    total += room.area_m2;
+  }
+  CHECK(total <= 64.0 * 1.05);  // faces tile at most the 8 × 8 m box
+}

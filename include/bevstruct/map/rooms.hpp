@@ -109,12 +109,13 @@ class RoomExtractor {
   }
 
  private:
+  // Uses its own buffer: build_graph() calls it while iterating over near_.
   int node_at(const Vec2d& p) {
-    near_.clear();
-    node_grid_.query(p - Vec2d::Constant(cfg_.node_merge_m), p + Vec2d::Constant(cfg_.node_merge_m), near_);
+    node_near_.clear();
+    node_grid_.query(p - Vec2d::Constant(cfg_.node_merge_m), p + Vec2d::Constant(cfg_.node_merge_m), node_near_);
     int best = -1;
     double bd = cfg_.node_merge_m;
-    for (int k : near_) {
+    for (int k : node_near_) {
       const double d = (nodes_[k] - p).norm();
       if (d <= bd) {
         bd = d;
@@ -377,6 +378,7 @@ class RoomExtractor {
   std::vector<Vec2d> nodes_;
   detail::SegmentGrid node_grid_, wall_grid_;
   std::vector<int> near_;
+  std::vector<int> node_near_;  // node_at()'s query buffer
   std::vector<std::pair<int, int>> ends_;
   std::vector<std::vector<std::pair<double, int>>> splits_;
   std::vector<std::vector<int>> adj_;
