@@ -142,6 +142,7 @@ def test_numpy_baseline_matches_the_cpp_rasteriser():
 
     cfg = default_config()
     cfg.flatten.min_range_m = 0.0
+    cfg.flatten.reach_top_filter = False  # the NumPy baseline has no per-cell height filter
     cloud = synthetic_room(2000)
     g = cfg.bev.grid
     img_np = numpy_flatten_rasterize(cloud, cfg.flatten.z_min_m, cfg.flatten.z_max_m, g.resolution_m_per_px,
