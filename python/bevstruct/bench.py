@@ -64,7 +64,9 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
         idx = np.linspace(0, len(ds) - 1, min(frames, len(ds))).round().astype(int)
         clouds = [(ds[int(i)].points, ds[int(i)].pose) for i in idx]
     rows: List[Dict[str, Any]] = []
-    fl = _core.Flattener(cfg.flatten.to_core())
+    fcfg = cfg.flatten.to_core()
+    fcfg.reach_top_filter = False  # the same steps as the NumPy alternative
+    fl = _core.Flattener(fcfg)
     ras = _core.Rasterizer(cfg.bev.to_core())
     g = cfg.bev.grid
     t_fl, t_ras, t_np = [], [], []
