@@ -18,6 +18,7 @@ if [ "${BEVSTRUCT_FULL_DEPS:-1}" = "1" ]; then
     python3-tqdm                                     # progress bars
     python3-pandas                                   # sweep result tables
     python3-sklearn                                  # DBSCAN baseline in benchmarks
+    python3-scipy python3-pil python3-nbformat       # used directly (realdata, YOLO training, notebooks); also pulled in by the above
     python3-nbconvert python3-nbclient python3-ipykernel  # executing the notebooks in tests
     python3-dask python3-distributed                 # distributed parameter sweeps
     python3-torch python3-onnx                       # training/exporting the YOLO-OBB model
