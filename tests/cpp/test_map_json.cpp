@@ -91,6 +91,21 @@ TEST_CASE("bad map files throw IoError naming the problem", "[io][json][errors]"
   CHECK_THROWS_AS(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
                                           "rooms": [{"id": 1, "polygon": [], "walls": ["seven"]}]})"),
                   IoError);
+  // Coordinates beyond 1e9 m (the bound GlobalMapper puts on poses) or a negative radius are refused,
+  // naming the element: a map at ~1e23 m used to be accepted and made the room step walk a huge range.
+  CHECK_THROWS_WITH(map_from_json_string(
+                        R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [1e23, 0], "p2": [1e23, 1]}],
+                            "columns": [], "rooms": []})"),
+                    Catch::Contains("walls[0]") && Catch::Contains("1e9"));
+  CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [],
+                                            "columns": [{"id": 3, "center": [0, 0], "radius": -1}], "rooms": []})"),
+                    Catch::Contains("columns[0]") && Catch::Contains("radius"));
+  CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
+                                            "rooms": [{"id": 1, "polygon": [[0, 0], [2e9, 0], [0, 1]]}]})"),
+                    Catch::Contains("rooms[0]") && Catch::Contains("polygon"));
+  // The bound itself is accepted.
+  CHECK_NOTHROW(map_from_json_string(
+      R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [-1e9, 0], "p2": [1e9, 0]}], "columns": [], "rooms": []})"));
 }
 
 TEST_CASE("the floor plan is written as SVG and as PNG", "[io][pictures]") {

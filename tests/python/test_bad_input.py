@@ -166,6 +166,23 @@ def test_unknown_detector_name():
 
 
 # ---------------------------------------------------------------- files
+MAP_HEAD = '{"frame": "map", "units": "m", '
+
+
+@pytest.mark.parametrize("name,text,word", [
+    ("wall at 1e23 m", MAP_HEAD + '"walls": [{"id": 1, "p1": [1e23, 0], "p2": [1e23, 1]}], "columns": [], "rooms": []}',
+     "walls[0]"),
+    ("negative column radius", MAP_HEAD + '"walls": [], "columns": [{"id": 2, "center": [0, 0], "radius": -1}], "rooms": []}',
+     "radius"),
+    ("room vertex at 2e9 m", MAP_HEAD + '"walls": [], "columns": [], "rooms": [{"id": 1, "polygon": [[0, 0], [2e9, 0], [0, 1]]}]}',
+     "polygon"),
+    ("truncated map.json", MAP_HEAD + '"walls": [', "map.json"),
+])
+def test_bad_map_json(name, text, word):
+    with pytest.raises(RuntimeError, match=word.replace("[", r"\[").replace("]", r"\]")):
+        c.StructuralMap.from_json(text)
+
+
 def test_truncated_kitti_bin(tmp_path):
     a = RNG.random((100, 4)).astype(np.float32)
     raw = a.tobytes()

@@ -51,11 +51,21 @@ inline double opt_num(const nlohmann::json& o, const char* key, double dflt) {
 inline int opt_int(const nlohmann::json& o, const char* key, int dflt) {
   return o.contains(key) && o[key].is_number_integer() ? o[key].get<int>() : dflt;
 }
+/// Largest |coordinate| a map.json may hold, in metres: the bound GlobalMapper puts on
+/// poses (1e9 m is far beyond any building). A file beyond it is refused, so the room
+/// and relation steps never walk an astronomically large cell range.
+inline constexpr double kMaxMapCoordM = 1e9;
+/// Checks that a coordinate read from map.json is finite and within kMaxMapCoordM.
+inline double checked_coord(double v, const std::string& where, const char* key) {
+  BEVSTRUCT_CHECK_IO(std::isfinite(v) && std::abs(v) <= kMaxMapCoordM,
+                     "map.json: " << where << " '" << key << "' = " << v << " is not a finite coordinate within 1e9 m");
+  return v;
+}
 inline Vec2d get_xy(const nlohmann::json& o, const char* key, const std::string& where) {
   BEVSTRUCT_CHECK_IO(o.contains(key) && o[key].is_array() && o[key].size() == 2 && o[key][0].is_number() &&
                          o[key][1].is_number(),
                      "map.json: " << where << " needs '" << key << "': [x, y]");
-  return Vec2d(o[key][0].get<double>(), o[key][1].get<double>());
+  return Vec2d(checked_coord(o[key][0].get<double>(), where, key), checked_coord(o[key][1].get<double>(), where, key));
 }
 template <int R, int C>
 inline bool read_matrix(const nlohmann::json& o, const char* key, Eigen::Matrix<double, R, C>& M, const std::string& where) {
@@ -200,6 +210,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     c.id = o["id"].get<int>();
     c.center_m = detail::get_xy(o, "center", where);
     c.radius_m = detail::get_num(o, "radius", where);
+    BEVSTRUCT_CHECK_IO(std::isfinite(c.radius_m) && c.radius_m >= 0 && c.radius_m <= detail::kMaxMapCoordM,
+                       "map.json: " << where << " 'radius' = " << c.radius_m << " must be finite, >= 0 and within 1e9 m");
     c.hits = detail::opt_int(o, "hits", 0);
     c.misses = detail::opt_int(o, "misses", 0);
     c.first_frame = detail::opt_int(o, "first_frame", -1);
@@ -219,7 +231,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     for (const auto& p : o["polygon"]) {
       BEVSTRUCT_CHECK_IO(p.is_array() && p.size() == 2 && p[0].is_number() && p[1].is_number(),
                          "map.json: " << where << " polygon vertices must be [x, y]");
-      r.polygon.emplace_back(p[0].get<double>(), p[1].get<double>());
+      r.polygon.emplace_back(detail::checked_coord(p[0].get<double>(), where, "polygon"),
+                             detail::checked_coord(p[1].get<double>(), where, "polygon"));
     }
     if (o.contains("walls") && o["walls"].is_array())
       for (const auto& w : o["walls"]) r.wall_ids.push_back(w.get<int>());
