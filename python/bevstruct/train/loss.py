@@ -11,8 +11,12 @@ and its regression range m = w/2 + |l_x| fits the level (P3 ≤ 64 px,
 48 < P4 ≤ 160, P5 > 128). An anchor claimed by several boxes takes the smallest.
 A box left without anchors gets the one nearest its centre at its level.
 
-Loss = w_cls · BCE(all anchors, one-hot targets)/N_pos + w_box · mean(1 − ProbIoU)
-over positives. ProbIoU (Llerena et al. 2021) models a box as a Gaussian with
+Loss = w_cls · BCE(all anchors, targets)/N_pos + w_box · mean(1 − ProbIoU)
+over positives. With ``iou_aware`` (the default since the second training stage)
+a positive's class target is its detached ProbIoU with its box instead of 1
+(the quality target of VarifocalNet / YOLOv8's task-aligned loss): a fragment
+or an offset duplicate of a wall then learns a lower score than the anchor that
+fits the whole wall, so the score ranks boxes by fit and NMS keeps the best. ProbIoU (Llerena et al. 2021) models a box as a Gaussian with
 Σ = R diag(w²/12, h²/12) Rᵀ; it is invariant to the (w, h, θ) ↔ (h, w, θ+π/2)
 and θ ↔ θ+π ambiguities, so no angle wrap-around enters the loss.
 """
@@ -116,7 +120,7 @@ class ObbLoss:
     """The training loss; see the module docstring."""
 
     def __init__(self, input_px: int, nc: int = 2, w_box: float = 5.0, w_cls: float = 1.0,
-                 min_h_px: float = 2.0):
+                 min_h_px: float = 2.0, iou_aware: bool = True):
         from .model import STRIDES, make_anchors
 
         self.anchors, self.strides = make_anchors(input_px)
@@ -124,6 +128,7 @@ class ObbLoss:
                                 for i, s in enumerate(STRIDES)])
         self.strides2 = self.strides[None, None].expand(1, 2, -1)
         self.nc, self.w_box, self.w_cls, self.min_h = nc, w_box, w_cls, min_h_px
+        self.iou_aware = iou_aware
 
     def __call__(self, raw: torch.Tensor, gt: torch.Tensor, gt_cls: torch.Tensor, gt_mask: torch.Tensor):
         from .model import ObbNet
@@ -137,10 +142,11 @@ class ObbLoss:
         if pos.any():
             b_i, n_i = pos.nonzero(as_tuple=True)
             g_i = idx[b_i, n_i]
-            tgt[b_i, gt_cls[b_i, g_i].long(), n_i] = 1.0
             gtb = gt[b_i, g_i].clone()
             gtb[:, 2:4] = gtb[:, 2:4].clamp(min=self.min_h)
             iou = probiou(pred[b_i, n_i], gtb)
+            q = iou.detach().clamp(0.0, 1.0) if self.iou_aware else torch.ones_like(iou)
+            tgt[b_i, gt_cls[b_i, g_i].long(), n_i] = q
             l_box = (1 - iou).mean()
         else:
             l_box = pred.sum() * 0

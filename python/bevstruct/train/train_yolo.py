@@ -253,7 +253,7 @@ def train(a) -> None:
         opt.load_state_dict(ck["opt"])
         start_epoch, history, best, t_used = ck["epoch"] + 1, ck["history"], ck["best"], ck["train_s"]
         print(f"[train] resumed at epoch {start_epoch}", flush=True)
-    loss_fn = ObbLoss(a.crop_px or a.input_px)
+    loss_fn = ObbLoss(a.crop_px or a.input_px, iou_aware=(a.cls_target == "iou"))
     print(f"[train] size {a.size} params {count_params(model)} train {len(tr)} val {len(va)} "
           f"epochs {a.epochs} batch {a.batch}", flush=True)
     with open(os.path.join(a.out, "args.json"), "w") as f:
@@ -350,6 +350,8 @@ def main(argv=None) -> None:
     t.add_argument("--eval-every", type=int, default=5)
     t.add_argument("--eval-limit", type=int, default=200)
     t.add_argument("--resume", action="store_true")
+    t.add_argument("--cls-target", choices=("iou", "binary"), default="iou",
+                   help="class target of a positive anchor: its ProbIoU (default) or 1 (the first stage of the shipped model)")
     t.add_argument("--channels-last", type=int, default=1)
     e = sub.add_parser("eval")
     e.add_argument("--ckpt", required=True)
