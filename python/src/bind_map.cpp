@@ -161,12 +161,61 @@ void define_map(py::module_& m) {
       BS_RW(RoomConfig, relation_max_distance_m, "pairs farther apart are not related [m]")
       BS_RW(RoomConfig, room_match_jaccard, "wall-set overlap that keeps a room id")
       .def("validate", &RoomConfig::validate);
+  py::class_<ReflectionConfig>(m, "ReflectionConfig", "Mirror phantoms behind glass (see map/reflections.hpp).")
+      .def(py::init<>())
+      BS_RW(ReflectionConfig, enabled, "False = keep walls that mirror another wall in a glass pane")
+      BS_RW(ReflectionConfig, angle_rad, "mirror image <-> source wall angle gate [rad]")
+      BS_RW(ReflectionConfig, distance_m, "mirror image <-> source wall distance gate, least depth behind the glass [m]")
+      BS_RW(ReflectionConfig, min_overlap, "least share of the mirror image overlapping the source wall")
+      BS_RW(ReflectionConfig, glass_margin_m, "the sight line may cross the glass line this far beyond its ends [m]")
+      BS_RW(ReflectionConfig, index_cell_m, "spatial index cell [m]")
+      .def("validate", &ReflectionConfig::validate);
+  m.def(
+      "find_reflections",
+      [](py::handle segments, py::handle observers, py::handle second_observers, const ReflectionConfig& cfg) {
+        cfg.validate();
+        const auto S = py_detail::float_matrix<double>(segments, "segments", 4, 4);
+        const auto O = py_detail::float_matrix<double>(observers, "observers", 2, 2);
+        if (O.shape(0) != S.shape(0))
+          throw py::value_error("observers: expected " + std::to_string(S.shape(0)) + " rows (one per segment), got " +
+                                std::to_string(O.shape(0)));
+        std::vector<PolarSegmentd> walls;
+        std::vector<Vec2d> obs, obs2;
+        for (py::ssize_t i = 0; i < S.shape(0); ++i) {
+          const Segment2d sg(S.at(i, 0), S.at(i, 1), S.at(i, 2), S.at(i, 3));
+          if (!sg.is_finite() || !(sg.length() > 0))
+            throw py::value_error("segments: row " + std::to_string(i) + " is not a finite segment of positive length");
+          walls.push_back(PolarSegmentd::from_segment(sg));
+          obs.emplace_back(O.at(i, 0), O.at(i, 1));
+        }
+        if (!second_observers.is_none()) {
+          const auto O2 = py_detail::float_matrix<double>(second_observers, "second_observers", 2, 2);
+          if (O2.shape(0) != S.shape(0))
+            throw py::value_error("second_observers: expected " + std::to_string(S.shape(0)) + " rows, got " +
+                                  std::to_string(O2.shape(0)));
+          for (py::ssize_t i = 0; i < S.shape(0); ++i) obs2.emplace_back(O2.at(i, 0), O2.at(i, 1));
+        }
+        const auto found = ReflectionFilter(cfg).run(walls, obs, obs2);
+        py::array_t<std::int64_t> out({py::ssize_t(found.size()), py::ssize_t(3)});
+        for (std::size_t k = 0; k < found.size(); ++k) {
+          out.mutable_at(py::ssize_t(k), 0) = found[k].phantom;
+          out.mutable_at(py::ssize_t(k), 1) = found[k].glass;
+          out.mutable_at(py::ssize_t(k), 2) = found[k].source;
+        }
+        return out;
+      },
+      py::arg("segments"), py::arg("observers"), py::arg("second_observers") = py::none(),
+      py::arg("config") = ReflectionConfig{},
+      "Mirror phantoms behind glass (map/reflections.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N, 2) "
+      "sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64 array of "
+      "(phantom, glass, source) row indices. The inputs are read (copied when not float64 C-contiguous).");
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())
       BS_RW(GlobalMapConfig, association, "AssociationConfig")
       BS_RW(GlobalMapConfig, visibility, "VisibilityConfig")
       BS_RW(GlobalMapConfig, manhattan, "ManhattanConfig")
       BS_RW(GlobalMapConfig, rooms, "RoomConfig")
+      BS_RW(GlobalMapConfig, reflections, "ReflectionConfig")
       BS_RW(GlobalMapConfig, confirm_hits, "N: hits that confirm a candidate")
       BS_RW(GlobalMapConfig, candidate_max_misses, "misses that prune a candidate")
       BS_RW(GlobalMapConfig, candidate_max_idle_frames, "frames unseen that prune a candidate")
@@ -240,6 +289,9 @@ void define_map(py::module_& m) {
       .def_readonly("last_frame", &MapWall::last_frame)
       .def_readonly("thickness_m", &MapWall::thickness_m)
       .def_readonly("room_ids", &MapWall::room_ids)
+      .def_readonly("observer_m", &MapWall::observer_m, "mean sensor position of the frames that saw it [m]; NaN = unknown")
+      .def_readonly("nearest_observer_m", &MapWall::nearest_observer_m,
+                    "sensor position of the frame that saw it from closest [m]; NaN = unknown")
       .def("__repr__", [](const MapWall& w) {
         return "MapWall(id=" + std::to_string(w.id) + ", p1=(" + std::to_string(w.segment.p1.x()) + ", " +
                std::to_string(w.segment.p1.y()) + "), p2=(" + std::to_string(w.segment.p2.x()) + ", " +
@@ -293,6 +345,8 @@ void define_map(py::module_& m) {
       .def_readonly("rooms", &StructuralMap::rooms, "list of Room")
       .def_readonly("relations", &StructuralMap::relations, "list of WallRelation")
       .def_readonly("column_relations", &StructuralMap::column_relations, "list of ColumnRelation")
+      .def_readonly("reflection_ids", &StructuralMap::reflection_ids,
+                    "ids of walls withheld as mirror images behind glass (GlobalMapConfig.reflections)")
       .def_readonly("dominant_angle_rad", &StructuralMap::dominant_angle_rad, "Manhattan axis in [0, pi/2), NaN = none")
       .def("wall_array", &wall_array, "(N, 9) float64: id x1 y1 x2 y2 rho alpha hits misses")
       .def("column_array", &column_array, "(M, 4) float64: id cx cy r")

@@ -11,7 +11,9 @@
 /// first_frame, last_frame, thickness (null = unknown), cov4, rooms;
 /// columns: category, status, hits, misses, first_frame, last_frame,
 /// center_cov, radius_var; rooms: area; top level: frame_index,
-/// dominant_angle (null = none), relations, column_relations.
+/// dominant_angle (null = none), relations, column_relations, reflections
+/// (ids of walls withheld as mirror images behind glass); walls also get
+/// observer and nearest_observer (sensor positions, when known).
 /// The reader needs only the contract fields; extras default when absent.
 
 #include <cmath>
@@ -111,6 +113,8 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
     o["cov4"] = detail::matrix_json<4, 4>(w.cov4);
     o["thickness"] = detail::num_or_null(w.thickness_m);
     o["rooms"] = w.room_ids;
+    if (w.observer_m.allFinite()) o["observer"] = detail::xy(w.observer_m);
+    if (w.nearest_observer_m.allFinite()) o["nearest_observer"] = detail::xy(w.nearest_observer_m);
     j["walls"].push_back(o);
   }
   j["columns"] = json::array();
@@ -153,6 +157,7 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
   j["column_relations"] = json::array();
   for (const ColumnRelation& r : m.column_relations)
     j["column_relations"].push_back({{"column", r.column}, {"wall", r.wall}, {"distance", r.distance_m}});
+  j["reflections"] = m.reflection_ids;
   return j;
 }
 
@@ -196,6 +201,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     w.last_frame = detail::opt_int(o, "last_frame", -1);
     w.status = o.contains("status") && o["status"] == "candidate" ? ElementStatus::kCandidate : ElementStatus::kConfirmed;
     w.thickness_m = detail::opt_num(o, "thickness", std::numeric_limits<double>::quiet_NaN());
+    if (o.contains("observer")) w.observer_m = detail::get_xy(o, "observer", where);
+    if (o.contains("nearest_observer")) w.nearest_observer_m = detail::get_xy(o, "nearest_observer", where);
     detail::read_matrix<2, 2>(o, "cov", w.cov, where);
     if (!detail::read_matrix<4, 4>(o, "cov4", w.cov4, where)) w.cov4.topLeftCorner<2, 2>() = w.cov;
     if (o.contains("rooms") && o["rooms"].is_array())
@@ -245,6 +252,11 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     r.area_m2 = detail::opt_num(o, "area", 0.5 * std::abs(a));
     m.rooms.push_back(std::move(r));
   }
+  if (j.contains("reflections") && j["reflections"].is_array())
+    for (const auto& v : j["reflections"]) {
+      BEVSTRUCT_CHECK_IO(v.is_number_integer(), "map.json: 'reflections' must hold integer ids");
+      m.reflection_ids.push_back(v.get<int>());
+    }
   if (j.contains("relations") && j["relations"].is_array())
     for (const auto& o : j["relations"]) {
       WallRelation r;

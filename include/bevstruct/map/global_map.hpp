@@ -57,6 +57,7 @@
 #include "bevstruct/map/detail/segment_grid.hpp"
 #include "bevstruct/map/kalman.hpp"
 #include "bevstruct/map/manhattan.hpp"
+#include "bevstruct/map/reflections.hpp"
 #include "bevstruct/map/rooms.hpp"
 #include "bevstruct/map/structural_map.hpp"
 #include "bevstruct/map/visibility.hpp"
@@ -77,6 +78,7 @@ struct GlobalMapConfig {
   VisibilityConfig visibility{};    ///< sensor range, field of view and occlusion test for misses
   ManhattanConfig manhattan{};      ///< applied to the output map (not to the filter state)
   RoomConfig rooms{};               ///< rooms and relations of the output map
+  ReflectionConfig reflections{};   ///< withholds mirror phantoms behind glass from the output map (map/reflections.hpp)
 
   // --- life cycle
   int confirm_hits = 5;                      ///< N: hits that confirm a candidate
@@ -126,6 +128,7 @@ struct GlobalMapConfig {
     visibility.validate();
     manhattan.validate();
     rooms.validate();
+    reflections.validate();
     BEVSTRUCT_CHECK(confirm_hits >= 1, "GlobalMapConfig.confirm_hits must be >= 1, got " << confirm_hits);
     BEVSTRUCT_CHECK(candidate_max_misses >= 1, "GlobalMapConfig.candidate_max_misses must be >= 1, got " << candidate_max_misses);
     BEVSTRUCT_CHECK(candidate_max_idle_frames >= 1,
@@ -202,6 +205,7 @@ class GlobalMapper {
     grid_.reset(cfg_.index_cell_m);
     depth_.configure(cfg_.visibility);
     manhattan_ = ManhattanOptimizer(cfg_.manhattan);
+    reflection_filter_ = ReflectionFilter(cfg_.reflections);
     rooms_ = RoomExtractor(cfg_.rooms);
     room_tracker_.reset();
   }
@@ -222,6 +226,7 @@ class GlobalMapper {
     frame_counter_ = frame_index + 1;
     GlobalUpdateStats st;
     st.frame_index = frame_index;
+    sensor_xy_ = Vec2d(T_map_sensor.x_m, T_map_sensor.y_m);
     prepare_walls(local, T_map_sensor, st);
     associate_walls(st);
     prepare_columns(local, T_map_sensor, st);
@@ -250,6 +255,7 @@ class GlobalMapper {
   /// The map, choosing whether candidates are listed.
   StructuralMap map(bool include_candidates) const {
     StructuralMap m = raw_map(include_candidates);
+    withhold_reflections(m);
     const ManhattanResult mr = manhattan_.run(m.walls);
     m.dominant_angle_rad = mr.dominant_angle_rad;
     if (cfg_.extract_rooms && cfg_.rooms.enabled) {
@@ -261,6 +267,33 @@ class GlobalMapper {
       link_walls_to_rooms(m.walls, m.rooms);
     }
     return m;
+  }
+  /// Moves the walls that mirror another wall in a glass pane out of m.walls;
+  /// their ids go to m.reflection_ids (map/reflections.hpp).
+  void withhold_reflections(StructuralMap& m) const {
+    if (!cfg_.reflections.enabled || m.walls.size() < 3) return;
+    refl_lines_.clear();
+    refl_observers_.clear();
+    refl_nearest_.clear();
+    for (const auto& w : m.walls) {
+      refl_lines_.push_back(w.line);
+      refl_observers_.push_back(w.observer_m);
+      refl_nearest_.push_back(w.nearest_observer_m);
+    }
+    const auto found = reflection_filter_.run(refl_lines_, refl_observers_, refl_nearest_);
+    if (found.empty()) return;
+    refl_drop_.assign(m.walls.size(), 0);
+    for (const auto& r : found) refl_drop_[r.phantom] = 1;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < m.walls.size(); ++i) {
+      if (refl_drop_[i]) {
+        m.reflection_ids.push_back(m.walls[i].id);
+      } else {
+        if (k != i) m.walls[k] = std::move(m.walls[i]);
+        ++k;
+      }
+    }
+    m.walls.resize(k);
   }
   /// The map state as it is: no Manhattan step, no rooms.
   StructuralMap raw_map(bool include_candidates = false) const {
@@ -281,6 +314,10 @@ class GlobalMapper {
       o.first_frame = w.first_frame;
       o.last_frame = w.last_frame;
       o.thickness_m = w.thickness_m;
+      if (w.observer_n > 0) {
+        o.observer_m = w.observer_sum / double(w.observer_n);
+        o.nearest_observer_m = w.nearest_observer;
+      }
       m.walls.push_back(std::move(o));
     }
     std::sort(m.walls.begin(), m.walls.end(), [](const MapWall& a, const MapWall& b) { return a.id < b.id; });
@@ -346,6 +383,19 @@ class GlobalMapper {
     int confirmed_frame = -1;
     double thickness_m = std::numeric_limits<double>::quiet_NaN();
     int seen_frame = -1;  // frame in which it was matched (or absorbed)
+    Vec2d observer_sum = Vec2d::Zero();  // summed sensor positions of the frames that created or matched it [m]
+    int observer_n = 0;
+    Vec2d nearest_observer = Vec2d::Zero();  // the sensor position of those closest to the wall [m]
+    double nearest_observer_dist = std::numeric_limits<double>::infinity();
+    void observe(const Vec2d& sensor) {
+      observer_sum += sensor;
+      ++observer_n;
+      const double d = point_segment_distance(sensor, line);
+      if (d < nearest_observer_dist) {
+        nearest_observer_dist = d;
+        nearest_observer = sensor;
+      }
+    }
   };
   struct ColumnTrack {
     int id = 0;
@@ -480,6 +530,7 @@ class GlobalMapper {
         const int s = cand_cols_[c];
         update_wall(walls_[s], meas_[i]);
         walls_[s].seen_frame = last_frame_;
+        walls_[s].observe(sensor_xy_);
         grid_.set(s, walls_[s].line.to_segment());
         touched_.push_back(s);
         ++st.walls_matched;
@@ -502,6 +553,7 @@ class GlobalMapper {
         ++st.walls_absorbed;
       } else {
         const int s = new_wall(meas_[i], last_frame_);
+        walls_[s].observe(sensor_xy_);
         touched_.push_back(s);
         ++st.walls_created;
       }
@@ -917,6 +969,12 @@ class GlobalMapper {
     a.line = PolarSegmentd::canonical(x4(1), x4(0), x4(2), x4(3));
     a.P = P4;
     a.hits += b.hits;
+    a.observer_sum += b.observer_sum;
+    a.observer_n += b.observer_n;
+    if (b.nearest_observer_dist < a.nearest_observer_dist) {
+      a.nearest_observer_dist = b.nearest_observer_dist;
+      a.nearest_observer = b.nearest_observer;
+    }
     a.misses = std::min(a.misses, b.misses);
     a.consecutive_misses = std::min(a.consecutive_misses, b.consecutive_misses);
     a.first_frame = std::min(a.first_frame, b.first_frame);
@@ -940,6 +998,11 @@ class GlobalMapper {
   Assigner assigner_;
   CostMatrix cost_;
   mutable ManhattanOptimizer manhattan_;
+  mutable ReflectionFilter reflection_filter_;
+  mutable std::vector<PolarSegmentd> refl_lines_;
+  mutable std::vector<Vec2d> refl_observers_, refl_nearest_;
+  mutable std::vector<char> refl_drop_;
+  Vec2d sensor_xy_ = Vec2d::Zero();  // sensor position of the frame being integrated [m]
   mutable RoomExtractor rooms_;
   mutable RoomTracker room_tracker_;
 

@@ -45,6 +45,10 @@ struct MapWall {
   int last_frame = -1;                                     ///< last frame index in which it was seen
   double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
   std::vector<int> room_ids;                               ///< rooms this wall bounds (filled by rooms extraction)
+  Vec2d observer_m = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());  ///< mean sensor position of the frames
+                                                                               ///< that saw it [m]; NaN = unknown
+  Vec2d nearest_observer_m = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());  ///< the sensor position of those
+                                                                                       ///< frames closest to it [m]; NaN = unknown
 
   /// Length [m].
   double length_m() const { return line.length(); }
@@ -106,6 +110,7 @@ struct StructuralMap {
   std::vector<Room> rooms;                   ///< sorted by id
   std::vector<WallRelation> relations;       ///< wall–wall relation graph
   std::vector<ColumnRelation> column_relations;  ///< column → nearest wall
+  std::vector<int> reflection_ids;           ///< ids of walls withheld as mirror images behind glass (sorted)
   double dominant_angle_rad = std::numeric_limits<double>::quiet_NaN();  ///< Manhattan axis in [0, π/2); NaN = not computed
 
   /// The wall with this id, or nullptr.
