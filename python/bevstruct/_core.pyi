@@ -199,6 +199,7 @@ class GlobalMapConfig:
     visibility: VisibilityConfig
     manhattan: ManhattanConfig
     rooms: RoomConfig
+    reflections: ReflectionConfig
     confirm_hits: int
     candidate_max_misses: int
     candidate_max_idle_frames: int
@@ -548,6 +549,10 @@ class MapWall:
     def thickness_m(self) -> float: ...
     @property
     def room_ids(self) -> List[int]: ...
+    @property
+    def observer_m(self) -> numpy.ndarray: ...
+    @property
+    def nearest_observer_m(self) -> numpy.ndarray: ...
 
 class Pipeline:
     """flatten -> BEV -> detect -> local fusion -> global fusion. Not thread-safe: one per thread."""
@@ -665,6 +670,17 @@ class Rasterizer:
     def config(self) -> RasterizeConfig: ...
     def rasterize(self, points: Any) -> numpy.ndarray:
         """(N, 2) metres -> (H, W) uint8 image (a copy of the C++ buffer)."""
+
+class ReflectionConfig:
+    """Mirror phantoms behind glass (see map/reflections.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    angle_rad: float
+    distance_m: float
+    min_overlap: float
+    glass_margin_m: float
+    index_cell_m: float
+    def validate(self) -> None: ...
 
 class RelationKind:
     """Members:"""
@@ -793,6 +809,8 @@ class StructuralMap:
     def relations(self) -> List[WallRelation]: ...
     @property
     def column_relations(self) -> List[ColumnRelation]: ...
+    @property
+    def reflection_ids(self) -> List[int]: ...
     @property
     def dominant_angle_rad(self) -> float: ...
     def wall_array(self) -> numpy.ndarray:
@@ -1181,6 +1199,12 @@ def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None,
     angle_rad], 'column_matches' (K, 3) [pred, gt, distance_m], 'gt_covered_m' (N_gt,), 'pred_matched_m'
     (N_pred,), and 'gt_covered' / 'pred_matched' / 'pred_duplicate' intervals (I, 3) [wall, s0_m, s1_m]
     as arc length from the wall's p1. Releases the GIL while scoring.
+    """
+def find_reflections(segments: Any, observers: Any, second_observers: Any = None, config: ReflectionConfig = ...) -> numpy.ndarray:
+    """Mirror phantoms behind glass (map/reflections.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N,
+    2) sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64
+    array of (phantom, glass, source) row indices. The inputs are read (copied when not float64
+    C-contiguous).
     """
 def level_points(points: Any, R_level: numpy.ndarray) -> numpy.ndarray:
     """(N, 3) points -> R_level @ p (float64 copy in, new array out)."""

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import bevstruct as bs
+from bevstruct import _core
 from bevstruct import map as bmap
 
 ROOM = np.array([[0, 0, 8, 0], [8, 0, 8, 6], [8, 6, 0, 6], [0, 6, 0, 0]], dtype=np.float64)
@@ -204,3 +205,38 @@ def test_config_is_a_copy_and_wrong_input_types_are_named():
     assert mapper.config.confirm_hits == bs.GlobalMapConfig().confirm_hits
     with pytest.raises(TypeError, match="local"):
         mapper.update("not walls")
+
+
+# ----------------------------------------------------------------- mirror phantoms behind glass
+def test_find_reflections_names_phantom_glass_and_source():
+    # Solid wall y = -1.5, glass y = 1, its mirror image y = 3.5, a real wall y = 6.7 behind the glass.
+    segs = np.array([[-6, -1.5, 6, -1.5], [-6, 1, 6, 1], [-6, 3.5, 6, 3.5], [-6, 6.7, 6, 6.7]], float)
+    obs = np.tile([0.5, 0.0], (4, 1))
+    r = _core.find_reflections(segs, obs)
+    assert r.dtype == np.int64 and r.tolist() == [[2, 1, 0]]
+    # Seen directly from its closest view, it is kept.
+    second = obs.copy()
+    second[2] = [0.5, 5.0]
+    assert _core.find_reflections(segs, obs, second).shape == (0, 3)
+    cfg = _core.ReflectionConfig()
+    cfg.enabled = False
+    assert _core.find_reflections(segs, obs, config=cfg).shape == (0, 3)
+
+
+@pytest.mark.parametrize("segs,obs,word", [
+    (np.zeros((3, 3)), np.zeros((3, 2)), "segments"),
+    (np.ones((2, 4)), np.zeros((2, 2)), "segments"),  # zero-length rows
+    (np.array([[0, 0, 1, 0], [0, 1, 1, 1]], float), np.zeros((3, 2)), "observers"),
+    (np.array([[0, 0, np.nan, 0], [0, 1, 1, 1]], float), np.zeros((2, 2)), "segments"),
+])
+def test_find_reflections_bad_input(segs, obs, word):
+    with pytest.raises(ValueError, match=word):
+        _core.find_reflections(segs, obs)
+
+
+def test_reflection_config_is_part_of_the_global_config():
+    cfg = _core.GlobalMapConfig()
+    assert cfg.reflections.enabled
+    cfg.reflections.min_overlap = 2.0
+    with pytest.raises(ValueError, match="min_overlap"):
+        cfg.validate()
