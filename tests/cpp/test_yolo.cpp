@@ -310,11 +310,11 @@ TEST_CASE("yolo committed model finds walls of the bundled frames (regression bo
     WARN("models/yolo_obb.onnx absent: skipped");
     return;
   }
-  // The shipped model measured F1 0.51 here (models/MODEL_CARD.md); guard against regressions.
-  CHECK(F1 >= 0.45);
+  // The shipped model measured F1 0.86 here (models/MODEL_CARD.md); guard against regressions.
+  CHECK(F1 >= 0.8);
 }
 
-// Issue 7's acceptance bar. Not met by the shipped model (F1 0.51): reported
+// Issue 7's acceptance bar. Not met by the shipped model (F1 0.86): reported
 // on every run, not hidden, and it does not gate CI until a better model lands.
 TEST_CASE("yolo committed model reaches F1 0.9 on the bundled frames (issue 7 target)", "[yolo][!mayfail]") {
   const double F1 = committed_model_f1();

@@ -205,14 +205,14 @@ def _f1(det):
 
 @needs_model
 def test_committed_model_finds_walls_of_the_bundled_frames_regression_bound():
-    # The shipped model measured F1 0.51 here (models/MODEL_CARD.md).
+    # The shipped model measured F1 0.86 here (models/MODEL_CARD.md).
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(MODEL)
-    assert _f1(_core.YoloObbDetector(cfg)) >= 0.45
+    assert _f1(_core.YoloObbDetector(cfg)) >= 0.8
 
 
 @needs_model
-@pytest.mark.xfail(strict=True, reason="issue 7 target F1 >= 0.9 not met by the shipped model (F1 0.51); "
+@pytest.mark.xfail(strict=True, reason="issue 7 target F1 >= 0.9 not met by the shipped model (F1 0.86); "
                    "strict: passing means the marker must go")
 def test_committed_model_reaches_the_issue_target_f1():
     cfg = _core.YoloObbConfig()
@@ -246,10 +246,11 @@ def test_committed_model_matches_its_checkpoint():
     pytest.fail("models/yolo_obb.onnx matches none of the committed checkpoints")
 
 
-def test_training_step_reduces_the_loss_on_a_tiny_batch():
+@pytest.mark.parametrize("iou_aware", [False, True])
+def test_training_step_reduces_the_loss_on_a_tiny_batch(iou_aware):
     torch.manual_seed(0)
     m = ObbNet(SIZES["xs"])
-    lf = L.ObbLoss(128)
+    lf = L.ObbLoss(128, iou_aware=iou_aware)
     gt = L.regularize(torch.tensor([[[40.0, 50.0, 90.0, 3.0, 0.3], [90.0, 90.0, 8.0, 8.0, 0.0]]]))
     x = torch.zeros(1, 1, 128, 128)
     for cx, cy, w, h, t in gt[0].tolist():  # draw the boxes
@@ -261,14 +262,19 @@ def test_training_step_reduces_the_loss_on_a_tiny_batch():
                     x[0, 0, v, u] = 1
     opt = torch.optim.AdamW(m.parameters(), lr=3e-3)
     gc, gm = torch.tensor([[0, 1]]), torch.ones(1, 2, dtype=torch.bool)
-    first = None
+    first = first_box = None
     for _ in range(25):
-        loss, _ = lf(m.raw(x), gt, gc, gm)
+        loss, parts = lf(m.raw(x), gt, gc, gm)
         first = float(loss) if first is None else first
+        first_box = parts["box"] if first_box is None else first_box
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < 0.7 * first
+    # Binary targets: the class loss starts high and falls fast. IoU-aware targets start
+    # near 0 (the first boxes fit badly) and rise as the boxes fit, so the total falls
+    # less; the box loss must fall in both.
+    assert float(loss) < (0.7 if not iou_aware else 0.85) * first
+    assert parts["box"] < 0.8 * first_box
 
 
 def test_own_generator_labels_line_up_with_the_image():
