@@ -2,19 +2,22 @@
 # Retrains the shipped YOLO-OBB detector from scratch on CPU (issue 7):
 #   1. builds the extension (the generator rasterises through bevstruct.Rasterizer),
 #   2. generates the seeded dataset rendered from simulated scans (bevstruct.yolo_data, issue 6),
-#   3. trains the two model sizes (seeded, resumable: rerun to continue),
+#   3. trains the model sizes (seeded; from scratch, resumable: rerun with the same WORK_DIR to continue),
 #   4. evaluates on the held-out split and exports models/yolo_obb.onnx (+ the other size).
-# Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~70 min on a busy 2-core machine)
-# Env: SIZES="xs s" EPOCHS_s=2 EPOCHS_xs=3 N_TRAIN=8000 N_VAL=800 LIMIT=5000 SEED=7 THREADS=1
-#      (THREADS per run; the runs go in parallel; LIMIT = training images used)
+# Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~40 min for xs on a free 2-core machine)
+# Env: SIZES="xs" (add s for the larger alternative), N_TRAIN=8000 N_VAL=800 SEED=7 THREADS=1
+#      (THREADS per run; the runs go in parallel)
+# Recipes (models/MODEL_CARD.md):
+#   xs (the default model): 24 epochs on all 8000 images, IoU-aware class targets, from scratch;
+#   s: 2 epochs on the first 5000 images with binary targets, then to epoch 8 on all 8000 with
+#      IoU-aware targets (the two stages the shipped s went through).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${1:-/tmp/bevstruct_yolo}"
 PY=/usr/bin/python3
-SIZES="${SIZES:-xs s}"
+SIZES="${SIZES:-xs}"
 N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"
-LIMIT="${LIMIT:-5000}"
 SEED="${SEED:-7}"
 THREADS="${THREADS:-1}"
 mkdir -p "$WORK/pkg/bevstruct"
@@ -34,18 +37,35 @@ fi
 
 # 3. training (resumable with --resume; the runs go to models/train_runs/<size>)
 mkdir -p "$ROOT/models/train_runs"
-for s in $SIZES; do
-  ep_var="EPOCHS_$s"
+train() {  # size, extra args...
+  local s=$1
+  shift
   $PY -m bevstruct.train.train_yolo train --data "$WORK/data" --out "$ROOT/models/train_runs/$s" --size "$s" \
-    --epochs "${!ep_var:-$([ "$s" = xs ] && echo 3 || echo 2)}" --limit "$LIMIT" --threads "$THREADS" --seed 0 \
-    --eval-every 1 --eval-limit 100 --resume > "$ROOT/models/train_runs/$s.log" 2>&1 &
+    --threads "$THREADS" --seed 0 --eval-limit 100 --resume "$@"
+}
+# From scratch on the first run with this WORK_DIR: the committed run folder is cleared (git
+# restores it); a rerun with the same WORK_DIR resumes from the last epoch checkpoint instead.
+for s in $SIZES; do
+  if [ ! -f "$WORK/started_$s" ]; then
+    rm -rf "$ROOT/models/train_runs/$s"
+    touch "$WORK/started_$s"
+  fi
+done
+for s in $SIZES; do
+  case $s in
+    xs) train xs --epochs 24 --limit "$N_TRAIN" --cls-target iou --eval-every 4 > "$ROOT/models/train_runs/xs.log" 2>&1 & ;;
+    s) { train s --epochs 2 --limit 5000 --cls-target binary --eval-every 1 > "$ROOT/models/train_runs/s.log" 2>&1 &&
+         train s --epochs 8 --limit "$N_TRAIN" --cls-target iou --eval-every 2 > "$ROOT/models/train_runs/s_stage2.log" 2>&1; } & ;;
+    *) echo "train_yolo.sh: unknown size $s" >&2; exit 1 ;;
+  esac
 done
 wait
 
-# 4. held-out evaluation (first 200 val images) and export (the default model is the first size)
+# 4. held-out evaluation (all val images, at the runner's default threshold 0.4) and export
+#    (the default model is the first size)
 first=1
 for s in $SIZES; do
-  $PY -m bevstruct.train.train_yolo eval --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" --data "$WORK/data" --limit 200 \
+  $PY -m bevstruct.train.train_yolo eval --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" --data "$WORK/data" --conf 0.4 \
     --json "$ROOT/models/train_runs/$s/val_metrics.json"
   $PY -m bevstruct.train.train_yolo export --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" \
     --onnx "$ROOT/models/yolo_obb_$s.onnx" --input-px 320

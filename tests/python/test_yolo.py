@@ -204,17 +204,8 @@ def _f1(det):
 
 
 @needs_model
-def test_committed_model_finds_walls_of_the_bundled_frames_regression_bound():
-    # The shipped model measured F1 0.86 here (models/MODEL_CARD.md).
-    cfg = _core.YoloObbConfig()
-    cfg.model_path = str(MODEL)
-    assert _f1(_core.YoloObbDetector(cfg)) >= 0.8
-
-
-@needs_model
-@pytest.mark.xfail(strict=True, reason="issue 7 target F1 >= 0.9 not met by the shipped model (F1 0.86); "
-                   "strict: passing means the marker must go")
 def test_committed_model_reaches_the_issue_target_f1():
+    # Issue 7's bar; the shipped model measured F1 0.95 here with the default config (models/MODEL_CARD.md).
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(MODEL)
     assert _f1(_core.YoloObbDetector(cfg)) >= 0.9

@@ -76,7 +76,7 @@ struct YoloObbConfig {
   int input_channels = 1;             ///< 1 (bevstruct models) or 3 (Ultralytics exports)
   int num_classes = 2;                ///< nc of the model, ≥ 1
   double crop_half_extent_m = 8.0;    ///< half side E of the square crop around the sensor [m], > 0
-  double conf_threshold = 0.5;        ///< minimum class score, in (0, 1)
+  double conf_threshold = 0.4;        ///< minimum class score, in (0, 1); 0.4 maximised the shipped model's validation wall F1 (models/MODEL_CARD.md)
   double nms_iou_threshold = 0.45;    ///< rotated-IoU above which the weaker box is dropped, in (0, 1]
   double nms_min_side_px = 6.0;       ///< box sides are floored at this for the NMS IoU [input px], ≥ 0
   double nms_containment = 0.6;       ///< drop a box with ≥ this share of its area inside a kept one, (0, 1]; > 1 = off

@@ -121,7 +121,7 @@ def nms_rotated(boxes: np.ndarray, scores: np.ndarray, iou_thr: float, min_side_
     return keep
 
 
-def postprocess(out: np.ndarray, conf: float = 0.5, iou_thr: float = 0.45, min_side_px: float = 6.0,
+def postprocess(out: np.ndarray, conf: float = 0.4, iou_thr: float = 0.45, min_side_px: float = 6.0,
                 max_det: int = 100, containment: float = 0.6,
                 max_short_side_px: float = 6.0, collinear_angle_deg: float = 10.0, collinear_dist_px: float = 5.0,
                 collinear_overlap: float = 0.5) -> List[Tuple[int, float, np.ndarray]]:

@@ -165,7 +165,7 @@ def predict(model: ObbNet, x: torch.Tensor) -> np.ndarray:
     return torch.cat([xy, wh, torch.sigmoid(logits), ang], 1).numpy()
 
 
-def evaluate(model: ObbNet, ds: ObbDataset, conf: float = 0.5, limit: Optional[int] = None,
+def evaluate(model: ObbNet, ds: ObbDataset, conf: float = 0.4, limit: Optional[int] = None,
              batch: int = 16) -> Dict[str, float]:
     """mAP50 (rotated IoU) and wall-segment F1 (metric, by thickness)."""
     model.eval()
@@ -357,7 +357,7 @@ def main(argv=None) -> None:
     e.add_argument("--ckpt", required=True)
     e.add_argument("--data", required=True)
     e.add_argument("--input-px", type=int, default=320)
-    e.add_argument("--conf", type=float, default=0.5)
+    e.add_argument("--conf", type=float, default=0.4, help="class score threshold (the C++ runner default)")
     e.add_argument("--limit", type=int, default=None)
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", default=None)
