@@ -6,7 +6,9 @@
 #   4. evaluates on the held-out split and exports models/yolo_obb.onnx (+ the other size).
 # Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~40 min for xs on a free 2-core machine)
 # Env: SIZES="xs" (add s for the larger alternative), N_TRAIN=8000 N_VAL=800 SEED=7 THREADS=1
-#      (THREADS per run; the runs go in parallel)
+#      (THREADS per run; the runs go in parallel); MODELS_DIR (default models/), RUNS_DIR
+#      (default MODELS_DIR/train_runs); EPOCHS_XS EPOCHS_S1 EPOCHS_S2 LIMIT_S1 to smoke-test it small:
+#      MODELS_DIR=/tmp/m N_TRAIN=64 N_VAL=16 EPOCHS_XS=1 tools/train_yolo.sh /tmp/w
 # Recipes (models/MODEL_CARD.md):
 #   xs (the default model): 24 epochs on all 8000 images, IoU-aware class targets, from scratch;
 #   s: 2 epochs on the first 5000 images with binary targets, then to epoch 8 on all 8000 with
@@ -20,6 +22,12 @@ N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"
 SEED="${SEED:-7}"
 THREADS="${THREADS:-1}"
+MODELS="${MODELS_DIR:-$ROOT/models}"          # where the ONNX files go
+RUNS="${RUNS_DIR:-$MODELS/train_runs}"        # checkpoints and logs
+EPOCHS_XS="${EPOCHS_XS:-24}"                  # the shipped recipe; smaller only to smoke-test this script
+EPOCHS_S1="${EPOCHS_S1:-2}"
+EPOCHS_S2="${EPOCHS_S2:-8}"
+LIMIT_S1="${LIMIT_S1:-5000}"
 mkdir -p "$WORK/pkg/bevstruct"
 
 # 1. extension + pure-Python package in a private folder (never into python/bevstruct/)
@@ -36,26 +44,26 @@ if [ ! -f "$WORK/data/dataset.json" ]; then
 fi
 
 # 3. training (resumable with --resume; the runs go to models/train_runs/<size>)
-mkdir -p "$ROOT/models/train_runs"
+mkdir -p "$RUNS"
 train() {  # size, extra args...
   local s=$1
   shift
-  $PY -m bevstruct.train.train_yolo train --data "$WORK/data" --out "$ROOT/models/train_runs/$s" --size "$s" \
+  $PY -m bevstruct.train.train_yolo train --data "$WORK/data" --out "$RUNS/$s" --size "$s" \
     --threads "$THREADS" --seed 0 --eval-limit 100 --resume "$@"
 }
 # From scratch on the first run with this WORK_DIR: the committed run folder is cleared (git
 # restores it); a rerun with the same WORK_DIR resumes from the last epoch checkpoint instead.
 for s in $SIZES; do
   if [ ! -f "$WORK/started_$s" ]; then
-    rm -rf "$ROOT/models/train_runs/$s"
+    rm -rf "$RUNS/$s"
     touch "$WORK/started_$s"
   fi
 done
 for s in $SIZES; do
   case $s in
-    xs) train xs --epochs 24 --limit "$N_TRAIN" --cls-target iou --eval-every 4 > "$ROOT/models/train_runs/xs.log" 2>&1 & ;;
-    s) { train s --epochs 2 --limit 5000 --cls-target binary --eval-every 1 > "$ROOT/models/train_runs/s.log" 2>&1 &&
-         train s --epochs 8 --limit "$N_TRAIN" --cls-target iou --eval-every 2 > "$ROOT/models/train_runs/s_stage2.log" 2>&1; } & ;;
+    xs) train xs --epochs "$EPOCHS_XS" --limit "$N_TRAIN" --cls-target iou --eval-every 4 > "$RUNS/xs.log" 2>&1 & ;;
+    s) { train s --epochs "$EPOCHS_S1" --limit "$LIMIT_S1" --cls-target binary --eval-every 1 > "$RUNS/s.log" 2>&1 &&
+         train s --epochs "$EPOCHS_S2" --limit "$N_TRAIN" --cls-target iou --eval-every 2 > "$RUNS/s_stage2.log" 2>&1; } & ;;
     *) echo "train_yolo.sh: unknown size $s" >&2; exit 1 ;;
   esac
 done
@@ -65,15 +73,15 @@ wait
 #    (the default model is the first size)
 first=1
 for s in $SIZES; do
-  $PY -m bevstruct.train.train_yolo eval --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" --data "$WORK/data" --conf 0.4 \
-    --json "$ROOT/models/train_runs/$s/val_metrics.json"
-  $PY -m bevstruct.train.train_yolo export --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" \
-    --onnx "$ROOT/models/yolo_obb_$s.onnx" --input-px 320
-  if [ $first = 1 ]; then cp "$ROOT/models/yolo_obb_$s.onnx" "$ROOT/models/yolo_obb.onnx"; first=0; fi
+  $PY -m bevstruct.train.train_yolo eval --ckpt "$RUNS/$s/ema_last.pt" --data "$WORK/data" --conf 0.4 \
+    --json "$RUNS/$s/val_metrics.json"
+  $PY -m bevstruct.train.train_yolo export --ckpt "$RUNS/$s/ema_last.pt" \
+    --onnx "$MODELS/yolo_obb_$s.onnx" --input-px 320
+  if [ $first = 1 ]; then cp "$MODELS/yolo_obb_$s.onnx" "$MODELS/yolo_obb.onnx"; first=0; fi
   for px in 256 384; do  # other input sizes, for benchmarks/bench_yolo.cpp only
     mkdir -p "$WORK/bench_models"
-    $PY -m bevstruct.train.train_yolo export --ckpt "$ROOT/models/train_runs/$s/ema_last.pt" \
+    $PY -m bevstruct.train.train_yolo export --ckpt "$RUNS/$s/ema_last.pt" \
       --onnx "$WORK/bench_models/yolo_obb_${s}_$px.onnx" --input-px $px
   done
 done
-echo "models/yolo_obb.onnx written"
+echo "$MODELS/yolo_obb.onnx written"
