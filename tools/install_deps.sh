@@ -22,7 +22,8 @@ if [ "${BEVSTRUCT_FULL_DEPS:-1}" = "1" ]; then
     python3-nbconvert python3-nbclient python3-ipykernel  # executing the notebooks in tests
     python3-dask python3-distributed                 # distributed parameter sweeps
     python3-torch python3-onnx                       # training/exporting the YOLO-OBB model
-    clang-14 libfuzzer-14-dev libclang-rt-14-dev     # fuzz targets
+    clang-14 libfuzzer-14-dev libclang-rt-14-dev     # fuzz targets (C++)
+    python3-hypothesis                               # property-based fuzzing of the Python readers
   )
 fi
 missing=()

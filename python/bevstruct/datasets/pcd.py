@@ -218,7 +218,10 @@ def read_pcd_fields(path: PathLike) -> Tuple[PcdHeader, np.ndarray]:
     except OSError as e:
         raise DatasetError(f"cannot read {p}: {e}") from e
     h, pos = _parse_header(buf, p)
-    dt = h.dtype()
+    try:
+        dt = h.dtype()
+    except DatasetError as e:  # the header's own errors do not know the file
+        raise DatasetError(f"{p}: {e}") from e
     n = h.points
     if h.data == "ascii":
         lines = [ln for ln in buf[pos:].decode("ascii", errors="replace").splitlines() if ln.strip()]
@@ -252,7 +255,10 @@ def read_pcd_fields(path: PathLike) -> Tuple[PcdHeader, np.ndarray]:
         raise DatasetError(f"{p}: PCD compressed block is {len(buf) - pos} bytes, the header says {csize} (truncated file?)")
     if usize != n * dt.itemsize:
         raise DatasetError(f"{p}: PCD uncompressed size {usize} != {n} points x {dt.itemsize} bytes")
-    raw = lzf_decompress(buf[pos : pos + csize], usize) if n else b""
+    try:
+        raw = lzf_decompress(buf[pos : pos + csize], usize) if n else b""
+    except DatasetError as e:
+        raise DatasetError(f"{p}: {e}") from e
     rec = np.zeros(n, dtype=dt)
     off = 0
     for key in dt.names:  # struct of arrays: each field for all points in turn

@@ -39,19 +39,31 @@ def read_ply(path: PathLike, keep_nan: bool = False) -> Tuple[np.ndarray, Dict[s
         tok = line.split()
         if not tok or tok[0] in ("comment", "obj_info"):
             continue
-        if tok[0] == "format":
-            fmt = tok[1]
-        elif tok[0] == "element":
-            elements.append((tok[1], int(tok[2]), []))
-        elif tok[0] == "property":
-            if not elements:
-                raise DatasetError(f"{p}: PLY property before any element")
-            if tok[1] == "list":
-                elements[-1][2].append((tok[-1], "list"))
-            else:
-                if tok[1] not in _PLY_TYPES:
-                    raise DatasetError(f"{p}: unknown PLY type {tok[1]!r}")
-                elements[-1][2].append((tok[2], _PLY_TYPES[tok[1]]))
+        try:
+            if tok[0] == "format":
+                fmt = tok[1]
+            elif tok[0] == "element":
+                count = int(tok[2])
+                if count < 0:
+                    raise ValueError("negative count")
+                elements.append((tok[1], count, []))
+            elif tok[0] == "property":
+                if not elements:
+                    raise DatasetError(f"{p}: PLY property before any element")
+                if tok[1] == "list":
+                    elements[-1][2].append((tok[-1], "list"))
+                else:
+                    if tok[1] not in _PLY_TYPES:
+                        raise DatasetError(f"{p}: unknown PLY type {tok[1]!r}")
+                    elements[-1][2].append((tok[2], _PLY_TYPES[tok[1]]))
+        except (ValueError, IndexError) as e:  # found by tests/python/test_reader_fuzz.py
+            if isinstance(e, DatasetError):
+                raise
+            raise DatasetError(f"{p}: bad PLY header line {line[:60]!r}") from e
+    for e in elements:
+        names_e = [nm for nm, _ in e[2]]
+        if len(set(names_e)) != len(names_e):
+            raise DatasetError(f"{p}: PLY element {e[0]!r} repeats a property name")
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise DatasetError(f"{p}: unsupported PLY format {fmt!r}")
     names = [e[0] for e in elements]
