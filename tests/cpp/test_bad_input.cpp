@@ -213,7 +213,9 @@ TEST_CASE("bad input: truncated and corrupt files", "[bad_input]") {
   }
   expect_throw<IoError>([&] { read_map_json((d / "nope.json").string()); }, "nope.json");
   // ground truth JSON
-  for (const std::string& bad : {std::string("{\"walls\": [[1, 2]]"), std::string("{\"walls\": \"x\"}")}) {
+  // The last one overflows a double: nlohmann throws out_of_range, not parse_error (found by fuzz_json_readers).
+  for (const std::string& bad : {std::string("{\"walls\": [[1, 2]]"), std::string("{\"walls\": \"x\"}"),
+                                 std::string("{\"walls\": [{\"p1\": [-0.0004e948575619000002, 0], \"p2\": [1, 0]}]}")}) {
     bool thrown = false;
     try {
       parse_structure_json_text(bad, "gt.json");

@@ -80,10 +80,15 @@ inline StructureSetd parse_structure_json_text(const std::string& text, const st
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number
+    // that overflows a double (found by tests/fuzz/fuzz_json_readers: '-0.0004e948575619000002')
     throw IoError(source + ": not valid JSON: " + e.what());
   }
-  return parse_structure_json(doc, source);
+  try {
+    return parse_structure_json(doc, source);
+  } catch (const nlohmann::json::exception& e) {  // a value of the wrong type deep inside
+    throw IoError(source + ": " + e.what());
+  }
 }
 
 /// Reads the walls and columns of a gt.json or map.json file. Throws IoError
