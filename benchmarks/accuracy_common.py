@@ -68,10 +68,12 @@ def simulate_sequence(scenario: str, seed: int, frames: int, cache_dir: Path) ->
 
 
 def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> Any:
-    """The whole pipeline with `detector` and the project's default config."""
+    """The whole pipeline with `detector`, the project's default config and the reach-top filter on."""
     from bevstruct import config as bcfg
 
-    ov: Dict[str, Any] = {"detector": detector}
+    # The simulated OS2-64 has dense rings: the reach-top height filter (off by
+    # default because it hurts sparse real scans, pipeline.hpp) is on here.
+    ov: Dict[str, Any] = {"detector": detector, "flatten.reach_top_filter": True}
     if detector == "yolo":  # the shipped model, wherever the benchmark is started from
         ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
     ov.update(overrides or {})

@@ -129,7 +129,7 @@ def one(plan_file: Path, detectors, frames: int, out: Path) -> dict:
     ds = b.open_dataset(seq)
     gt = json.loads((seq / "gt.json").read_text())
     for det in detectors:
-        ov = {"detector": det}
+        ov = {"detector": det, "flatten.reach_top_filter": True}  # simulated OS2-64: dense rings (pipeline.hpp)
         if det == "yolo":  # the shipped model, from the repository root
             ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
         cfg = b.load_config(None, overrides=ov)

@@ -52,7 +52,7 @@ inline DetectorKind detector_kind_from_string(const std::string& s) {
 
 /// Every parameter of every stage.
 struct PipelineConfig {
-  FlattenConfig flatten = default_flatten();  ///< stage 1: z band, range limits, cell filters (reach-top on)
+  FlattenConfig flatten = default_flatten();  ///< stage 1: z band, range limits, cell filters (all off by default)
   RasterizeConfig bev = default_bev();  ///< stage 2: BEV grid (default 2 cm/px, 2048² = ±20.48 m)
   DetectorKind detector = DetectorKind::kHough;  ///< stage 3: which detector runs
   HoughConfig hough{};            ///< parameters of the Hough detector
@@ -65,19 +65,19 @@ struct PipelineConfig {
 
   /// The pipeline's flatten: FlattenConfig's z band [−0.3, 1.2] m in the
   /// (levelled) sensor frame, which suits a sensor 0.5–1.0 m above the floor
-  /// under a ≥ 2.4 m ceiling (move it with the mount height), plus the
-  /// reach-top filter, which drops low clutter (parked cars, furniture) seen
-  /// from far enough that the sensor would see the top of a wall there. Its
-  /// φ_up is auto (the frame's highest return; set flatten.sensor_fov_up_rad
-  /// to override, or flatten.reach_top_filter = false for a 2D-like sensor or
-  /// a band that is not below the ceiling). Simulated four scenarios, seed 0,
-  /// 60 frames, mean over Hough/LSD/RANSAC: wall F1 0.54→0.68 garage,
-  /// 0.81→0.89 corridor, 0.61→0.77 laboratory, 0.81→0.91 hallway.
-  static FlattenConfig default_flatten() {
-    FlattenConfig f;
-    f.reach_top_filter = true;
-    return f;
-  }
+  /// under a ≥ 2.4 m ceiling (move it with the mount height). The reach-top
+  /// filter (flatten.reach_top_filter, which drops low clutter such as parked
+  /// cars and furniture seen from far enough that the sensor would see the top
+  /// of a wall there) is **off** by default: it needs dense rings, so that a
+  /// 5 cm cell on a wall holds a return from near the visible top. On the
+  /// simulated OS2-64 scenarios it helps (seed 0, 60 frames, mean over
+  /// Hough/LSD/RANSAC: wall F1 0.54→0.68 garage, 0.81→0.89 corridor,
+  /// 0.61→0.77 laboratory, 0.81→0.91 hallway; the accuracy benchmarks turn it
+  /// on), but on the real 3D scans of ../shared/data it removes real walls
+  /// (benchmarks/real_3d.py, Hough: scannet 21→8 walls, 3dtk 14→5, and the
+  /// pcl_room wall registration fails). Turn it on for a dense multi-beam
+  /// sensor whose band top is below the ceiling.
+  static FlattenConfig default_flatten() { return FlattenConfig{}; }
 
   /// The default BEV: 2 cm/px, 2048 × 2048 px, sensor at the centre.
   static RasterizeConfig default_bev() {
