@@ -33,12 +33,12 @@
 /// A real wall behind glass that happens to lie exactly on the mirror image of
 /// a wall in front (a perfectly symmetric layout) is withheld too: that is the
 /// price of the test, and why it can be switched off (ReflectionConfig::enabled).
-/// Walls without an observer (inserted directly, read from map.json) are never
-/// judged.
+/// Walls without an observer (inserted with GlobalMapper::insert_wall, or read
+/// from a map.json without observer fields) are never judged.
 ///
-/// Cost: one SegmentGrid over the walls; per wall one query along its sight
-/// line and, per glass candidate, one query around the mirror image. O(n·k)
-/// for n walls with k neighbours per query, not O(n³).
+/// Cost: one SegmentGrid over the walls; per wall and observer one query along
+/// its sight line and one around its mirror image in the first pane. O(n·k) for
+/// n walls with k neighbours per query, not O(n³).
 
 #include <cmath>
 #include <limits>
