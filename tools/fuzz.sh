@@ -6,6 +6,8 @@
 #   bash tools/fuzz.sh --time 600 [T...]  # longer run of the named targets (default all)
 #   bash tools/fuzz.sh --runs 10000000 T  # until N executions
 #   bash tools/fuzz.sh --build-only
+#   --max-len N: longest input libFuzzer makes (default 65536); smaller inputs
+#                run faster (e.g. 4096 for the JSON readers' long run)
 #   --no-rebuild: run existing binaries even if headers changed since
 #
 # Seeds: tests/fuzz/corpus/<target>/ (read only); new inputs go to
@@ -19,6 +21,7 @@ MODE=smoke
 SECONDS_PER_TARGET=5
 RUNS=0
 NO_REBUILD=0
+MAX_LEN=65536
 TARGETS=()
 while (($#)); do
   case "$1" in
@@ -27,7 +30,8 @@ while (($#)); do
     --runs) MODE=long; RUNS=$2; SECONDS_PER_TARGET=0; shift 2 ;;
     --build-only) MODE=build; shift ;;
     --no-rebuild) NO_REBUILD=1; shift ;;
-    -h|--help) sed -n 2,14p "$0"; exit 0 ;;
+    --max-len) MAX_LEN=$2; shift 2 ;;
+    -h|--help) sed -n 2,16p "$0"; exit 0 ;;
     *) TARGETS+=("$1"); shift ;;
   esac
 done
@@ -80,7 +84,7 @@ for t in "${TARGETS[@]}"; do
   seeds=tests/fuzz/corpus/$t
   work=$OUT/corpus/$t
   mkdir -p "$work" "$seeds"
-  args=(-print_final_stats=1 -timeout=10 -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$OUT/artifacts/$t-")
+  args=(-print_final_stats=1 -timeout=10 -rss_limit_mb=2048 -max_len="$MAX_LEN" -artifact_prefix="$OUT/artifacts/$t-")
   ((SECONDS_PER_TARGET > 0)) && args+=(-max_total_time="$SECONDS_PER_TARGET")
   ((RUNS > 0)) && args+=(-runs="$RUNS")
   log=$OUT/$t.log

@@ -9,8 +9,11 @@
 
 #include "bevstruct/io/kitti.hpp"
 
+// The readers take a path, so each input goes through a file: in /dev/shm
+// (RAM) where there is one, since a disk-backed /tmp made this target ~10x slower.
 static std::string tmp_path(const char* what) {
-  return "/tmp/bevstruct_fuzz_" + std::to_string(::getpid()) + "_" + what;
+  const char* dir = ::access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
+  return std::string(dir) + "/bevstruct_fuzz_" + std::to_string(::getpid()) + "_" + what;
 }
 
 static void write_file(const std::string& p, const std::uint8_t* data, std::size_t size) {
