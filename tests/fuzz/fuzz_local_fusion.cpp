@@ -14,7 +14,10 @@ using namespace bevstruct;
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   fuzz::Bytes b(data, size);
-  const int n = b.range(0, 60);
+  // Up to 24 segments: enough for every neighbourhood shape at min_samples <= 6,
+  // and the three O(n^2) DBSCAN passes (grid, brute force, local fusion) stay
+  // cheap enough for 10 million executions (60 ran ~6x slower).
+  const int n = b.range(0, 24);
   const float span = (b.u8() & 1) ? 10.f : 0.5f;  // sparse or crowded
   std::vector<Segment2d> segs;
   Detections det;

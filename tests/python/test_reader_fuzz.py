@@ -161,3 +161,82 @@ def test_pcap_mutated_files(tmp_path, payloads, edits):
             assert isinstance(pkt.payload, (bytes, bytearray, memoryview))
     except DatasetError as e:
         assert "m.pcap" in str(e)
+
+
+# -- YOLO-OBB label files (the training reader, bevstruct.yolo_labels) --------
+from bevstruct.yolo_labels import LabelError, read_obb_labels  # noqa: E402
+
+VALID_LABELS = ("0 0.100000 0.200000 0.900000 0.200000 0.900000 0.250000 0.100000 0.250000\n"
+                "\n"
+                "1 0.5 0.5 0.52 0.5 0.52 0.52 0.5 0.52\n"
+                "0 0 0 1 0 1 1 0 1\n")
+
+
+def _check_labels(cls, corners, n):
+    assert cls.dtype == np.int64 and cls.shape == (n,)
+    assert corners.dtype == np.float32 and corners.shape == (n, 4, 2)
+    assert np.all((cls >= 0) & (cls < 2))
+    assert np.all(np.isfinite(corners)) and np.all((corners >= 0) & (corners <= 1))
+
+
+def test_labels_valid_file(tmp_path):
+    f = tmp_path / "v.txt"
+    f.write_text(VALID_LABELS)
+    cls, corners = read_obb_labels(f)
+    _check_labels(cls, corners, 3)
+    assert cls.tolist() == [0, 1, 0]
+    np.testing.assert_allclose(corners[0], [[0.1, 0.2], [0.9, 0.2], [0.9, 0.25], [0.1, 0.25]], rtol=1e-6)
+    (tmp_path / "e.txt").write_text("")
+    _check_labels(*read_obb_labels(tmp_path / "e.txt"), 0)
+
+
+@pytest.mark.parametrize("line, what", [
+    ("0 0.1 0.2 0.3 0.4 0.5 0.6 0.7", "expected 9 fields"),
+    ("0 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8 0.9", "expected 9 fields"),
+    ("wall 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8", "is not an integer"),
+    ("0.5 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8", "is not an integer"),
+    ("2 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8", "outside 0..1"),
+    ("-1 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8", "outside 0..1"),
+    ("0 0.1 nan 0.3 0.4 0.5 0.6 0.7 0.8", "must be finite"),
+    ("0 0.1 0.2 inf 0.4 0.5 0.6 0.7 0.8", "must be finite"),
+    ("0 0.1 0.2 0.3 x 0.5 0.6 0.7 0.8", "is not a number"),
+    ("0 0.1 0.2 0.3 0.4 1.5 0.6 0.7 0.8", r"outside \[0, 1\]"),
+    ("0 0.1 0.2 0.3 0.4 0.5 -0.01 0.7 0.8", r"outside \[0, 1\]"),
+])
+def test_labels_bad_lines_name_file_and_line(tmp_path, line, what):
+    f = tmp_path / "bad.txt"
+    f.write_text(VALID_LABELS + line + "\n")
+    with pytest.raises(LabelError, match=what) as e:
+        read_obb_labels(f)
+    assert "bad.txt:5" in str(e.value)
+
+
+def test_labels_not_text_and_missing(tmp_path):
+    f = tmp_path / "bin.txt"
+    f.write_bytes(b"0 0.1 \xff\xfe")
+    with pytest.raises(LabelError, match="bin.txt: not UTF-8"):
+        read_obb_labels(f)
+    with pytest.raises(FileNotFoundError):
+        read_obb_labels(tmp_path / "missing.txt")
+
+
+def _labels_ok_or_error(path, data: bytes):
+    path.write_bytes(data)
+    try:
+        cls, corners = read_obb_labels(path)
+    except LabelError as e:
+        assert path.name in str(e)
+    else:
+        _check_labels(cls, corners, len(cls))
+
+
+@settings(**SETTINGS)
+@given(data=st.binary(max_size=1024))
+def test_labels_arbitrary_bytes(tmp_path, data):
+    _labels_ok_or_error(tmp_path / "a.txt", data)
+
+
+@settings(**SETTINGS)
+@given(edits=EDITS)
+def test_labels_mutated_valid_files(tmp_path, edits):
+    _labels_ok_or_error(tmp_path / "m.txt", _mutate(VALID_LABELS.encode(), edits))

@@ -26,6 +26,7 @@ import torch
 from . import metrics
 from .loss import ObbLoss, corners_to_xywht
 from .model import SIZES, ObbNet, count_params, export_onnx
+from ..yolo_labels import read_obb_labels
 
 
 # ---------------------------------------------------------------------------
@@ -61,11 +62,9 @@ class ObbDataset:
             name = os.path.splitext(os.path.basename(f))[0]
             lab = []
             lp = os.path.join(root, "labels", split, name + ".txt")
-            if os.path.exists(lp):
-                for line in open(lp):
-                    v = line.split()
-                    if len(v) == 9:
-                        lab.append((int(v[0]), np.array(v[1:], np.float32).reshape(4, 2) * input_px))
+            if os.path.exists(lp):  # an image without a label file has no boxes (Ultralytics' rule)
+                cls, corners = read_obb_labels(lp)
+                lab = [(int(c), p * input_px) for c, p in zip(cls, corners)]
             self.labels.append(lab)
             mp = os.path.join(root, "meta", split, name + ".json")
             m = json.load(open(mp)) if os.path.exists(mp) else None
