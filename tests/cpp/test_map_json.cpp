@@ -103,6 +103,20 @@ TEST_CASE("bad map files throw IoError naming the problem", "[io][json][errors]"
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
                                             "rooms": [{"id": 1, "polygon": [[0, 0], [2e9, 0], [0, 1]]}]})"),
                     Catch::Contains("rooms[0]") && Catch::Contains("polygon"));
+  // An id that is not an int: a float (1e300 as an int was undefined behaviour, found by
+  // fuzz_json_readers in session 3) or a 64-bit value that would wrap; named, not truncated.
+  CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
+                                            "rooms": [{"id": 1, "polygon": [], "walls": [1e300]}]})"),
+                    Catch::Contains("rooms[0]") && Catch::Contains("'walls' must be an integer"));
+  CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
+                                            "rooms": [{"id": 4294967297, "polygon": []}]})"),
+                    Catch::Contains("rooms[0]") && Catch::Contains("outside the int range"));
+  CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [], "rooms": [],
+                                            "frame_index": -9000000000})"),
+                    Catch::Contains("frame_index") && Catch::Contains("outside the int range"));
+  CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [], "rooms": [],
+                                            "reflections": [2.5]})"),
+                    Catch::Contains("reflections"));
   // The bound itself is accepted.
   CHECK_NOTHROW(map_from_json_string(
       R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [-1e9, 0], "p2": [1e9, 0]}], "columns": [], "rooms": []})"));

@@ -17,7 +17,9 @@
 /// The reader needs only the contract fields; extras default when absent.
 
 #include <cmath>
+#include <cstdint>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -50,8 +52,22 @@ inline double get_num(const nlohmann::json& o, const char* key, const std::strin
 inline double opt_num(const nlohmann::json& o, const char* key, double dflt) {
   return o.contains(key) && o[key].is_number() ? o[key].get<double>() : dflt;
 }
-inline int opt_int(const nlohmann::json& o, const char* key, int dflt) {
-  return o.contains(key) && o[key].is_number_integer() ? o[key].get<int>() : dflt;
+/// An integer JSON value that fits an int; anything else (a float such as 1e300,
+/// whose conversion to int would be undefined, or a 64-bit value that would
+/// wrap) is an IoError naming `where` and `key`.
+inline int get_int(const nlohmann::json& v, const std::string& where, const char* key) {
+  BEVSTRUCT_CHECK_IO(v.is_number_integer(), "map.json: " << where << " '" << key << "' must be an integer");
+  const bool fits = v.is_number_unsigned()
+                        ? v.get<std::uint64_t>() <= std::uint64_t(std::numeric_limits<int>::max())
+                        : v.get<std::int64_t>() >= std::numeric_limits<int>::min() &&
+                              v.get<std::int64_t>() <= std::numeric_limits<int>::max();
+  BEVSTRUCT_CHECK_IO(fits, "map.json: " << where << " '" << key << "' = " << v.dump() << " is outside the int range");
+  return int(v.get<std::int64_t>());
+}
+/// An optional integer field: `dflt` when absent or not an integer; an integer
+/// outside the int range is an IoError (see get_int).
+inline int opt_int(const nlohmann::json& o, const char* key, int dflt, const std::string& where = "") {
+  return o.contains(key) && o[key].is_number_integer() ? get_int(o[key], where, key) : dflt;
 }
 /// Largest |coordinate| a map.json may hold, in metres: the bound GlobalMapper puts on
 /// poses (1e9 m is far beyond any building). A file beyond it is refused, so the room
@@ -181,7 +197,7 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
   BEVSTRUCT_CHECK_IO(j.contains("frame") && j["frame"].is_string(), "map.json: missing string 'frame'");
   StructuralMap m;
   m.frame = j["frame"].get<std::string>();
-  m.frame_index = detail::opt_int(j, "frame_index", -1);
+  m.frame_index = detail::opt_int(j, "frame_index", -1, "top level");
   m.dominant_angle_rad = detail::opt_num(j, "dominant_angle", std::numeric_limits<double>::quiet_NaN());
   for (const char* key : {"walls", "columns", "rooms"})
     BEVSTRUCT_CHECK_IO(j.contains(key) && j[key].is_array(), "map.json: missing array '" << key << "'");
@@ -190,15 +206,15 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     const std::string where = "walls[" + std::to_string(i) + "]";
     BEVSTRUCT_CHECK_IO(o.is_object() && o.contains("id") && o["id"].is_number_integer(), "map.json: " << where << " needs an integer 'id'");
     MapWall w;
-    w.id = o["id"].get<int>();
+    w.id = detail::get_int(o["id"], where, "id");
     const Vec2d p1 = detail::get_xy(o, "p1", where), p2 = detail::get_xy(o, "p2", where);
     BEVSTRUCT_CHECK_IO((p2 - p1).norm() > 0, "map.json: " << where << " has equal endpoints");
     w.line = PolarSegmentd::from_segment(Segment2d(p1, p2));
     w.segment = w.line.to_segment();
-    w.hits = detail::opt_int(o, "hits", 0);
-    w.misses = detail::opt_int(o, "misses", 0);
-    w.first_frame = detail::opt_int(o, "first_frame", -1);
-    w.last_frame = detail::opt_int(o, "last_frame", -1);
+    w.hits = detail::opt_int(o, "hits", 0, where);
+    w.misses = detail::opt_int(o, "misses", 0, where);
+    w.first_frame = detail::opt_int(o, "first_frame", -1, where);
+    w.last_frame = detail::opt_int(o, "last_frame", -1, where);
     w.status = o.contains("status") && o["status"] == "candidate" ? ElementStatus::kCandidate : ElementStatus::kConfirmed;
     w.thickness_m = detail::opt_num(o, "thickness", std::numeric_limits<double>::quiet_NaN());
     if (o.contains("observer")) w.observer_m = detail::get_xy(o, "observer", where);
@@ -206,7 +222,7 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     detail::read_matrix<2, 2>(o, "cov", w.cov, where);
     if (!detail::read_matrix<4, 4>(o, "cov4", w.cov4, where)) w.cov4.topLeftCorner<2, 2>() = w.cov;
     if (o.contains("rooms") && o["rooms"].is_array())
-      for (const auto& r : o["rooms"]) w.room_ids.push_back(r.get<int>());
+      for (const auto& r : o["rooms"]) w.room_ids.push_back(detail::get_int(r, where, "rooms"));
     m.walls.push_back(std::move(w));
   }
   for (std::size_t i = 0; i < j["columns"].size(); ++i) {
@@ -214,15 +230,15 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     const std::string where = "columns[" + std::to_string(i) + "]";
     BEVSTRUCT_CHECK_IO(o.is_object() && o.contains("id") && o["id"].is_number_integer(), "map.json: " << where << " needs an integer 'id'");
     MapColumn c;
-    c.id = o["id"].get<int>();
+    c.id = detail::get_int(o["id"], where, "id");
     c.center_m = detail::get_xy(o, "center", where);
     c.radius_m = detail::get_num(o, "radius", where);
     BEVSTRUCT_CHECK_IO(std::isfinite(c.radius_m) && c.radius_m >= 0 && c.radius_m <= detail::kMaxMapCoordM,
                        "map.json: " << where << " 'radius' = " << c.radius_m << " must be finite, >= 0 and within 1e9 m");
-    c.hits = detail::opt_int(o, "hits", 0);
-    c.misses = detail::opt_int(o, "misses", 0);
-    c.first_frame = detail::opt_int(o, "first_frame", -1);
-    c.last_frame = detail::opt_int(o, "last_frame", -1);
+    c.hits = detail::opt_int(o, "hits", 0, where);
+    c.misses = detail::opt_int(o, "misses", 0, where);
+    c.first_frame = detail::opt_int(o, "first_frame", -1, where);
+    c.last_frame = detail::opt_int(o, "last_frame", -1, where);
     c.status = o.contains("status") && o["status"] == "candidate" ? ElementStatus::kCandidate : ElementStatus::kConfirmed;
     detail::read_matrix<2, 2>(o, "center_cov", c.center_cov, where);
     c.radius_var = detail::opt_num(o, "radius_var", 0.0);
@@ -234,7 +250,7 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     BEVSTRUCT_CHECK_IO(o.is_object() && o.contains("id") && o["id"].is_number_integer(), "map.json: " << where << " needs an integer 'id'");
     BEVSTRUCT_CHECK_IO(o.contains("polygon") && o["polygon"].is_array(), "map.json: " << where << " needs 'polygon'");
     Room r;
-    r.id = o["id"].get<int>();
+    r.id = detail::get_int(o["id"], where, "id");
     for (const auto& p : o["polygon"]) {
       BEVSTRUCT_CHECK_IO(p.is_array() && p.size() == 2 && p[0].is_number() && p[1].is_number(),
                          "map.json: " << where << " polygon vertices must be [x, y]");
@@ -242,7 +258,7 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
                              detail::checked_coord(p[1].get<double>(), where, "polygon"));
     }
     if (o.contains("walls") && o["walls"].is_array())
-      for (const auto& w : o["walls"]) r.wall_ids.push_back(w.get<int>());
+      for (const auto& w : o["walls"]) r.wall_ids.push_back(detail::get_int(w, where, "walls"));
     double a = 0;
     for (std::size_t k = 0, n = r.polygon.size(); k < n; ++k) {
       const Vec2d& p = r.polygon[k];
@@ -254,14 +270,13 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
   }
   if (j.contains("reflections") && j["reflections"].is_array())
     for (const auto& v : j["reflections"]) {
-      BEVSTRUCT_CHECK_IO(v.is_number_integer(), "map.json: 'reflections' must hold integer ids");
-      m.reflection_ids.push_back(v.get<int>());
+      m.reflection_ids.push_back(detail::get_int(v, "top level", "reflections"));
     }
   if (j.contains("relations") && j["relations"].is_array())
     for (const auto& o : j["relations"]) {
       WallRelation r;
-      r.wall_a = detail::opt_int(o, "a", 0);
-      r.wall_b = detail::opt_int(o, "b", 0);
+      r.wall_a = detail::opt_int(o, "a", 0, "relations");
+      r.wall_b = detail::opt_int(o, "b", 0, "relations");
       const std::string k = o.contains("kind") && o["kind"].is_string() ? o["kind"].get<std::string>() : "parallel";
       r.kind = k == "corner" ? RelationKind::kCorner : (k == "perpendicular" ? RelationKind::kPerpendicular : RelationKind::kParallel);
       r.angle_rad = detail::opt_num(o, "angle", 0.0);
@@ -271,7 +286,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     }
   if (j.contains("column_relations") && j["column_relations"].is_array())
     for (const auto& o : j["column_relations"])
-      m.column_relations.push_back({detail::opt_int(o, "column", 0), detail::opt_int(o, "wall", 0), detail::opt_num(o, "distance", 0.0)});
+      m.column_relations.push_back({detail::opt_int(o, "column", 0, "column_relations"),
+                                    detail::opt_int(o, "wall", 0, "column_relations"), detail::opt_num(o, "distance", 0.0)});
   return m;
 }
 
