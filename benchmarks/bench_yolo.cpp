@@ -3,7 +3,7 @@
 // and the classic detectors (LSD, Hough) on the same frame as the alternative.
 //
 // Usage: bench_yolo [MODELS_DIR=models] [FIXTURE_PNG=tests/fixtures/yolo/frame_000.png]
-// Looks for MODELS_DIR/yolo_obb.onnx (default), yolo_obb_<size>.onnx (320 px)
+// Looks for MODELS_DIR/yolo_obb.onnx (default: xs at 640 px), yolo_obb_<size>.onnx (320 px)
 // and yolo_obb_<size>_<px>.onnx (other input sizes; see BENCHMARKS.md for the
 // export command). Missing files are reported and skipped.
 #include <sys/resource.h>
@@ -31,23 +31,23 @@ static double peak_rss_mb() {
 int main(int argc, char** argv) {
   const std::string dir = argc > 1 ? argv[1] : "models";
   const std::string fixture = argc > 2 ? argv[2] : "tests/fixtures/yolo/frame_000.png";
-  // A 1024² BEV at 2 cm/px (the pipeline default): the bundled 5 cm fixture
-  // frame upsampled (nearest) to 800² and pasted around the sensor.
+  // A 2048² BEV at 2 cm/px (the pipeline default, ±20.5 m): the bundled 5 cm
+  // fixture frame (±8 m) upsampled (nearest) to 800² and pasted around the sensor.
   cv::Mat small = cv::imread(fixture, cv::IMREAD_GRAYSCALE);
   if (small.empty()) {
     std::fprintf(stderr, "cannot read %s\n", fixture.c_str());
     return 1;
   }
-  const BevGrid grid(0.02, 1024, 1024);
-  cv::Mat bev = cv::Mat::zeros(1024, 1024, CV_8UC1), up;
+  const BevGrid grid(0.02, 2048, 2048);
+  cv::Mat bev = cv::Mat::zeros(2048, 2048, CV_8UC1), up;
   cv::resize(small, up, cv::Size(800, 800), 0, 0, cv::INTER_NEAREST);
   cv::threshold(up, up, 0, 255, cv::THRESH_BINARY);
-  up.copyTo(bev(cv::Rect(112, 112, 800, 800)));
+  up.copyTo(bev(cv::Rect(624, 624, 800, 800)));
   Frame frame;
   frame.bev = bev;
   frame.grid = grid;
 
-  std::printf("== whole detector per frame (1024² BEV, 2 cm/px, crop ±8 m → 320 px)\n");
+  std::printf("== whole detector per frame, default config (2048² BEV, 2 cm/px, crop ±16 m → 640 px)\n");
   const std::string def = dir + "/yolo_obb.onnx";
   double t_yolo_1 = 0;
   if (fs::exists(def)) {
@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
 
   std::printf("\n== model inference only (OpenCV DNN), per model size and input size\n");
   for (const std::string size : {"s", "xs"}) {
-    for (int px : {256, 320, 384}) {
+    for (int px : {256, 320, 384, 640}) {
       const std::string p = px == 320 ? dir + "/yolo_obb_" + size + ".onnx"
                                       : dir + "/yolo_obb_" + size + "_" + std::to_string(px) + ".onnx";
       if (!fs::exists(p)) {

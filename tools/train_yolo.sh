@@ -3,7 +3,8 @@
 #   1. builds the extension (the generator rasterises through bevstruct.Rasterizer),
 #   2. generates the seeded dataset rendered from simulated scans (bevstruct.yolo_data, issue 6),
 #   3. trains the model sizes (seeded; from scratch, resumable: rerun with the same WORK_DIR to continue),
-#   4. evaluates on the held-out split and exports models/yolo_obb.onnx (+ the other size).
+#   4. evaluates on the held-out split and exports models/yolo_obb.onnx (the first size at 640 px,
+#      the runner's default) and models/yolo_obb_<size>.onnx (320 px).
 # Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~40 min for xs on a free 2-core machine)
 # Env: SIZES="xs" (add s for the larger alternative), N_TRAIN=8000 N_VAL=800 SEED=7 THREADS=1
 #      (THREADS per run; the runs go in parallel); MODELS_DIR (default models/), RUNS_DIR
@@ -77,8 +78,11 @@ for s in $SIZES; do
     --json "$RUNS/$s/val_metrics.json"
   $PY -m bevstruct.train.train_yolo export --ckpt "$RUNS/$s/ema_last.pt" \
     --onnx "$MODELS/yolo_obb_$s.onnx" --input-px 320
-  if [ $first = 1 ]; then cp "$MODELS/yolo_obb_$s.onnx" "$MODELS/yolo_obb.onnx"; first=0; fi
-  for px in 256 384; do  # other input sizes, for benchmarks/bench_yolo.cpp only
+  if [ $first = 1 ]; then  # the default: the same weights at 640 px (±16 m at 5 cm/px, the runner's default)
+    $PY -m bevstruct.train.train_yolo export --ckpt "$RUNS/$s/ema_last.pt" --onnx "$MODELS/yolo_obb.onnx" --input-px 640
+    first=0
+  fi
+  for px in 256 384 640; do  # other input sizes, for benchmarks/bench_yolo.cpp only
     mkdir -p "$WORK/bench_models"
     $PY -m bevstruct.train.train_yolo export --ckpt "$RUNS/$s/ema_last.pt" \
       --onnx "$WORK/bench_models/yolo_obb_${s}_$px.onnx" --input-px $px

@@ -245,6 +245,7 @@ TEST_CASE("yolo model with the wrong output layout gives IoError", "[yolo]") {
   }
   YoloObbConfig c;
   c.model_path = p;
+  c.input_px = 320;  // the size the fixture was exported at
   CHECK_THROWS_AS(YoloObbDetectorCv(c), IoError);
   CHECK_THROWS_WITH(YoloObbDetectorCv(c), Catch::Contains("Ultralytics OBB layout"));
 }
@@ -256,7 +257,7 @@ TEST_CASE("yolo committed model rejects a wrong input size", "[yolo]") {
   c.input_px = 256;
   CHECK_THROWS_AS(YoloObbDetectorCv(c), IoError);
   c.input_channels = 3;
-  c.input_px = 320;
+  c.input_px = 640;  // the right size, but the model has 1 input channel
   CHECK_THROWS_AS(YoloObbDetectorCv(c), IoError);
 }
 

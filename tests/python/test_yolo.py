@@ -119,6 +119,7 @@ def test_onnx_export_opset12_loads_in_opencv_and_matches_pytorch(tmp_path, size)
     export_onnx(m, str(p), 320, opset=12)
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(p)
+    cfg.input_px = 320
     det = _core.YoloObbDetector(cfg)
     x = (np.random.default_rng(0).random((320, 320)) > 0.92).astype(np.float32)
     import copy
@@ -141,6 +142,7 @@ def test_errors_missing_corrupt_wrong_layout(tmp_path):
     with pytest.raises(RuntimeError):
         _core.YoloObbDetector(cfg)
     cfg.model_path = str(FIX / "wrong_layout.onnx")
+    cfg.input_px = 320  # the size the fixture was exported at
     with pytest.raises(RuntimeError, match="Ultralytics OBB layout"):
         _core.YoloObbDetector(cfg)
     cfg.input_px = 300
@@ -155,7 +157,7 @@ def test_committed_model_wrong_input_size_and_bad_frames():
     cfg.input_px = 256
     with pytest.raises(RuntimeError):
         _core.YoloObbDetector(cfg)
-    cfg.input_px = 320
+    cfg.input_px = 640  # the shipped model's size (the default)
     det = _core.YoloObbDetector(cfg)
     g = _core.BevGrid(0.02, 64, 64)
     with pytest.raises(ValueError, match="frame.bev"):
@@ -176,7 +178,7 @@ def test_preprocess_matches_the_training_transform():
         bev = ((rng.random((h, w)) > 0.97) * 255).astype(np.uint8)
         g = _core.BevGrid(res, w, h)
         a = det.preprocess(bev, g)
-        b = synth.preprocess_bev(bev, res, g.sensor_col_px, g.sensor_row_px, 320, 8.0)
+        b = synth.preprocess_bev(bev, res, g.sensor_col_px, g.sensor_row_px, cfg.input_px, cfg.crop_half_extent_m)
         np.testing.assert_allclose(a, b, atol=2e-5)
 
 
@@ -220,7 +222,8 @@ def test_committed_model_matches_its_checkpoint():
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(MODEL)
     det = _core.YoloObbDetector(cfg)
-    x = (np.random.default_rng(5).random((320, 320)) > 0.95).astype(np.float32)
+    px = cfg.input_px  # the shipped model is exported at the runner's default size
+    x = (np.random.default_rng(5).random((px, px)) > 0.95).astype(np.float32)
     got = det.infer(x)
     tried = 0
     for size in ("xs", "s"):
@@ -228,9 +231,11 @@ def test_committed_model_matches_its_checkpoint():
         if not ck.exists():
             continue
         tried += 1
-        ref = copy.deepcopy(load_ckpt(str(ck))).set_export_size(320)(torch.from_numpy(x)[None, None]).detach().numpy()
+        ref = copy.deepcopy(load_ckpt(str(ck))).set_export_size(px)(torch.from_numpy(x)[None, None]).detach().numpy()
         if got.shape == ref.shape and np.abs(got - ref).max() < 1e-2:
-            assert (np.abs(got - ref) / np.maximum(1.0, np.abs(ref))).max() < 1e-4
+            # float32 sums in another order: 1e-4 held at 320 px; at 640 px (4x the
+            # pixels, box centres up to 640) the measured worst case is 1.1e-4
+            assert (np.abs(got - ref) / np.maximum(1.0, np.abs(ref))).max() < 2e-4
             return
     if not tried:
         pytest.skip("checkpoints absent")

@@ -72,10 +72,14 @@ namespace bevstruct {
 /// Configuration of the YOLO-OBB detector.
 struct YoloObbConfig {
   std::string model_path = "models/yolo_obb.onnx";  ///< ONNX file (Ultralytics OBB output layout)
-  int input_px = 320;                 ///< model input side S [px]; multiple of 32, in [32, 2048]
+  /// Model input side S [px]; multiple of 32, in [32, 2048]. The default 640 px with
+  /// crop_half_extent_m 16 keeps the 5 cm per input px the model was trained at and sees
+  /// ±16 m: on the four simulated scenarios that raised the map F1 over the ±8 m / 320 px
+  /// crop everywhere (garage seed 1: 0.66 → 0.95; BENCHMARKS.md) for ~4× the inference.
+  int input_px = 640;
   int input_channels = 1;             ///< 1 (bevstruct models) or 3 (Ultralytics exports)
   int num_classes = 2;                ///< nc of the model, ≥ 1
-  double crop_half_extent_m = 8.0;    ///< half side E of the square crop around the sensor [m], > 0
+  double crop_half_extent_m = 16.0;   ///< half side E of the square crop around the sensor [m], > 0
   double conf_threshold = 0.4;        ///< minimum class score, in (0, 1); 0.4 maximised the shipped model's validation wall F1 (models/MODEL_CARD.md)
   double nms_iou_threshold = 0.45;    ///< rotated-IoU above which the weaker box is dropped, in (0, 1]
   double nms_min_side_px = 6.0;       ///< box sides are floored at this for the NMS IoU [input px], ≥ 0
