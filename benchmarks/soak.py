@@ -99,19 +99,28 @@ def main(argv: List[str] | None = None) -> int:
     max_id = 0
     max_map = 0
     peak_after = 0.0  # highest RSS sampled (every 50 frames) after warm-up
-    ms: List[float] = []
+    # Per-frame times and RSS samples in preallocated arrays: a Python list of
+    # floats grows by ~32 bytes a frame, which this benchmark would then measure
+    # as the pipeline's RSS creep (see RELIABILITY.md, Soak).
+    ms = np.zeros(a.frames)
+    rss_k = np.zeros(a.frames // 50 + 2)  # RSS (MB) sampled after warm-up, every 50 frames
+    rss_f = np.zeros_like(rss_k)
+    n_rss = 0
     t_run = time.time()
     for k in range(a.frames):
         pts, pose = frames[k % len(frames)]
         t = time.perf_counter()
         pipe.process(pts, pose)
-        ms.append(1e3 * (time.perf_counter() - t))
+        ms[k] = 1e3 * (time.perf_counter() - t)
         if k % 50 == 0 or k == a.frames - 1 or k == warmup - 1:
             nw, nc, ids, top = map_state()
             max_id = max(max_id, top)
             if k >= warmup:
                 max_map = max(max_map, nw + nc)
-                peak_after = max(peak_after, rss_now_mb())
+                r = rss_now_mb()
+                peak_after = max(peak_after, r)
+                rss_f[n_rss], rss_k[n_rss] = k + 1, r
+                n_rss += 1
             if k == warmup - 1:
                 warm = dict(frame=k + 1, rss_mb=rss_now_mb(), peak_mb=rss_peak_mb(), walls=nw, columns=nc,
                             ids=ids, max_id=max_id)
@@ -119,7 +128,7 @@ def main(argv: List[str] | None = None) -> int:
             nw, nc, ids, top = map_state()
             row = dict(frame=k + 1, rss_mb=round(rss_now_mb(), 1), peak_mb=round(rss_peak_mb(), 1), walls=nw,
                        columns=nc, confirmed=len(ids), max_id=max(max_id, top),
-                       ms_median=round(float(np.median(ms[-every:])), 1))
+                       ms_median=round(float(np.median(ms[k + 1 - every:k + 1])), 1))
             rows.append(row)
             print("  " + "  ".join(f"{k2}={v}" for k2, v in row.items()), flush=True)
             if a.json:  # progress so far, in case a long run is stopped early
@@ -140,6 +149,9 @@ def main(argv: List[str] | None = None) -> int:
             rss_at_warmup_mb=round(warm["rss_mb"], 1), peak_rss_after_warmup_mb=round(peak_after, 1),
             ru_maxrss_mb=round(rss_peak_mb(), 1),
             peak_rss_growth_pct=round(100 * growth, 2),
+            # least-squares slope of the post-warm-up RSS samples
+            rss_slope_kb_per_1000_frames=(round(float(np.polyfit(rss_f[:n_rss], rss_k[:n_rss], 1)[0]) * 1024e3, 2)
+                                          if n_rss >= 3 else None),
             map_at_warmup=warm["walls"] + warm["columns"], map_max_after_warmup=max_map, map_end=nw + nc,
             confirmed_at_warmup=len(warm["ids"]), confirmed_end=len(ids), confirmed_ids_kept=round(kept, 3),
             new_ids_after_warmup=max_id - warm["max_id"],
