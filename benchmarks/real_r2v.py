@@ -112,7 +112,20 @@ def walk_waypoints(plan: dict, rows_px: list, cell: float = 0.1, clearance: floa
     return pts[::5] if len(pts) > 10 else pts
 
 
-def one(plan_file: Path, detectors, frames: int, out: Path) -> dict:
+def _value(text: str):
+    """A --set value: true/false, int, float, else the string."""
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
+def one(plan_file: Path, detectors, frames: int, out: Path, sets=()) -> dict:
     import bevstruct as b
     from bevstruct import r2v, sim
     from bevstruct.eval import evaluate
@@ -132,6 +145,9 @@ def one(plan_file: Path, detectors, frames: int, out: Path) -> dict:
         ov = {"detector": det, "flatten.reach_top_filter": True}  # simulated OS2-64: dense rings (pipeline.hpp)
         if det == "yolo":  # the shipped model, from the repository root
             ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
+        for kv in sets:  # --set KEY=VALUE, after the defaults above
+            k, v = kv.split("=", 1)
+            ov[k] = _value(v)
         cfg = b.load_config(None, overrides=ov)
         from bevstruct import runner
 
@@ -149,18 +165,19 @@ def main() -> int:
     ap.add_argument("--detectors", nargs="+", default=["hough", "lsd", "ransac"])
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--out", default="/tmp/real_r2v")
+    ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE config overrides (dotted)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     out = Path(a.out)
     if a.one:
-        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem)))
+        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set)))
         return 0
     files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[a.first:a.first + a.plans]
     rows = []
     for f in files:
         t0 = time.time()
         p = subprocess.run([sys.executable, __file__, "--one", str(f), "--frames", str(a.frames), "--out", str(out),
-                            "--detectors", *a.detectors], capture_output=True, text=True)
+                            "--detectors", *a.detectors, "--set", *a.set], capture_output=True, text=True)
         if p.returncode != 0:
             row = {"plan": f.stem, "error": (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]}
         else:

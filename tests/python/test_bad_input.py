@@ -177,6 +177,10 @@ MAP_HEAD = '{"frame": "map", "units": "m", '
     ("room vertex at 2e9 m", MAP_HEAD + '"walls": [], "columns": [], "rooms": [{"id": 1, "polygon": [[0, 0], [2e9, 0], [0, 1]]}]}',
      "polygon"),
     ("truncated map.json", MAP_HEAD + '"walls": [', "map.json"),
+    ("room wall id 1e300 (a float)", MAP_HEAD + '"walls": [], "columns": [], "rooms": [{"id": 1, "polygon": [], "walls": [1e300]}]}',
+     "must be an integer"),
+    ("room id beyond the int range", MAP_HEAD + '"walls": [], "columns": [], "rooms": [{"id": 4294967297, "polygon": []}]}',
+     "outside the int range"),
 ])
 def test_bad_map_json(name, text, word):
     with pytest.raises(RuntimeError, match=word.replace("[", r"\[").replace("]", r"\]")):

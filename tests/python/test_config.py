@@ -152,3 +152,23 @@ def test_relative_paths_in_a_config_file_resolve_beside_it(tmp_path):
     # a relative path with no such file beside the config is kept as written
     (tmp_path / "cfgdir" / "d.yaml").write_text(text.replace("model.bin", "elsewhere/m.onnx"))
     assert C.get_value(C.load_config(tmp_path / "cfgdir" / "d.yaml"), key) == "elsewhere/m.onnx"
+
+
+def test_the_shipped_config_files_load_and_their_yolo_model_runs():
+    from pathlib import Path
+
+    import numpy as np
+
+    from bevstruct import _core
+
+    files = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.yaml"))
+    assert files, "configs/ holds the shipped config files"
+    for f in files:
+        cfg = C.load_config(f)  # every key known, every value valid
+        if C.get_value(cfg, "detector") == "yolo":
+            y = _core.YoloObbConfig()
+            for k in ("model_path", "input_px", "crop_half_extent_m"):
+                setattr(y, k, C.get_value(cfg, f"yolo.{k}"))
+            det = _core.YoloObbDetector(y)  # the model exists and has the configured input size
+            out = det.run(np.zeros((512, 512), np.uint8), _core.BevGrid(0.02, 512, 512))
+            assert out["walls"] is not None
