@@ -74,8 +74,10 @@ struct YoloObbConfig {
   std::string model_path = "models/yolo_obb.onnx";  ///< ONNX file (Ultralytics OBB output layout)
   /// Model input side S [px]; multiple of 32, in [32, 2048]. The default 640 px with
   /// crop_half_extent_m 16 keeps the 5 cm per input px the model was trained at and sees
-  /// ±16 m: on the four simulated scenarios that raised the map F1 over the ±8 m / 320 px
-  /// crop everywhere (garage seed 1: 0.66 → 0.95; BENCHMARKS.md) for ~4× the inference.
+  /// ±16 m. Against the ±8 m / 320 px crop it raised the simulated garage's map F1 from
+  /// 0.59 to 0.85 and left the other three scenarios within ±0.01. Small apartments (R2V)
+  /// lose a little: median 0.709 → 0.690; configs/yolo_320.yaml selects the 320 px model.
+  /// Inference costs ~4× (BENCHMARKS.md).
   int input_px = 640;
   int input_channels = 1;             ///< 1 (bevstruct models) or 3 (Ultralytics exports)
   int num_classes = 2;                ///< nc of the model, ≥ 1
