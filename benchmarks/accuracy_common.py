@@ -67,6 +67,19 @@ def simulate_sequence(scenario: str, seed: int, frames: int, cache_dir: Path) ->
     return out
 
 
+
+def parse_value(text: str):
+    """A command-line KEY=VALUE value: true/false, int, float, else the string."""
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
 def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> Any:
     """The whole pipeline with `detector`, the project's default config and the reach-top filter on."""
     from bevstruct import config as bcfg

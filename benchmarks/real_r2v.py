@@ -31,6 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import accuracy_common  # noqa: E402  (parse_value)
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("BEVSTRUCT_SHARED_DATA", ROOT.parent / "shared" / "data"))
 ROOMS = {"bedroom", "living_room", "kitchen", "bathroom", "washing_room", "corridor", "restroom", "entrance",
@@ -112,19 +115,6 @@ def walk_waypoints(plan: dict, rows_px: list, cell: float = 0.1, clearance: floa
     return pts[::5] if len(pts) > 10 else pts
 
 
-def _value(text: str):
-    """A --set value: true/false, int, float, else the string."""
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
 def one(plan_file: Path, detectors, frames: int, out: Path, sets=()) -> dict:
     import bevstruct as b
     from bevstruct import r2v, sim
@@ -147,7 +137,7 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=()) -> dict:
             ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
         for kv in sets:  # --set KEY=VALUE, after the defaults above
             k, v = kv.split("=", 1)
-            ov[k] = _value(v)
+            ov[k] = accuracy_common.parse_value(v)
         cfg = b.load_config(None, overrides=ov)
         from bevstruct import runner
 

@@ -20,18 +20,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy_common as ac  # noqa: E402
 
 
-def _value(text: str):
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=60)
@@ -47,7 +35,7 @@ def main() -> None:
     from bevstruct import eval as bev
 
     ov = dict(kv.split("=", 1) for kv in args.set)
-    ov = {k: _value(v) for k, v in ov.items()}
+    ov = {k: ac.parse_value(v) for k, v in ov.items()}
     f1s = {}
     for sc in args.scenarios:
         seq = ac.simulate_sequence(sc, args.seed, args.frames, Path(args.cache))
