@@ -171,4 +171,4 @@ def test_the_shipped_config_files_load_and_their_yolo_model_runs():
                 setattr(y, k, C.get_value(cfg, f"yolo.{k}"))
             det = _core.YoloObbDetector(y)  # the model exists and has the configured input size
             out = det.run(np.zeros((512, 512), np.uint8), _core.BevGrid(0.02, 512, 512))
-            assert out["walls"] is not None
+            assert len(out["walls"]) == 0  # an empty BEV has no walls
