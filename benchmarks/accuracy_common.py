@@ -81,12 +81,13 @@ def parse_value(text: str):
     return text
 
 def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> Any:
-    """The whole pipeline with `detector`, the project's default config and the reach-top filter on."""
+    """The whole pipeline with `detector`, the project's default config, the reach-top filter and the height-evidence test on."""
     from bevstruct import config as bcfg
 
-    # The simulated OS2-64 has dense rings: the reach-top height filter (off by
-    # default because it hurts sparse real scans, pipeline.hpp) is on here.
-    ov: Dict[str, Any] = {"detector": detector, "flatten.reach_top_filter": True}
+    # The simulated OS2-64 has dense rings: the reach-top height filter and the
+    # map's height-evidence test (both off by default because they need dense
+    # rings, pipeline.hpp, map/height_evidence.hpp) are on here.
+    ov: Dict[str, Any] = {"detector": detector, "flatten.reach_top_filter": True, "height.enabled": True}
     if detector == "yolo":  # the shipped model, wherever the benchmark is started from
         ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
     ov.update(overrides or {})

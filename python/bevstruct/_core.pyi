@@ -68,6 +68,14 @@ class BevGrid:
         """(N, 2) pixel (u, v) -> (N, 2) metres, float64."""
     def __eq__(self, arg0: BevGrid) -> bool: ...
 
+class ClutterConfig:
+    """Withholds low clutter by its height evidence (see map/global_map.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    min_low_m: float
+    max_tall_fraction: float
+    def validate(self) -> None: ...
+
 class ColumnRelation:
     """A column and its nearest wall."""
     @property
@@ -200,6 +208,7 @@ class GlobalMapConfig:
     manhattan: ManhattanConfig
     rooms: RoomConfig
     reflections: ReflectionConfig
+    clutter: ClutterConfig
     confirm_hits: int
     candidate_max_misses: int
     candidate_max_idle_frames: int
@@ -308,6 +317,18 @@ class GlobalUpdateStats:
     def map_walls(self) -> int: ...
     @property
     def map_columns(self) -> int: ...
+
+class HeightEvidenceConfig:
+    """Height evidence of the map's walls (see map/height_evidence.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    z_top_m: float
+    tolerance_m: float
+    margin_m: float
+    step_m: float
+    window_m: float
+    min_returns: int
+    def validate(self) -> None: ...
 
 class HoughConfig:
     """Parameters of HoughDetector (see detect/hough.hpp)."""
@@ -548,6 +569,10 @@ class MapWall:
     @property
     def thickness_m(self) -> float: ...
     @property
+    def tall_m(self) -> float: ...
+    @property
+    def low_m(self) -> float: ...
+    @property
     def room_ids(self) -> List[int]: ...
     @property
     def observer_m(self) -> numpy.ndarray: ...
@@ -596,6 +621,7 @@ class PipelineConfig:
     yolo: YoloObbConfig
     local: LocalFusionConfig
     global_: GlobalMapConfig
+    height: HeightEvidenceConfig
     level_with_pose: bool
     def validate(self) -> None: ...
 
@@ -811,6 +837,8 @@ class StructuralMap:
     def column_relations(self) -> List[ColumnRelation]: ...
     @property
     def reflection_ids(self) -> List[int]: ...
+    @property
+    def clutter_ids(self) -> List[int]: ...
     @property
     def dominant_angle_rad(self) -> float: ...
     def wall_array(self) -> numpy.ndarray:

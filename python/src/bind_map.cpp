@@ -209,6 +209,12 @@ void define_map(py::module_& m) {
       "Mirror phantoms behind glass (map/reflections.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N, 2) "
       "sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64 array of "
       "(phantom, glass, source) row indices. The inputs are read (copied when not float64 C-contiguous).");
+  py::class_<ClutterConfig>(m, "ClutterConfig", "Withholds low clutter by its height evidence (see map/global_map.hpp).")
+      .def(py::init<>())
+      BS_RW(ClutterConfig, enabled, "False = keep every wall whatever its height evidence")
+      BS_RW(ClutterConfig, min_low_m, "summed low length (over frames) needed to withhold [m]")
+      BS_RW(ClutterConfig, max_tall_fraction, "a wall with this share of tall evidence or more is kept")
+      .def("validate", &ClutterConfig::validate);
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())
       BS_RW(GlobalMapConfig, association, "AssociationConfig")
@@ -216,6 +222,7 @@ void define_map(py::module_& m) {
       BS_RW(GlobalMapConfig, manhattan, "ManhattanConfig")
       BS_RW(GlobalMapConfig, rooms, "RoomConfig")
       BS_RW(GlobalMapConfig, reflections, "ReflectionConfig")
+      BS_RW(GlobalMapConfig, clutter, "ClutterConfig")
       BS_RW(GlobalMapConfig, confirm_hits, "N: hits that confirm a candidate")
       BS_RW(GlobalMapConfig, candidate_max_misses, "misses that prune a candidate")
       BS_RW(GlobalMapConfig, candidate_max_idle_frames, "frames unseen that prune a candidate")
@@ -288,6 +295,8 @@ void define_map(py::module_& m) {
       .def_readonly("first_frame", &MapWall::first_frame)
       .def_readonly("last_frame", &MapWall::last_frame)
       .def_readonly("thickness_m", &MapWall::thickness_m)
+      .def_readonly("tall_m", &MapWall::tall_m, "summed height evidence: length reaching the height band's top [m]")
+      .def_readonly("low_m", &MapWall::low_m, "summed height evidence: length stopping short of the visible top [m]")
       .def_readonly("room_ids", &MapWall::room_ids)
       .def_readonly("observer_m", &MapWall::observer_m, "mean sensor position of the frames that saw it [m]; NaN = unknown")
       .def_readonly("nearest_observer_m", &MapWall::nearest_observer_m,
@@ -347,6 +356,8 @@ void define_map(py::module_& m) {
       .def_readonly("column_relations", &StructuralMap::column_relations, "list of ColumnRelation")
       .def_readonly("reflection_ids", &StructuralMap::reflection_ids,
                     "ids of walls withheld as mirror images behind glass (GlobalMapConfig.reflections)")
+      .def_readonly("clutter_ids", &StructuralMap::clutter_ids,
+                    "ids of walls withheld as low clutter by their height evidence (GlobalMapConfig.clutter)")
       .def_readonly("dominant_angle_rad", &StructuralMap::dominant_angle_rad, "Manhattan axis in [0, pi/2), NaN = none")
       .def("wall_array", &wall_array, "(N, 9) float64: id x1 y1 x2 y2 rho alpha hits misses")
       .def("column_array", &column_array, "(M, 4) float64: id cx cy r")

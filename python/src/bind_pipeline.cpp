@@ -95,6 +95,18 @@ void define_pipeline(py::module_& m) {
       .value("RANSAC", DetectorKind::kRansac)
       .value("YOLO", DetectorKind::kYolo);
 
+  py::class_<HeightEvidenceConfig>(m, "HeightEvidenceConfig",
+                                   "Height evidence of the map's walls (see map/height_evidence.hpp).")
+      .def(py::init<>())
+      .def_readwrite("enabled", &HeightEvidenceConfig::enabled, "measure each wall's tall / low length (off by default)")
+      .def_readwrite("z_top_m", &HeightEvidenceConfig::z_top_m, "top of the height band, sensor frame [m]")
+      .def_readwrite("tolerance_m", &HeightEvidenceConfig::tolerance_m, "slack of 'reaches the top' [m]")
+      .def_readwrite("margin_m", &HeightEvidenceConfig::margin_m, "low = this far below the visible top, beyond the tolerance [m]")
+      .def_readwrite("step_m", &HeightEvidenceConfig::step_m, "sampling step along a wall [m]")
+      .def_readwrite("window_m", &HeightEvidenceConfig::window_m, "length of the stretch whose highest return is tested [m]")
+      .def_readwrite("min_returns", &HeightEvidenceConfig::min_returns, "a stretch is low only with this many returns in its cells")
+      .def("validate", &HeightEvidenceConfig::validate);
+
   py::class_<PipelineConfig>(m, "PipelineConfig", "Every parameter of every stage (metres, radians).")
       .def(py::init<>())
       .def_readwrite("flatten", &PipelineConfig::flatten)
@@ -116,6 +128,7 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("yolo", &PipelineConfig::yolo)
       .def_readwrite("local", &PipelineConfig::local)
       .def_readwrite("global_", &PipelineConfig::global, "GlobalMapConfig (named global_ in Python)")
+      .def_readwrite("height", &PipelineConfig::height)
       .def_readwrite("level_with_pose", &PipelineConfig::level_with_pose)
       .def("validate", &PipelineConfig::validate);
 

@@ -24,11 +24,16 @@
 ///         object's top) the test cannot tell clutter from walls and keeps both;
 ///         global fusion sees such clutter again from farther away;
 ///  4. project to (x, y).
+/// Height cells (collect_height_cells, used by the pipeline's height-evidence
+/// test, map/height_evidence.hpp): the same XY grid, over a taller band
+/// [z_min_m, max(z_max_m, z_top)], records per cell its highest return and the
+/// visible top min(z_top, r·tan φ_up); it changes nothing in the 2D output.
 /// Buffers are members and reused, so a steady stream allocates nothing.
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -72,6 +77,14 @@ struct FlattenConfig {
   bool cell_filter() const { return vertical_filter || reach_top_filter; }
 };
 
+/// One XY cell of the flatten grid with its height record (sensor frame).
+struct HeightCell {
+  std::int64_t key = 0;  ///< packed (cx, cy), see Flattener::cell_key
+  float top_m = 0.f;     ///< highest return in the cell within the height band [m]
+  float visible_top_m = 0.f;  ///< min(z_top, r·tan φ_up) at the cell's first return [m]
+  std::uint32_t count = 0;    ///< returns in the cell within the height band
+};
+
 /// The flatten stage. T is the point scalar (float for sensor data).
 template <class T = float>
 class Flattener {
@@ -80,12 +93,37 @@ class Flattener {
   explicit Flattener(const FlattenConfig& cfg) : cfg_(cfg) { cfg_.validate(); }
   const FlattenConfig& config() const { return cfg_; }
 
+  /// Also record height cells (height_cells()) over the band [z_min_m,
+  /// max(z_max_m, z_top_m)]; z_top_m must be finite and > z_min_m.
+  void collect_height_cells(double z_top_m) {
+    BEVSTRUCT_CHECK(std::isfinite(z_top_m) && z_top_m > cfg_.z_min_m,
+                    "flatten: height-cell top " << z_top_m << " must be finite and > z_min_m (" << cfg_.z_min_m << ")");
+    height_top_m_ = z_top_m;
+    collect_ = true;
+  }
+  /// The last frame's height cells, sorted by key (empty unless collecting).
+  const std::vector<HeightCell>& height_cells() const { return cells_; }
+  /// tan φ_up used in the last frame (the reach-top / height test's highest beam).
+  double last_tan_up() const { return last_tan_up_; }
+  /// Key of the cell that holds (x, y) [m] (the grid of vertical_cell_m).
+  std::int64_t cell_key(double x, double y) const { return key_of(x, y, 1.0 / cfg_.vertical_cell_m); }
+  static std::int64_t key_of(double x, double y, double inv) {
+    // Clamped to the int32 cell range before the cast (a float → int64 cast
+    // out of range is UB: points ~1e20 m away with a huge max_range_m, found
+    // by tests/fuzz/fuzz_pipeline); beyond ±2^31 cells all share the edge cell.
+    const double lim = 2147483647.0;
+    const std::int64_t cx = static_cast<std::int64_t>(std::clamp(std::floor(x * inv), -lim, lim));
+    const std::int64_t cy = static_cast<std::int64_t>(std::clamp(std::floor(y * inv), -lim, lim));
+    return (cx << 32) ^ (cy & 0xffffffff);
+  }
+
   /// 3D points (sensor frame) → 2D points in `out` (cleared first).
   /// Throws bevstruct::Error on a non-finite point (it names the index).
   /// An empty cloud gives an empty result.
   void run(std::span<const Vec3<T>> points, std::vector<Vec2<T>>& out) {
     out.clear();
-    if (!cfg_.cell_filter()) {
+    cells_.clear();
+    if (!cfg_.cell_filter() && !collect_) {
       out.reserve(points.size());
       for (std::size_t i = 0; i < points.size(); ++i) {
         const Vec3<T>& p = points[i];
@@ -96,13 +134,14 @@ class Flattener {
       return;
     }
     band_.clear();
-    const bool auto_up = cfg_.reach_top_filter && cfg_.sensor_fov_up_rad == 0.0;
+    const bool auto_up = (cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0;
     const double rmin2 = std::max(cfg_.min_range_m * cfg_.min_range_m, 1e-6);
     double tan_up = auto_up ? 0.0 : std::tan(cfg_.sensor_fov_up_rad);
+    const double zhi = band_top();
     for (std::size_t i = 0; i < points.size(); ++i) {
       const Vec3<T>& p = points[i];
       BEVSTRUCT_CHECK(p.allFinite(), "flatten: point " << i << " is not finite");
-      if (keep(p)) band_.push_back(p);
+      if (keep(p, zhi)) band_.push_back(p);
       if (auto_up) {  // highest elevation: z / r > tan_up  ⇔  z > tan_up · r (no division, r > 0)
         const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
         if (rr >= rmin2 && double(p.z()) > 0.0 && double(p.z()) * double(p.z()) > tan_up * tan_up * rr)
@@ -128,10 +167,11 @@ class Flattener {
     BEVSTRUCT_CHECK(std::isfinite(range_scale) && range_scale > 0, "flatten: range_scale must be > 0, got " << range_scale);
     out.clear();
     band_.clear();
+    cells_.clear();
     const T scale = T(range_scale);
-    const T zmin = T(cfg_.z_min_m), zmax = T(cfg_.z_max_m);
+    const T zmin = T(cfg_.z_min_m), zmax = T(band_top());
     const T rmin2 = T(cfg_.min_range_m * cfg_.min_range_m), rmax2 = T(cfg_.max_range_m * cfg_.max_range_m);
-    const bool vf = cfg_.cell_filter();
+    const bool vf = cfg_.cell_filter() || collect_;
     if (!vf) out.reserve(range.size());
     for (std::size_t k = 0; k < range.size(); ++k) {
       const T r = T(range[k]) * scale;
@@ -146,7 +186,7 @@ class Flattener {
     }
     if (vf) {
       double tan_up = std::tan(cfg_.sensor_fov_up_rad);
-      if (cfg_.reach_top_filter && cfg_.sensor_fov_up_rad == 0.0) {  // auto: the table's highest beam
+      if ((cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0) {  // auto: the table's highest beam
         tan_up = 0.0;
         for (std::size_t k = 0; k < range.size(); ++k) {
           const Vec3<T>& d = lut.dir(k);
@@ -174,50 +214,61 @@ class Flattener {
   }
 
  private:
-  bool keep(const Vec3<T>& p) const {
+  bool keep(const Vec3<T>& p) const { return keep(p, cfg_.z_max_m); }
+  bool keep(const Vec3<T>& p, double zhi) const {
     const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
-    return p.z() >= cfg_.z_min_m && p.z() <= cfg_.z_max_m && rr >= cfg_.min_range_m * cfg_.min_range_m &&
+    return p.z() >= cfg_.z_min_m && p.z() <= zhi && rr >= cfg_.min_range_m * cfg_.min_range_m &&
            rr <= cfg_.max_range_m * cfg_.max_range_m;
   }
+  // Top of the collected band: the 2D band, or the taller height band.
+  double band_top() const { return collect_ ? std::max(cfg_.z_max_m, height_top_m_) : cfg_.z_max_m; }
 
   // Sort the band points by XY cell; keep the cells that pass the filters.
   // tan_up = tan φ_up of the reach-top test (≤ 0: no beam looks up, the
   // visible top is the sensor's height, every cell reaches it).
   void vertical_filter(std::vector<Vec2<T>>& out, double tan_up) {
+    last_tan_up_ = tan_up;
     const double inv = 1.0 / cfg_.vertical_cell_m;
     keyed_.resize(band_.size());
-    for (std::size_t i = 0; i < band_.size(); ++i) {
-      // Clamped to the int32 cell range before the cast (a float → int64 cast
-      // out of range is UB: points ~1e20 m away with a huge max_range_m, found
-      // by tests/fuzz/fuzz_pipeline); beyond ±2^31 cells all share the edge cell.
-      const double lim = 2147483647.0;
-      const std::int64_t cx = static_cast<std::int64_t>(std::clamp(std::floor(double(band_[i].x()) * inv), -lim, lim));
-      const std::int64_t cy = static_cast<std::int64_t>(std::clamp(std::floor(double(band_[i].y()) * inv), -lim, lim));
-      keyed_[i] = {(cx << 32) ^ (cy & 0xffffffff), static_cast<std::uint32_t>(i)};
-    }
+    for (std::size_t i = 0; i < band_.size(); ++i)
+      keyed_[i] = {key_of(double(band_[i].x()), double(band_[i].y()), inv), static_cast<std::uint32_t>(i)};
     std::sort(keyed_.begin(), keyed_.end());
+    const T zmax = T(cfg_.z_max_m);
     for (std::size_t a = 0; a < keyed_.size();) {
       std::size_t b = a;
-      T lo = band_[keyed_[a].second].z(), hi = lo;
+      // lo / hi over the 2D band (the filters), top over the height band.
+      T lo = std::numeric_limits<T>::infinity(), hi = -lo, top = -lo;
       while (b < keyed_.size() && keyed_[b].first == keyed_[a].first) {
         const T z = band_[keyed_[b].second].z();
-        lo = std::min(lo, z);
-        hi = std::max(hi, z);
+        top = std::max(top, z);
+        if (z <= zmax) {
+          lo = std::min(lo, z);
+          hi = std::max(hi, z);
+        }
         ++b;
       }
-      bool keep_cell = !cfg_.vertical_filter || double(hi - lo) >= cfg_.min_vertical_span_m;
-      if (keep_cell && cfg_.reach_top_filter) {
-        const Vec3<T>& q = band_[keyed_[a].second];
-        const double r = std::hypot(double(q.x()), double(q.y()));
+      const Vec3<T>& q = band_[keyed_[a].second];
+      const double r = std::hypot(double(q.x()), double(q.y()));
+      if (collect_)
+        cells_.push_back({keyed_[a].first, float(top), float(std::min(height_top_m_, r * tan_up)), std::uint32_t(b - a)});
+      bool keep_cell = hi >= lo;  // the cell has 2D-band returns
+      if (keep_cell && cfg_.vertical_filter) keep_cell = double(hi - lo) >= cfg_.min_vertical_span_m;
+      if (keep_cell && cfg_.reach_top_filter)
         keep_cell = double(hi) >= std::min(cfg_.z_max_m, r * tan_up) - cfg_.top_tolerance_m;
-      }
       if (keep_cell)
-        for (std::size_t k = a; k < b; ++k) out.emplace_back(band_[keyed_[k].second].x(), band_[keyed_[k].second].y());
+        for (std::size_t k = a; k < b; ++k) {
+          const Vec3<T>& p = band_[keyed_[k].second];
+          if (p.z() <= zmax) out.emplace_back(p.x(), p.y());
+        }
       a = b;
     }
   }
 
   FlattenConfig cfg_{};
+  bool collect_ = false;
+  double height_top_m_ = 0.0;
+  double last_tan_up_ = 0.0;
+  std::vector<HeightCell> cells_;
   std::vector<Vec3<T>> band_;
   std::vector<std::pair<std::int64_t, std::uint32_t>> keyed_;
 };

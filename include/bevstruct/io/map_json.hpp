@@ -12,7 +12,9 @@
 /// columns: category, status, hits, misses, first_frame, last_frame,
 /// center_cov, radius_var; rooms: area; top level: frame_index,
 /// dominant_angle (null = none), relations, column_relations, reflections
-/// (ids of walls withheld as mirror images behind glass); walls also get
+/// (ids of walls withheld as mirror images behind glass), clutter (ids of walls
+/// withheld as low clutter); walls also get tall and low (summed height
+/// evidence [m], 0 when not measured),
 /// observer and nearest_observer (sensor positions, when known).
 /// The reader needs only the contract fields; extras default when absent.
 
@@ -128,6 +130,8 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
     o["cov"] = detail::matrix_json<2, 2>(w.cov);
     o["cov4"] = detail::matrix_json<4, 4>(w.cov4);
     o["thickness"] = detail::num_or_null(w.thickness_m);
+    o["tall"] = w.tall_m;
+    o["low"] = w.low_m;
     o["rooms"] = w.room_ids;
     if (w.observer_m.allFinite()) o["observer"] = detail::xy(w.observer_m);
     if (w.nearest_observer_m.allFinite()) o["nearest_observer"] = detail::xy(w.nearest_observer_m);
@@ -174,6 +178,7 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
   for (const ColumnRelation& r : m.column_relations)
     j["column_relations"].push_back({{"column", r.column}, {"wall", r.wall}, {"distance", r.distance_m}});
   j["reflections"] = m.reflection_ids;
+  j["clutter"] = m.clutter_ids;
   return j;
 }
 
@@ -217,6 +222,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     w.last_frame = detail::opt_int(o, "last_frame", -1, where);
     w.status = o.contains("status") && o["status"] == "candidate" ? ElementStatus::kCandidate : ElementStatus::kConfirmed;
     w.thickness_m = detail::opt_num(o, "thickness", std::numeric_limits<double>::quiet_NaN());
+    w.tall_m = detail::opt_num(o, "tall", 0.0);
+    w.low_m = detail::opt_num(o, "low", 0.0);
     if (o.contains("observer")) w.observer_m = detail::get_xy(o, "observer", where);
     if (o.contains("nearest_observer")) w.nearest_observer_m = detail::get_xy(o, "nearest_observer", where);
     detail::read_matrix<2, 2>(o, "cov", w.cov, where);
@@ -272,6 +279,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     for (const auto& v : j["reflections"]) {
       m.reflection_ids.push_back(detail::get_int(v, "top level", "reflections"));
     }
+  if (j.contains("clutter") && j["clutter"].is_array())
+    for (const auto& v : j["clutter"]) m.clutter_ids.push_back(detail::get_int(v, "top level", "clutter"));
   if (j.contains("relations") && j["relations"].is_array())
     for (const auto& o : j["relations"]) {
       WallRelation r;

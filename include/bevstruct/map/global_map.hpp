@@ -55,6 +55,7 @@
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/map/association.hpp"
 #include "bevstruct/map/detail/segment_grid.hpp"
+#include "bevstruct/map/height_evidence.hpp"
 #include "bevstruct/map/kalman.hpp"
 #include "bevstruct/map/manhattan.hpp"
 #include "bevstruct/map/reflections.hpp"
@@ -72,6 +73,22 @@ enum class WallFilterModel {
 /// "line2" / "joint4".
 inline const char* to_string(WallFilterModel m) { return m == WallFilterModel::kLine2 ? "line2" : "joint4"; }
 
+/// Withholds low clutter (parked cars, benches, desks) from the output map
+/// using the walls' summed height evidence (map/height_evidence.hpp): a wall
+/// whose low length is ≥ min_low_m and whose tall length is < max_tall_fraction
+/// of tall + low goes to StructuralMap::clutter_ids. Without height evidence
+/// (PipelineConfig::height off, 2D scans) nothing is withheld.
+struct ClutterConfig {
+  bool enabled = true;              ///< false = keep every wall whatever its height evidence
+  double min_low_m = 1.5;           ///< summed low length (over frames) needed to withhold [m]
+  double max_tall_fraction = 0.25;  ///< a wall with this share of tall evidence or more is kept
+  void validate() const {
+    check_non_negative(min_low_m, "ClutterConfig.min_low_m");
+    BEVSTRUCT_CHECK(std::isfinite(max_tall_fraction) && max_tall_fraction >= 0 && max_tall_fraction <= 1,
+                    "ClutterConfig.max_tall_fraction must be in [0, 1], got " << max_tall_fraction);
+  }
+};
+
 /// Parameters of global fusion.
 struct GlobalMapConfig {
   AssociationConfig association{};  ///< gates and policy of wall/column association
@@ -79,6 +96,7 @@ struct GlobalMapConfig {
   ManhattanConfig manhattan{};      ///< applied to the output map (not to the filter state)
   RoomConfig rooms{};               ///< rooms and relations of the output map
   ReflectionConfig reflections{};   ///< withholds mirror phantoms behind glass from the output map (map/reflections.hpp)
+  ClutterConfig clutter{};          ///< withholds low clutter by its height evidence from the output map
 
   // --- life cycle
   int confirm_hits = 5;                      ///< N: hits that confirm a candidate
@@ -129,6 +147,7 @@ struct GlobalMapConfig {
     manhattan.validate();
     rooms.validate();
     reflections.validate();
+    clutter.validate();
     BEVSTRUCT_CHECK(confirm_hits >= 1, "GlobalMapConfig.confirm_hits must be >= 1, got " << confirm_hits);
     BEVSTRUCT_CHECK(candidate_max_misses >= 1, "GlobalMapConfig.candidate_max_misses must be >= 1, got " << candidate_max_misses);
     BEVSTRUCT_CHECK(candidate_max_idle_frames >= 1,
@@ -238,6 +257,28 @@ class GlobalMapper {
     for (const auto& c : columns_) st.map_columns += c.alive;
     return st;
   }
+  /// Height evidence of one frame (map/height_evidence.hpp): every live wall
+  /// within the visibility range of the sensor at T_map_sensor is sampled in
+  /// that frame's height cells (sensor frame, sorted, grid of `cell_m`) and its
+  /// tall / low lengths are added to the wall's sums. Call after run() for the
+  /// same frame; ClutterConfig decides in map() what is withheld.
+  void add_height_evidence(std::span<const HeightCell> cells, double cell_m, const SE2d& T_map_sensor,
+                           const HeightEvidenceConfig& hcfg) {
+    BEVSTRUCT_CHECK(std::isfinite(cell_m) && cell_m > 0, "GlobalMapper.add_height_evidence: cell_m must be > 0");
+    if (cells.empty()) return;
+    const SE2d T_sm = T_map_sensor.inverse();
+    const Vec2d s(T_map_sensor.x_m, T_map_sensor.y_m);
+    for (WallTrack& w : walls_) {
+      if (!w.alive) continue;
+      const Segment2d seg = w.line.to_segment();
+      if (point_segment_distance(s, seg) > cfg_.visibility.max_range_m) continue;
+      const HeightEvidence e =
+          measure_height_evidence(cells, cell_m, Segment2d(T_sm * seg.p1, T_sm * seg.p2), hcfg, hwork_, hcounts_);
+      w.tall_m += e.tall_m;
+      w.low_m += e.low_m;
+    }
+  }
+
   /// Integrates one frame with the next frame index (0, 1, 2, …).
   GlobalUpdateStats run(const LocalFusionResult& local, const SE2d& T_map_sensor) {
     return run(local, T_map_sensor, frame_counter_);
@@ -255,7 +296,8 @@ class GlobalMapper {
   /// The map, choosing whether candidates are listed.
   StructuralMap map(bool include_candidates) const {
     StructuralMap m = raw_map(include_candidates);
-    withhold_reflections(m);
+    withhold_reflections(m);  // first: it needs the glass walls, whatever their height evidence
+    withhold_clutter(m);
     const ManhattanResult mr = manhattan_.run(m.walls);
     m.dominant_angle_rad = mr.dominant_angle_rad;
     if (cfg_.extract_rooms && cfg_.rooms.enabled) {
@@ -267,6 +309,24 @@ class GlobalMapper {
       link_walls_to_rooms(m.walls, m.rooms);
     }
     return m;
+  }
+  /// Moves the walls whose height evidence says low clutter out of m.walls;
+  /// their ids go to m.clutter_ids (ClutterConfig).
+  void withhold_clutter(StructuralMap& m) const {
+    if (!cfg_.clutter.enabled) return;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < m.walls.size(); ++i) {
+      const MapWall& w = m.walls[i];
+      const bool low = w.low_m > 0 && w.low_m >= cfg_.clutter.min_low_m &&
+                       w.tall_m < cfg_.clutter.max_tall_fraction * (w.tall_m + w.low_m);
+      if (low) {
+        m.clutter_ids.push_back(w.id);
+      } else {
+        if (k != i) m.walls[k] = std::move(m.walls[i]);
+        ++k;
+      }
+    }
+    m.walls.resize(k);
   }
   /// Moves the walls that mirror another wall in a glass pane out of m.walls;
   /// their ids go to m.reflection_ids (map/reflections.hpp).
@@ -314,6 +374,8 @@ class GlobalMapper {
       o.first_frame = w.first_frame;
       o.last_frame = w.last_frame;
       o.thickness_m = w.thickness_m;
+      o.tall_m = w.tall_m;
+      o.low_m = w.low_m;
       if (w.observer_n > 0) {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
@@ -382,6 +444,7 @@ class GlobalMapper {
     double drift_m = 0;        // max |n₀·mid(z) − ρ₀| over the observations [m]
     int confirmed_frame = -1;
     double thickness_m = std::numeric_limits<double>::quiet_NaN();
+    double tall_m = 0, low_m = 0;  // summed height evidence of its observations [m]
     int seen_frame = -1;  // frame in which it was matched (or absorbed)
     Vec2d observer_sum = Vec2d::Zero();  // summed sensor positions of the frames that created or matched it [m]
     int observer_n = 0;
@@ -969,6 +1032,8 @@ class GlobalMapper {
     a.line = PolarSegmentd::canonical(x4(1), x4(0), x4(2), x4(3));
     a.P = P4;
     a.hits += b.hits;
+    a.tall_m += b.tall_m;
+    a.low_m += b.low_m;
     a.observer_sum += b.observer_sum;
     a.observer_n += b.observer_n;
     if (b.nearest_observer_dist < a.nearest_observer_dist) {
@@ -1019,6 +1084,8 @@ class GlobalMapper {
   std::vector<int> ccols_, ccol_of_slot_;
   std::vector<int> near_walls_, near_cols_;
   std::vector<Segment2d> occ_segs_;
+  std::vector<Vec2f> hwork_;
+  std::vector<std::uint32_t> hcounts_;
   std::vector<Circle2d> occ_circ_;
 };
 

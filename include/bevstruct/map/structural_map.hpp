@@ -44,6 +44,8 @@ struct MapWall {
   int first_frame = -1;                                    ///< first frame index in which it was seen
   int last_frame = -1;                                     ///< last frame index in which it was seen
   double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
+  double tall_m = 0.0;  ///< summed height evidence: length seen reaching the height band's top [m] (map/height_evidence.hpp)
+  double low_m = 0.0;   ///< summed height evidence: length seen stopping short of the visible top [m]
   std::vector<int> room_ids;                               ///< rooms this wall bounds (filled by rooms extraction)
   Vec2d observer_m = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());  ///< mean sensor position of the frames
                                                                                ///< that saw it [m]; NaN = unknown
@@ -111,6 +113,7 @@ struct StructuralMap {
   std::vector<WallRelation> relations;       ///< wall–wall relation graph
   std::vector<ColumnRelation> column_relations;  ///< column → nearest wall
   std::vector<int> reflection_ids;           ///< ids of walls withheld as mirror images behind glass (sorted)
+  std::vector<int> clutter_ids;              ///< ids of walls withheld as low clutter by their height evidence (sorted)
   double dominant_angle_rad = std::numeric_limits<double>::quiet_NaN();  ///< Manhattan axis in [0, π/2); NaN = not computed
 
   /// The wall with this id, or nullptr.

@@ -61,6 +61,7 @@ struct PipelineConfig {
   YoloObbConfig yolo{};           ///< parameters of the YOLO-OBB detector (model path, input size, thresholds)
   LocalFusionConfig local{};      ///< stage 4: per-frame clustering and fusion
   GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman, Manhattan, rooms
+  HeightEvidenceConfig height{};  ///< height evidence of the map's walls (off by default; map/height_evidence.hpp)
   bool level_with_pose = true;    ///< with an SE(3) pose, remove roll and pitch before the z band
 
   /// The pipeline's flatten: FlattenConfig's z band [−0.3, 1.2] m in the
@@ -97,6 +98,10 @@ struct PipelineConfig {
     if (detector == DetectorKind::kYolo) yolo.validate();
     local.validate();
     global.validate();
+    height.validate();
+    if (height.enabled)
+      BEVSTRUCT_CHECK(height.z_top_m > flatten.z_min_m, "PipelineConfig.height.z_top_m (" << height.z_top_m
+                                                            << ") must be > flatten.z_min_m (" << flatten.z_min_m << ")");
   }
 };
 
@@ -165,7 +170,9 @@ class Pipeline {
         raster_(cfg_.bev),
         detector_(detail::make_detector(cfg_)),
         local_(cfg_.local),
-        global_(cfg_.global) {}
+        global_(cfg_.global) {
+    if (cfg_.height.enabled) flatten_.collect_height_cells(cfg_.height.z_top_m);
+  }
 
   const PipelineConfig& config() const { return cfg_; }
   /// Name of the detector in use.
@@ -222,7 +229,7 @@ class Pipeline {
       if (r2 >= rmin2 && r2 <= rmax2) points_.push_back(p);
     }
     res_.timings.flatten_ms = sw.lap_ms();
-    finish_frame(sw);
+    finish_frame(sw, /*height=*/false);  // a 2D scan has no heights
     return res_;
   }
 
@@ -256,7 +263,7 @@ class Pipeline {
     res_.T_map_sensor = SE2d();  // static sensor unless a pose is given
   }
 
-  void finish_frame(detail::StopWatch& sw) {
+  void finish_frame(detail::StopWatch& sw, bool height = true) {
     res_.points_2d = points_.size();
     raster_.run(std::span<const Vec2f>(points_), bev_);
     res_.timings.bev_ms = sw.lap_ms();
@@ -266,6 +273,9 @@ class Pipeline {
     local_.run(res_.detections, res_.local);
     res_.timings.local_fusion_ms = sw.lap_ms();
     res_.global = global_.run(res_.local, res_.T_map_sensor, frame_counter_);
+    if (cfg_.height.enabled && height)
+      global_.add_height_evidence(std::span<const HeightCell>(flatten_.height_cells()), cfg_.flatten.vertical_cell_m,
+                                  res_.T_map_sensor, cfg_.height);
     res_.timings.global_fusion_ms = sw.lap_ms();
     ++frame_counter_;
   }

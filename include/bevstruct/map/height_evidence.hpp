@@ -1,0 +1,144 @@
+#pragma once
+/// @file Height evidence of the map's walls: does the structure behind a wall
+/// reach the top of what the sensor can see there, or does it stop short like
+/// a parked car, a bench or a desk?
+///
+/// The flatten stage records, per XY cell of its fine grid (5 cm), the highest
+/// return within a band taller than the 2D band, [z_min_m, z_top_m], and the
+/// visible top there, v = min(z_top_m, r·tan φ_up), with r the cell's range and
+/// φ_up the highest beam (cloud/flatten.hpp, HeightCell). Each frame, along
+/// every map wall within range (brought into the sensor frame), every `step_m`, the cells within one cell of the line give a
+/// highest return and a visible top; over the stretch of `window_m` centred
+/// there, h is the highest of those returns and v the lowest visible top
+/// (sparse returns, e.g. from a glass pane, reach the top somewhere in the
+/// stretch). The sample's length is
+///  - **tall** when h ≥ z_top_m − tolerance_m: the structure reaches the top of
+///    the height band, above any clutter the band is set to exceed;
+///  - **low** when h < v − tolerance_m − margin_m and the stretch's cells hold
+///    at least min_returns returns (a cell counts for each sample whose 3 × 3
+///    block holds it): the sensor saw higher there and a dense surface stops
+///    short of it. A glass pane (a few % of its rays return) or a surface seen
+///    at grazing incidence gives too few returns to decide. Seen from close (r·tan φ_up below the
+///    object's top) no stretch is low: clutter and walls cannot be told apart;
+///  - undecided otherwise (no cell, or in between).
+/// GlobalMapper::add_height_evidence sums the tall and low lengths over the
+/// frames (MapWall::tall_m, low_m), whether or not the frame's detector found
+/// the wall: a car that the reach-top filter removed from a far frame's BEV is
+/// still measured in that frame. map() withholds a wall whose low length
+/// outweighs its tall length (GlobalMapConfig::clutter, StructuralMap::clutter_ids).
+///
+/// The test needs rings dense enough that the highest ring reaching a wall is
+/// within the tolerance of the visible top: true of the simulated OS2-64
+/// (64 beams over 22.5°), not of a 16-beam sensor at 10 m (2° ≈ 0.35 m), which is
+/// why it is off by default (PipelineConfig::height.enabled). z_top_m must stay
+/// below the ceiling (a ceiling in the band makes every cell tall: nothing is
+/// withheld, the safe side).
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <vector>
+
+#include "bevstruct/cloud/flatten.hpp"
+#include "bevstruct/core/error.hpp"
+#include "bevstruct/geometry/segment.hpp"
+
+namespace bevstruct {
+
+/// Parameters of the height-evidence measurement.
+struct HeightEvidenceConfig {
+  bool enabled = false;     ///< measure LocalWall::tall_m / low_m (costs a per-cell sort in flatten)
+  double z_top_m = 1.6;     ///< top of the height band, sensor frame [m]: above clutter, below the ceiling
+  double tolerance_m = 0.05;  ///< slack of "reaches the top" [m]
+  double margin_m = 0.05;   ///< a stretch is low when its top is this far below the visible top, beyond the tolerance [m]
+  double step_m = 0.10;     ///< sampling step along a wall [m]
+  double window_m = 0.50;   ///< length of the stretch whose highest return is tested [m]
+  int min_returns = 40;     ///< a stretch is low only with this many returns in its cells (not a sparse glass pane)
+
+  /// Throws bevstruct::Error naming the first bad field.
+  void validate() const {
+    check_finite(z_top_m, "HeightEvidenceConfig.z_top_m");
+    check_non_negative(tolerance_m, "HeightEvidenceConfig.tolerance_m");
+    check_non_negative(margin_m, "HeightEvidenceConfig.margin_m");
+    check_positive(step_m, "HeightEvidenceConfig.step_m");
+    check_non_negative(window_m, "HeightEvidenceConfig.window_m");
+    BEVSTRUCT_CHECK(min_returns >= 0, "HeightEvidenceConfig.min_returns must be >= 0, got " << min_returns);
+  }
+};
+
+/// Tall and low length of one wall segment (sensor frame) against sorted
+/// height cells of a grid with cell size `cell_m`.
+struct HeightEvidence {
+  double tall_m = 0.0;  ///< length of stretches that reach the top of the height band [m]
+  double low_m = 0.0;   ///< length of stretches that stop short of the visible top [m]
+};
+
+namespace detail {
+inline const HeightCell* find_cell(std::span<const HeightCell> cells, std::int64_t key) {
+  const auto it = std::lower_bound(cells.begin(), cells.end(), key,
+                                   [](const HeightCell& c, std::int64_t k) { return c.key < k; });
+  return it != cells.end() && it->key == key ? &*it : nullptr;
+}
+}  // namespace detail
+
+/// Measures one segment. Cells must be sorted by key (Flattener::height_cells()).
+/// `work` is scratch space (reused between calls).
+inline HeightEvidence measure_height_evidence(std::span<const HeightCell> cells, double cell_m, const Segment2d& seg,
+                                              const HeightEvidenceConfig& cfg, std::vector<Vec2f>& work,
+                                              std::vector<std::uint32_t>& counts) {
+  HeightEvidence e;
+  const double len = seg.length();
+  if (cells.empty() || !(len > 0) || !std::isfinite(len)) return e;
+  const int n = std::max(1, int(std::min(len / cfg.step_m, 1e6)));
+  const double w = len / n;  // length each sample stands for
+  const double inv = 1.0 / cell_m;
+  constexpr float kNone = -std::numeric_limits<float>::infinity();
+  // Per sample: (highest return, visible top) of the 3 × 3 cells around it.
+  work.assign(std::size_t(n), Vec2f(kNone, kNone));
+  counts.assign(std::size_t(n), 0u);
+  for (int k = 0; k < n; ++k) {
+    const Vec2d p = seg.p1 + (seg.p2 - seg.p1) * ((k + 0.5) / n);
+    const double cx = std::floor(p.x() * inv), cy = std::floor(p.y() * inv);
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy) {
+        const HeightCell* c =
+            detail::find_cell(cells, Flattener<float>::key_of((cx + dx + 0.5) * cell_m, (cy + dy + 0.5) * cell_m, inv));
+        if (!c) continue;
+        work[k].x() = std::max(work[k].x(), c->top_m);
+        work[k].y() = std::max(work[k].y(), c->visible_top_m);
+        counts[k] += c->count;
+      }
+  }
+  // A stretch is the window of ±half samples: its highest return against the
+  // lowest visible top (sparse returns, e.g. from glass, still reach the top
+  // somewhere in it; the lowest visible top keeps the low test conservative).
+  const int half = std::max(0, int(std::lround(0.5 * cfg.window_m / w)));
+  for (int k = 0; k < n; ++k) {
+    if (work[k].x() == kNone) continue;
+    float top = kNone, vis = std::numeric_limits<float>::infinity();
+    std::uint64_t returns = 0;
+    for (int j = std::max(0, k - half); j <= std::min(n - 1, k + half); ++j) {
+      if (work[j].x() == kNone) continue;
+      top = std::max(top, work[j].x());
+      vis = std::min(vis, work[j].y());
+      returns += counts[j];
+    }
+    if (double(top) >= cfg.z_top_m - cfg.tolerance_m)
+      e.tall_m += w;
+    else if (returns >= std::uint64_t(cfg.min_returns) && double(top) < double(vis) - cfg.tolerance_m - cfg.margin_m)
+      e.low_m += w;
+  }
+  return e;
+}
+
+/// Measures one segment (allocates its scratch space).
+inline HeightEvidence measure_height_evidence(std::span<const HeightCell> cells, double cell_m, const Segment2d& seg,
+                                              const HeightEvidenceConfig& cfg) {
+  std::vector<Vec2f> work;
+  std::vector<std::uint32_t> counts;
+  return measure_height_evidence(cells, cell_m, seg, cfg, work, counts);
+}
+
+}  // namespace bevstruct

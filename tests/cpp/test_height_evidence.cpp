@@ -1,0 +1,260 @@
+// Height evidence (map/height_evidence.hpp): the flatten stage's height cells
+// against a brute-force oracle, the tall / low / undecided classification on
+// hand-built faces, degenerate segments, and the map-side clutter test in
+// global fusion and the pipeline (a low box seen from far is withheld, the wall
+// behind it is kept).
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <map>
+#include <random>
+#include <span>
+#include <vector>
+
+#include "bevstruct/io/map_json.hpp"
+#include "bevstruct/map/global_map.hpp"
+#include "bevstruct/map/height_evidence.hpp"
+#include "bevstruct/pipeline/pipeline.hpp"
+
+using namespace bevstruct;
+
+namespace {
+
+constexpr double kPhiUp = 0.19635;  // 11.25°, the OS2's highest beam
+
+/// Returns on the vertical face x = x0 (|y - y0| ≤ half_w) of an object of height `top`
+/// (sensor frame), as beams of elevation 0 … φ_up see it: z = r·tan e ≤ top.
+void add_face(std::vector<Vec3f>& pts, double x0, double y0, double half_w, double top) {
+  for (double y = y0 - half_w; y <= y0 + half_w + 1e-9; y += 0.01)
+    for (int k = 0; k <= 64; ++k) {
+      const double e = kPhiUp * k / 64.0;
+      const double r = std::hypot(x0, y);
+      const double z = r * std::tan(e);
+      if (z <= top) pts.emplace_back(float(x0), float(y), float(z));
+    }
+}
+
+std::vector<HeightCell> cells_of(const std::vector<Vec3f>& cloud, double z_top, Flattener<float>& fl) {
+  fl.collect_height_cells(z_top);
+  std::vector<Vec2f> out;
+  fl.run(std::span<const Vec3f>(cloud), out);
+  return fl.height_cells();
+}
+
+}  // namespace
+
+TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D output alone", "[height]") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> xy(-6.f, 6.f), z(-0.5f, 2.0f);
+  std::vector<Vec3f> cloud;
+  for (int i = 0; i < 5000; ++i) cloud.emplace_back(xy(rng), xy(rng), z(rng));
+  cloud.emplace_back(4.f, 0.f, 0.8f);  // the highest elevation: tan φ = 0.2
+  FlattenConfig cfg;
+  cfg.sensor_fov_up_rad = std::atan(0.2);
+  Flattener<float> plain(cfg), collecting(cfg);
+  std::vector<Vec2f> a, b;
+  plain.run(std::span<const Vec3f>(cloud), a);
+  collecting.collect_height_cells(1.6);
+  collecting.run(std::span<const Vec3f>(cloud), b);
+  // Same 2D points (the order may differ: the collecting path groups them by cell).
+  auto key = [](const Vec2f& p) { return std::make_pair(p.x(), p.y()); };
+  std::multiset<std::pair<float, float>> sa, sb;
+  for (const auto& p : a) sa.insert(key(p));
+  for (const auto& p : b) sb.insert(key(p));
+  CHECK(sa == sb);
+  // Oracle: per cell, the highest z in [z_min, 1.6] within the range limits and the count.
+  std::map<std::int64_t, std::pair<float, int>> oracle;
+  for (const auto& p : cloud) {
+    const double r = std::hypot(double(p.x()), double(p.y()));
+    if (p.z() < cfg.z_min_m || p.z() > 1.6 || r < cfg.min_range_m || r > cfg.max_range_m) continue;
+    auto& o = oracle.try_emplace(collecting.cell_key(p.x(), p.y()), -1e9f, 0).first->second;
+    o.first = std::max(o.first, p.z());
+    ++o.second;
+  }
+  const auto& cells = collecting.height_cells();
+  REQUIRE(cells.size() == oracle.size());
+  for (std::size_t i = 1; i < cells.size(); ++i) REQUIRE(cells[i - 1].key < cells[i].key);
+  for (const auto& c : cells) {
+    const auto& o = oracle.at(c.key);
+    CHECK(c.top_m == o.first);
+    CHECK(int(c.count) == o.second);
+    CHECK(c.visible_top_m <= 1.6f + 1e-6f);
+  }
+  CHECK(collecting.last_tan_up() == Approx(0.2));
+  // Bad top: named error.
+  CHECK_THROWS_WITH(collecting.collect_height_cells(std::nan("")), Catch::Contains("height-cell top"));
+  CHECK_THROWS_WITH(collecting.collect_height_cells(-1.0), Catch::Contains("must be finite and > z_min_m"));
+}
+
+TEST_CASE("height evidence: a far low face is low, a wall reaching the band top is tall, close up is undecided",
+          "[height]") {
+  HeightEvidenceConfig hc;  // z_top 1.6, tolerance 0.05, margin 0.05
+  FlattenConfig fc;
+  fc.z_max_m = 1.2;
+  fc.sensor_fov_up_rad = kPhiUp;
+  SECTION("car-like face (0.8 m above the sensor) at 8 m: visible top 1.59 m, low over its whole length") {
+    std::vector<Vec3f> pts;
+    add_face(pts, 8.0, 0.0, 1.0, 0.8);
+    Flattener<float> fl(fc);
+    const auto cells = cells_of(pts, hc.z_top_m, fl);
+    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
+                                                     Segment2d(8.0, -1.0, 8.0, 1.0), hc);
+    CHECK(e.tall_m == 0.0);
+    CHECK(e.low_m == Approx(2.0).margin(0.11));
+  }
+  SECTION("wall (3 m tall) at 9 m reaches the band top: tall") {
+    std::vector<Vec3f> pts;
+    add_face(pts, 9.0, 0.0, 1.0, 3.0);
+    Flattener<float> fl(fc);
+    const auto cells = cells_of(pts, hc.z_top_m, fl);
+    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
+                                                     Segment2d(9.0, -1.0, 9.0, 1.0), hc);
+    CHECK(e.low_m == 0.0);
+    CHECK(e.tall_m == Approx(2.0).margin(0.11));
+  }
+  SECTION("the same low face at 2 m: the top beam does not pass over it, undecided") {
+    std::vector<Vec3f> pts;
+    add_face(pts, 2.0, 0.0, 1.0, 0.8);
+    Flattener<float> fl(fc);
+    const auto cells = cells_of(pts, hc.z_top_m, fl);
+    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
+                                                     Segment2d(2.0, -1.0, 2.0, 1.0), hc);
+    CHECK(e.low_m == 0.0);
+    CHECK(e.tall_m == 0.0);
+  }
+  SECTION("a sparse (glass-like) low face has too few returns to be low") {
+    std::vector<Vec3f> dense, sparse;
+    add_face(dense, 8.0, 0.0, 1.0, 0.8);
+    for (std::size_t i = 0; i < dense.size(); i += 200) sparse.push_back(dense[i]);  // ~0.5 % of the rays
+    Flattener<float> fl(fc);
+    const auto cells = cells_of(sparse, hc.z_top_m, fl);
+    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
+                                                     Segment2d(8.0, -1.0, 8.0, 1.0), hc);
+    CHECK(e.low_m == 0.0);
+  }
+  SECTION("degenerate segments and an empty frame give no evidence") {
+    std::vector<Vec3f> pts;
+    add_face(pts, 8.0, 0.0, 1.0, 0.8);
+    Flattener<float> fl(fc);
+    const auto cells = cells_of(pts, hc.z_top_m, fl);
+    const std::span<const HeightCell> cs(cells);
+    const HeightEvidence zero = measure_height_evidence(cs, 0.05, Segment2d(8.0, 0.0, 8.0, 0.0), hc);
+    CHECK((zero.tall_m == 0.0 && zero.low_m == 0.0));
+    const double inf = std::numeric_limits<double>::infinity();
+    const HeightEvidence huge = measure_height_evidence(cs, 0.05, Segment2d(8.0, -inf, 8.0, inf), hc);
+    CHECK((huge.tall_m == 0.0 && huge.low_m == 0.0));
+    const HeightEvidence none = measure_height_evidence(std::span<const HeightCell>(), 0.05,
+                                                        Segment2d(8.0, -1.0, 8.0, 1.0), hc);
+    CHECK((none.tall_m == 0.0 && none.low_m == 0.0));
+    // A line through the sensor's origin (ρ = 0) along the x axis: the face's cells are not on it.
+    const HeightEvidence origin = measure_height_evidence(cs, 0.05, Segment2d(-3.0, 0.0, 3.0, 0.0), hc);
+    CHECK((origin.tall_m == 0.0 && origin.low_m == 0.0));
+  }
+}
+
+TEST_CASE("height evidence config: bad values are named errors", "[height]") {
+  HeightEvidenceConfig h;
+  h.step_m = 0;
+  CHECK_THROWS_WITH(h.validate(), Catch::Contains("HeightEvidenceConfig.step_m"));
+  h = {};
+  h.z_top_m = std::nan("");
+  CHECK_THROWS_WITH(h.validate(), Catch::Contains("HeightEvidenceConfig.z_top_m"));
+  h = {};
+  h.min_returns = -1;
+  CHECK_THROWS_WITH(h.validate(), Catch::Contains("min_returns"));
+  PipelineConfig pc;
+  pc.height.enabled = true;
+  pc.height.z_top_m = -1.0;  // below the band's bottom (-0.3)
+  CHECK_THROWS_WITH(Pipeline(pc), Catch::Contains("height.z_top_m"));
+  ClutterConfig cc;
+  cc.max_tall_fraction = 1.5;
+  CHECK_THROWS_WITH(cc.validate(), Catch::Contains("max_tall_fraction"));
+}
+
+TEST_CASE("pipeline: a low box seen from far is withheld as clutter, the wall behind it is kept", "[height]") {
+  // A 6 m wall at x = 12 (3 m tall) and a 2 m wide box face at x = 8 (0.5 m above the
+  // sensor), seen from the origin: the wall reaches the band top, the box stops
+  // 1.1 m below the visible top (1.59 m at 8 m).
+  std::vector<Vec3f> cloud;
+  add_face(cloud, 12.0, 0.0, 3.0, 3.0);
+  add_face(cloud, 8.0, 0.0, 1.0, 0.5);
+  for (auto& p : cloud)
+    if (p.x() > 10 && std::abs(p.y() * 8.0f / p.x()) <= 1.0f && p.z() * 8.0f / p.x() <= 0.5f) p.z() = 100.f;  // the box occludes
+  std::erase_if(cloud, [](const Vec3f& p) { return p.z() > 50.f; });
+  for (bool enabled : {false, true}) {
+    PipelineConfig cfg;
+    cfg.flatten.sensor_fov_up_rad = kPhiUp;
+    cfg.height.enabled = enabled;
+    cfg.global.confirm_hits = 2;
+    Pipeline pipe(cfg);
+    for (int f = 0; f < 6; ++f) pipe.process(std::span<const Vec3f>(cloud));
+    const StructuralMap m = pipe.map();
+    bool wall = false, box = false;
+    for (const auto& w : m.walls) {
+      const double x = w.segment.midpoint().x();
+      if (std::abs(x - 12.0) < 0.1 && w.length_m() > 4.0) {
+        wall = true;
+        CHECK(w.low_m == 0.0);
+        if (enabled) CHECK(w.tall_m > 10.0);
+      }
+      if (std::abs(x - 8.0) < 0.1) box = true;
+    }
+    CHECK(wall);
+    if (!enabled) {
+      CHECK(box);  // without the test the box face is a wall
+      CHECK(m.clutter_ids.empty());
+    } else {
+      CHECK_FALSE(box);
+      REQUIRE(m.clutter_ids.size() >= 1);
+      // The withheld wall is listed with its evidence in the candidates-included raw map.
+      const StructuralMap raw = pipe.global_mapper().raw_map(false);
+      const MapWall* c = raw.find_wall(m.clutter_ids[0]);
+      REQUIRE(c != nullptr);
+      CHECK(std::abs(c->segment.midpoint().x() - 8.0) < 0.1);
+      CHECK(c->low_m > c->tall_m);
+      // map.json keeps the ids and the evidence.
+      const StructuralMap back = map_from_json(map_to_json(m));
+      CHECK(back.clutter_ids == m.clutter_ids);
+    }
+  }
+}
+
+TEST_CASE("global mapper: height evidence sums over frames, 2D scans add none", "[height]") {
+  GlobalMapper gm;
+  const int id = gm.insert_wall(PolarSegmentd::from_segment(Segment2d(8.0, -1.0, 8.0, 1.0)), 10, 0);
+  std::vector<Vec3f> pts;
+  add_face(pts, 8.0, 0.0, 1.0, 0.8);
+  FlattenConfig fc;
+  fc.sensor_fov_up_rad = kPhiUp;
+  Flattener<float> fl(fc);
+  const auto cells = cells_of(pts, 1.6, fl);
+  HeightEvidenceConfig hc;
+  for (int f = 0; f < 3; ++f) gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
+  StructuralMap raw = gm.raw_map(false);
+  REQUIRE(raw.find_wall(id) != nullptr);
+  CHECK(raw.find_wall(id)->low_m == Approx(6.0).margin(0.35));
+  const StructuralMap m = gm.map();
+  CHECK(m.find_wall(id) == nullptr);
+  REQUIRE(m.clutter_ids.size() == 1);
+  CHECK(m.clutter_ids[0] == id);
+  // With the clutter test off the same evidence withholds nothing.
+  GlobalMapConfig off;
+  off.clutter.enabled = false;
+  GlobalMapper gm_off(off);
+  const int id_off = gm_off.insert_wall(PolarSegmentd::from_segment(Segment2d(8.0, -1.0, 8.0, 1.0)), 10, 0);
+  for (int f = 0; f < 3; ++f) gm_off.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
+  CHECK(gm_off.map().find_wall(id_off) != nullptr);
+  CHECK(gm_off.map().clutter_ids.empty());
+  // Out of range (the sensor 100 m away): nothing added.
+  gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(100.0, 0.0, 0.0), hc);
+  CHECK(gm.raw_map(false).find_wall(id)->low_m == Approx(raw.find_wall(id)->low_m));
+  CHECK_THROWS_WITH(gm.add_height_evidence(std::span<const HeightCell>(cells), 0.0, SE2d(), hc),
+                    Catch::Contains("cell_m must be > 0"));
+  // The pipeline's 2D path measures nothing.
+  PipelineConfig pc;
+  pc.height.enabled = true;
+  Pipeline pipe(pc);
+  std::vector<Vec2f> scan;
+  for (double y = -2; y <= 2; y += 0.01) scan.emplace_back(5.f, float(y));
+  for (int f = 0; f < 6; ++f) pipe.process_2d(std::span<const Vec2f>(scan));
+  for (const auto& w : pipe.map().walls) CHECK((w.tall_m == 0.0 && w.low_m == 0.0));
+}
