@@ -22,6 +22,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   cfg.flatten.max_range_m = b.f32(0.f, 40.f);
   cfg.flatten.vertical_filter = b.u8() & 1;
   cfg.level_with_pose = b.u8() & 1;
+  const std::uint8_t h = b.u8();
+  cfg.height.enabled = h & 1;  // height cells in flatten, height evidence and the clutter test in global fusion
+  cfg.flatten.reach_top_filter = h & 2;
+  cfg.height.z_top_m = b.f32(-1.f, 3.f);  // below z_min_m: the config must refuse it
   std::optional<Pipeline> pipe;
   try {
     pipe.emplace(cfg);
@@ -63,7 +67,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   const StructuralMap m = pipe->map(true);
   for (const auto& w : m.walls)
-    if (!(std::isfinite(w.line.rho) && std::isfinite(w.line.alpha))) __builtin_trap();
+    if (!(std::isfinite(w.line.rho) && std::isfinite(w.line.alpha) && std::isfinite(w.tall_m) && w.tall_m >= 0 &&
+          std::isfinite(w.low_m) && w.low_m >= 0))
+      __builtin_trap();
   (void)map_to_json_string(m);
   return 0;
 }
