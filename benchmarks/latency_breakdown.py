@@ -47,8 +47,11 @@ def worker(a: argparse.Namespace) -> int:
         pass
     ac.limit_threads(n)
     rss_before_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    overrides = {"threads": n} if a.threads_key else None
-    run = ac.run_pipeline(Path(a.seq), a.detector, a.frames, overrides)
+    overrides = {"threads": n} if a.threads_key else {}
+    for kv in a.set:  # A/B of a config change in the same run (e.g. height.enabled=false)
+        k, v = kv.split("=", 1)
+        overrides[k] = ac.parse_value(v)
+    run = ac.run_pipeline(Path(a.seq), a.detector, a.frames, overrides or None)
     usage = resource.getrusage(resource.RUSAGE_SELF)
     t = run.timings[a.warmup:] if len(run.timings) > a.warmup else run.timings
     rec: Dict[str, Any] = {"detector": a.detector, "threads": n, "frames": len(t)}
@@ -157,6 +160,7 @@ def main(argv: List[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ac.ROOT / "build" / "latency")
     ap.add_argument("--threads-key", action="store_true",
                     help="also pass {'threads': N} as a pipeline config override")
+    ap.add_argument("--set", nargs="*", default=[], help="config overrides KEY=VALUE for every run")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--detector", help=argparse.SUPPRESS)
     ap.add_argument("--seq", help=argparse.SUPPRESS)
@@ -171,7 +175,8 @@ def main(argv: List[str] | None = None) -> int:
     for det in a.detectors:
         for n in a.threads:
             cmd = [sys.executable, __file__, "--worker", "--detector", det, "--threads", str(n), "--seq", str(seq),
-                   "--frames", str(a.frames), "--warmup", str(a.warmup)] + (["--threads-key"] if a.threads_key else [])
+                   "--frames", str(a.frames), "--warmup", str(a.warmup)] + (["--threads-key"] if a.threads_key else []) + \
+                  (["--set", *a.set] if a.set else [])
             p = subprocess.run(cmd, capture_output=True, text=True)
             line = [ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")]
             if p.returncode != 0 or not line:

@@ -328,6 +328,7 @@ class HeightEvidenceConfig:
     step_m: float
     window_m: float
     min_returns: int
+    every_n_frames: int
     def validate(self) -> None: ...
 
 class HoughConfig:

@@ -105,6 +105,8 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("step_m", &HeightEvidenceConfig::step_m, "sampling step along a wall [m]")
       .def_readwrite("window_m", &HeightEvidenceConfig::window_m, "length of the stretch whose highest return is tested [m]")
       .def_readwrite("min_returns", &HeightEvidenceConfig::min_returns, "a stretch is low only with this many returns in its cells")
+      .def_readwrite("every_n_frames", &HeightEvidenceConfig::every_n_frames,
+                     "each wall is measured in every n-th frame (staggered by wall id), 1 = every frame")
       .def("validate", &HeightEvidenceConfig::validate);
 
   py::class_<PipelineConfig>(m, "PipelineConfig", "Every parameter of every stage (metres, radians).")

@@ -62,7 +62,7 @@ TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D ou
   for (const auto& p : b) sb.insert(key(p));
   CHECK(sa == sb);
   // Oracle: per cell, the highest z in [z_min, 1.6] within the range limits and the count.
-  std::map<std::int64_t, std::pair<float, int>> oracle;
+  std::map<std::uint64_t, std::pair<float, int>> oracle;
   for (const auto& p : cloud) {
     const double r = std::hypot(double(p.x()), double(p.y()));
     if (p.z() < cfg.z_min_m || p.z() > 1.6 || r < cfg.min_range_m || r > cfg.max_range_m) continue;
@@ -80,6 +80,19 @@ TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D ou
     CHECK(c.visible_top_m <= 1.6f + 1e-6f);
   }
   CHECK(collecting.last_tan_up() == Approx(0.2));
+  // Cells spanning more than 2^32 (points 1e6 m apart): the std::sort path, same contract.
+  FlattenConfig wide = cfg;
+  wide.max_range_m = 1e7;
+  Flattener<float> wf(wide);
+  wf.collect_height_cells(1.6);
+  std::vector<Vec3f> far = cloud;
+  far.emplace_back(1e6f, -1e6f, 0.5f);
+  far.emplace_back(-1e6f, 1e6f, 0.5f);
+  std::vector<Vec2f> c2;
+  wf.run(std::span<const Vec3f>(far), c2);
+  CHECK(c2.size() == b.size() + 2);
+  REQUIRE(wf.height_cells().size() == cells.size() + 2);
+  for (std::size_t i = 1; i < wf.height_cells().size(); ++i) REQUIRE(wf.height_cells()[i - 1].key < wf.height_cells()[i].key);
   // Bad top: named error.
   CHECK_THROWS_WITH(collecting.collect_height_cells(std::nan("")), Catch::Contains("height-cell top"));
   CHECK_THROWS_WITH(collecting.collect_height_cells(-1.0), Catch::Contains("must be finite and > z_min_m"));
@@ -228,6 +241,7 @@ TEST_CASE("global mapper: height evidence sums over frames, 2D scans add none", 
   Flattener<float> fl(fc);
   const auto cells = cells_of(pts, 1.6, fl);
   HeightEvidenceConfig hc;
+  hc.every_n_frames = 1;  // no run(): the frame index stays 0
   for (int f = 0; f < 3; ++f) gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
   StructuralMap raw = gm.raw_map(false);
   REQUIRE(raw.find_wall(id) != nullptr);
@@ -257,4 +271,76 @@ TEST_CASE("global mapper: height evidence sums over frames, 2D scans add none", 
   for (double y = -2; y <= 2; y += 0.01) scan.emplace_back(5.f, float(y));
   for (int f = 0; f < 6; ++f) pipe.process_2d(std::span<const Vec2f>(scan));
   for (const auto& w : pipe.map().walls) CHECK((w.tall_m == 0.0 && w.low_m == 0.0));
+}
+
+TEST_CASE("height evidence equals a brute-force scan of the 3 cells across the line (signs, zero crossings)", "[height]") {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> xy(-3.f, 3.f), z(-0.3f, 1.6f);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  HeightEvidenceConfig hc;
+  hc.min_returns = 2;
+  hc.window_m = 0.3;
+  for (int trial = 0; trial < 30; ++trial) {
+    std::vector<Vec3f> cloud;
+    for (int i = 0; i < (trial % 2 ? 3000 : 6000); ++i) cloud.emplace_back(xy(rng), xy(rng), z(rng));  // std::sort / radix
+    FlattenConfig fc;
+    fc.sensor_fov_up_rad = 0.3;
+    fc.min_range_m = 0.0;
+    Flattener<float> fl(fc);
+    const auto cells = cells_of(cloud, 1.6, fl);
+    const double cm = fc.vertical_cell_m;
+    // Brute force: every cell whose (cx, cy) is within one of the sample's.
+    auto brute = [&](const Segment2d& seg) {
+      HeightEvidence e;
+      const double len = seg.length();
+      if (!(len > 0)) return e;
+      const int n = std::max(1, int(len / hc.step_m));
+      std::vector<float> top(n, -INFINITY), vis(n, -INFINITY);
+      std::vector<std::uint64_t> cnt(n, 0);
+      for (int k = 0; k < n; ++k) {
+        const Vec2d p = seg.p1 + (seg.p2 - seg.p1) * ((k + 0.5) / n);
+        const long sx = long(std::floor(p.x() * (1.0 / cm))), sy = long(std::floor(p.y() * (1.0 / cm)));  // as the grid
+        for (const auto& c : cells) {
+          const long cx = long(std::int64_t(c.key >> 32) - 2147483648LL), cy = long(std::int64_t(c.key & 0xffffffff) - 2147483648LL);
+          const bool along_x = std::abs(seg.p2.x() - seg.p1.x()) >= std::abs(seg.p2.y() - seg.p1.y());
+          if (along_x ? (cx == sx && std::abs(cy - sy) <= 1) : (cy == sy && std::abs(cx - sx) <= 1)) {
+            top[k] = std::max(top[k], c.top_m);
+            vis[k] = std::max(vis[k], c.visible_top_m);
+            cnt[k] += c.count;
+          }
+        }
+      }
+      const int half = std::max(0, int(std::lround(0.5 * hc.window_m / (len / n))));
+      for (int k = 0; k < n; ++k) {
+        if (top[k] == -INFINITY) continue;
+        float t = -INFINITY, v = INFINITY;
+        std::uint64_t r = 0;
+        for (int j = std::max(0, k - half); j <= std::min(n - 1, k + half); ++j) {
+          if (top[j] == -INFINITY) continue;
+          t = std::max(t, top[j]);
+          v = std::min(v, vis[j]);
+          r += cnt[j];
+        }
+        if (t >= hc.z_top_m - hc.tolerance_m)
+          e.tall_m += len / n;
+        else if (r >= std::uint64_t(hc.min_returns) && t < v - hc.tolerance_m - hc.margin_m)
+          e.low_m += len / n;
+      }
+      return e;
+    };
+    for (int s = 0; s < 20; ++s) {
+      // Segments through and around the origin, vertical and horizontal ones included.
+      Segment2d seg(u(rng), u(rng), u(rng), u(rng));
+      if (s % 5 == 0) seg = Segment2d(seg.p1.x(), -2.0, seg.p1.x(), 2.0);  // vertical
+      if (s % 5 == 1) seg = Segment2d(-2.0, 0.0, 2.0, 0.0);               // through the origin, on cy = 0
+      if (s % 5 == 2) seg = Segment2d(2.0, -0.01, -2.0, 0.01);            // crosses y = 0 (cy −1 / 0)
+      const HeightEvidence a = measure_height_evidence(std::span<const HeightCell>(cells), cm, seg, hc);  // search all
+      const HeightEvidence ai = measure_height_evidence(fl.height_view(), cm, seg, hc);  // column index
+      const HeightEvidence b = brute(seg);
+      REQUIRE(a.tall_m == Approx(b.tall_m).margin(1e-9));
+      REQUIRE(a.low_m == Approx(b.low_m).margin(1e-9));
+      REQUIRE(ai.tall_m == Approx(b.tall_m).margin(1e-9));
+      REQUIRE(ai.low_m == Approx(b.low_m).margin(1e-9));
+    }
+  }
 }

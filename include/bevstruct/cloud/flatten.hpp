@@ -79,10 +79,33 @@ struct FlattenConfig {
 
 /// One XY cell of the flatten grid with its height record (sensor frame).
 struct HeightCell {
-  std::int64_t key = 0;  ///< packed (cx, cy), see Flattener::cell_key
+  std::uint64_t key = 0;  ///< packed (cx, cy), ordered by cx then cy (Flattener::key_of)
   float top_m = 0.f;     ///< highest return in the cell within the height band [m]
   float visible_top_m = 0.f;  ///< min(z_top, r·tan φ_up) at the cell's first return [m]
   std::uint32_t count = 0;    ///< returns in the cell within the height band
+};
+
+/// A read-only view of a frame's height cells: sorted by key, with an optional
+/// column index (col_start[cx − x0] … col_start[cx − x0 + 1] are the cells of
+/// column cx) that makes a lookup a short search within one column. An empty
+/// col_start means "search all cells" (any sorted span converts to a view).
+struct HeightCells {
+  std::span<const HeightCell> cells;
+  std::int32_t x0 = 0;
+  std::span<const std::uint32_t> col_start;
+  HeightCells() = default;
+  HeightCells(std::span<const HeightCell> c) : cells(c) {}  // NOLINT: implicit on purpose
+  HeightCells(const std::vector<HeightCell>& c) : cells(c) {}  // NOLINT
+  HeightCells(std::span<const HeightCell> c, std::int32_t x, std::span<const std::uint32_t> cs)
+      : cells(c), x0(x), col_start(cs) {}
+  bool empty() const { return cells.empty(); }
+  /// The cells of column cx, as [first, last) into `cells`.
+  std::pair<std::size_t, std::size_t> column(std::int64_t cx) const {
+    if (col_start.empty()) return {0, cells.size()};
+    const std::int64_t i = cx - x0;
+    if (i < 0 || i + 1 >= std::int64_t(col_start.size())) return {0, 0};
+    return {col_start[std::size_t(i)], col_start[std::size_t(i + 1)]};
+  }
 };
 
 /// The flatten stage. T is the point scalar (float for sensor data).
@@ -103,19 +126,26 @@ class Flattener {
   }
   /// The last frame's height cells, sorted by key (empty unless collecting).
   const std::vector<HeightCell>& height_cells() const { return cells_; }
+  /// The last frame's height cells with their column index.
+  HeightCells height_view() const {
+    return HeightCells(std::span<const HeightCell>(cells_), col_x0_, std::span<const std::uint32_t>(col_start_));
+  }
   /// tan φ_up used in the last frame (the reach-top / height test's highest beam).
   double last_tan_up() const { return last_tan_up_; }
   /// Key of the cell that holds (x, y) [m] (the grid of vertical_cell_m).
-  std::int64_t cell_key(double x, double y) const { return key_of(x, y, 1.0 / cfg_.vertical_cell_m); }
-  static std::int64_t key_of(double x, double y, double inv) {
-    // Clamped to the int32 cell range before the cast (a float → int64 cast
-    // out of range is UB: points ~1e20 m away with a huge max_range_m, found
-    // by tests/fuzz/fuzz_pipeline); beyond ±2^31 cells all share the edge cell.
-    const double lim = 2147483647.0;
-    const std::int64_t cx = static_cast<std::int64_t>(std::clamp(std::floor(x * inv), -lim, lim));
-    const std::int64_t cy = static_cast<std::int64_t>(std::clamp(std::floor(y * inv), -lim, lim));
-    return (cx << 32) ^ (cy & 0xffffffff);
+  std::uint64_t cell_key(double x, double y) const { return key_of(x, y, 1.0 / cfg_.vertical_cell_m); }
+  /// Cell index of a coordinate: floor(v·inv), clamped to the int32 range
+  /// before the cast (a float → int cast out of range is UB: points ~1e20 m
+  /// away with a huge max_range_m, found by tests/fuzz/fuzz_pipeline); beyond
+  /// ±2^31 cells all share the edge cell.
+  static std::int32_t cell_of(double v, double inv) {
+    return static_cast<std::int32_t>(std::clamp(std::floor(v * inv), -2147483648.0, 2147483647.0));
   }
+  /// (cx, cy) packed so that keys sort by cx, then cy: (cx + 2^31) · 2^32 + (cy + 2^31).
+  static std::uint64_t pack(std::int32_t cx, std::int32_t cy) {
+    return (std::uint64_t(std::uint32_t(cx) ^ 0x80000000u) << 32) | std::uint64_t(std::uint32_t(cy) ^ 0x80000000u);
+  }
+  static std::uint64_t key_of(double x, double y, double inv) { return pack(cell_of(x, inv), cell_of(y, inv)); }
 
   /// 3D points (sensor frame) → 2D points in `out` (cleared first).
   /// Throws bevstruct::Error on a non-finite point (it names the index).
@@ -123,6 +153,7 @@ class Flattener {
   void run(std::span<const Vec3<T>> points, std::vector<Vec2<T>>& out) {
     out.clear();
     cells_.clear();
+    col_start_.clear();
     if (!cfg_.cell_filter() && !collect_) {
       out.reserve(points.size());
       for (std::size_t i = 0; i < points.size(); ++i) {
@@ -168,6 +199,7 @@ class Flattener {
     out.clear();
     band_.clear();
     cells_.clear();
+    col_start_.clear();
     const T scale = T(range_scale);
     const T zmin = T(cfg_.z_min_m), zmax = T(band_top());
     const T rmin2 = T(cfg_.min_range_m * cfg_.min_range_m), rmax2 = T(cfg_.max_range_m * cfg_.max_range_m);
@@ -229,10 +261,7 @@ class Flattener {
   void vertical_filter(std::vector<Vec2<T>>& out, double tan_up) {
     last_tan_up_ = tan_up;
     const double inv = 1.0 / cfg_.vertical_cell_m;
-    keyed_.resize(band_.size());
-    for (std::size_t i = 0; i < band_.size(); ++i)
-      keyed_[i] = {key_of(double(band_[i].x()), double(band_[i].y()), inv), static_cast<std::uint32_t>(i)};
-    std::sort(keyed_.begin(), keyed_.end());
+    sort_by_cell(inv);
     const T zmax = T(cfg_.z_max_m);
     for (std::size_t a = 0; a < keyed_.size();) {
       std::size_t b = a;
@@ -262,6 +291,76 @@ class Flattener {
         }
       a = b;
     }
+    if (collect_) index_columns();
+  }
+
+  // Column index of cells_ (skipped for absurd spans: lookups then search all cells).
+  void index_columns() {
+    col_start_.clear();
+    if (cells_.empty()) return;
+    auto cx_of = [](std::uint64_t key) { return std::int64_t(key >> 32) - 2147483648LL; };
+    const std::int64_t x0 = cx_of(cells_.front().key), x1 = cx_of(cells_.back().key);
+    if (x1 - x0 > (1 << 20)) return;
+    col_x0_ = std::int32_t(x0);
+    col_start_.assign(std::size_t(x1 - x0 + 2), 0u);
+    std::size_t c = 0;
+    for (std::int64_t x = x0; x <= x1 + 1; ++x) {
+      while (c < cells_.size() && cx_of(cells_[c].key) < x) ++c;
+      col_start_[std::size_t(x - x0)] = std::uint32_t(c);
+    }
+  }
+
+  // keyed_ = (cell key, band index) sorted by key, then index. A frame whose
+  // cells span fewer than 2^32 (the usual case: a 60 m range is 2400 cells a
+  // side) is sorted by a two-pass LSD radix sort on the compact index
+  // (cx − min)·H + (cy − min), which orders like the key; otherwise std::sort.
+  void sort_by_cell(double inv) {
+    const std::size_t n = band_.size();
+    keyed_.resize(n);
+    cxy_.resize(n);
+    std::int32_t x0 = std::numeric_limits<std::int32_t>::max(), y0 = x0, x1 = std::numeric_limits<std::int32_t>::min(),
+                 y1 = x1;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::int32_t cx = cell_of(double(band_[i].x()), inv), cy = cell_of(double(band_[i].y()), inv);
+      cxy_[i] = {cx, cy};
+      x0 = std::min(x0, cx);
+      x1 = std::max(x1, cx);
+      y0 = std::min(y0, cy);
+      y1 = std::max(y1, cy);
+      keyed_[i] = {pack(cx, cy), static_cast<std::uint32_t>(i)};
+    }
+    if (n == 0) return;
+    const std::uint64_t W = std::uint64_t(std::int64_t(x1) - x0) + 1, H = std::uint64_t(std::int64_t(y1) - y0) + 1;
+    if (n < 4096 || W * H > 0xffffffffull || W > 0xffffffffull || H > 0xffffffffull) {
+      std::sort(keyed_.begin(), keyed_.end());
+      return;
+    }
+    // Stable LSD radix on the compact index, 16 bits per pass; ties keep the band order.
+    compact_.resize(n);
+    for (std::size_t i = 0; i < n; ++i)
+      compact_[i] = std::uint32_t(std::uint64_t(std::int64_t(cxy_[i].first) - x0) * H +
+                                  std::uint64_t(std::int64_t(cxy_[i].second) - y0));
+    order_.resize(n);
+    tmp_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) order_[i] = std::uint32_t(i);
+    hist_.resize(65536);
+    for (int pass = 0; pass < 2; ++pass) {
+      const int shift = 16 * pass;
+      std::fill(hist_.begin(), hist_.end(), 0u);
+      for (std::size_t i = 0; i < n; ++i) ++hist_[(compact_[order_[i]] >> shift) & 0xffff];
+      std::uint32_t sum = 0;
+      for (auto& h : hist_) {
+        const std::uint32_t c = h;
+        h = sum;
+        sum += c;
+      }
+      for (std::size_t i = 0; i < n; ++i) tmp_[hist_[(compact_[order_[i]] >> shift) & 0xffff]++] = order_[i];
+      order_.swap(tmp_);
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t j = order_[i];
+      keyed_[i] = {pack(cxy_[j].first, cxy_[j].second), j};
+    }
   }
 
   FlattenConfig cfg_{};
@@ -269,8 +368,12 @@ class Flattener {
   double height_top_m_ = 0.0;
   double last_tan_up_ = 0.0;
   std::vector<HeightCell> cells_;
+  std::int32_t col_x0_ = 0;
+  std::vector<std::uint32_t> col_start_;
   std::vector<Vec3<T>> band_;
-  std::vector<std::pair<std::int64_t, std::uint32_t>> keyed_;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed_;
+  std::vector<std::pair<std::int32_t, std::int32_t>> cxy_;
+  std::vector<std::uint32_t> compact_, order_, tmp_, hist_;
 };
 
 }  // namespace bevstruct

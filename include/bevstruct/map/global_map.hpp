@@ -80,7 +80,7 @@ inline const char* to_string(WallFilterModel m) { return m == WallFilterModel::k
 /// (PipelineConfig::height off, 2D scans) nothing is withheld.
 struct ClutterConfig {
   bool enabled = true;              ///< false = keep every wall whatever its height evidence
-  double min_low_m = 1.5;           ///< summed low length (over frames) needed to withhold [m]
+  double min_low_m = 0.75;          ///< summed low length (over the frames measured) needed to withhold [m]
   double max_tall_fraction = 0.25;  ///< a wall with this share of tall evidence or more is kept
   void validate() const {
     check_non_negative(min_low_m, "ClutterConfig.min_low_m");
@@ -260,16 +260,20 @@ class GlobalMapper {
   /// Height evidence of one frame (map/height_evidence.hpp): every live wall
   /// within the visibility range of the sensor at T_map_sensor is sampled in
   /// that frame's height cells (sensor frame, sorted, grid of `cell_m`) and its
-  /// tall / low lengths are added to the wall's sums. Call after run() for the
-  /// same frame; ClutterConfig decides in map() what is withheld.
-  void add_height_evidence(std::span<const HeightCell> cells, double cell_m, const SE2d& T_map_sensor,
+  /// tall / low lengths are added to the wall's sums. With every_n_frames = n
+  /// a wall is measured when (id + frame index) % n == 0, so each wall every
+  /// n-th frame and 1/n of the walls per frame. Call after run() for the same
+  /// frame; ClutterConfig decides in map() what is withheld.
+  void add_height_evidence(const HeightCells& cells, double cell_m, const SE2d& T_map_sensor,
                            const HeightEvidenceConfig& hcfg) {
     BEVSTRUCT_CHECK(std::isfinite(cell_m) && cell_m > 0, "GlobalMapper.add_height_evidence: cell_m must be > 0");
     if (cells.empty()) return;
     const SE2d T_sm = T_map_sensor.inverse();
     const Vec2d s(T_map_sensor.x_m, T_map_sensor.y_m);
+    const int every = hcfg.every_n_frames;
     for (WallTrack& w : walls_) {
       if (!w.alive) continue;
+      if (every > 1 && (w.id + std::max(last_frame_, 0)) % every != 0) continue;  // staggered: each wall every n-th frame
       const Segment2d seg = w.line.to_segment();
       if (point_segment_distance(s, seg) > cfg_.visibility.max_range_m) continue;
       const HeightEvidence e =

@@ -15,8 +15,7 @@
 ///  - **tall** when h ≥ z_top_m − tolerance_m: the structure reaches the top of
 ///    the height band, above any clutter the band is set to exceed;
 ///  - **low** when h < v − tolerance_m − margin_m and the stretch's cells hold
-///    at least min_returns returns (a cell counts for each sample whose 3 × 3
-///    block holds it): the sensor saw higher there and a dense surface stops
+///    at least min_returns returns: the sensor saw higher there and a dense surface stops
 ///    short of it. A glass pane (a few % of its rays return) or a surface seen
 ///    at grazing incidence gives too few returns to decide. Seen from close (r·tan φ_up below the
 ///    object's top) no stretch is low: clutter and walls cannot be told apart;
@@ -53,9 +52,10 @@ struct HeightEvidenceConfig {
   double z_top_m = 1.6;     ///< top of the height band, sensor frame [m]: above clutter, below the ceiling
   double tolerance_m = 0.05;  ///< slack of "reaches the top" [m]
   double margin_m = 0.05;   ///< a stretch is low when its top is this far below the visible top, beyond the tolerance [m]
-  double step_m = 0.10;     ///< sampling step along a wall [m]
+  double step_m = 0.20;     ///< sampling step along a wall [m]
   double window_m = 0.50;   ///< length of the stretch whose highest return is tested [m]
-  int min_returns = 40;     ///< a stretch is low only with this many returns in its cells (not a sparse glass pane)
+  int min_returns = 25;     ///< a stretch is low only with this many returns in its cells (not a sparse glass pane)
+  int every_n_frames = 2;   ///< each wall is measured in every n-th frame (staggered by wall), 1 = every frame
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -65,6 +65,8 @@ struct HeightEvidenceConfig {
     check_positive(step_m, "HeightEvidenceConfig.step_m");
     check_non_negative(window_m, "HeightEvidenceConfig.window_m");
     BEVSTRUCT_CHECK(min_returns >= 0, "HeightEvidenceConfig.min_returns must be >= 0, got " << min_returns);
+    BEVSTRUCT_CHECK(every_n_frames >= 1 && every_n_frames <= 1000,
+                    "HeightEvidenceConfig.every_n_frames must be in [1, 1000], got " << every_n_frames);
   }
 };
 
@@ -75,41 +77,48 @@ struct HeightEvidence {
   double low_m = 0.0;   ///< length of stretches that stop short of the visible top [m]
 };
 
-namespace detail {
-inline const HeightCell* find_cell(std::span<const HeightCell> cells, std::int64_t key) {
-  const auto it = std::lower_bound(cells.begin(), cells.end(), key,
-                                   [](const HeightCell& c, std::int64_t k) { return c.key < k; });
-  return it != cells.end() && it->key == key ? &*it : nullptr;
-}
-}  // namespace detail
 
 /// Measures one segment. Cells must be sorted by key (Flattener::height_cells()).
 /// `work` is scratch space (reused between calls).
-inline HeightEvidence measure_height_evidence(std::span<const HeightCell> cells, double cell_m, const Segment2d& seg,
+inline HeightEvidence measure_height_evidence(const HeightCells& grid, double cell_m, const Segment2d& seg,
                                               const HeightEvidenceConfig& cfg, std::vector<Vec2f>& work,
                                               std::vector<std::uint32_t>& counts) {
   HeightEvidence e;
   const double len = seg.length();
+  const std::span<const HeightCell> cells = grid.cells;
   if (cells.empty() || !(len > 0) || !std::isfinite(len)) return e;
   const int n = std::max(1, int(std::min(len / cfg.step_m, 1e6)));
   const double w = len / n;  // length each sample stands for
   const double inv = 1.0 / cell_m;
   constexpr float kNone = -std::numeric_limits<float>::infinity();
-  // Per sample: (highest return, visible top) of the 3 × 3 cells around it.
+  // Per sample: (highest return, visible top) of the 3 cells across the line.
+  const Vec2d d = seg.p2 - seg.p1;
   work.assign(std::size_t(n), Vec2f(kNone, kNone));
   counts.assign(std::size_t(n), 0u);
   for (int k = 0; k < n; ++k) {
     const Vec2d p = seg.p1 + (seg.p2 - seg.p1) * ((k + 0.5) / n);
-    const double cx = std::floor(p.x() * inv), cy = std::floor(p.y() * inv);
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy) {
-        const HeightCell* c =
-            detail::find_cell(cells, Flattener<float>::key_of((cx + dx + 0.5) * cell_m, (cy + dy + 0.5) * cell_m, inv));
-        if (!c) continue;
-        work[k].x() = std::max(work[k].x(), c->top_m);
-        work[k].y() = std::max(work[k].y(), c->visible_top_m);
-        counts[k] += c->count;
+    const std::int64_t cx = Flattener<float>::cell_of(p.x(), inv), cy = Flattener<float>::cell_of(p.y(), inv);
+    // The three cells across the line (the samples cover the cells along it):
+    // (cx, cy − 1 … cy + 1) for a wall closer to the x axis, one search and a
+    // scan (keys sort by cx then cy); (cx − 1 … cx + 1, cy) otherwise. Clamped
+    // at the int32 edge.
+    constexpr std::int64_t kMin = std::numeric_limits<std::int32_t>::min(), kMax = std::numeric_limits<std::int32_t>::max();
+    const bool along_x = std::abs(d.x()) >= std::abs(d.y());
+    const std::int64_t xa = along_x ? cx : std::max(cx - 1, kMin), xb = along_x ? cx : std::min(cx + 1, kMax);
+    const std::int32_t ylo = std::int32_t(along_x ? std::max(cy - 1, kMin) : cy);
+    const std::int32_t yhi = std::int32_t(along_x ? std::min(cy + 1, kMax) : cy);
+    for (std::int64_t x = xa; x <= xb; ++x) {
+      const std::uint64_t lo = Flattener<float>::pack(std::int32_t(x), ylo), hi = Flattener<float>::pack(std::int32_t(x), yhi);
+      const auto [first, last] = grid.column(x);
+      const auto end = cells.begin() + std::ptrdiff_t(last);
+      auto it = std::lower_bound(cells.begin() + std::ptrdiff_t(first), end, lo,
+                                 [](const HeightCell& c, std::uint64_t q) { return c.key < q; });
+      for (; it != end && it->key <= hi; ++it) {
+        work[k].x() = std::max(work[k].x(), it->top_m);
+        work[k].y() = std::max(work[k].y(), it->visible_top_m);
+        counts[k] += it->count;
       }
+    }
   }
   // A stretch is the window of ±half samples: its highest return against the
   // lowest visible top (sparse returns, e.g. from glass, still reach the top
@@ -134,11 +143,11 @@ inline HeightEvidence measure_height_evidence(std::span<const HeightCell> cells,
 }
 
 /// Measures one segment (allocates its scratch space).
-inline HeightEvidence measure_height_evidence(std::span<const HeightCell> cells, double cell_m, const Segment2d& seg,
+inline HeightEvidence measure_height_evidence(const HeightCells& grid, double cell_m, const Segment2d& seg,
                                               const HeightEvidenceConfig& cfg) {
   std::vector<Vec2f> work;
   std::vector<std::uint32_t> counts;
-  return measure_height_evidence(cells, cell_m, seg, cfg, work, counts);
+  return measure_height_evidence(grid, cell_m, seg, cfg, work, counts);
 }
 
 }  // namespace bevstruct

@@ -274,7 +274,7 @@ class Pipeline {
     res_.timings.local_fusion_ms = sw.lap_ms();
     res_.global = global_.run(res_.local, res_.T_map_sensor, frame_counter_);
     if (cfg_.height.enabled && height)
-      global_.add_height_evidence(std::span<const HeightCell>(flatten_.height_cells()), cfg_.flatten.vertical_cell_m,
+      global_.add_height_evidence(flatten_.height_view(), cfg_.flatten.vertical_cell_m,
                                   res_.T_map_sensor, cfg_.height);
     res_.timings.global_fusion_ms = sw.lap_ms();
     ++frame_counter_;
