@@ -56,9 +56,13 @@ Frames make_frames() {
   return f;
 }
 
-std::string run(const Frames& f, DetectorKind d) {
+std::string run(const Frames& f, DetectorKind d, bool height = false) {
   PipelineConfig cfg;
   cfg.detector = d;
+  cfg.height.enabled = height;  // height cells (radix-sorted), evidence and the clutter test
+  cfg.height.z_top_m = 1.4;     // the synthetic walls end at 1.6 m,
+  cfg.height.tolerance_m = 0.2; // in rings 0.15 m apart: a wall's top return can sit 0.15 m low
+  cfg.flatten.reach_top_filter = height;
   Pipeline pipe(cfg);
   for (std::size_t k = 0; k < f.clouds.size(); ++k) pipe.process(std::span<const Vec3f>(f.clouds[k]), f.poses[k]);
   return map_to_json_string(pipe.map(true));
@@ -77,6 +81,13 @@ TEST_CASE("determinism: same input, same map.json bytes, across runs and thread 
     CHECK(one_a == one_b);
     CHECK(one_a == two);
     CHECK(one_a.find("\"walls\"") != std::string::npos);
+    cv::setNumThreads(1);
+    const std::string h1 = run(f, d, true), h2 = run(f, d, true);
+    cv::setNumThreads(2);
+    const std::string h3 = run(f, d, true);
+    CHECK(h1 == h2);
+    CHECK(h1 == h3);
+    CHECK(h1.find("\"tall\"") != std::string::npos);
   }
   cv::setNumThreads(threads_before);
   // The map is not trivially empty (else the byte comparison proves nothing).

@@ -50,7 +50,7 @@ namespace bevstruct {
 struct HeightEvidenceConfig {
   bool enabled = false;     ///< measure LocalWall::tall_m / low_m (costs a per-cell sort in flatten)
   double z_top_m = 1.6;     ///< top of the height band, sensor frame [m]: above clutter, below the ceiling
-  double tolerance_m = 0.05;  ///< slack of "reaches the top" [m]
+  double tolerance_m = 0.05;  ///< slack of "reaches the top" [m]; keep it ≥ the ring spacing at the walls' range
   double margin_m = 0.05;   ///< a stretch is low when its top is this far below the visible top, beyond the tolerance [m]
   double step_m = 0.20;     ///< sampling step along a wall [m]
   double window_m = 0.50;   ///< length of the stretch whose highest return is tested [m]
