@@ -331,7 +331,7 @@ class Flattener {
     }
     if (n == 0) return;
     const std::uint64_t W = std::uint64_t(std::int64_t(x1) - x0) + 1, H = std::uint64_t(std::int64_t(y1) - y0) + 1;
-    if (n < 4096 || W * H > 0xffffffffull || W > 0xffffffffull || H > 0xffffffffull) {
+    if (n < 4096 || W > 0xffffffffull || H > 0xffffffffull || W * H > 0xffffffffull) {  // W, H ≤ 2^32 first: no wrap
       std::sort(keyed_.begin(), keyed_.end());
       return;
     }
