@@ -104,45 +104,34 @@ TEST_CASE("height evidence: a far low face is low, a wall reaching the band top 
   FlattenConfig fc;
   fc.z_max_m = 1.2;
   fc.sensor_fov_up_rad = kPhiUp;
-  SECTION("car-like face (0.8 m above the sensor) at 8 m: visible top 1.59 m, low over its whole length") {
-    std::vector<Vec3f> pts;
-    add_face(pts, 8.0, 0.0, 1.0, 0.8);
+  // Evidence of the 2 m segment on the face x = x0 of an object `top` above the sensor,
+  // keeping every `keep_every`-th return.
+  auto face_evidence = [&](double x0, double top, std::size_t keep_every = 1) {
+    std::vector<Vec3f> pts, kept;
+    add_face(pts, x0, 0.0, 1.0, top);
+    for (std::size_t i = 0; i < pts.size(); i += keep_every) kept.push_back(pts[i]);
     Flattener<float> fl(fc);
-    const auto cells = cells_of(pts, hc.z_top_m, fl);
-    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
-                                                     Segment2d(8.0, -1.0, 8.0, 1.0), hc);
+    const auto cells = cells_of(kept, hc.z_top_m, fl);
+    return measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
+                                   Segment2d(x0, -1.0, x0, 1.0), hc);
+  };
+  SECTION("car-like face (0.8 m above the sensor) at 8 m: visible top 1.59 m, low over its whole length") {
+    const HeightEvidence e = face_evidence(8.0, 0.8);
     CHECK(e.tall_m == 0.0);
     CHECK(e.low_m == Approx(2.0).margin(0.11));
   }
   SECTION("wall (3 m tall) at 9 m reaches the band top: tall") {
-    std::vector<Vec3f> pts;
-    add_face(pts, 9.0, 0.0, 1.0, 3.0);
-    Flattener<float> fl(fc);
-    const auto cells = cells_of(pts, hc.z_top_m, fl);
-    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
-                                                     Segment2d(9.0, -1.0, 9.0, 1.0), hc);
+    const HeightEvidence e = face_evidence(9.0, 3.0);
     CHECK(e.low_m == 0.0);
     CHECK(e.tall_m == Approx(2.0).margin(0.11));
   }
   SECTION("the same low face at 2 m: the top beam does not pass over it, undecided") {
-    std::vector<Vec3f> pts;
-    add_face(pts, 2.0, 0.0, 1.0, 0.8);
-    Flattener<float> fl(fc);
-    const auto cells = cells_of(pts, hc.z_top_m, fl);
-    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
-                                                     Segment2d(2.0, -1.0, 2.0, 1.0), hc);
+    const HeightEvidence e = face_evidence(2.0, 0.8);
     CHECK(e.low_m == 0.0);
     CHECK(e.tall_m == 0.0);
   }
   SECTION("a sparse (glass-like) low face has too few returns to be low") {
-    std::vector<Vec3f> dense, sparse;
-    add_face(dense, 8.0, 0.0, 1.0, 0.8);
-    for (std::size_t i = 0; i < dense.size(); i += 200) sparse.push_back(dense[i]);  // ~0.5 % of the rays
-    Flattener<float> fl(fc);
-    const auto cells = cells_of(sparse, hc.z_top_m, fl);
-    const HeightEvidence e = measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
-                                                     Segment2d(8.0, -1.0, 8.0, 1.0), hc);
-    CHECK(e.low_m == 0.0);
+    CHECK(face_evidence(8.0, 0.8, 200).low_m == 0.0);  // ~0.5 % of the rays
   }
   SECTION("degenerate segments and an empty frame give no evidence") {
     std::vector<Vec3f> pts;
