@@ -271,11 +271,20 @@ class GlobalMapper {
     const SE2d T_sm = T_map_sensor.inverse();
     const Vec2d s(T_map_sensor.x_m, T_map_sensor.y_m);
     const int every = hcfg.every_n_frames;
-    for (WallTrack& w : walls_) {
-      if (!w.alive) continue;
+    // The walls within range: run() for this pose already listed them (count_misses),
+    // otherwise (no run() yet, another pose) every live wall is tested here.
+    const bool listed = last_frame_ >= 0 && s == sensor_xy_;
+    if (!listed) {
+      near_walls_.clear();
+      for (int k = 0; k < int(walls_.size()); ++k)
+        if (walls_[k].alive && point_segment_distance(s, walls_[k].line.to_segment()) <= cfg_.visibility.max_range_m)
+          near_walls_.push_back(k);
+    }
+    for (int k : near_walls_) {
+      WallTrack& w = walls_[k];
+      if (!w.alive) continue;  // merged away after the listing
       if (every > 1 && (w.id + std::max(last_frame_, 0)) % every != 0) continue;  // staggered: each wall every n-th frame
       const Segment2d seg = w.line.to_segment();
-      if (point_segment_distance(s, seg) > cfg_.visibility.max_range_m) continue;
       const HeightEvidence e =
           measure_height_evidence(cells, cell_m, Segment2d(T_sm * seg.p1, T_sm * seg.p2), hcfg, hwork_, hcounts_);
       w.tall_m += e.tall_m;
