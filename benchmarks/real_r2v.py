@@ -11,8 +11,11 @@ Per plan (the first N of ../shared/data/r2v/plans, sorted):
    doors cut open, free cells closer than `clearance` (0.3 m) to a wall are
    blocked, and the walk visits the room-label points (r2v room categories),
    nearest unvisited first, along breadth-first shortest grid paths; the path
-   is thinned to waypoints and `--frames` level poses are spread along it
-   (bevstruct.sim.simulate_plan, OS2-64, 0.7 m mount). A plan whose rooms
+   is thinned to waypoints and level poses are spread along it, one every
+   `--spacing` metres (default 0.25 m: a 10 Hz scanner carried at 2.5 m/s,
+   about the frame spacing of the four benchmark scenarios, 0.14-0.22 m), or
+   exactly `--frames` poses however long the path (the session-2 tables used
+   30) (bevstruct.sim.simulate_plan, OS2-64, 0.7 m mount). A plan whose rooms
    cannot be reached from the first is walked through its reachable part.
 3. Each detector maps the sequence (default config); bevstruct.eval scores
    the map against the simulator's gt.json (the visible wall faces).
@@ -115,7 +118,16 @@ def walk_waypoints(plan: dict, rows_px: list, cell: float = 0.1, clearance: floa
     return pts[::5] if len(pts) > 10 else pts
 
 
-def one(plan_file: Path, detectors, frames: int, out: Path, sets=()) -> dict:
+def frame_count(path_m: float, frames: int, spacing_m: float) -> int:
+    """Poses along a path of `path_m`: `frames` when > 0, else one per `spacing_m` (both ends included)."""
+    if frames > 0:
+        return frames
+    if not (spacing_m > 0 and np.isfinite(spacing_m)):
+        raise ValueError(f"--spacing must be a positive number of metres, got {spacing_m}")
+    return max(2, int(np.ceil(path_m / spacing_m)) + 1)
+
+
+def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: float = 0.25) -> dict:
     import bevstruct as b
     from bevstruct import r2v, sim
     from bevstruct.eval import evaluate
@@ -126,9 +138,11 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=()) -> dict:
     if wp is None:
         return {"plan": plan_file.stem, "error": "no walk (fewer than 2 reachable rooms)"}
     seq = out / "seq"
-    sim.simulate_plan(plan, seq, waypoints=wp, frames=frames)
+    path_m = float(np.hypot(*np.diff(wp, axis=0).T).sum())
+    n = frame_count(path_m, frames, spacing_m)
+    sim.simulate_plan(plan, seq, waypoints=wp, frames=n)
     res = {"plan": plan_file.stem, "m_per_px": plan["m_per_px"], "scale_source": plan["scale_source"],
-           "path_m": float(np.hypot(*np.diff(wp, axis=0).T).sum())}
+           "path_m": path_m, "frames": n}
     ds = b.open_dataset(seq)
     gt = json.loads((seq / "gt.json").read_text())
     for det in detectors:
@@ -153,20 +167,23 @@ def main() -> int:
     ap.add_argument("--plans", type=int, default=20)
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--detectors", nargs="+", default=["hough", "lsd", "ransac"])
-    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--frames", type=int, default=0,
+                    help="poses per walk, whatever its length (0: one every --spacing metres)")
+    ap.add_argument("--spacing", type=float, default=0.25, help="metres between poses along the walk (default 0.25)")
     ap.add_argument("--out", default="/tmp/real_r2v")
     ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE config overrides (dotted)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     out = Path(a.out)
     if a.one:
-        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set)))
+        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set, a.spacing)))
         return 0
     files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[a.first:a.first + a.plans]
     rows = []
     for f in files:
         t0 = time.time()
-        p = subprocess.run([sys.executable, __file__, "--one", str(f), "--frames", str(a.frames), "--out", str(out),
+        p = subprocess.run([sys.executable, __file__, "--one", str(f), "--frames", str(a.frames),
+                            "--spacing", str(a.spacing), "--out", str(out),
                             "--detectors", *a.detectors, "--set", *a.set], capture_output=True, text=True)
         if p.returncode != 0:
             row = {"plan": f.stem, "error": (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]}
@@ -175,7 +192,7 @@ def main() -> int:
         rows.append(row)
         print(json.dumps({**row, "s": round(time.time() - t0, 1)}), flush=True)
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"plans": len(files), "frames": a.frames, "rows": rows, "detectors": {}}
+    summary = {"plans": len(files), "frames": a.frames, "spacing_m": a.spacing, "rows": rows, "detectors": {}}
     for det in a.detectors:
         for key in (det, det + "_strict"):
             v = np.array([r[key] for r in rows if key in r and np.isfinite(r[key])])

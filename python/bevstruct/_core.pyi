@@ -74,6 +74,9 @@ class ClutterConfig:
     enabled: bool
     min_low_m: float
     max_tall_fraction: float
+    height_memory: bool
+    memory: HeightMemoryConfig
+    memory_min_fraction: float
     def validate(self) -> None: ...
 
 class ColumnRelation:
@@ -329,6 +332,17 @@ class HeightEvidenceConfig:
     window_m: float
     min_returns: int
     every_n_frames: int
+    def validate(self) -> None: ...
+
+class HeightMemoryConfig:
+    """Map-frame height memory (see map/height_evidence.hpp)."""
+    def __init__(self) -> None: ...
+    cell_m: float
+    min_cell_returns: int
+    min_visible_m: float
+    min_below_m: float
+    min_frames: int
+    max_cells: int
     def validate(self) -> None: ...
 
 class HoughConfig:

@@ -209,11 +209,23 @@ void define_map(py::module_& m) {
       "Mirror phantoms behind glass (map/reflections.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N, 2) "
       "sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64 array of "
       "(phantom, glass, source) row indices. The inputs are read (copied when not float64 C-contiguous).");
+  py::class_<HeightMemoryConfig>(m, "HeightMemoryConfig", "Map-frame height memory (see map/height_evidence.hpp).")
+      .def(py::init<>())
+      BS_RW(HeightMemoryConfig, cell_m, "map-frame cell [m], > 0")
+      BS_RW(HeightMemoryConfig, min_cell_returns, "a frame's height cell with this many returns is a dense view, >= 1")
+      BS_RW(HeightMemoryConfig, min_visible_m, "height cells with a lower visible top are not recorded [m]")
+      BS_RW(HeightMemoryConfig, min_below_m, "a place is low when its highest return is this far under the highest visible top of its dense views [m]")
+      BS_RW(HeightMemoryConfig, min_frames, "dense views a place needs before it can be low, >= 1")
+      BS_RW(HeightMemoryConfig, max_cells, "cells kept at most (64 x 64 tiles); cells in new tiles beyond it are not recorded")
+      .def("validate", &HeightMemoryConfig::validate);
   py::class_<ClutterConfig>(m, "ClutterConfig", "Withholds low clutter by its height evidence (see map/global_map.hpp).")
       .def(py::init<>())
       BS_RW(ClutterConfig, enabled, "False = keep every wall whatever its height evidence")
       BS_RW(ClutterConfig, min_low_m, "summed low length (over frames) needed to withhold [m]")
       BS_RW(ClutterConfig, max_tall_fraction, "a wall with this share of tall evidence or more is kept")
+      BS_RW(ClutterConfig, height_memory, "keep a map-frame height memory (a wall over low places counts that length as low)")
+      BS_RW(ClutterConfig, memory, "HeightMemoryConfig")
+      BS_RW(ClutterConfig, memory_min_fraction, "the remembered low length counts only when it covers this share of the wall")
       .def("validate", &ClutterConfig::validate);
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())

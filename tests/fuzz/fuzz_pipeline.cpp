@@ -4,11 +4,21 @@
 // the map is always finite and writes to JSON.
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/pipeline/pipeline.hpp"
 #include "fuzz_common.hpp"
 
 using namespace bevstruct;
+
+// OpenCV's thread pool (TBB here) would park workers that spin beside the
+// fuzzer and, in a long run beside a second fuzzer, cost more than they give:
+// the detectors run on one thread, as the single-thread latency benchmarks do.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  cv::setNumThreads(1);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   fuzz::Bytes b(data, size);

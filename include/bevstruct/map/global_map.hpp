@@ -77,15 +77,26 @@ inline const char* to_string(WallFilterModel m) { return m == WallFilterModel::k
 /// using the walls' summed height evidence (map/height_evidence.hpp): a wall
 /// whose low length is ≥ min_low_m and whose tall length is < max_tall_fraction
 /// of tall + low goes to StructuralMap::clutter_ids. Without height evidence
-/// (PipelineConfig::height off, 2D scans) nothing is withheld.
+/// (PipelineConfig::height off, 2D scans) nothing is withheld. With
+/// height_memory, a wall's low length also counts the length of it that lies
+/// over places the height memory (HeightMemory in map/height_evidence.hpp)
+/// holds as low, when that is at least memory_min_fraction of the wall: a parked car seen from far while the reach-top
+/// filter dropped it, then mapped as a wall from close up.
 struct ClutterConfig {
   bool enabled = true;              ///< false = keep every wall whatever its height evidence
   double min_low_m = 0.75;          ///< summed low length (over the frames measured) needed to withhold [m]
   double max_tall_fraction = 0.25;  ///< a wall with this share of tall evidence or more is kept
+  bool height_memory = true;        ///< keep a map-frame height memory (HeightMemory; needs height evidence)
+  HeightMemoryConfig memory{};      ///< its grid and thresholds
+  double memory_min_fraction = 0.5; ///< the remembered low length counts only when it covers this share of
+                                    ///< the wall (a car face, not a wall with a bench against part of it)
   void validate() const {
     check_non_negative(min_low_m, "ClutterConfig.min_low_m");
     BEVSTRUCT_CHECK(std::isfinite(max_tall_fraction) && max_tall_fraction >= 0 && max_tall_fraction <= 1,
                     "ClutterConfig.max_tall_fraction must be in [0, 1], got " << max_tall_fraction);
+    memory.validate();
+    BEVSTRUCT_CHECK(std::isfinite(memory_min_fraction) && memory_min_fraction >= 0 && memory_min_fraction <= 1,
+                    "ClutterConfig.memory_min_fraction must be in [0, 1], got " << memory_min_fraction);
   }
 };
 
@@ -225,6 +236,7 @@ class GlobalMapper {
     depth_.configure(cfg_.visibility);
     manhattan_ = ManhattanOptimizer(cfg_.manhattan);
     reflection_filter_ = ReflectionFilter(cfg_.reflections);
+    height_memory_ = HeightMemory(cfg_.clutter.memory);
     rooms_ = RoomExtractor(cfg_.rooms);
     room_tracker_.reset();
   }
@@ -273,6 +285,8 @@ class GlobalMapper {
     const int every = hcfg.every_n_frames;
     // The walls within range: run() for this pose already listed them (count_misses),
     // otherwise (no run() yet, another pose) every live wall is tested here.
+    if (cfg_.clutter.enabled && cfg_.clutter.height_memory)
+      height_memory_.add(cells, cell_m, T_map_sensor, std::max(last_frame_, 0));
     const bool listed = last_frame_ >= 0 && s == sensor_xy_;
     if (!listed) {
       near_walls_.clear();
@@ -389,6 +403,10 @@ class GlobalMapper {
       o.thickness_m = w.thickness_m;
       o.tall_m = w.tall_m;
       o.low_m = w.low_m;
+      if (cfg_.clutter.enabled && cfg_.clutter.height_memory) {
+        const double mem = height_memory_.low_length(o.segment);
+        if (mem > 0 && mem >= cfg_.clutter.memory_min_fraction * o.segment.length()) o.low_m += mem;
+      }
       if (w.observer_n > 0) {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
@@ -1098,6 +1116,7 @@ class GlobalMapper {
   std::vector<int> near_walls_, near_cols_;
   std::vector<Segment2d> occ_segs_;
   std::vector<Vec2f> hwork_;
+  HeightMemory height_memory_;
   std::vector<std::uint32_t> hcounts_;
   std::vector<Circle2d> occ_circ_;
 };

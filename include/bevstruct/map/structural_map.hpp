@@ -45,7 +45,8 @@ struct MapWall {
   int last_frame = -1;                                     ///< last frame index in which it was seen
   double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
   double tall_m = 0.0;  ///< summed height evidence: length seen reaching the height band's top [m] (map/height_evidence.hpp)
-  double low_m = 0.0;   ///< summed height evidence: length seen stopping short of the visible top [m]
+  double low_m = 0.0;   ///< summed height evidence: length seen stopping short of the visible top [m], plus
+                        ///< the length over places the height memory holds as low (ClutterConfig::height_memory)
   std::vector<int> room_ids;                               ///< rooms this wall bounds (filled by rooms extraction)
   Vec2d observer_m = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());  ///< mean sensor position of the frames
                                                                                ///< that saw it [m]; NaN = unknown
