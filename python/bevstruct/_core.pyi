@@ -342,6 +342,7 @@ class HeightMemoryConfig:
     min_visible_m: float
     min_below_m: float
     min_frames: int
+    every_n_frames: int
     max_cells: int
     def validate(self) -> None: ...
 

@@ -216,6 +216,7 @@ void define_map(py::module_& m) {
       BS_RW(HeightMemoryConfig, min_visible_m, "height cells with a lower visible top are not recorded [m]")
       BS_RW(HeightMemoryConfig, min_below_m, "a place is low when its highest return is this far under the highest visible top of its dense views [m]")
       BS_RW(HeightMemoryConfig, min_frames, "dense views a place needs before it can be low, >= 1")
+      BS_RW(HeightMemoryConfig, every_n_frames, "frames recorded: every n-th, >= 1")
       BS_RW(HeightMemoryConfig, max_cells, "cells kept at most (64 x 64 tiles); cells in new tiles beyond it are not recorded")
       .def("validate", &HeightMemoryConfig::validate);
   py::class_<ClutterConfig>(m, "ClutterConfig", "Withholds low clutter by its height evidence (see map/global_map.hpp).")

@@ -216,6 +216,7 @@ TEST_CASE("height memory: degenerate input, the cell cap and config errors", "[h
   bad([](HeightMemoryConfig& c) { c.min_below_m = -0.1; }, "min_below_m");
   bad([](HeightMemoryConfig& c) { c.min_frames = 0; }, "min_frames");
   bad([](HeightMemoryConfig& c) { c.max_cells = 0; }, "max_cells");
+  bad([](HeightMemoryConfig& c) { c.every_n_frames = 0; }, "every_n_frames");
   GlobalMapConfig g;
   g.clutter.memory_min_fraction = 1.5;
   CHECK_THROWS_WITH(g.validate(), Catch::Contains("memory_min_fraction"));
@@ -234,6 +235,7 @@ TEST_CASE("global mapper: a wall mapped from close over a place seen low from fa
   for (int variant = 0; variant < 3; ++variant) {
     GlobalMapConfig cfg;
     cfg.clutter.height_memory = variant != 1;
+    cfg.clutter.memory.every_n_frames = 1;  // both far frames recorded
     GlobalMapper gm(cfg);
     for (int f = 0; f < 2; ++f) {
       gm.run(LocalFusionResult{}, SE2d(), f);
@@ -245,6 +247,16 @@ TEST_CASE("global mapper: a wall mapped from close over a place seen low from fa
     const StructuralMap m = gm.map();
     if (variant == 0) {
       CHECK(m.find_wall(id) == nullptr);
+      // Recording every 2nd frame keeps only frame 0: one dense view is not enough.
+      GlobalMapConfig sparse = cfg;
+      sparse.clutter.memory.every_n_frames = 2;
+      GlobalMapper gs(sparse);
+      for (int f = 0; f < 2; ++f) {
+        gs.run(LocalFusionResult{}, SE2d(), f);
+        gs.add_height_evidence(std::span<const HeightCell>(far), 0.05, SE2d(), hc);
+      }
+      const int id2 = gs.insert_wall(PolarSegmentd::from_segment(seg), 10, 2);
+      CHECK(gs.map().find_wall(id2) != nullptr);
       REQUIRE(m.clutter_ids.size() == 1);
       CHECK(m.clutter_ids[0] == id);
       const MapWall* w = gm.raw_map(false).find_wall(id);

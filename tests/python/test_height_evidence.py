@@ -68,6 +68,11 @@ def test_map_json_lists_clutter_and_the_evidence():
     ("height.min_returns", -1, "min_returns"),
     ("global_.clutter.max_tall_fraction", 2.0, "max_tall_fraction"),
     ("global_.clutter.min_low_m", -1.0, "ClutterConfig.min_low_m"),
+    ("global_.clutter.memory_min_fraction", 1.5, "memory_min_fraction"),
+    ("global_.clutter.memory.cell_m", 0.0, "HeightMemoryConfig.cell_m"),
+    ("global_.clutter.memory.min_frames", 0, "HeightMemoryConfig.min_frames"),
+    ("global_.clutter.memory.min_below_m", -0.1, "HeightMemoryConfig.min_below_m"),
+    ("global_.clutter.memory.every_n_frames", 0, "HeightMemoryConfig.every_n_frames"),
 ])
 def test_bad_values_are_named(key, value, message):
     with pytest.raises((bcfg.ConfigError, ValueError), match=message):
@@ -79,3 +84,39 @@ def test_defaults_are_off_and_documented():
     assert c.height.enabled is False
     assert c.global_.clutter.enabled is True
     assert "height band" in _core.HeightEvidenceConfig.z_top_m.__doc__
+    # The height memory is on whenever the height test runs; its config round-trips through YAML.
+    assert c.global_.clutter.height_memory is True
+    assert c.global_.clutter.memory.cell_m == pytest.approx(0.10)
+    cfg = bcfg.load_config(None, overrides={"global_.clutter.memory.min_frames": 3,
+                                            "global_.clutter.height_memory": False})
+    assert cfg.global_.clutter.memory.min_frames == 3 and cfg.global_.clutter.height_memory is False
+    assert "min_frames: 3" in bcfg.to_yaml(cfg)
+
+
+def far_then_close(memory):
+    """Six frames from the origin (the box 8 m away, dropped by the reach-top filter: no
+    wall there), then six from x = 6 m (the box 2 m away, no beam over it: mapped)."""
+    cfg = bcfg.load_config(None, overrides={
+        "height.enabled": True, "height.every_n_frames": 1, "flatten.reach_top_filter": True,
+        "flatten.sensor_fov_up_rad": PHI_UP, "global_.confirm_hits": 2,
+        "global_.clutter.height_memory": memory, "global_.clutter.memory.every_n_frames": 1})
+    pipe = runner.make_pipeline(cfg)
+    far = scene()
+    wall, box = face(6.0, 3.0, 3.0), face(2.0, 1.0, 0.5)
+    shadow = (np.abs(wall[:, 1] * 2.0 / wall[:, 0]) <= 1.0) & (wall[:, 2] * 2.0 / wall[:, 0] <= 0.5)
+    close = np.ascontiguousarray(np.vstack([wall[~shadow], box]), dtype=np.float32)
+    for _ in range(6):
+        pipe.process(far, np.eye(4))
+    pose = np.eye(4)
+    pose[0, 3] = 6.0
+    for _ in range(6):
+        pipe.process(close, pose)
+    return pipe.map()
+
+
+def test_height_memory_withholds_a_car_first_mapped_from_close():
+    with_memory, without = far_then_close(True), far_then_close(False)
+    mid = lambda m: sorted(round(0.5 * (w.p1[0] + w.p2[0]), 1) for w in m.walls)  # noqa: E731
+    assert 8.0 in mid(without) and 12.0 in mid(without)  # no far view of the box's own: kept
+    assert 12.0 in mid(with_memory) and 8.0 not in mid(with_memory)
+    assert len(with_memory.clutter_ids) == 1 and list(without.clutter_ids) == []

@@ -283,10 +283,12 @@ class GlobalMapper {
     const SE2d T_sm = T_map_sensor.inverse();
     const Vec2d s(T_map_sensor.x_m, T_map_sensor.y_m);
     const int every = hcfg.every_n_frames;
+    // The height memory records every n-th frame (static places are seen in many).
+    if (cfg_.clutter.enabled && cfg_.clutter.height_memory &&
+        std::max(last_frame_, 0) % cfg_.clutter.memory.every_n_frames == 0)
+      height_memory_.add(cells, cell_m, T_map_sensor, std::max(last_frame_, 0));
     // The walls within range: run() for this pose already listed them (count_misses),
     // otherwise (no run() yet, another pose) every live wall is tested here.
-    if (cfg_.clutter.enabled && cfg_.clutter.height_memory)
-      height_memory_.add(cells, cell_m, T_map_sensor, std::max(last_frame_, 0));
     const bool listed = last_frame_ >= 0 && s == sensor_xy_;
     if (!listed) {
       near_walls_.clear();

@@ -43,6 +43,7 @@
 /// withheld, the safe side).
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <deque>
@@ -165,6 +166,7 @@ struct HeightMemoryConfig {
   double min_below_m = 0.30;      ///< a place is low when its highest return ever is this far under the highest
                                   ///< visible top of its dense views [m], ≥ 0 (and that top is ≥ min_visible_m + this)
   int min_frames = 2;             ///< dense views a place needs before it can be low, ≥ 1
+  int every_n_frames = 4;         ///< frames recorded: every n-th (static places are seen in many), ≥ 1
   std::size_t max_cells = 1u << 21;  ///< cells kept at most, in 64² tiles (2M ≈ 2·10⁴ m² at 0.1 m, 32 MB);
                                      ///< a cell in a new tile beyond it is not recorded
   void validate() const {
@@ -174,6 +176,8 @@ struct HeightMemoryConfig {
     check_non_negative(min_below_m, "HeightMemoryConfig.min_below_m");
     BEVSTRUCT_CHECK(min_frames >= 1 && min_frames <= 65535,
                     "HeightMemoryConfig.min_frames must be in [1, 65535], got " << min_frames);
+    BEVSTRUCT_CHECK(every_n_frames >= 1 && every_n_frames <= 1000,
+                    "HeightMemoryConfig.every_n_frames must be in [1, 1000], got " << every_n_frames);
     BEVSTRUCT_CHECK(max_cells >= 1, "HeightMemoryConfig.max_cells must be >= 1");
   }
 };
@@ -196,8 +200,7 @@ class HeightMemory {
   void clear() {
     tiles_.clear();
     index_.clear();
-    last_key_ = kNoTile;
-    last_tile_ = nullptr;
+    cache_.fill(CacheSlot{});
   }
   /// Cells held (tiles × 64²).
   std::size_t size() const { return tiles_.size() * kTileCells; }
@@ -216,7 +219,7 @@ class HeightMemory {
       const double x = (double(std::int64_t(c.key >> 32) - 2147483648LL) + 0.5) * cell_m;
       const double y = (double(std::int64_t(c.key & 0xffffffffu) - 2147483648LL) + 0.5) * cell_m;
       const Vec2d q = R * Vec2d(x, y) + t;
-      Cell* m = cell(Flattener<float>::cell_of(q.x(), inv), Flattener<float>::cell_of(q.y(), inv));
+      Cell* m = cell(fast_cell_of(q.x() * inv), fast_cell_of(q.y() * inv));
       if (m == nullptr) continue;
       m->max_top = std::max(m->max_top, c.top_m);  // any return, sparse ones too
       if (c.count >= std::uint32_t(cfg_.min_cell_returns)) {
@@ -264,7 +267,6 @@ class HeightMemory {
  private:
   static constexpr int kTileBits = 6, kTile = 1 << kTileBits;
   static constexpr std::size_t kTileCells = std::size_t(kTile) * kTile;
-  static constexpr std::uint64_t kNoTile = ~std::uint64_t(0);
   struct Cell {
     float max_top = -std::numeric_limits<float>::infinity();      // highest return ever [m]
     float max_visible = -std::numeric_limits<float>::infinity();  // highest visible top of a dense view [m]
@@ -280,31 +282,48 @@ class HeightMemory {
   static std::size_t in_tile(std::int64_t cx, std::int64_t cy) {
     return std::size_t((cy & (kTile - 1)) * kTile + (cx & (kTile - 1)));
   }
+  // Flattener<float>::cell_of for a finite scaled coordinate, without the
+  // libm floor call (the hot loop of add()): truncate, step down for negative
+  // fractions, clamp to the int32 range like cell_of.
+  static std::int64_t fast_cell_of(double v) {
+    v = std::clamp(v, -2147483648.0, 2147483647.0);
+    const std::int64_t i = static_cast<std::int64_t>(v);
+    return i - std::int64_t(v < double(i));
+  }
   // The cell (cx, cy), its tile created on demand (tile = floor division by
-  // an arithmetic shift); nullptr when a new tile would exceed max_cells.
+  // an arithmetic shift); nullptr when a new tile would exceed max_cells. A
+  // direct-mapped cache of recent tiles spares most hash lookups (a frame's
+  // cells come column by column, alternating between a few tiles).
   Cell* cell(std::int64_t cx, std::int64_t cy) {
-    const std::uint64_t key = tile_key(cx >> kTileBits, cy >> kTileBits);
-    if (key != last_key_) {
+    const std::int64_t tx = cx >> kTileBits, ty = cy >> kTileBits;
+    const std::uint64_t key = tile_key(tx, ty);
+    CacheSlot& slot = cache_[std::size_t((tx * 3 + ty) & (kCache - 1))];
+    if (slot.tile == kNoSlot || slot.key != key) {  // every key is a valid tile key: (−1, −1) is all ones
       auto it = index_.find(key);
       if (it == index_.end()) {
         if (size() + kTileCells > std::max<std::size_t>(cfg_.max_cells, kTileCells)) return nullptr;
         it = index_.emplace(key, tiles_.size()).first;
         tiles_.emplace_back();
       }
-      last_key_ = key;
-      last_tile_ = &tiles_[it->second];
+      slot.key = key;
+      slot.tile = it->second;
     }
-    return &last_tile_->c[in_tile(cx, cy)];
+    return &tiles_[slot.tile].c[in_tile(cx, cy)];
   }
   const Cell* find(std::int64_t cx, std::int64_t cy) const {
     const auto it = index_.find(tile_key(cx >> kTileBits, cy >> kTileBits));
     return it == index_.end() ? nullptr : &tiles_[it->second].c[in_tile(cx, cy)];
   }
+  static constexpr std::size_t kCache = 16;
+  static constexpr std::size_t kNoSlot = ~std::size_t(0);
+  struct CacheSlot {  // indices, not pointers: a copied memory stays valid
+    std::uint64_t key = 0;
+    std::size_t tile = kNoSlot;  // empty
+  };
   HeightMemoryConfig cfg_;
-  std::deque<Tile> tiles_;  // stable addresses: last_tile_ survives growth
+  std::deque<Tile> tiles_;
   std::unordered_map<std::uint64_t, std::size_t> index_;
-  std::uint64_t last_key_ = kNoTile;
-  Tile* last_tile_ = nullptr;
+  std::array<CacheSlot, kCache> cache_{};
 };
 
 /// Measures one segment (allocates its scratch space).
