@@ -212,6 +212,7 @@ class GlobalMapConfig:
     rooms: RoomConfig
     reflections: ReflectionConfig
     clutter: ClutterConfig
+    hidden: HiddenStretchConfig
     confirm_hits: int
     candidate_max_misses: int
     candidate_max_idle_frames: int
@@ -344,6 +345,19 @@ class HeightMemoryConfig:
     min_frames: int
     every_n_frames: int
     max_cells: int
+    def validate(self) -> None: ...
+
+class HiddenStretchConfig:
+    """Trims wall stretches seen only through several mapped walls (see map/global_map.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    min_walls_crossed: int
+    step_m: float
+    end_margin_m: float
+    near_margin_m: float
+    min_length_m: float
+    observer_cell_m: float
+    max_observers: int
     def validate(self) -> None: ...
 
 class HoughConfig:

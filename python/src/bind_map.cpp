@@ -228,6 +228,18 @@ void define_map(py::module_& m) {
       BS_RW(ClutterConfig, memory, "HeightMemoryConfig")
       BS_RW(ClutterConfig, memory_min_fraction, "the remembered low length counts only when it covers this share of the wall")
       .def("validate", &ClutterConfig::validate);
+  py::class_<HiddenStretchConfig>(m, "HiddenStretchConfig",
+                                  "Trims wall stretches seen only through several mapped walls (see map/global_map.hpp).")
+      .def(py::init<>())
+      BS_RW(HiddenStretchConfig, enabled, "False = keep every stretch")
+      BS_RW(HiddenStretchConfig, min_walls_crossed, "mapped walls a sight line must cross to hide a stretch, >= 1")
+      BS_RW(HiddenStretchConfig, step_m, "sampling step from each end [m], > 0")
+      BS_RW(HiddenStretchConfig, end_margin_m, "crossings this close to the crossed wall's ends do not count [m]")
+      BS_RW(HiddenStretchConfig, near_margin_m, "crossings this close to the stretch do not count [m]")
+      BS_RW(HiddenStretchConfig, min_length_m, "a wall trimmed below this is withheld (reflection_ids) [m]")
+      BS_RW(HiddenStretchConfig, observer_cell_m, "one sensor place is kept per cell of this size [m]")
+      BS_RW(HiddenStretchConfig, max_observers, "places kept at most")
+      .def("validate", &HiddenStretchConfig::validate);
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())
       BS_RW(GlobalMapConfig, association, "AssociationConfig")
@@ -236,6 +248,7 @@ void define_map(py::module_& m) {
       BS_RW(GlobalMapConfig, rooms, "RoomConfig")
       BS_RW(GlobalMapConfig, reflections, "ReflectionConfig")
       BS_RW(GlobalMapConfig, clutter, "ClutterConfig")
+      BS_RW(GlobalMapConfig, hidden, "HiddenStretchConfig")
       BS_RW(GlobalMapConfig, confirm_hits, "N: hits that confirm a candidate")
       BS_RW(GlobalMapConfig, candidate_max_misses, "misses that prune a candidate")
       BS_RW(GlobalMapConfig, candidate_max_idle_frames, "frames unseen that prune a candidate")

@@ -73,6 +73,8 @@ def test_map_json_lists_clutter_and_the_evidence():
     ("global_.clutter.memory.min_frames", 0, "HeightMemoryConfig.min_frames"),
     ("global_.clutter.memory.min_below_m", -0.1, "HeightMemoryConfig.min_below_m"),
     ("global_.clutter.memory.every_n_frames", 0, "HeightMemoryConfig.every_n_frames"),
+    ("global_.hidden.step_m", 0.0, "HiddenStretchConfig.step_m"),
+    ("global_.hidden.min_walls_crossed", 0, "HiddenStretchConfig.min_walls_crossed"),
 ])
 def test_bad_values_are_named(key, value, message):
     with pytest.raises((bcfg.ConfigError, ValueError), match=message):

@@ -46,6 +46,7 @@
 #include <limits>
 #include <numeric>
 #include <span>
+#include <unordered_set>
 #include <vector>
 
 #include "bevstruct/core/error.hpp"
@@ -100,6 +101,41 @@ struct ClutterConfig {
   }
 };
 
+/// Trims from the output map the stretches of a wall that could only have been
+/// seen through several other mapped walls (a mirror image in a glass pane that
+/// continues a real wall beyond the building's outer wall, collinear with it,
+/// so the whole-wall glass-mirror test cannot take it apart). The mapper keeps
+/// the places the sensor has been (one per observer_cell_m cell). From a wall's
+/// end inwards, every step_m, a stretch is hidden when the sight line from
+/// every kept place within the visibility range crosses ≥ min_walls_crossed
+/// other mapped walls (one may be the glass itself: a room seen through glass
+/// crosses one). A crossing closer than end_margin_m to an end of the crossed
+/// wall (a corner) or than near_margin_m to the stretch does not count. Only
+/// the ends are trimmed (a wall is never split); a wall left shorter than
+/// min_length_m is withheld with the mirror images (StructuralMap::reflection_ids).
+/// Cost per map(): per wall end, samples × kept places × walls until a
+/// sample is seen (usually the first).
+struct HiddenStretchConfig {
+  bool enabled = true;          ///< false = keep every stretch
+  int min_walls_crossed = 2;    ///< mapped walls a sight line must cross to hide a stretch, ≥ 1
+  double step_m = 0.10;         ///< sampling step from each end [m], > 0
+  double end_margin_m = 0.10;   ///< crossings this close to the crossed wall's ends do not count [m], ≥ 0
+  double near_margin_m = 0.20;  ///< crossings this close to the stretch do not count [m], ≥ 0
+  double min_length_m = 0.30;   ///< a wall trimmed below this is withheld [m], ≥ 0
+  double observer_cell_m = 0.50;  ///< one sensor place is kept per cell of this size [m], > 0
+  std::size_t max_observers = 1u << 16;  ///< places kept at most (later places are not added), ≥ 1
+  void validate() const {
+    BEVSTRUCT_CHECK(min_walls_crossed >= 1 && min_walls_crossed <= 100,
+                    "HiddenStretchConfig.min_walls_crossed must be in [1, 100], got " << min_walls_crossed);
+    check_positive(step_m, "HiddenStretchConfig.step_m");
+    check_non_negative(end_margin_m, "HiddenStretchConfig.end_margin_m");
+    check_non_negative(near_margin_m, "HiddenStretchConfig.near_margin_m");
+    check_non_negative(min_length_m, "HiddenStretchConfig.min_length_m");
+    check_positive(observer_cell_m, "HiddenStretchConfig.observer_cell_m");
+    BEVSTRUCT_CHECK(max_observers >= 1, "HiddenStretchConfig.max_observers must be >= 1");
+  }
+};
+
 /// Parameters of global fusion.
 struct GlobalMapConfig {
   AssociationConfig association{};  ///< gates and policy of wall/column association
@@ -108,6 +144,7 @@ struct GlobalMapConfig {
   RoomConfig rooms{};               ///< rooms and relations of the output map
   ReflectionConfig reflections{};   ///< withholds mirror phantoms behind glass from the output map (map/reflections.hpp)
   ClutterConfig clutter{};          ///< withholds low clutter by its height evidence from the output map
+  HiddenStretchConfig hidden{};     ///< trims stretches seen only through several mapped walls from the output map
 
   // --- life cycle
   int confirm_hits = 5;                      ///< N: hits that confirm a candidate
@@ -159,6 +196,7 @@ struct GlobalMapConfig {
     rooms.validate();
     reflections.validate();
     clutter.validate();
+    hidden.validate();
     BEVSTRUCT_CHECK(confirm_hits >= 1, "GlobalMapConfig.confirm_hits must be >= 1, got " << confirm_hits);
     BEVSTRUCT_CHECK(candidate_max_misses >= 1, "GlobalMapConfig.candidate_max_misses must be >= 1, got " << candidate_max_misses);
     BEVSTRUCT_CHECK(candidate_max_idle_frames >= 1,
@@ -237,6 +275,8 @@ class GlobalMapper {
     manhattan_ = ManhattanOptimizer(cfg_.manhattan);
     reflection_filter_ = ReflectionFilter(cfg_.reflections);
     height_memory_ = HeightMemory(cfg_.clutter.memory);
+    observers_.clear();
+    observer_cells_.clear();
     rooms_ = RoomExtractor(cfg_.rooms);
     room_tracker_.reset();
   }
@@ -258,6 +298,11 @@ class GlobalMapper {
     GlobalUpdateStats st;
     st.frame_index = frame_index;
     sensor_xy_ = Vec2d(T_map_sensor.x_m, T_map_sensor.y_m);
+    if (cfg_.hidden.enabled && observers_.size() < cfg_.hidden.max_observers) {  // the places the sensor has been
+      const double inv = 1.0 / cfg_.hidden.observer_cell_m;
+      if (observer_cells_.insert(Flattener<float>::key_of(sensor_xy_.x(), sensor_xy_.y(), inv)).second)
+        observers_.push_back(sensor_xy_);
+    }
     prepare_walls(local, T_map_sensor, st);
     associate_walls(st);
     prepare_columns(local, T_map_sensor, st);
@@ -327,6 +372,7 @@ class GlobalMapper {
     StructuralMap m = raw_map(include_candidates);
     withhold_reflections(m);  // first: it needs the glass walls, whatever their height evidence
     withhold_clutter(m);
+    trim_hidden(m);
     const ManhattanResult mr = manhattan_.run(m.walls);
     m.dominant_angle_rad = mr.dominant_angle_rad;
     if (cfg_.extract_rooms && cfg_.rooms.enabled) {
@@ -338,6 +384,81 @@ class GlobalMapper {
       link_walls_to_rooms(m.walls, m.rooms);
     }
     return m;
+  }
+  /// Trims the hidden end stretches of m.walls (HiddenStretchConfig); a wall
+  /// left too short moves to m.reflection_ids.
+  void trim_hidden(StructuralMap& m) const {
+    const HiddenStretchConfig& h = cfg_.hidden;
+    if (!h.enabled || int(m.walls.size()) < h.min_walls_crossed + 1) return;
+    // Walls the sight line from o to p crosses, not counting crossings near an end of the crossed
+    // wall or near p, nor wall `self`.
+    auto crossings = [&](const Vec2d& o, const Vec2d& p, std::size_t self) {
+      const Vec2d r = p - o;
+      const double rl = r.norm();
+      int n = 0;
+      for (std::size_t j = 0; j < m.walls.size() && n < h.min_walls_crossed; ++j) {
+        if (j == self) continue;
+        const Segment2d& v = m.walls[j].segment;
+        const Vec2d s = v.p2 - v.p1;
+        const double sl = s.norm(), den = r.x() * s.y() - r.y() * s.x();
+        if (!(sl > 2 * h.end_margin_m) || std::abs(den) < 1e-12 * rl * sl) continue;  // short or parallel
+        const Vec2d q = v.p1 - o;
+        const double t = (q.x() * s.y() - q.y() * s.x()) / den;  // along the sight line, 0 … 1
+        const double u = (q.x() * r.y() - q.y() * r.x()) / den;  // along v, 0 … 1
+        if (t > 0 && t * rl < rl - h.near_margin_m && u * sl >= h.end_margin_m && u * sl <= sl - h.end_margin_m) ++n;
+      }
+      return n;
+    };
+    if (observers_.empty()) return;
+    const double range2 = cfg_.visibility.max_range_m * cfg_.visibility.max_range_m;
+    auto hidden = [&](const MapWall&, const Vec2d& p, std::size_t self) {
+      bool any = false;  // at least one place within range
+      for (const Vec2d& o : observers_) {
+        if ((o - p).squaredNorm() > range2) continue;
+        any = true;
+        if (crossings(o, p, self) < h.min_walls_crossed) return false;
+      }
+      return any;
+    };
+    // First every wall's kept extent against the untrimmed map, then the edits.
+    hidden_extent_.assign(m.walls.size(), Vec2d(0, -1));  // (lo, hi) along p1 → p2; hi < 0 = untouched
+    for (std::size_t i = 0; i < m.walls.size(); ++i) {
+      const MapWall& w = m.walls[i];
+      const double len = w.segment.length();
+      if (!(len > 0) || !std::isfinite(len)) continue;
+      const int n = int(std::min(std::floor(len / h.step_m), 1e6));
+      const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / len;
+      double lo = 0, hi = len;
+      for (int s = 0; s <= n && hidden(w, a + d * (s * h.step_m), i); ++s) lo = std::min(len, (s + 1) * h.step_m);
+      for (int s = 0; s <= n && hi > lo && hidden(w, a + d * (len - s * h.step_m), i); ++s)
+        hi = std::max(lo, len - (s + 1) * h.step_m);
+      if (lo > 0 || hi < len) hidden_extent_[i] = Vec2d(lo, hi);
+    }
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < m.walls.size(); ++i) {
+      MapWall& w = m.walls[i];
+      const Vec2d e = hidden_extent_[i];
+      bool drop = false;
+      if (e.y() >= 0) {
+        if (e.y() - e.x() < std::max(h.min_length_m, 1e-9)) {
+          drop = true;
+        } else {
+          const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / w.segment.length();
+          const double d1 = w.line.project(a + d * e.x()), d2 = w.line.project(a + d * e.y());
+          w.line.d1 = std::min(d1, d2);
+          w.line.d2 = std::max(d1, d2);
+          w.segment = w.line.to_segment();
+        }
+      }
+      if (drop) {
+        m.reflection_ids.push_back(w.id);
+      } else {
+        if (k != i) m.walls[k] = std::move(m.walls[i]);
+        ++k;
+      }
+    }
+    m.walls.resize(k);
+    std::sort(m.reflection_ids.begin(), m.reflection_ids.end());
   }
   /// Moves the walls whose height evidence says low clutter out of m.walls;
   /// their ids go to m.clutter_ids (ClutterConfig).
@@ -1118,6 +1239,9 @@ class GlobalMapper {
   std::vector<int> near_walls_, near_cols_;
   std::vector<Segment2d> occ_segs_;
   std::vector<Vec2f> hwork_;
+  mutable std::vector<Vec2d> hidden_extent_;  // trim_hidden's scratch (map() is const)
+  std::vector<Vec2d> observers_;               // places the sensor has been (HiddenStretchConfig)
+  std::unordered_set<std::uint64_t> observer_cells_;
   HeightMemory height_memory_;
   std::vector<std::uint32_t> hcounts_;
   std::vector<Circle2d> occ_circ_;
