@@ -188,9 +188,11 @@ TEST_CASE("global fusion withholds mirror phantoms from the map and lists their 
     }
     return r;
   };
-  for (bool enabled : {true, false}) {
+  for (int variant : {0, 1, 2}) {  // reflections on; off; off with hidden-stretch trimming on
+    const bool enabled = variant == 0;
     GlobalMapConfig cfg;
     cfg.reflections.enabled = enabled;
+    cfg.hidden.enabled = variant != 1;  // on by default; variant 1 keeps every wall
     cfg.manhattan.enabled = false;
     GlobalMapper m(cfg);
     for (int k = 0; k < 10; ++k) {
@@ -213,9 +215,15 @@ TEST_CASE("global fusion withholds mirror phantoms from the map and lists their 
       // map.json carries the withheld ids and reads them back.
       const StructuralMap back = map_from_json_string(map_to_json_string(sm));
       CHECK(back.reflection_ids == sm.reflection_ids);
-    } else {
+    } else if (variant == 1) {
       CHECK(ys == std::set<double>{-1.5, 1.0, 3.5, 6.7});
       CHECK(sm.reflection_ids.empty());
+    } else {
+      // With the phantom at 3.5 kept, the wall at 6.7 is seen only through two mapped walls
+      // (1.0 and 3.5) from every place: the hidden-stretch step withholds it. With the
+      // reflection test on (variant 0) 3.5 goes first and 6.7 is seen through one.
+      CHECK(ys == std::set<double>{-1.5, 1.0, 3.5});
+      CHECK(sm.reflection_ids.size() == 1);
     }
   }
 }
