@@ -9,6 +9,10 @@
 #   --max-len N: longest input libFuzzer makes (default 65536); smaller inputs
 #                run faster (e.g. 4096 for the JSON readers' long run)
 #   --no-rebuild: run existing binaries even if headers changed since
+#   --ubsan-only: build -O2 with UBSan but without ASan into build/fuzz-ubsan
+#                 (≈ 1.5-2x the executions per second; for 10 M-execution long
+#                 runs, next to the ASan smoke and the ASan test suite)
+#   --fuzzer-flag F: pass F to libFuzzer (repeatable), e.g. -entropic=0
 #
 # Seeds: tests/fuzz/corpus/<target>/ (read only); new inputs go to
 # build/fuzz/corpus/<target>/ and crashes to build/fuzz/artifacts/. Prints one
@@ -22,6 +26,8 @@ SECONDS_PER_TARGET=5
 RUNS=0
 NO_REBUILD=0
 MAX_LEN=65536
+UBSAN_ONLY=0
+EXTRA=()
 TARGETS=()
 while (($#)); do
   case "$1" in
@@ -31,7 +37,9 @@ while (($#)); do
     --build-only) MODE=build; shift ;;
     --no-rebuild) NO_REBUILD=1; shift ;;
     --max-len) MAX_LEN=$2; shift 2 ;;
-    -h|--help) sed -n 2,16p "$0"; exit 0 ;;
+    --ubsan-only) UBSAN_ONLY=1; shift ;;
+    --fuzzer-flag) EXTRA+=("$2"); shift 2 ;;
+    -h|--help) sed -n 2,20p "$0"; exit 0 ;;
     *) TARGETS+=("$1"); shift ;;
   esac
 done
@@ -46,8 +54,10 @@ if ((${#TARGETS[@]} == 0)); then
 fi
 
 OUT=build/fuzz
+SAN=(-O1 -fsanitize=fuzzer,address,undefined)
+if ((UBSAN_ONLY)); then OUT=build/fuzz-ubsan; SAN=(-O2 -fsanitize=fuzzer,undefined); fi
 mkdir -p "$OUT/artifacts"
-FLAGS=(-std=c++20 -O1 -gline-tables-only -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
+FLAGS=(-std=c++20 "${SAN[@]}" -gline-tables-only -fno-sanitize-recover=undefined
        -fno-omit-frame-pointer -Iinclude -isystem /usr/include/eigen3 -isystem /usr/include/opencv4)
 LIBS=$(pkg-config --libs opencv4)
 
@@ -84,7 +94,8 @@ for t in "${TARGETS[@]}"; do
   seeds=tests/fuzz/corpus/$t
   work=$OUT/corpus/$t
   mkdir -p "$work" "$seeds"
-  args=(-print_final_stats=1 -timeout=10 -rss_limit_mb=2048 -max_len="$MAX_LEN" -artifact_prefix="$OUT/artifacts/$t-")
+  args=(-print_final_stats=1 -timeout=10 -rss_limit_mb=2048 -max_len="$MAX_LEN" -artifact_prefix="$OUT/artifacts/$t-"
+        ${EXTRA[@]+"${EXTRA[@]}"})
   ((SECONDS_PER_TARGET > 0)) && args+=(-max_total_time="$SECONDS_PER_TARGET")
   ((RUNS > 0)) && args+=(-runs="$RUNS")
   log=$OUT/$t.log

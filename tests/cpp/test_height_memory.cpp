@@ -259,7 +259,8 @@ TEST_CASE("global mapper: a wall mapped from close over a place seen low from fa
       CHECK(gs.map().find_wall(id2) != nullptr);
       REQUIRE(m.clutter_ids.size() == 1);
       CHECK(m.clutter_ids[0] == id);
-      const MapWall* w = gm.raw_map(false).find_wall(id);
+      const StructuralMap raw = gm.raw_map(false);  // keep the map alive: find_wall points into it
+      const MapWall* w = raw.find_wall(id);
       REQUIRE(w != nullptr);
       CHECK(w->low_m == Approx(2.0).margin(0.11));  // from the memory alone: the wall never saw a far frame
       CHECK(w->tall_m == 0.0);

@@ -62,7 +62,8 @@ TEST_CASE("hidden stretches: seen only through two walls are trimmed, through on
   CHECK(wall(m, l.behind_both) == nullptr);  // wholly hidden: withheld with the mirror images
   CHECK(m.reflection_ids == std::vector<int>{l.behind_both});
   // The filter state is untouched: the raw map keeps the full wall.
-  const MapWall* raw = gm.raw_map(false).find_wall(l.south);
+  const StructuralMap raw_map = gm.raw_map(false);  // keep the map alive: find_wall points into it
+  const MapWall* raw = raw_map.find_wall(l.south);
   REQUIRE(raw != nullptr);
   CHECK(std::max(raw->segment.p1.x(), raw->segment.p2.x()) == Approx(10.1));
 }
