@@ -389,7 +389,7 @@ class GlobalMapper {
   /// left too short moves to m.reflection_ids.
   void trim_hidden(StructuralMap& m) const {
     const HiddenStretchConfig& h = cfg_.hidden;
-    if (!h.enabled || int(m.walls.size()) < h.min_walls_crossed + 1) return;
+    if (!h.enabled || observers_.empty() || int(m.walls.size()) < h.min_walls_crossed + 1) return;
     // Walls the sight line from o to p crosses, not counting crossings near an end of the crossed
     // wall or near p, nor wall `self`.
     auto crossings = [&](const Vec2d& o, const Vec2d& p, std::size_t self) {
@@ -409,9 +409,8 @@ class GlobalMapper {
       }
       return n;
     };
-    if (observers_.empty()) return;
     const double range2 = cfg_.visibility.max_range_m * cfg_.visibility.max_range_m;
-    auto hidden = [&](const MapWall&, const Vec2d& p, std::size_t self) {
+    auto hidden = [&](const Vec2d& p, std::size_t self) {  // no kept place in range sees p through fewer walls
       bool any = false;  // at least one place within range
       for (const Vec2d& o : observers_) {
         if ((o - p).squaredNorm() > range2) continue;
@@ -429,8 +428,8 @@ class GlobalMapper {
       const int n = int(std::min(std::floor(len / h.step_m), 1e6));
       const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / len;
       double lo = 0, hi = len;
-      for (int s = 0; s <= n && hidden(w, a + d * (s * h.step_m), i); ++s) lo = std::min(len, (s + 1) * h.step_m);
-      for (int s = 0; s <= n && hi > lo && hidden(w, a + d * (len - s * h.step_m), i); ++s)
+      for (int s = 0; s <= n && hidden(a + d * (s * h.step_m), i); ++s) lo = std::min(len, (s + 1) * h.step_m);
+      for (int s = 0; s <= n && hi > lo && hidden(a + d * (len - s * h.step_m), i); ++s)
         hi = std::max(lo, len - (s + 1) * h.step_m);
       if (lo > 0 || hi < len) hidden_extent_[i] = Vec2d(lo, hi);
     }
