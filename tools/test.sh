@@ -14,7 +14,11 @@ cmake --build build/release -j "$JOBS"
 ctest --test-dir build/release --output-on-failure -j "$JOBS"
 
 echo "== C++ tests (ASan + UBSan) =="
+# -O1 -g1 (line tables): the sanitizer-recommended level, and about half the
+# compile time of RelWithDebInfo's -O2 -g on these Eigen-heavy test files
+# (test_determinism.cpp: 194 s instead of 356 s on this 2-core machine).
 cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBEVSTRUCT_SANITIZE=ON \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
   -DBEVSTRUCT_BUILD_PYTHON=OFF -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF
 cmake --build build/asan -j "$JOBS"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -490,7 +490,10 @@ void define_map(py::module_& m) {
       .def_readonly("overlap_ratio", &WallMatchScore::overlap_ratio)
       .def_readonly("cost", &WallMatchScore::cost, "in [0, 1]; inf when gated")
       .def_property_readonly("gated", &WallMatchScore::gated);
-  m.def("wall_match_score", &wall_match_score, py::arg("measured"), py::arg("map_wall"),
+  m.def("wall_match_score",
+        static_cast<WallMatchScore (*)(const PolarSegmentd&, const PolarSegmentd&, const AssociationConfig&)>(
+            &wall_match_score),
+        py::arg("measured"), py::arg("map_wall"),
         py::arg("config") = AssociationConfig{}, "Gated score of a measured PolarSegment against a map wall.");
   m.def(
       "assign",

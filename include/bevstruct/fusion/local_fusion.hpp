@@ -113,7 +113,8 @@ class LocalFusion {
       : cfg_((config.validate(), config)),
         grid_db_(dbscan_config(), cfg_.metric()),
         brute_db_(dbscan_config(), cfg_.metric()),
-        pre_db_(dbscan_config(), cfg_.metric()) {}
+        pre_db_(dbscan_config(), cfg_.metric()),
+        column_db_(column_dbscan_config()) {}
 
   /// Stage name.
   static std::string name() { return "local_fusion"; }
@@ -154,6 +155,12 @@ class LocalFusion {
   const LocalFusionTimings& timings() const { return timings_; }
 
  private:
+  DbscanConfig column_dbscan_config() const {  // columns: centres within column_merge_distance_m
+    DbscanConfig c;
+    c.eps = cfg_.column_merge_distance_m;
+    c.min_samples = 1;
+    return c;
+  }
   DbscanConfig dbscan_config() const {
     DbscanConfig c;
     c.eps = 1.0;  // the metric is normalised: D ≤ 1
@@ -331,11 +338,7 @@ class LocalFusion {
     if (n == 0) return;
     centres_.resize(n);
     for (std::size_t i = 0; i < n; ++i) centres_[i] = det.columns[i].center_m;
-    DbscanConfig c;
-    c.eps = cfg_.column_merge_distance_m;
-    c.min_samples = 1;
-    Dbscan<Vec2d, L2Metric, PointGridQuery> db(c);
-    db.run(std::span<const Vec2d>(centres_), col_db_);
+    column_db_.run(std::span<const Vec2d>(centres_), col_db_);
     out.columns.assign(std::size_t(col_db_.num_clusters), LocalColumn{});
     for (auto& col : out.columns) {
       col.members = 0;
@@ -383,7 +386,9 @@ class LocalFusion {
       y0 = std::min(y0, p.y());
       y1 = std::max(y1, p.y());
     }
-    corner_grid_.reset(x0, y0, x1, y1, 0.5 * r);
+    // Cells of side r: a query box p ± r spans 2-3 cell columns (the candidate
+    // set only grows with the cell, the exact tests below decide).
+    corner_grid_.reset(x0, y0, x1, y1, r);
     for (std::size_t e = 0; e < ends_.size(); ++e) corner_grid_.insert_point(std::uint32_t(e), ends_[e].x(), ends_[e].y());
     corner_grid_.finalize();
     const auto& ids = corner_grid_.ids();
@@ -430,6 +435,7 @@ class LocalFusion {
   Dbscan<PreparedSegment<double>, SegmentMetric<double>, SegmentGridQuery<double>> grid_db_;
   Dbscan<PreparedSegment<double>, SegmentMetric<double>, BruteForceQuery> brute_db_;
   Dbscan<PreparedSegment<double>, SegmentMetric<double>, PrecomputedQuery> pre_db_;
+  Dbscan<Vec2d, L2Metric, PointGridQuery> column_db_;  // kept: its grid and buffers are reused frame to frame
   DbscanResult db_, col_db_;
   LocalFusionTimings timings_;
   std::vector<std::uint32_t> kept_, start_, fill_, members_;

@@ -85,8 +85,11 @@ struct PolarSegment {
   /// Signed distance of p from the line, n·p − ρ.
   T signed_distance(const Vec2<T>& p) const { return normal().dot(p) - rho; }
 
-  /// Endpoint form.
-  Segment2<T> to_segment() const { return Segment2<T>(point_at(d1), point_at(d2)); }
+  /// Endpoint form (the same values as point_at(d1), point_at(d2), with one cos and one sin).
+  Segment2<T> to_segment() const {
+    const Vec2<T> n = normal(), t(-n.y(), n.x()), f = rho * n;
+    return Segment2<T>(f + d1 * t, f + d2 * t);
+  }
 
   /// Builds the canonical polar form from a normal angle, a signed offset
   /// ρ_s = n·p (any sign) and two positions; enforces every invariant.

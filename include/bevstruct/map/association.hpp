@@ -71,30 +71,44 @@ struct WallMatchScore {
   bool gated() const { return !std::isfinite(cost); }     ///< true when a gate rejected the pair
 };
 
-/// Overlap ratio of segment m projected on the line of w: |[a,b] ∩ [d1,d2]| / min lengths, in [0, 1].
-inline double overlap_ratio(const PolarSegmentd& m, const PolarSegmentd& w) {
-  const Segment2d e = m.to_segment();
-  double a = w.project(e.p1), b = w.project(e.p2);
+namespace detail {
+/// overlap_ratio of the endpoints e of m on w, whose direction is t_w.
+inline double overlap_ratio(const Segment2d& e, const Vec2d& t_w, const PolarSegmentd& w) {
+  double a = t_w.dot(e.p1), b = t_w.dot(e.p2);
   if (a > b) std::swap(a, b);
   const double inter = std::min(b, w.d2) - std::max(a, w.d1);
   const double shortest = std::min(b - a, w.d2 - w.d1);
   if (inter <= 0 || shortest <= 0) return 0.0;
   return std::min(1.0, inter / shortest);
 }
+}  // namespace detail
 
-/// Gated matching score of a measured wall `m` against a map wall `w` (map frame).
-inline WallMatchScore wall_match_score(const PolarSegmentd& m, const PolarSegmentd& w, const AssociationConfig& cfg) {
+/// Overlap ratio of segment m projected on the line of w: |[a,b] ∩ [d1,d2]| / min lengths, in [0, 1].
+inline double overlap_ratio(const PolarSegmentd& m, const PolarSegmentd& w) {
+  return detail::overlap_ratio(m.to_segment(), w.direction(), w);
+}
+
+/// Gated matching score of a measured wall `m`, whose endpoints `e` are
+/// m.to_segment() (computed once by a caller that scores m against many map
+/// walls), against a map wall `w` (map frame).
+inline WallMatchScore wall_match_score(const PolarSegmentd& m, const Segment2d& e, const PolarSegmentd& w,
+                                       const AssociationConfig& cfg) {
   WallMatchScore s;
   s.angle_rad = line_angle_diff(m.alpha, w.alpha);
-  const Segment2d e = m.to_segment();
-  s.perpendicular_m = std::max(point_line_distance(e.p1, w), point_line_distance(e.p2, w));
-  s.overlap_ratio = overlap_ratio(m, w);
+  const Vec2d n_w = w.normal(), t_w(-n_w.y(), n_w.x());  // w.direction(); the trigonometry once per pair
+  s.perpendicular_m = std::max(std::abs(n_w.dot(e.p1) - w.rho), std::abs(n_w.dot(e.p2) - w.rho));
+  s.overlap_ratio = detail::overlap_ratio(e, t_w, w);
   const double ed = s.perpendicular_m / cfg.max_perpendicular_m;
   const double et = s.angle_rad / cfg.max_angle_rad;
   if (ed > 1.0 || et > 1.0 || s.overlap_ratio < cfg.min_overlap_ratio) return s;  // cost stays +∞
   const double eo = (1.0 - s.overlap_ratio) / (1.0 - cfg.min_overlap_ratio);
   s.cost = (ed + et + eo) / 3.0;
   return s;
+}
+
+/// Gated matching score of a measured wall `m` against a map wall `w` (map frame).
+inline WallMatchScore wall_match_score(const PolarSegmentd& m, const PolarSegmentd& w, const AssociationConfig& cfg) {
+  return wall_match_score(m, m.to_segment(), w, cfg);
 }
 
 /// A dense row-major cost matrix (rows = measurements, cols = map elements);

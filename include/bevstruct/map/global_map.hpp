@@ -433,49 +433,42 @@ class GlobalMapper {
         hi = std::max(lo, len - (s + 1) * h.step_m);
       if (lo > 0 || hi < len) hidden_extent_[i] = Vec2d(lo, hi);
     }
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < m.walls.size(); ++i) {
-      MapWall& w = m.walls[i];
+    withhold_walls(m.walls, m.reflection_ids, [&](std::size_t i, MapWall& w) {
       const Vec2d e = hidden_extent_[i];
-      bool drop = false;
-      if (e.y() >= 0) {
-        if (e.y() - e.x() < std::max(h.min_length_m, 1e-9)) {
-          drop = true;
-        } else {
-          const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / w.segment.length();
-          const double d1 = w.line.project(a + d * e.x()), d2 = w.line.project(a + d * e.y());
-          w.line.d1 = std::min(d1, d2);
-          w.line.d2 = std::max(d1, d2);
-          w.segment = w.line.to_segment();
-        }
-      }
-      if (drop) {
-        m.reflection_ids.push_back(w.id);
+      if (e.y() < 0) return false;
+      if (e.y() - e.x() < std::max(h.min_length_m, 1e-9)) return true;
+      const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / w.segment.length();
+      const double d1 = w.line.project(a + d * e.x()), d2 = w.line.project(a + d * e.y());
+      w.line.d1 = std::min(d1, d2);
+      w.line.d2 = std::max(d1, d2);
+      w.segment = w.line.to_segment();
+      return false;
+    });
+    std::sort(m.reflection_ids.begin(), m.reflection_ids.end());
+  }
+  /// Compacts `walls` in order, moving out those for which drop(index, wall)
+  /// is true (it may also edit the wall it keeps) and appending their ids to `ids`.
+  template <class Drop>
+  static void withhold_walls(std::vector<MapWall>& walls, std::vector<int>& ids, Drop&& drop) {
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < walls.size(); ++i) {
+      if (drop(i, walls[i])) {
+        ids.push_back(walls[i].id);
       } else {
-        if (k != i) m.walls[k] = std::move(m.walls[i]);
+        if (k != i) walls[k] = std::move(walls[i]);
         ++k;
       }
     }
-    m.walls.resize(k);
-    std::sort(m.reflection_ids.begin(), m.reflection_ids.end());
+    walls.resize(k);
   }
   /// Moves the walls whose height evidence says low clutter out of m.walls;
   /// their ids go to m.clutter_ids (ClutterConfig).
   void withhold_clutter(StructuralMap& m) const {
     if (!cfg_.clutter.enabled) return;
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < m.walls.size(); ++i) {
-      const MapWall& w = m.walls[i];
-      const bool low = w.low_m > 0 && w.low_m >= cfg_.clutter.min_low_m &&
-                       w.tall_m < cfg_.clutter.max_tall_fraction * (w.tall_m + w.low_m);
-      if (low) {
-        m.clutter_ids.push_back(w.id);
-      } else {
-        if (k != i) m.walls[k] = std::move(m.walls[i]);
-        ++k;
-      }
-    }
-    m.walls.resize(k);
+    withhold_walls(m.walls, m.clutter_ids, [&](std::size_t, const MapWall& w) {
+      return w.low_m > 0 && w.low_m >= cfg_.clutter.min_low_m &&
+             w.tall_m < cfg_.clutter.max_tall_fraction * (w.tall_m + w.low_m);
+    });
   }
   /// Moves the walls that mirror another wall in a glass pane out of m.walls;
   /// their ids go to m.reflection_ids (map/reflections.hpp).
@@ -493,16 +486,7 @@ class GlobalMapper {
     if (found.empty()) return;
     refl_drop_.assign(m.walls.size(), 0);
     for (const auto& r : found) refl_drop_[r.phantom] = 1;
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < m.walls.size(); ++i) {
-      if (refl_drop_[i]) {
-        m.reflection_ids.push_back(m.walls[i].id);
-      } else {
-        if (k != i) m.walls[k] = std::move(m.walls[i]);
-        ++k;
-      }
-    }
-    m.walls.resize(k);
+    withhold_walls(m.walls, m.reflection_ids, [&](std::size_t i, const MapWall&) { return refl_drop_[i] != 0; });
   }
   /// The map state as it is: no Manhattan step, no rooms.
   StructuralMap raw_map(bool include_candidates = false) const {
@@ -587,18 +571,20 @@ class GlobalMapper {
  private:
   // ---------------------------------------------------------------- state
   struct WallTrack {
+    // The fields every frame reads for every near wall come first, in 64 bytes.
+    PolarSegmentd line;  // canonical
     int id = 0;
-    bool alive = false;
     ElementStatus status = ElementStatus::kCandidate;
-    PolarSegmentd line;                          // canonical
+    bool alive = false;
+    int hits = 0, misses = 0, consecutive_misses = 0, last_frame = -1;
+    int seen_frame = -1;  // frame in which it was matched (or absorbed)
     Eigen::Matrix4d P = Eigen::Matrix4d::Zero();  // covariance of (ρ, α, d1, d2) in the canonical parametrisation
-    int hits = 0, misses = 0, consecutive_misses = 0, first_frame = -1, last_frame = -1;
+    int first_frame = -1;
     PolarSegmentd first_line;  // first observation: a static wall's observations stay on it
     double drift_m = 0;        // max |n₀·mid(z) − ρ₀| over the observations [m]
     int confirmed_frame = -1;
     double thickness_m = std::numeric_limits<double>::quiet_NaN();
     double tall_m = 0, low_m = 0;  // summed height evidence of its observations [m]
-    int seen_frame = -1;  // frame in which it was matched (or absorbed)
     Vec2d observer_sum = Vec2d::Zero();  // summed sensor positions of the frames that created or matched it [m]
     int observer_n = 0;
     Vec2d nearest_observer = Vec2d::Zero();  // the sensor position of those closest to the wall [m]
@@ -717,15 +703,16 @@ class GlobalMapper {
     col_of_slot_.assign(walls_.size(), -1);
     for (int i = 0; i < n; ++i) {
       near_.clear();
+      const Segment2d m_seg = meas_[i].line.to_segment();
       if (cfg_.use_spatial_index) {
-        grid_.query_segment(meas_[i].line.to_segment(), cfg_.association.max_perpendicular_m, near_);
+        grid_.query_segment(m_seg, cfg_.association.max_perpendicular_m, near_);
       } else {
         for (int s = 0; s < int(walls_.size()); ++s)
           if (walls_[s].alive) near_.push_back(s);
       }
       for (int s : near_) {
         ++st.association_pairs;
-        const WallMatchScore sc = wall_match_score(meas_[i].line, walls_[s].line, cfg_.association);
+        const WallMatchScore sc = wall_match_score(meas_[i].line, m_seg, walls_[s].line, cfg_.association);
         if (sc.gated()) continue;
         if (col_of_slot_[s] < 0) {
           col_of_slot_[s] = int(cand_cols_.size());
@@ -1027,26 +1014,35 @@ class GlobalMapper {
     const double range = cfg_.visibility.max_range_m;
     near_walls_.clear();
     near_cols_.clear();
-    for (int k = 0; k < int(walls_.size()); ++k)
-      if (walls_[k].alive && point_segment_distance(s, walls_[k].line.to_segment()) <= range) near_walls_.push_back(k);
-    for (int k = 0; k < int(columns_.size()); ++k)
-      if (columns_[k].alive && (columns_[k].center - s).norm() - columns_[k].radius <= range) near_cols_.push_back(k);
-    if (cfg_.use_angular_buffer) {
-      depth_.reset(s, T.yaw_rad);
-      for (int k : near_walls_) depth_.add_segment(walls_[k].line.to_segment());
-      for (int k : near_cols_) depth_.add_circle({columns_[k].center, columns_[k].radius});
-    } else {
-      occ_segs_.clear();
-      occ_circ_.clear();
-      for (int k : near_walls_) occ_segs_.push_back(walls_[k].line.to_segment());
-      for (int k : near_cols_) occ_circ_.push_back({columns_[k].center, columns_[k].radius});
+    occ_segs_.clear();
+    occ_circ_.clear();
+    // Each near element's segment (circle) is computed once and prepared once
+    // for the depth buffer (relative line, angular span): rasterised, then tested.
+    depth_.reset(s, T.yaw_rad);
+    seg_prep_.clear();
+    circ_prep_.clear();
+    for (int k = 0; k < int(walls_.size()); ++k) {
+      if (!walls_[k].alive) continue;
+      const Segment2d seg = walls_[k].line.to_segment();
+      if (point_segment_distance(s, seg) > range) continue;
+      near_walls_.push_back(k);
+      occ_segs_.push_back(seg);
+      seg_prep_.push_back(depth_.prepare(seg));
     }
-    for (int k : near_walls_) {
-      WallTrack& w = walls_[k];
+    for (int k = 0; k < int(columns_.size()); ++k)
+      if (columns_[k].alive && (columns_[k].center - s).norm() - columns_[k].radius <= range) {
+        near_cols_.push_back(k);
+        occ_circ_.push_back({columns_[k].center, columns_[k].radius});
+        circ_prep_.push_back(depth_.prepare(occ_circ_.back()));
+      }
+    for (const auto& p : seg_prep_) depth_.add(p);
+    for (const auto& p : circ_prep_) depth_.add(p);
+    for (std::size_t i = 0; i < near_walls_.size(); ++i) {
+      WallTrack& w = walls_[near_walls_[i]];
       if (w.seen_frame == last_frame_) continue;
-      const Segment2d seg = w.line.to_segment();
+      const Segment2d& seg = occ_segs_[i];
       const double vis = cfg_.use_angular_buffer
-                             ? depth_.visible_length(seg)
+                             ? depth_.visible_length(seg_prep_[i])
                              : visible_length_bruteforce(seg, occ_segs_, occ_circ_, s, T.yaw_rad, cfg_.visibility);
       if (vis >= std::min(cfg_.min_visible_length_m, 0.8 * seg.length())) {
         ++w.misses;
@@ -1054,15 +1050,10 @@ class GlobalMapper {
         ++st.walls_missed;
       }
     }
-    if (!cfg_.use_angular_buffer) depth_.reset(s, T.yaw_rad);
-    if (!cfg_.use_angular_buffer) {  // columns through the brute-force path as well
-      for (const auto& sg : occ_segs_) depth_.add_segment(sg);
-      for (const auto& c : occ_circ_) depth_.add_circle(c);
-    }
-    for (int k : near_cols_) {
-      ColumnTrack& c = columns_[k];
+    for (std::size_t i = 0; i < near_cols_.size(); ++i) {  // columns through the depth buffer in both modes
+      ColumnTrack& c = columns_[near_cols_[i]];
       if (c.seen_frame == last_frame_) continue;
-      if (depth_.visible_rays({c.center, c.radius}) >= cfg_.min_visible_column_rays) {
+      if (depth_.visible_rays(circ_prep_[i]) >= cfg_.min_visible_column_rays) {
         ++c.misses;
         ++c.consecutive_misses;
         ++st.columns_missed;
@@ -1236,7 +1227,9 @@ class GlobalMapper {
   std::vector<CPair> cpairs_;
   std::vector<int> ccols_, ccol_of_slot_;
   std::vector<int> near_walls_, near_cols_;
-  std::vector<Segment2d> occ_segs_;
+  std::vector<Segment2d> occ_segs_;  // near_walls_' segments (count_misses)
+  std::vector<AngularDepthBuffer::PreparedSegment> seg_prep_;  // and prepared for depth_
+  std::vector<detail::RelativeCircle> circ_prep_;              // near_cols_ prepared for depth_
   std::vector<Vec2f> hwork_;
   mutable std::vector<Vec2d> hidden_extent_;  // trim_hidden's scratch (map() is const)
   std::vector<Vec2d> observers_;               // places the sensor has been (HiddenStretchConfig)

@@ -17,6 +17,8 @@
 #include <cmath>
 #include <limits>
 #include <span>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "bevstruct/core/error.hpp"
@@ -49,25 +51,41 @@ struct VisibilityConfig {
 };
 
 namespace detail {
-/// Calls f(bin) for every bin whose ray lies in the angular span of the
-/// sensor-relative segment (a, b); returns false for a degenerate span.
+/// Calls f(bin) for every bin whose ray lies in the angular span that starts
+/// at angle `pa` [rad] and sweeps `sweep` ∈ (0, π) counter-clockwise; returns
+/// false for a degenerate span.
 template <class F>
-inline bool for_each_bin_of_segment(const Vec2d& a, const Vec2d& b, int B, F&& f) {
+inline bool for_each_bin_of_span(double pa, double sweep, int B, F&& f) {
   const double two_pi = 2.0 * kPi<double>;
-  double pa = std::atan2(a.y(), a.x());
-  double sweep = wrap_to_pi(std::atan2(b.y(), b.x()) - pa);
-  if (sweep < 0) {
-    pa += sweep;
-    sweep = -sweep;
-  }
   if (!(sweep > 0) || sweep >= kPi<double>) return false;
   if (pa < 0) pa += two_pi;
   const double w = two_pi / B;
   // First bin whose centre (k + ½)w ≥ pa.
   long k0 = static_cast<long>(std::ceil(pa / w - 0.5));
   const double last = pa + sweep;
-  for (long k = k0; (k + 0.5) * w <= last; ++k) f(int(((k % B) + B) % B));
+  int bin = int(((k0 % B) + B) % B);  // k mod B, stepped without a division per bin
+  for (long k = k0; (k + 0.5) * w <= last; ++k) {
+    f(bin);
+    if (++bin == B) bin = 0;
+  }
   return true;
+}
+/// The angular span (start, sweep) of the sensor-relative segment (a, b).
+inline std::pair<double, double> segment_span(const Vec2d& a, const Vec2d& b) {
+  double pa = std::atan2(a.y(), a.x());
+  double sweep = wrap_to_pi(std::atan2(b.y(), b.x()) - pa);
+  if (sweep < 0) {
+    pa += sweep;
+    sweep = -sweep;
+  }
+  return {pa, sweep};
+}
+/// Calls f(bin) for every bin whose ray lies in the angular span of the
+/// sensor-relative segment (a, b); returns false for a degenerate span.
+template <class F>
+inline bool for_each_bin_of_segment(const Vec2d& a, const Vec2d& b, int B, F&& f) {
+  const auto [pa, sweep] = segment_span(a, b);
+  return for_each_bin_of_span(pa, sweep, B, std::forward<F>(f));
 }
 /// A segment seen from the sensor: endpoints a, b relative to it, unit normal
 /// n and signed offset ρ = n·a of its line (ok = false when degenerate or
@@ -88,6 +106,25 @@ inline RelativeLine relative_line(const Segment2d& seg, const Vec2d& sensor_m) {
   l.rho = l.n.dot(l.a);
   l.ok = std::abs(l.rho) >= 1e-9;
   return l;
+}
+/// A column seen from the sensor: centre relative to it, radius and angular
+/// span ∠(c − s) ± asin(R / |c − s|) (ok = false when the sensor is inside).
+struct RelativeCircle {
+  Vec2d rel = Vec2d::Zero();
+  double radius = 0, start = 0, sweep = 0;
+  bool ok = false;
+};
+inline RelativeCircle relative_circle(const Circle2d& c, const Vec2d& sensor_m) {
+  RelativeCircle r;
+  r.rel = c.center_m - sensor_m;
+  r.radius = c.radius_m;
+  const double D = r.rel.norm();
+  if (!(D > c.radius_m) || c.radius_m <= 0) return r;  // sensor inside (or no radius)
+  const double beta = std::asin(c.radius_m / D);
+  r.start = std::atan2(r.rel.y(), r.rel.x()) - beta;
+  r.sweep = 2 * beta;
+  r.ok = true;
+  return r;
 }
 /// Ray (from the origin, direction u) – circle intersection range, +∞ if none.
 inline double ray_circle(const Vec2d& u, const Vec2d& c, double R) {
@@ -137,13 +174,29 @@ class AngularDepthBuffer {
     return point_segment_distance(s_, seg) <= cfg_.max_range_m;
   }
 
+  /// An occluding wall prepared for this frame's sensor (relative line and
+  /// angular span), for callers that rasterise and then test the same wall.
+  struct PreparedSegment {
+    detail::RelativeLine line;
+    double start = 0, sweep = 0;
+  };
+  PreparedSegment prepare(const Segment2d& seg) const {
+    PreparedSegment p;
+    p.line = detail::relative_line(seg, s_);
+    if (p.line.ok) std::tie(p.start, p.sweep) = detail::segment_span(p.line.a, p.line.b);
+    return p;
+  }
+  /// A column prepared for this frame's sensor.
+  detail::RelativeCircle prepare(const Circle2d& c) const { return detail::relative_circle(c, s_); }
+
   /// Rasterises an occluding segment (map frame).
-  void add_segment(const Segment2d& seg) {
-    const detail::RelativeLine l = detail::relative_line(seg, s_);
-    if (!l.ok) return;  // degenerate, or edge-on through the sensor
-    const Vec2d& n = l.n;
-    const double rho = l.rho;
-    detail::for_each_bin_of_segment(l.a, l.b, cfg_.bins, [&](int bin) {
+  void add_segment(const Segment2d& seg) { add(prepare(seg)); }
+  /// Rasterises a prepared occluding segment.
+  void add(const PreparedSegment& p) {
+    if (!p.line.ok) return;  // degenerate, or edge-on through the sensor
+    const Vec2d& n = p.line.n;
+    const double rho = p.line.rho;
+    detail::for_each_bin_of_span(p.start, p.sweep, cfg_.bins, [&](int bin) {
       const double nu = n.x() * ux_[bin] + n.y() * uy_[bin];
       if (std::abs(nu) < 1e-12) return;
       const double r = rho / nu;
@@ -152,15 +205,12 @@ class AngularDepthBuffer {
   }
 
   /// Rasterises an occluding column (map frame).
-  void add_circle(const Circle2d& c) {
-    const Vec2d rel = c.center_m - s_;
-    const double D = rel.norm();
-    if (!(D > c.radius_m) || c.radius_m <= 0) return;  // sensor inside (or no radius)
-    const double beta = std::asin(c.radius_m / D);
-    const double phi = std::atan2(rel.y(), rel.x());
-    const Vec2d a(std::cos(phi - beta), std::sin(phi - beta)), b(std::cos(phi + beta), std::sin(phi + beta));
-    detail::for_each_bin_of_segment(a, b, cfg_.bins, [&](int bin) {
-      const double r = detail::ray_circle(Vec2d(ux_[bin], uy_[bin]), rel, c.radius_m);
+  void add_circle(const Circle2d& c) { add(prepare(c)); }
+  /// Rasterises a prepared occluding column.
+  void add(const detail::RelativeCircle& c) {
+    if (!c.ok) return;
+    detail::for_each_bin_of_span(c.start, c.sweep, cfg_.bins, [&](int bin) {
+      const double r = detail::ray_circle(Vec2d(ux_[bin], uy_[bin]), c.rel, c.radius);
       if (r < depth_[bin]) depth_[bin] = r;
     });
   }
@@ -168,15 +218,16 @@ class AngularDepthBuffer {
   /// Visible length [m] of a segment already rasterised (or any segment):
   /// Σ r Δθ / |n·u| over the rays where it is the nearest surface (within tol),
   /// in range, in the field of view and not grazing.
-  double visible_length(const Segment2d& seg) const {
-    const detail::RelativeLine l = detail::relative_line(seg, s_);
-    if (!l.ok) return 0.0;
-    const Vec2d& n = l.n;
-    const double rho = l.rho;
+  double visible_length(const Segment2d& seg) const { return visible_length(prepare(seg)); }
+  /// Visible length [m] of a prepared segment.
+  double visible_length(const PreparedSegment& p) const {
+    if (!p.line.ok) return 0.0;
+    const Vec2d& n = p.line.n;
+    const double rho = p.line.rho;
     const double w = 2.0 * kPi<double> / cfg_.bins;
     const double cos_max = std::cos(cfg_.max_incidence_rad);
     double total = 0.0;
-    detail::for_each_bin_of_segment(l.a, l.b, cfg_.bins, [&](int bin) {
+    detail::for_each_bin_of_span(p.start, p.sweep, cfg_.bins, [&](int bin) {
       if (!in_fov_[bin]) return;
       const double nu = std::abs(n.x() * ux_[bin] + n.y() * uy_[bin]);
       if (nu < cos_max) return;
@@ -188,17 +239,14 @@ class AngularDepthBuffer {
   }
 
   /// Number of rays on which a column is the nearest surface (within tol), in range and FOV.
-  int visible_rays(const Circle2d& c) const {
-    const Vec2d rel = c.center_m - s_;
-    const double D = rel.norm();
-    if (!(D > c.radius_m) || c.radius_m <= 0) return 0;
-    const double beta = std::asin(c.radius_m / D);
-    const double phi = std::atan2(rel.y(), rel.x());
-    const Vec2d a(std::cos(phi - beta), std::sin(phi - beta)), b(std::cos(phi + beta), std::sin(phi + beta));
+  int visible_rays(const Circle2d& c) const { return visible_rays(prepare(c)); }
+  /// Visible rays of a prepared column.
+  int visible_rays(const detail::RelativeCircle& c) const {
+    if (!c.ok) return 0;
     int n = 0;
-    detail::for_each_bin_of_segment(a, b, cfg_.bins, [&](int bin) {
+    detail::for_each_bin_of_span(c.start, c.sweep, cfg_.bins, [&](int bin) {
       if (!in_fov_[bin]) return;
-      const double r = detail::ray_circle(Vec2d(ux_[bin], uy_[bin]), rel, c.radius_m);
+      const double r = detail::ray_circle(Vec2d(ux_[bin], uy_[bin]), c.rel, c.radius);
       if (r > cfg_.max_range_m || r > depth_[bin] + cfg_.occlusion_tolerance_m) return;
       ++n;
     });
