@@ -12,7 +12,10 @@
 #   --ubsan-only: build -O2 with UBSan but without ASan into build/fuzz-ubsan
 #                 (≈ 1.5-2x the executions per second; for 10 M-execution long
 #                 runs, next to the ASan smoke and the ASan test suite)
-#   --fuzzer-flag F: pass F to libFuzzer (repeatable), e.g. -entropic=0
+#   --fuzzer-flag F: pass F to libFuzzer (repeatable), e.g. -entropic=0, or
+#                 -fork=2 (a worker per core; executions are summed over the jobs)
+#   A long run must not be paused (SIGSTOP): -timeout is wall-clock, so the
+#   unit running at the pause reports a spurious timeout on resume (session 6).
 #
 # Seeds: tests/fuzz/corpus/<target>/ (read only); new inputs go to
 # build/fuzz/corpus/<target>/ and crashes to build/fuzz/artifacts/. Prints one
@@ -100,7 +103,8 @@ for t in "${TARGETS[@]}"; do
   ((RUNS > 0)) && args+=(-runs="$RUNS")
   log=$OUT/$t.log
   if "$OUT/$t" "${args[@]}" "$work" "$seeds" >"$log" 2>&1; then
-    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
+    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' ||
+            grep -o 'fuzzed for [0-9]* iterations' "$log" | grep -o '[0-9]\+' || echo '?')  # fork mode
     rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
     cov=$(grep -o 'cov: [0-9]*' "$log" | tail -n 1 || true)
     printf '%-22s ok   %10s execs  %7s exec/s  %s\n' "$t" "$execs" "$rate" "$cov"
