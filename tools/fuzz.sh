@@ -104,7 +104,7 @@ for t in "${TARGETS[@]}"; do
   log=$OUT/$t.log
   if "$OUT/$t" "${args[@]}" "$work" "$seeds" >"$log" 2>&1; then
     execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' ||
-            grep -o 'fuzzed for [0-9]* iterations' "$log" | grep -o '[0-9]\+' || echo '?')  # fork mode
+            grep -o '^#[0-9]*: cov' "$log" | tail -n 1 | grep -o '[0-9]\+' || echo '?')  # fork mode: the last total
     rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
     cov=$(grep -o 'cov: [0-9]*' "$log" | tail -n 1 || true)
     printf '%-22s ok   %10s execs  %7s exec/s  %s\n' "$t" "$execs" "$rate" "$cov"
