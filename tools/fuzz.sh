@@ -14,6 +14,12 @@
 #                 runs, next to the ASan smoke and the ASan test suite)
 #   --fuzzer-flag F: pass F to libFuzzer (repeatable), e.g. -entropic=0, or
 #                 -fork=2 (a worker per core; executions are summed over the jobs)
+#   --jobs N:     N independent libFuzzer processes on the shared corpus
+#                 (libFuzzer's -jobs=N -workers=N; each reloads the others' new
+#                 inputs); --runs is the total, split evenly; logs go to
+#                 $OUT/jobs-<target>/fuzz-<k>.log and the executions are summed.
+#                 Unlike -fork, no process reloads the whole corpus per job
+#                 (session 7: -fork=2 ran fuzz_pipeline at only ~1.1x one process)
 #   A long run must not be paused (SIGSTOP): -timeout is wall-clock, so the
 #   unit running at the pause reports a spurious timeout on resume (session 6).
 #
@@ -30,6 +36,7 @@ RUNS=0
 NO_REBUILD=0
 MAX_LEN=65536
 UBSAN_ONLY=0
+JOBS_RUN=1
 EXTRA=()
 TARGETS=()
 while (($#)); do
@@ -42,7 +49,8 @@ while (($#)); do
     --max-len) MAX_LEN=$2; shift 2 ;;
     --ubsan-only) UBSAN_ONLY=1; shift ;;
     --fuzzer-flag) EXTRA+=("$2"); shift 2 ;;
-    -h|--help) sed -n 2,20p "$0"; exit 0 ;;
+    --jobs) JOBS_RUN=$2; shift 2 ;;
+    -h|--help) sed -n 2,26p "$0"; exit 0 ;;
     *) TARGETS+=("$1"); shift ;;
   esac
 done
@@ -102,6 +110,32 @@ for t in "${TARGETS[@]}"; do
   ((SECONDS_PER_TARGET > 0)) && args+=(-max_total_time="$SECONDS_PER_TARGET")
   ((RUNS > 0)) && args+=(-runs="$RUNS")
   log=$OUT/$t.log
+  if ((JOBS_RUN > 1)); then
+    # Independent processes: absolute paths, since libFuzzer writes fuzz-<k>.log into the working directory.
+    jobdir=$PWD/$OUT/jobs-$t
+    rm -rf "$jobdir"; mkdir -p "$jobdir"
+    jargs=(-print_final_stats=1 -timeout=10 -rss_limit_mb=2048 -max_len="$MAX_LEN"
+           -artifact_prefix="$PWD/$OUT/artifacts/$t-" ${EXTRA[@]+"${EXTRA[@]}"} -jobs="$JOBS_RUN" -workers="$JOBS_RUN")
+    ((SECONDS_PER_TARGET > 0)) && jargs+=(-max_total_time="$SECONDS_PER_TARGET")
+    ((RUNS > 0)) && jargs+=(-runs=$(((RUNS + JOBS_RUN - 1) / JOBS_RUN)))
+    (cd "$jobdir" && "$OLDPWD/$OUT/$t" "${jargs[@]}" "$OLDPWD/$work" "$OLDPWD/$seeds") >"$log" 2>&1 || true
+    ok=1 execs=0 rate=0
+    for ((k = 0; k < JOBS_RUN; ++k)); do
+      jl=$jobdir/fuzz-$k.log
+      e=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$jl" 2>/dev/null | grep -o '[0-9]*$' || true)
+      r=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$jl" 2>/dev/null | grep -o '[0-9]*$' || true)
+      if [[ -z $e ]] || grep -qE 'ERROR: |runtime error|deadly signal' "$jl"; then ok=0; else execs=$((execs + e)) rate=$((rate + r)); fi
+    done
+    cov=$(grep -ho 'cov: [0-9]*' "$jobdir"/fuzz-*.log | sort -t' ' -k2 -n | tail -n 1 || true)
+    if ((ok)); then
+      printf '%-22s ok   %10s execs  %7s exec/s  %s  (%d jobs, %s)\n' "$t" "$execs" "$rate" "$cov" "$JOBS_RUN" "$jobdir"
+    else
+      status=1
+      printf '%-22s FAIL (see %s/fuzz-*.log)\n' "$t" "$jobdir"
+      grep -hE 'ERROR|SUMMARY|runtime error|deadly signal|Test unit written' "$jobdir"/fuzz-*.log | head -n 8 || true
+    fi
+    continue
+  fi
   if "$OUT/$t" "${args[@]}" "$work" "$seeds" >"$log" 2>&1; then
     execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' ||
             grep -o '^#[0-9]*: cov' "$log" | tail -n 1 | grep -o '[0-9]\+' || echo '?')  # fork mode: the last total

@@ -215,10 +215,10 @@ void define_detect(py::module_& m) {
       .def_readwrite("confidence", &RansacConfig::confidence, "adaptive-stop confidence, (0, 1)")
       .def_readwrite("max_lines_per_cluster", &RansacConfig::max_lines_per_cluster, "cap on lines per cluster")
       .def_readwrite("max_gap_m", &RansacConfig::max_gap_m, "split inliers at gaps longer than this [m]")
-      .def_readwrite("min_wall_length_m", &RansacConfig::min_wall_length_m, "shorter runs become small objects [m]")
+      .def_readwrite("min_wall_length_m", &RansacConfig::min_wall_length_m, "shorter runs are dropped [m]")
       .def_readwrite("max_object_radius_m", &RansacConfig::max_object_radius_m,
-                     "clusters with bbox diagonal <= 2x this are small objects [m]")
-      .def_readwrite("min_object_points", &RansacConfig::min_object_points, "fewest points of a small object")
+                     "clusters whose bbox larger side is <= 2x this are small objects [m]")
+      .def_readwrite("min_object_points", &RansacConfig::min_object_points, "fewest reduced points of a small object")
       .def_readwrite("fill_bin_m", &RansacConfig::fill_bin_m, "bin of the fill-ratio score [m]")
       .def_readwrite("seed", &RansacConfig::seed, "random seed")
       .def("validate", &RansacConfig::validate);

@@ -415,32 +415,53 @@ TEST_CASE("RANSAC: empty cloud, 10 points, speckle, same seed", "[detect]") {
   }
 }
 
-TEST_CASE("RANSAC: short segments and compact clusters become small objects", "[detect]") {
+TEST_CASE("RANSAC: compact clusters become columns centred behind their arc; stubs and short runs do not",
+          "[detect]") {
   std::vector<Vec2f> pts;
   std::mt19937 rng(10);
   std::normal_distribution<double> n(0.0, 0.01);
-  // A column of radius 0.2 m at (3, 1): the arc facing the sensor at the origin.
-  const Vec2d col(3.0, 1.0);
+  // A round column of radius 0.3 m at (3, 0): the arc facing the sensor at the origin.
+  const Vec2d col(3.0, 0.0);
   const double facing = std::atan2(-col.y(), -col.x());
-  for (int i = 0; i < 60; ++i) {
-    const double a = facing - 1.2 + 2.4 * i / 59.0;
-    pts.emplace_back(float(col.x() + 0.2 * std::cos(a) + n(rng)), float(col.y() + 0.2 * std::sin(a) + n(rng)));
+  for (int i = 0; i < 90; ++i) {
+    const double a = facing - 1.2 + 2.4 * i / 89.0;
+    pts.emplace_back(float(col.x() + 0.3 * std::cos(a) + n(rng)), float(col.y() + 0.3 * std::sin(a) + n(rng)));
   }
-  // A long wall at x = -4 with a 0.35 m stub beside it, 1 m away along the same line.
+  // A 0.6 m square column at (5, -2) seen on two faces (x = 4.7 and y = -1.7): its box is the whole square.
+  const Vec2d sq(5.0, -2.0);
+  for (int i = 0; i <= 40; ++i) {
+    pts.emplace_back(float(4.7 + n(rng)), float(-2.3 + 0.6 * i / 40.0));
+    pts.emplace_back(float(4.7 + 0.6 * i / 40.0), float(-1.7 + n(rng)));
+  }
+  // A long wall at x = -4 with a 0.35 m stub 1 m away along the same line
+  // (its own cluster, too little support for a column) ...
   for (int i = 0; i <= 300; ++i) pts.emplace_back(-4.0f + float(n(rng)), float(-3.0 + 4.0 * i / 300.0));
   for (int i = 0; i <= 20; ++i) pts.emplace_back(-4.0f + float(n(rng)), float(2.0 + 0.35 * i / 20.0));
+  // ... and a 2 m wall at y = 4, a 1 m wall up from its end at x = 0 and a 0.4 m
+  // run along y = 5 from there (one cluster): the run is a wall fragment, not a column.
+  for (int i = 0; i <= 200; ++i) pts.emplace_back(float(-2.0 + 2.0 * i / 200.0), 4.0f + float(n(rng)));
+  for (int i = 1; i <= 100; ++i) pts.emplace_back(float(n(rng)), float(4.0 + 1.0 * i / 100.0));
+  for (int i = 1; i <= 40; ++i) pts.emplace_back(float(0.4 * i / 40.0), 5.0f + float(n(rng)));
+  // A straight 0.7 m stretch alone (compact, but a piece of wall seen between obstacles): a wall.
+  for (int i = 0; i <= 35; ++i) pts.emplace_back(float(-1.0 + 0.7 * i / 35.0), -5.0f + float(n(rng)));
   RansacDetector det;
   const Detections d = det.run(Frame{std::span<const Vec2f>(pts), cv::Mat(), BevGrid()});
-  REQUIRE(d.walls.size() == 1);
   CHECK(match_wall(Segment2d(-4, -3, -4, 1), d.walls).offset_m < 0.03);
+  CHECK(match_wall(Segment2d(-2, 4, 0, 4), d.walls).offset_m < 0.03);
+  const Match stretch = match_wall(Segment2d(-1.0, -5.0, -0.3, -5.0), d.walls);
+  CHECK(stretch.offset_m < 0.03);
+  CHECK(stretch.coverage > 0.9);
   REQUIRE(d.columns.size() == 2);
-  bool column_found = false, stub_found = false;
+  bool round_found = false, square_found = false;
+  for (const auto& c : d.columns) UNSCOPED_INFO(c.center_m.transpose() << " r " << c.radius_m);
   for (const auto& c : d.columns) {
-    if ((c.center_m - col).norm() < 0.2) column_found = c.radius_m > 0.1 && c.radius_m < 0.3;
-    if ((c.center_m - Vec2d(-4.0, 2.175)).norm() < 0.1) stub_found = c.radius_m < 0.3;
+    // The round column's box centre lies ≈ 0.2 m in front of its centre; the correction leaves ≈ 0.02 m.
+    if ((c.center_m - col).norm() < 0.05) round_found = c.radius_m > 0.2 && c.radius_m < 0.35;
+    if ((c.center_m - sq).norm() < 0.03) square_found = c.radius_m == Approx(0.3).margin(0.03);
   }
-  CHECK(column_found);
-  CHECK(stub_found);
+  CHECK(round_found);
+  CHECK(square_found);
+  for (const auto& w : d.walls) CHECK(w.segment.length() >= det.config().min_wall_length_m);
 }
 
 TEST_CASE("RANSAC splits a line at gaps longer than max_gap", "[detect]") {

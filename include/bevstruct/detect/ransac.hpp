@@ -7,8 +7,15 @@
 ///     work no longer grows with the beam count (open-addressing hash, O(n));
 ///  2. DBSCAN (eps, min_samples) on the reduced points with the grid index of
 ///     cluster/dbscan.hpp (never O(n²)); noise points are dropped;
-///  3. a cluster whose bounding-box diagonal is ≤ 2·max_object_radius_m is a
-///     small object (column) directly;
+///  3. a cluster whose bounding box's larger side is ≤ 2·max_object_radius_m
+///     is a small object (column) directly when it holds ≥ min_object_points
+///     reduced points, else it is dropped; the centre is corrected along the
+///     view ray as in the image detectors (detail/column_box.hpp). Except a
+///     straight one (TLS rms ≤ inlier_threshold_m / 2, diagonal ≥
+///     min_wall_length_m): a stretch of wall seen between obstacles, or a
+///     square column seen on one face, which goes to step 4 (session 7: making
+///     every compact cluster a column cost the garage 0.05 wall recall; only
+///     the stretches on the line of a wall of a larger cluster, 0.04);
 ///  4. otherwise sequential RANSAC inside the cluster: hypotheses from two
 ///     random points, inliers by *orthogonal* distance |n·p − c| ≤
 ///     inlier_threshold_m (so vertical walls are no special case), at most
@@ -18,7 +25,10 @@
 ///     inliers, the inliers are re-selected on the refined line and refit;
 ///  5. the inliers are sorted along the line and split at gaps > max_gap_m;
 ///     each run is refit (TLS) and its endpoints are the extreme projections;
-///     runs shorter than min_wall_length_m become small objects;
+///     runs shorter than min_wall_length_m are dropped (a compact cluster is
+///     the only source of columns, as a compact blob is for Hough and LSD:
+///     short runs of a larger cluster are wall fragments far more often than
+///     columns, session 7);
 ///  6. the line's inliers leave the cluster; repeat until too few remain.
 /// With use_clustering = false, step 2–3 are skipped and one global sequential
 /// RANSAC runs on all reduced points: the baseline of the benchmark.
@@ -40,6 +50,7 @@
 
 #include "bevstruct/cluster/dbscan.hpp"
 #include "bevstruct/core/error.hpp"
+#include "bevstruct/detect/detail/column_box.hpp"
 #include "bevstruct/detect/detail/line_fit.hpp"
 #include "bevstruct/detect/detections.hpp"
 
@@ -57,9 +68,10 @@ struct RansacConfig {
   double confidence = 0.999;      ///< adaptive-stop confidence, in (0, 1)
   int max_lines_per_cluster = 24;  ///< cap on lines taken from one cluster (or from all points), ≥ 1
   double max_gap_m = 0.30;        ///< a line's inliers are split at gaps longer than this [m], > 0
-  double min_wall_length_m = 0.5;  ///< shorter runs become small objects [m], ≥ 0
-  double max_object_radius_m = 0.25;  ///< clusters with bbox diagonal ≤ 2× this are small objects [m], ≥ 0
-  int min_object_points = 4;      ///< fewest reduced points of a small object, ≥ 1
+  double min_wall_length_m = 0.5;  ///< shorter runs are dropped [m], ≥ 0
+  double max_object_radius_m = 0.40;  ///< clusters whose bbox's larger side is ≤ 2× this are small objects [m], ≥ 0
+  int min_object_points = 25;     ///< fewest reduced points of a small object, ≥ 1 (25 voxels of 2 cm =
+                                  ///< 0.5 m of arc, as the image detectors' 25 px)
   double fill_bin_m = 0.05;       ///< bin of the fill-ratio score along a wall [m], > 0
   std::uint32_t seed = 42;        ///< seed of the random generator
 
@@ -151,7 +163,10 @@ class RansacDetector {
     t0 = Clock::now();
     for (std::size_t c = 0; c + 1 < offsets_.size(); ++c) {
       rem_.assign(members_.begin() + offsets_[c], members_.begin() + offsets_[c + 1]);
-      if (cfg_.use_clustering && is_compact(rem_)) {
+      // A compact cluster is a column unless it is a straight stretch long
+      // enough for a wall (a piece of wall seen between parked cars, or a
+      // square column seen on one face only): that one is fitted as a wall.
+      if (cfg_.use_clustering && is_compact(rem_) && !is_wall_stretch(rem_)) {
         if (int(rem_.size()) >= cfg_.min_object_points) out.columns.push_back(object_of(rem_));
         continue;
       }
@@ -218,16 +233,29 @@ class RansacDetector {
   bool is_compact(const std::vector<std::uint32_t>& idx) const {
     Eigen::AlignedBox2d box;
     for (auto i : idx) box.extend(pts_[i]);
-    return box.diagonal().norm() <= 2.0 * cfg_.max_object_radius_m;
+    return box.sizes().maxCoeff() <= 2.0 * cfg_.max_object_radius_m;
   }
-  /// Centre = bounding-box centre, radius = half the larger box side (a
-  /// scanned column shows one arc; the box of the arc is a fair, cheap bound).
+  /// A straight stretch long enough for a wall: TLS rms orthogonal residual
+  /// ≤ inlier_threshold_m / 2, box diagonal ≥ min_wall_length_m, ≥ min_inliers points.
+  bool is_wall_stretch(const std::vector<std::uint32_t>& idx) const {
+    Eigen::AlignedBox2d box;
+    for (auto i : idx) box.extend(pts_[i]);
+    if (box.diagonal().norm() < cfg_.min_wall_length_m || int(idx.size()) < cfg_.min_inliers) return false;
+    detail::Moments2 mo;
+    const Vec2d ref = pts_[idx[0]];
+    for (auto i : idx) mo.add(pts_[i].x() - ref.x(), pts_[i].y() - ref.y());
+    const detail::TlsLine L = detail::fit_tls(mo);
+    return L.ok && L.rms_m <= 0.5 * cfg_.inlier_threshold_m;
+  }
+  /// Centre and radius from the points' bounding box with the view-ray
+  /// correction of column_from_box (a scan sees the near arc of a column).
   ColumnDetection object_of(const std::vector<std::uint32_t>& idx) const {
     Eigen::AlignedBox2d box;
     for (auto i : idx) box.extend(pts_[i]);
+    const detail::ColumnBox cb = detail::column_from_box(box.min(), box.max(), 0.5 * cfg_.voxel_m);
     ColumnDetection c;
-    c.center_m = box.center();
-    c.radius_m = std::max(0.5 * box.sizes().maxCoeff(), 0.5 * cfg_.voxel_m);
+    c.center_m = cb.center_m;
+    c.radius_m = cb.radius_m;
     c.score = std::min(1.0, double(idx.size()) / double(std::max(cfg_.min_object_points, 1) * 2));
     return c;
   }
@@ -294,7 +322,7 @@ class RansacDetector {
   }
 
   /// Splits inl_ along the line direction at gaps > max_gap_m; each run
-  /// becomes a wall (refit by TLS) or, when short, a small object.
+  /// becomes a wall (refit by TLS) or, when short, is dropped.
   void emit_runs(const Vec2d& n, Detections& out) {
     const Vec2d t(n.y(), -n.x());
     proj_.clear();
@@ -307,11 +335,7 @@ class RansacDetector {
       for (std::size_t k = a; k < b; ++k) run_.push_back(proj_[k].second);
       const double length = proj_[b - 1].first - proj_[a].first;
       a = b;
-      if (length < cfg_.min_wall_length_m || int(run_.size()) < cfg_.min_inliers) {
-        if (int(run_.size()) >= cfg_.min_object_points && length < cfg_.min_wall_length_m)
-          out.columns.push_back(object_of(run_));
-        continue;
-      }
+      if (length < cfg_.min_wall_length_m || int(run_.size()) < cfg_.min_inliers) continue;
       detail::Moments2 mo;
       const Vec2d ref = pts_[run_[0]];
       for (auto i : run_) mo.add(pts_[i].x() - ref.x(), pts_[i].y() - ref.y());

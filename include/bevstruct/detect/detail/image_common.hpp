@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "bevstruct/bev/rasterize.hpp"
+#include "bevstruct/detect/detail/column_box.hpp"
 #include "bevstruct/detect/detail/pixel_refine.hpp"
 #include "bevstruct/detect/detections.hpp"
 #include "bevstruct/detect/envelope_merge.hpp"
@@ -84,11 +85,7 @@ struct ColumnBuffers {
 /// Columns from the occupied crop `roi` (at `crop` in the full image): the
 /// 8-connected components of the image dilated by one pixel (which joins the
 /// dots of a sparsely sampled far column) whose box, less that pixel, fits in
-/// 2·max_radius_m. A scan sees the near arc of a column only, so the box
-/// centre lies in front of the true centre; the centre is pushed away from
-/// the sensor (grid origin) by max(0, r − d/2), r = half the box's larger
-/// side, d = its extent along the view ray: exact for a square column seen
-/// face-on (d = 0), ≈ 0.06 R short for a round one seen over ±70°.
+/// 2·max_radius_m; centre and radius from column_from_box (column_box.hpp).
 /// Score = occupied pixels / (2 · box perimeter), clamped to [0, 1].
 inline void find_columns(const cv::Mat& roi, const cv::Rect& crop, const BevGrid& grid, const ImageColumnConfig& cfg,
                          ColumnBuffers& buf, Detections& out) {
@@ -110,18 +107,10 @@ inline void find_columns(const cv::Mat& roi, const cv::Rect& crop, const BevGrid
     // Box corners in metres (pixel edges), then the view-ray correction.
     const Vec2d a = grid.pixel_to_metric(Vec2d(box.x - 0.5, box.y - 0.5));
     const Vec2d b = grid.pixel_to_metric(Vec2d(box.x + box.width - 0.5, box.y + box.height - 0.5));
-    const Vec2d lo = a.cwiseMin(b), hi = a.cwiseMax(b);
-    const Vec2d centre = 0.5 * (lo + hi), size = hi - lo;
-    const double r = 0.5 * size.maxCoeff();
+    const ColumnBox cb = column_from_box(a.cwiseMin(b), a.cwiseMax(b), 0.5 * res);
     ColumnDetection c;
-    c.center_m = centre;
-    const double dist = centre.norm();
-    if (dist > 1e-9) {
-      const Vec2d u = centre / dist;
-      const double depth = std::abs(u.x()) * size.x() + std::abs(u.y()) * size.y();  // box extent along u
-      c.center_m += std::max(0.0, r - 0.5 * std::min(depth, size.maxCoeff())) * u;
-    }
-    c.radius_m = std::max(r, 0.5 * res);
+    c.center_m = cb.center_m;
+    c.radius_m = cb.radius_m;
     c.score = std::clamp(double(occupied) / (2.0 * double(box.width + box.height)), 0.0, 1.0);
     out.columns.push_back(c);
     buf.boxes_px.push_back(box);
