@@ -14,6 +14,10 @@
 #                 runs, next to the ASan smoke and the ASan test suite)
 #   --fuzzer-flag F: pass F to libFuzzer (repeatable), e.g. -entropic=0, or
 #                 -fork=2 (a worker per core; executions are summed over the jobs)
+#   --no-trace-cmp: build without -fsanitize-coverage=trace-cmp (into
+#                 $OUT-nocmp): no comparison-guided mutations, but ≈ 1.9x the
+#                 executions per second of fuzz_pipeline (its hooks took 37 % of
+#                 the time, session 7); for a long run on a corpus grown with them
 #   --jobs N:     N independent libFuzzer processes on the shared corpus
 #                 (libFuzzer's -jobs=N -workers=N; each reloads the others' new
 #                 inputs); --runs is the total, split evenly; logs go to
@@ -37,6 +41,7 @@ NO_REBUILD=0
 MAX_LEN=65536
 UBSAN_ONLY=0
 JOBS_RUN=1
+NO_TRACE_CMP=0
 EXTRA=()
 TARGETS=()
 while (($#)); do
@@ -50,7 +55,8 @@ while (($#)); do
     --ubsan-only) UBSAN_ONLY=1; shift ;;
     --fuzzer-flag) EXTRA+=("$2"); shift 2 ;;
     --jobs) JOBS_RUN=$2; shift 2 ;;
-    -h|--help) sed -n 2,26p "$0"; exit 0 ;;
+    --no-trace-cmp) NO_TRACE_CMP=1; shift ;;
+    -h|--help) sed -n 2,30p "$0"; exit 0 ;;
     *) TARGETS+=("$1"); shift ;;
   esac
 done
@@ -67,6 +73,16 @@ fi
 OUT=build/fuzz
 SAN=(-O1 -fsanitize=fuzzer,address,undefined)
 if ((UBSAN_ONLY)); then OUT=build/fuzz-ubsan; SAN=(-O2 -fsanitize=fuzzer,undefined); fi
+if ((NO_TRACE_CMP)); then
+  OUT=$OUT-nocmp; SAN+=(-fno-sanitize-coverage=trace-cmp)
+  # the corpus grown with the comparison hooks is where the long run starts
+  for t in "${TARGETS[@]}"; do
+    if [[ -d ${OUT%-nocmp}/corpus/$t && ! -d $OUT/corpus/$t ]]; then
+      mkdir -p "$OUT/corpus"
+      cp -r "${OUT%-nocmp}/corpus/$t" "$OUT/corpus/$t"
+    fi
+  done
+fi
 mkdir -p "$OUT/artifacts"
 FLAGS=(-std=c++20 "${SAN[@]}" -gline-tables-only -fno-sanitize-recover=undefined
        -fno-omit-frame-pointer -Iinclude -isystem /usr/include/eigen3 -isystem /usr/include/opencv4)
