@@ -127,7 +127,8 @@ def frame_count(path_m: float, frames: int, spacing_m: float) -> int:
     return max(2, int(np.ceil(path_m / spacing_m)) + 1)
 
 
-def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: float = 0.25) -> dict:
+def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: float = 0.25,
+        config: str | None = None) -> dict:
     import bevstruct as b
     from bevstruct import r2v, sim
     from bevstruct.eval import evaluate
@@ -152,7 +153,7 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: 
         for kv in sets:  # --set KEY=VALUE, after the defaults above
             k, v = kv.split("=", 1)
             ov[k] = accuracy_common.parse_value(v)
-        cfg = b.load_config(None, overrides=ov)
+        cfg = b.load_config(config, overrides=ov)
         from bevstruct import runner
 
         r = runner.run_dataset(ds, cfg, out / det, progress=False)
@@ -171,12 +172,13 @@ def main() -> int:
                     help="poses per walk, whatever its length (0: one every --spacing metres)")
     ap.add_argument("--spacing", type=float, default=0.25, help="metres between poses along the walk (default 0.25)")
     ap.add_argument("--out", default="/tmp/real_r2v")
+    ap.add_argument("--config", help="YAML/JSON config file under the --set overrides (e.g. configs/apartment.yaml)")
     ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE config overrides (dotted)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     out = Path(a.out)
     if a.one:
-        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set, a.spacing)))
+        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set, a.spacing, a.config)))
         return 0
     files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[a.first:a.first + a.plans]
     rows = []
@@ -184,6 +186,7 @@ def main() -> int:
         t0 = time.time()
         p = subprocess.run([sys.executable, __file__, "--one", str(f), "--frames", str(a.frames),
                             "--spacing", str(a.spacing), "--out", str(out),
+                            *(["--config", str(Path(a.config).resolve())] if a.config else []),
                             "--detectors", *a.detectors, "--set", *a.set], capture_output=True, text=True)
         if p.returncode != 0:
             row = {"plan": f.stem, "error": (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]}
@@ -192,7 +195,8 @@ def main() -> int:
         rows.append(row)
         print(json.dumps({**row, "s": round(time.time() - t0, 1)}), flush=True)
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"plans": len(files), "frames": a.frames, "spacing_m": a.spacing, "rows": rows, "detectors": {}}
+    summary = {"plans": len(files), "frames": a.frames, "spacing_m": a.spacing, "config": a.config, "set": a.set,
+               "rows": rows, "detectors": {}}
     for det in a.detectors:
         for key in (det, det + "_strict"):
             v = np.array([r[key] for r in rows if key in r and np.isfinite(r[key])])

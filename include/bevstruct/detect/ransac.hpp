@@ -10,13 +10,14 @@
 ///  3. a cluster whose bounding box's larger side is ≤ 2·max_object_radius_m
 ///     is a small object (column) directly when it holds ≥ min_object_points
 ///     reduced points, else it is dropped; the centre is corrected along the
-///     view ray as in the image detectors (detail/column_box.hpp). Except a
+///     view ray as in the image detectors (detail/column_box.hpp); except a
 ///     straight one (TLS rms ≤ inlier_threshold_m / 2, diagonal ≥
 ///     min_wall_length_m): a stretch of wall seen between obstacles, or a
-///     square column seen on one face, which goes to step 4 (session 7: making
-///     every compact cluster a column cost the garage 0.05 wall recall; only
-///     the stretches on the line of a wall of a larger cluster, 0.04);
-///  4. otherwise sequential RANSAC inside the cluster: hypotheses from two
+///     square column seen on one face. Every cluster, compact or not, then
+///     goes to step 4: a compact L is as often the corner of two short walls
+///     as a column (session 7: not fitting the compact clusters cost the
+///     garage 0.05 wall recall and the CARMEN logs 3-33 % of their walls);
+///  4. sequential RANSAC inside the cluster: hypotheses from two
 ///     random points, inliers by *orthogonal* distance |n·p − c| ≤
 ///     inlier_threshold_m (so vertical walls are no special case), at most
 ///     max_iterations hypotheses with the adaptive stop
@@ -165,11 +166,11 @@ class RansacDetector {
       rem_.assign(members_.begin() + offsets_[c], members_.begin() + offsets_[c + 1]);
       // A compact cluster is a column unless it is a straight stretch long
       // enough for a wall (a piece of wall seen between parked cars, or a
-      // square column seen on one face only): that one is fitted as a wall.
-      if (cfg_.use_clustering && is_compact(rem_) && !is_wall_stretch(rem_)) {
-        if (int(rem_.size()) >= cfg_.min_object_points) out.columns.push_back(object_of(rem_));
-        continue;
-      }
+      // square column seen on one face only). Either way it is also fitted:
+      // a compact L is as often the corner of two walls as a column.
+      if (cfg_.use_clustering && is_compact(rem_) && !is_wall_stretch(rem_) &&
+          int(rem_.size()) >= cfg_.min_object_points)
+        out.columns.push_back(object_of(rem_));
       fit_cluster(out);
     }
     stats_.fit_ms = ms_since(t0);

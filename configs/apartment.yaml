@@ -1,0 +1,21 @@
+# Settings for small rooms with short wall pieces: apartments, offices with
+# door jambs and wall stubs (issue 10; measured on the R2V plans, see
+# BENCHMARKS.md "R2V floor plans"). The defaults are tuned on halls and
+# garages, where a short straight piece is more often a car flank or a
+# shelf than a wall, and never confirm a wall under 0.8 m: in the R2V walks
+# the visible wall faces of 0.3-0.8 m (door jambs, stubs) were 13 % of the
+# ground-truth length (Hough, 40 plans) and every one of them was missed.
+# Use: bevstruct run SEQ --config configs/apartment.yaml --detector hough
+global_:
+  min_confirm_length_m: 0.3   # default 0.8
+hough:
+  min_length_m: 0.2           # raw Hough segments (default 0.4)
+  min_wall_length_m: 0.3      # merged walls (default 0.5)
+  columns:
+    enabled: false            # a free-standing 0.3-0.8 m stub is a wall here, not a column
+lsd:
+  min_wall_length_m: 0.3      # default 0.5
+  columns:
+    enabled: false
+ransac:
+  min_wall_length_m: 0.3      # default 0.5 (also the shortest compact straight stretch fitted as a wall)
