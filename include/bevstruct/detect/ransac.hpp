@@ -168,9 +168,10 @@ class RansacDetector {
       // enough for a wall (a piece of wall seen between parked cars, or a
       // square column seen on one face only). Either way it is also fitted:
       // a compact L is as often the corner of two walls as a column.
-      if (cfg_.use_clustering && is_compact(rem_) && !is_wall_stretch(rem_) &&
-          int(rem_.size()) >= cfg_.min_object_points)
-        out.columns.push_back(object_of(rem_));
+      if (cfg_.use_clustering && int(rem_.size()) >= cfg_.min_object_points) {
+        const Eigen::AlignedBox2d box = box_of(rem_);
+        if (is_compact(box) && !is_wall_stretch(rem_, box)) out.columns.push_back(object_of(box, rem_.size()));
+      }
       fit_cluster(out);
     }
     stats_.fit_ms = ms_since(t0);
@@ -231,16 +232,17 @@ class RansacDetector {
   }
 
   // --- small objects -----------------------------------------------------------
-  bool is_compact(const std::vector<std::uint32_t>& idx) const {
+  Eigen::AlignedBox2d box_of(const std::vector<std::uint32_t>& idx) const {
     Eigen::AlignedBox2d box;
     for (auto i : idx) box.extend(pts_[i]);
+    return box;
+  }
+  bool is_compact(const Eigen::AlignedBox2d& box) const {
     return box.sizes().maxCoeff() <= 2.0 * cfg_.max_object_radius_m;
   }
   /// A straight stretch long enough for a wall: TLS rms orthogonal residual
   /// ≤ inlier_threshold_m / 2, box diagonal ≥ min_wall_length_m, ≥ min_inliers points.
-  bool is_wall_stretch(const std::vector<std::uint32_t>& idx) const {
-    Eigen::AlignedBox2d box;
-    for (auto i : idx) box.extend(pts_[i]);
+  bool is_wall_stretch(const std::vector<std::uint32_t>& idx, const Eigen::AlignedBox2d& box) const {
     if (box.diagonal().norm() < cfg_.min_wall_length_m || int(idx.size()) < cfg_.min_inliers) return false;
     detail::Moments2 mo;
     const Vec2d ref = pts_[idx[0]];
@@ -250,14 +252,12 @@ class RansacDetector {
   }
   /// Centre and radius from the points' bounding box with the view-ray
   /// correction of column_from_box (a scan sees the near arc of a column).
-  ColumnDetection object_of(const std::vector<std::uint32_t>& idx) const {
-    Eigen::AlignedBox2d box;
-    for (auto i : idx) box.extend(pts_[i]);
+  ColumnDetection object_of(const Eigen::AlignedBox2d& box, std::size_t n_points) const {
     const detail::ColumnBox cb = detail::column_from_box(box.min(), box.max(), 0.5 * cfg_.voxel_m);
     ColumnDetection c;
     c.center_m = cb.center_m;
     c.radius_m = cb.radius_m;
-    c.score = std::min(1.0, double(idx.size()) / double(std::max(cfg_.min_object_points, 1) * 2));
+    c.score = std::min(1.0, double(n_points) / double(std::max(cfg_.min_object_points, 1) * 2));
     return c;
   }
 
