@@ -8,9 +8,9 @@
 ///  2. DBSCAN (eps, min_samples) on the reduced points with the grid index of
 ///     cluster/dbscan.hpp (never O(n²)); noise points are dropped;
 ///  3. a cluster whose bounding box's larger side is ≤ 2·max_object_radius_m
-///     is a small object (column) directly when it holds ≥ min_object_points
-///     reduced points, else it is dropped; the centre is corrected along the
-///     view ray as in the image detectors (detail/column_box.hpp); except a
+///     and that holds ≥ min_object_points reduced points is also reported as
+///     a small object (column), its centre corrected along the view ray as in
+///     the image detectors (detail/column_box.hpp); except a
 ///     straight one (TLS rms ≤ inlier_threshold_m / 2, diagonal ≥
 ///     min_wall_length_m): a stretch of wall seen between obstacles, or a
 ///     square column seen on one face. Every cluster, compact or not, then
