@@ -128,7 +128,7 @@ def run_group(args: Dict[str, Any]) -> List[Dict[str, Any]]:
     for det in detectors:
         t0 = time.perf_counter()
         try:
-            run = ac.run_pipeline(seq, det)
+            run = ac.run_pipeline(seq, det, overrides=args.get("overrides") or None)
         except Exception as e:  # a detector this build lacks: a row that says so
             print(f"  {scenario:<10} {det:<6} seed {seed}: FAILED: {e}", flush=True)
             rows.append({"scenario": scenario, "detector": det, "seed": seed, "frames": 0, "error": str(e)})
@@ -303,10 +303,19 @@ def main(argv: List[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="parallel processes (one thread each)")
     ap.add_argument("--out", type=Path, default=ac.ROOT / "build" / "accuracy")
     ap.add_argument("--no-pictures", action="store_true")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config overrides (dotted keys, after the benchmark's own), e.g. global_.clutter.corner_gap_m=0")
     a = ap.parse_args(argv)
+    overrides: Dict[str, Any] = {}
+    for kv in a.set:
+        if "=" not in kv:
+            ap.error(f"--set expects KEY=VALUE, got {kv!r}")
+        k, v = kv.split("=", 1)
+        overrides[k] = ac.parse_value(v)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    groups = [{"scenario": sc, "seed": s, "frames": a.frames, "detectors": a.detectors, "out": str(a.out)}
+    groups = [{"scenario": sc, "seed": s, "frames": a.frames, "detectors": a.detectors, "out": str(a.out),
+               "overrides": overrides}
               for sc in a.scenarios for s in a.seeds]
     rows: List[Dict[str, Any]] = []
     if a.jobs > 1:
@@ -344,6 +353,8 @@ def main(argv: List[str] | None = None) -> int:
     agg = aggregate(rows, a.scenarios, a.detectors)
     ok = [r for r in rows if not r.get("error")]
     frames_desc = ", ".join(f"{sc} {max([r['frames'] for r in ok if r['scenario'] == sc] or [0])}" for sc in a.scenarios)
+    if overrides:
+        frames_desc += "; config overrides: " + ", ".join(f"{k}={v}" for k, v in overrides.items())
     md = write_table(agg, a.scenarios, a.detectors, a.out, frames_desc, a.seeds, time.perf_counter() - t0)
     if not a.no_pictures:
         draw_pictures(a.out, a.scenarios, a.detectors, a.seeds[0])

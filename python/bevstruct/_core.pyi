@@ -77,6 +77,10 @@ class ClutterConfig:
     height_memory: bool
     memory: HeightMemoryConfig
     memory_min_fraction: float
+    corner_gap_m: float
+    corner_min_low_m: float
+    corner_max_length_m: float
+    corner_min_angle_rad: float
     def validate(self) -> None: ...
 
 class ColumnRelation:

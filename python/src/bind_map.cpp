@@ -227,6 +227,10 @@ void define_map(py::module_& m) {
       BS_RW(ClutterConfig, height_memory, "keep a map-frame height memory (a wall over low places counts that length as low)")
       BS_RW(ClutterConfig, memory, "HeightMemoryConfig")
       BS_RW(ClutterConfig, memory_min_fraction, "the remembered low length counts only when it covers this share of the wall")
+      BS_RW(ClutterConfig, corner_gap_m, "a wall with no tall evidence meeting a withheld wall end to end within this is withheld too [m] (0 = off)")
+      BS_RW(ClutterConfig, corner_min_low_m, "low length a withheld wall needs to spread its verdict to its corners [m]")
+      BS_RW(ClutterConfig, corner_max_length_m, "longer walls are never withheld by the corner rule [m]")
+      BS_RW(ClutterConfig, corner_min_angle_rad, "smallest angle between the two walls at such a corner [rad]")
       .def("validate", &ClutterConfig::validate);
   py::class_<HiddenStretchConfig>(m, "HiddenStretchConfig",
                                   "Trims wall stretches seen only through several mapped walls (see map/global_map.hpp).")

@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <random>
 #include <span>
 #include <vector>
@@ -331,5 +332,90 @@ TEST_CASE("height evidence equals a brute-force scan of the 3 cells across the l
       REQUIRE(ai.tall_m == Approx(b.tall_m).margin(1e-9));
       REQUIRE(ai.low_m == Approx(b.low_m).margin(1e-9));
     }
+  }
+}
+
+namespace {
+/// Returns on the vertical face y = y0 (|x - x0| ≤ half_w) of an object of height `top`.
+void add_face_y(std::vector<Vec3f>& pts, double y0, double x0, double half_w, double top) {
+  for (double x = x0 - half_w; x <= x0 + half_w + 1e-9; x += 0.01)
+    for (int k = 0; k <= 64; ++k) {
+      const double z = std::hypot(x, y0) * std::tan(kPhiUp * k / 64.0);
+      if (z <= top) pts.emplace_back(float(x), float(y0), float(z));
+    }
+}
+}  // namespace
+
+TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at a corner is withheld", "[height]") {
+  // A car's front at x = 8 (|y| ≤ 1, 0.8 m above the sensor, seen from the
+  // origin: low). Around it, walls the height test says nothing about
+  // (inserted after the evidence) and one with tall evidence:
+  //  A  the flank from the front's end (8, 1) towards +x: withheld;
+  //  B  collinear with the front, beyond its end: kept (not a corner);
+  //  C  perpendicular at the other end (towards -x) but 5.9 m long: kept (longer than an object);
+  //  D  meets the front's middle, not an end: kept;
+  //  E  the other flank, with tall evidence of its own: kept.
+  std::vector<Vec3f> pts;
+  add_face(pts, 8.0, 0.0, 1.0, 0.8);
+  add_face_y(pts, -1.1, 9.1, 0.95, 3.0);  // E's face, 3 m tall
+  FlattenConfig fc;
+  fc.sensor_fov_up_rad = kPhiUp;
+  Flattener<float> fl(fc);
+  const auto cells = cells_of(pts, 1.6, fl);
+  HeightEvidenceConfig hc;
+  hc.every_n_frames = 1;
+  const auto build = [&](const GlobalMapConfig& cfg, std::map<char, int>& ids) {
+    auto gm = std::make_unique<GlobalMapper>(cfg);
+    const auto ins = [&](Segment2d s) { return gm->insert_wall(PolarSegmentd::from_segment(s), 10, 0); };
+    ids['F'] = ins(Segment2d(8.0, -1.0, 8.0, 1.0));
+    ids['E'] = ins(Segment2d(8.15, -1.1, 10.05, -1.1));
+    for (int f = 0; f < 3; ++f) gm->add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
+    ids['A'] = ins(Segment2d(8.1, 1.05, 10.5, 1.05));
+    ids['B'] = ins(Segment2d(8.0, 1.2, 8.0, 3.0));
+    ids['C'] = ins(Segment2d(7.9, -1.05, 2.0, -1.05));
+    ids['D'] = ins(Segment2d(5.0, 0.0, 7.9, 0.0));
+    return gm;
+  };
+  const auto kept = [](const StructuralMap& m, int id) { return m.find_wall(id) != nullptr; };
+  {
+    std::map<char, int> ids;
+    const auto gm = build(GlobalMapConfig{}, ids);
+    const StructuralMap raw = gm->raw_map(false);
+    REQUIRE(raw.find_wall(ids['F']) != nullptr);
+    CHECK(raw.find_wall(ids['F'])->low_m > 1.5);  // firm: above corner_min_low_m
+    CHECK(raw.find_wall(ids['E'])->tall_m > 0.0);
+    CHECK(raw.find_wall(ids['A'])->tall_m == 0.0);
+    const StructuralMap m = gm->map();
+    CHECK_FALSE(kept(m, ids['F']));
+    CHECK_FALSE(kept(m, ids['A']));
+    CHECK(kept(m, ids['B']));
+    CHECK(kept(m, ids['C']));
+    CHECK(kept(m, ids['D']));
+    CHECK(kept(m, ids['E']));
+    CHECK(m.clutter_ids == std::vector<int>{std::min(ids['F'], ids['A']), std::max(ids['F'], ids['A'])});
+  }
+  {  // corner_gap_m = 0: the rule is off; a source below corner_min_low_m does not spread.
+    for (int variant = 0; variant < 2; ++variant) {
+      GlobalMapConfig cfg;
+      if (variant == 0) cfg.clutter.corner_gap_m = 0.0;
+      else cfg.clutter.corner_min_low_m = 100.0;
+      std::map<char, int> ids;
+      const auto gm = build(cfg, ids);
+      const StructuralMap m = gm->map();
+      CHECK_FALSE(kept(m, ids['F']));
+      CHECK(kept(m, ids['A']));
+      CHECK(m.clutter_ids == std::vector<int>{ids['F']});
+    }
+  }
+  {  // Bad values are named errors.
+    ClutterConfig cc;
+    cc.corner_gap_m = -0.1;
+    CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_gap_m"));
+    cc = {};
+    cc.corner_min_angle_rad = 2.0;
+    CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_min_angle_rad"));
+    cc = {};
+    cc.corner_min_low_m = std::nan("");
+    CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_min_low_m"));
   }
 }

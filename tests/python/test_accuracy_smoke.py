@@ -46,3 +46,17 @@ def test_table_on_one_short_sequence(tmp_path):
     assert float(table[0]["loose_f1_mean"]) == pytest.approx(r["loose_f1"], abs=1e-4)
     pics = at.draw_pictures(tmp_path, ["laboratory"], ["hough"], 0)
     assert pics and pics[0].stat().st_size > 1000
+
+
+def test_set_overrides_reach_the_pipeline(tmp_path):
+    """--set KEY=VALUE goes into every run's config: an override that empties
+    the map (no wall is ever confirmed) gives recall 0; a malformed one is an error."""
+    _require_pipeline()
+    import accuracy_table as at
+
+    rows = at.run_group({"scenario": "laboratory", "seed": 0, "frames": 6, "detectors": ["hough"],
+                         "out": str(tmp_path), "overrides": {"global_.confirm_hits": 1000}})
+    assert rows[0]["loose_recall"] == 0.0, rows[0]
+    with pytest.raises(SystemExit):
+        at.main(["--scenarios", "laboratory", "--detectors", "hough", "--seeds", "0", "--frames", "6",
+                 "--jobs", "1", "--no-pictures", "--out", str(tmp_path / "bad"), "--set", "global_.confirm_hits"])

@@ -42,6 +42,7 @@
 ///    inflated) ends.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -91,7 +92,24 @@ struct ClutterConfig {
   HeightMemoryConfig memory{};      ///< its grid and thresholds
   double memory_min_fraction = 0.5; ///< the remembered low length counts only when it covers this share of
                                     ///< the wall (a car face, not a wall with a bench against part of it)
+  /// Spreads the verdict over an object's outline: a wall with no tall
+  /// evidence (tall_m == 0), at most corner_max_length_m long, that meets a
+  /// wall withheld with a firm verdict (low_m ≥ corner_min_low_m) corner to
+  /// corner (an end of each within corner_gap_m) at more than
+  /// corner_min_angle_rad is withheld too. It catches the flank of a car
+  /// parked in a row: seen only from close into the gap between two cars,
+  /// where no view tells a car from a wall, while the car's front, seen from
+  /// the aisle, is low. corner_gap_m = 0 turns it off.
+  double corner_gap_m = 0.30;          ///< end-to-end distance of a corner [m], ≥ 0 (0 = off)
+  double corner_min_low_m = 1.5;       ///< low length a withheld wall needs to spread its verdict [m], ≥ 0
+  double corner_max_length_m = 5.0;    ///< longer walls are never withheld this way [m], ≥ 0
+  double corner_min_angle_rad = 0.7854;  ///< smallest angle between the two walls at the corner [rad], in [0, π/2]
   void validate() const {
+    check_non_negative(corner_gap_m, "ClutterConfig.corner_gap_m");
+    check_non_negative(corner_max_length_m, "ClutterConfig.corner_max_length_m");
+    check_non_negative(corner_min_low_m, "ClutterConfig.corner_min_low_m");
+    BEVSTRUCT_CHECK(std::isfinite(corner_min_angle_rad) && corner_min_angle_rad >= 0 && corner_min_angle_rad <= 1.5707963267948966,
+                    "ClutterConfig.corner_min_angle_rad must be in [0, pi/2], got " << corner_min_angle_rad);
     check_non_negative(min_low_m, "ClutterConfig.min_low_m");
     BEVSTRUCT_CHECK(std::isfinite(max_tall_fraction) && max_tall_fraction >= 0 && max_tall_fraction <= 1,
                     "ClutterConfig.max_tall_fraction must be in [0, 1], got " << max_tall_fraction);
@@ -465,10 +483,35 @@ class GlobalMapper {
   /// their ids go to m.clutter_ids (ClutterConfig).
   void withhold_clutter(StructuralMap& m) const {
     if (!cfg_.clutter.enabled) return;
+    const ClutterConfig& c = cfg_.clutter;
+    clutter_segs_.clear();
     withhold_walls(m.walls, m.clutter_ids, [&](std::size_t, const MapWall& w) {
-      return w.low_m > 0 && w.low_m >= cfg_.clutter.min_low_m &&
-             w.tall_m < cfg_.clutter.max_tall_fraction * (w.tall_m + w.low_m);
+      const bool low = w.low_m > 0 && w.low_m >= c.min_low_m && w.tall_m < c.max_tall_fraction * (w.tall_m + w.low_m);
+      if (low && w.low_m >= c.corner_min_low_m) clutter_segs_.push_back(w.segment);
+      return low;
     });
+    if (!(c.corner_gap_m > 0) || clutter_segs_.empty()) return;
+    // Corner spreading, one pass from the firmly low walls (the walls it
+    // withholds do not spread further: O(walls × firm sources)).
+    const double gap2 = c.corner_gap_m * c.corner_gap_m, min_sin = std::sin(c.corner_min_angle_rad);
+    const auto corner = [&](const Segment2d& a, const Segment2d& b) {
+      const double la = a.length(), lb = b.length();
+      if (!(la > 0) || !(lb > 0)) return false;
+      const Vec2d ta = (a.p2 - a.p1) / la, tb = (b.p2 - b.p1) / lb;
+      if (std::abs(ta.x() * tb.y() - ta.y() * tb.x()) < min_sin) return false;
+      const std::array<Vec2d, 2> ea{a.p1, a.p2}, eb{b.p1, b.p2};
+      for (const Vec2d& p : ea)
+        for (const Vec2d& q : eb)
+          if ((p - q).squaredNorm() <= gap2) return true;
+      return false;
+    };
+    withhold_walls(m.walls, m.clutter_ids, [&](std::size_t, const MapWall& w) {
+      if (w.tall_m > 0 || w.segment.length() > c.corner_max_length_m) return false;
+      for (const Segment2d& s : clutter_segs_)
+        if (corner(w.segment, s)) return true;
+      return false;
+    });
+    std::sort(m.clutter_ids.begin(), m.clutter_ids.end());
   }
   /// Moves the walls that mirror another wall in a glass pane out of m.walls;
   /// their ids go to m.reflection_ids (map/reflections.hpp).
@@ -1211,6 +1254,7 @@ class GlobalMapper {
   mutable std::vector<PolarSegmentd> refl_lines_;
   mutable std::vector<Vec2d> refl_observers_, refl_nearest_;
   mutable std::vector<char> refl_drop_;
+  mutable std::vector<Segment2d> clutter_segs_;  // withhold_clutter's scratch
   Vec2d sensor_xy_ = Vec2d::Zero();  // sensor position of the frame being integrated [m]
   mutable RoomExtractor rooms_;
   mutable RoomTracker room_tracker_;
