@@ -128,7 +128,7 @@ def frame_count(path_m: float, frames: int, spacing_m: float) -> int:
 
 
 def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: float = 0.25,
-        config: str | None = None) -> dict:
+        config: str | None = None, keep_sequence: bool = False) -> dict:
     import bevstruct as b
     from bevstruct import r2v, sim
     from bevstruct.eval import evaluate
@@ -160,6 +160,10 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: 
         rep = evaluate(r.map, gt)
         res[det] = float(rep.loose.walls.f1)
         res[det + "_strict"] = float(rep.strict.walls.f1)
+    if not keep_sequence:  # the simulated frames: 20-200 MB a plan (400 plans would take ~28 GB)
+        import shutil
+
+        shutil.rmtree(seq / "velodyne", ignore_errors=True)
     return res
 
 
@@ -174,11 +178,15 @@ def main() -> int:
     ap.add_argument("--out", default="/tmp/real_r2v")
     ap.add_argument("--config", help="YAML/JSON config file under the --set overrides (e.g. configs/apartment.yaml)")
     ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE config overrides (dotted)")
+    ap.add_argument("--keep-sequences", action="store_true",
+                    help="keep each plan's simulated frames (OUT/<plan>/seq/velodyne); by default only the "
+                         "plan's gt.json, poses and maps are kept")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     out = Path(a.out)
     if a.one:
-        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set, a.spacing, a.config)))
+        print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set, a.spacing, a.config,
+                             a.keep_sequences)))
         return 0
     files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[a.first:a.first + a.plans]
     rows = []
@@ -186,6 +194,7 @@ def main() -> int:
         t0 = time.time()
         p = subprocess.run([sys.executable, __file__, "--one", str(f), "--frames", str(a.frames),
                             "--spacing", str(a.spacing), "--out", str(out),
+                            *(["--keep-sequences"] if a.keep_sequences else []),
                             *(["--config", str(Path(a.config).resolve())] if a.config else []),
                             "--detectors", *a.detectors, "--set", *a.set], capture_output=True, text=True)
         if p.returncode != 0:
