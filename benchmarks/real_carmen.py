@@ -78,6 +78,51 @@ def rescore(out: Path, logs, detectors, every: int) -> list:
     return rows
 
 
+def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
+    """Wall refinement against the endpoints (bevstruct.realdata.refine_map)
+    of finished runs, measured on held-out scans: the map is refined with the
+    endpoints of the even scans and both maps (raw and refined) are measured
+    against the static endpoints of the odd scans (the static rule applied to
+    the odd scans alone), so a refined wall is not supported by the very
+    points it was trimmed to. Also reports the in-sample measures (all scans)
+    of the map refined with all scans. Writes OUT/<log>/<det>/map_refined.json
+    (refined with all scans) and OUT/refine.json."""
+    import bevstruct as b
+    from bevstruct import realdata as rd
+
+    rows = []
+    for log in logs:
+        ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
+        pts, ids = rd.carmen_endpoints(ds, every)
+        even = (ids // every) % 2 == 0
+        odd_pts, odd_ids = pts[~even], ids[~even]
+        for det in detectors:
+            f = out / log / det / "map.json"
+            if not f.is_file():
+                continue
+            m = json.loads(f.read_text())
+            t0 = time.perf_counter()
+            m_even = rd.refine_map(m, pts[even], **sets)
+            t_refine = time.perf_counter() - t0
+            m_all = rd.refine_map(m, pts, **sets)
+            (out / log / det / "map_refined.json").write_text(json.dumps(m_all))
+            raw_odd = rd.score_map(m, odd_pts, odd_ids)
+            ref_odd = rd.score_map(m_even, odd_pts, odd_ids)
+            raw_all = rd.score_map(m, pts, ids)
+            ref_all = rd.score_map(m_all, pts, ids)
+            row = {"log": log, "detector": det, "refine_s": round(t_refine, 3),
+                   "heldout_raw": raw_odd.to_dict(), "heldout_refined": ref_odd.to_dict(),
+                   "all_raw": raw_all.to_dict(), "all_refined": ref_all.to_dict(),
+                   "refine": m_even["refine"]}
+            print(f"{log:14s} {det:6s} held-out expl./supp. {raw_odd.explained:6.1%} / {raw_odd.supported:6.1%} -> "
+                  f"{ref_odd.explained:6.1%} / {ref_odd.supported:6.1%} ({raw_odd.walls} -> {ref_odd.walls} walls); "
+                  f"all scans {raw_all.explained:6.1%} / {raw_all.supported:6.1%} -> "
+                  f"{ref_all.explained:6.1%} / {ref_all.supported:6.1%}; refine {t_refine * 1e3:.0f} ms", flush=True)
+            rows.append(row)
+    (out / "refine.json").write_text(json.dumps(rows, indent=1))
+    return rows
+
+
 def table(out: Path) -> str:
     """Markdown table of OUT/diagnostics.json (one row per log, a column pair per detector)."""
     rows = json.loads((out / "diagnostics.json").read_text())
@@ -106,12 +151,18 @@ def main() -> int:
     ap.add_argument("--out", default="/tmp/real_carmen")
     ap.add_argument("--rescore", action="store_true", help="diagnostics of the runs already in --out")
     ap.add_argument("--table", action="store_true", help="markdown table of OUT/diagnostics.json")
+    ap.add_argument("--refine", action="store_true",
+                    help="refine the maps already in --out against the endpoints, measured on held-out scans "
+                         "(--set then sets WallRefineConfig fields, e.g. --set max_gap_m=1.0)")
     ap.add_argument("--one", nargs=2, metavar=("LOG", "DET"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     sets = parse_set(a.set)
     out = Path(a.out)
     if a.table:
         print(table(out))
+        return 0
+    if a.refine:
+        refine(out, a.logs, a.detectors, a.every, sets)
         return 0
     if a.rescore:
         rescore(out, a.logs, a.detectors, a.every)

@@ -21,6 +21,7 @@
 #include "bevstruct/fusion/local_fusion.hpp"
 // 5. global fusion
 #include "bevstruct/map/global_map.hpp"
+#include "bevstruct/map/wall_refine.hpp"
 // 6. output
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/io/gt_json.hpp"

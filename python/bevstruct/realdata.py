@@ -31,6 +31,12 @@ poses:
 Both use a k-d tree (scipy ``cKDTree``) for the candidate search, then an
 exact point-segment test, so they are O((N + S) log) rather than O(N·M).
 
+:func:`refine_map` refines a finished map's walls against accumulated points
+(``bevstruct._core.refine_walls``, ``include/bevstruct/map/wall_refine.hpp``):
+an orthogonal refit of each wall's line, then its extent trimmed and split to
+the stretches the points support. Refine with one set of scans and measure
+with another, or the supported length is partly true by construction.
+
 :func:`carmen_endpoints` accumulates the endpoints of a CARMEN (or any 2D)
 dataset; :func:`run_and_measure` runs the pipeline on a dataset and returns
 both measures plus the map.
@@ -58,6 +64,59 @@ def walls_array(map_data: Union[Mapping[str, Any], np.ndarray, Sequence]) -> np.
     if not np.isfinite(a).all():
         raise ValueError("walls: non-finite coordinates")
     return a
+
+
+def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, **overrides: Any) -> Dict[str, Any]:
+    """A copy of a map.json dict whose walls are refined against ``points``
+    ((N, 2) map frame, e.g. :func:`carmen_endpoints`), see
+    ``include/bevstruct/map/wall_refine.hpp``.
+
+    ``config`` is a ``_core.WallRefineConfig`` (default: its defaults);
+    keyword overrides set its fields (``max_gap_m=1.0``). Each output wall
+    keeps its source wall's fields with new ``p1``, ``p2``, ``rho``, ``alpha``
+    and two more: ``refined_from`` (the source id) and ``refit`` (whether the
+    line was refitted). The first piece of a wall keeps its id; further pieces
+    (a wall split at a door) get new ids above every id of the map, in order.
+    Walls with too few points nearby are kept as they are. Rooms and relations
+    are left as they were (they name the source ids). ``map_data["refine"]``
+    records the config and the counts."""
+    from bevstruct import _core
+
+    if not isinstance(map_data, Mapping):
+        raise TypeError(f"map_data: expected a map.json dict, got {type(map_data).__name__}")
+    cfg = config if config is not None else _core.WallRefineConfig()
+    for k, v in overrides.items():
+        if not hasattr(cfg, k):
+            raise ValueError(f"refine_map: WallRefineConfig has no field {k!r}")
+        setattr(cfg, k, v)
+    cfg.validate()
+    walls = list(map_data.get("walls", []) or [])
+    w = walls_array(map_data)
+    p = _points(points)
+    rows = _core.refine_walls(w, p, cfg)
+    ids = [int(x.get("id", i)) for i, x in enumerate(walls)]
+    ids += [int(x.get("id", 0)) for x in map_data.get("columns", []) or []]
+    next_id = max(ids, default=-1) + 1
+    seen: set = set()
+    out_walls = []
+    for x1, y1, x2, y2, src, _npts, refit in rows:
+        src = int(src)
+        wall = dict(walls[src])
+        ps = _core.PolarSegment.from_endpoints(np.array([x1, y1]), np.array([x2, y2]))
+        wall.update(p1=[float(x1), float(y1)], p2=[float(x2), float(y2)], rho=float(ps.rho), alpha=float(ps.alpha),
+                    refined_from=ids[src], refit=bool(refit))
+        if src in seen:
+            wall["id"] = next_id
+            next_id += 1
+        seen.add(src)
+        out_walls.append(wall)
+    out = dict(map_data)
+    out["walls"] = out_walls
+    fields = ("fit_band_m", "extend_m", "min_points", "max_shift_m", "support_band_m", "bin_m", "max_gap_m",
+              "min_length_m", "cell_m")
+    out["refine"] = {"config": {k: getattr(cfg, k) for k in fields}, "points": int(len(p)), "walls_in": len(walls),
+                     "walls_out": len(out_walls), "dropped": len(walls) - len(seen)}
+    return out
 
 
 def _points(points: Any, name: str = "points") -> np.ndarray:

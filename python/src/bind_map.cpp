@@ -10,6 +10,7 @@
 #include "bevstruct/cloud/level.hpp"
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "bevstruct/map/wall_refine.hpp"
 #include "common.hpp"
 
 namespace py = pybind11;
@@ -535,4 +536,50 @@ void define_map(py::module_& m) {
         return py_detail::to_array<double, 3>(out);
       },
       py::arg("points"), py::arg("R_level"), "(N, 3) points -> R_level @ p (float64 copy in, new array out).");
+
+#define BS_RW(Cls, field, doc) .def_readwrite(#field, &Cls::field, doc)
+  py::class_<WallRefineConfig>(m, "WallRefineConfig",
+                               "Refinement of map walls against accumulated points (see map/wall_refine.hpp).")
+      .def(py::init<>())
+      BS_RW(WallRefineConfig, fit_band_m, "points this close to a wall's line are gathered [m]")
+      BS_RW(WallRefineConfig, extend_m, "... up to this far past its ends [m]")
+      BS_RW(WallRefineConfig, min_points, "fewer gathered points: the wall is kept as it is")
+      BS_RW(WallRefineConfig, max_shift_m, "a refit moving an end further is rejected [m]")
+      BS_RW(WallRefineConfig, support_band_m, "a point this close to the line supports its bin [m]")
+      BS_RW(WallRefineConfig, bin_m, "support bin along the wall [m]")
+      BS_RW(WallRefineConfig, max_gap_m, "unsupported stretches up to this long are bridged [m]")
+      BS_RW(WallRefineConfig, min_length_m, "shorter pieces are dropped [m]")
+      BS_RW(WallRefineConfig, cell_m, "cell of the point index [m]")
+      .def("validate", &WallRefineConfig::validate, "Raise ValueError naming the first bad field.");
+#undef BS_RW
+  m.def(
+      "refine_walls",
+      [](py::handle walls, py::handle points, const WallRefineConfig& cfg) {
+        const auto W = py_detail::float_matrix<double>(walls, "walls", 4, 4);
+        const auto P = py_detail::float_matrix<double>(points, "points", 2, 2);
+        std::vector<Segment2d> segs;
+        segs.reserve(std::size_t(W.shape(0)));
+        const double* d = W.data();
+        for (py::ssize_t i = 0; i < W.shape(0); ++i) segs.emplace_back(d[4 * i], d[4 * i + 1], d[4 * i + 2], d[4 * i + 3]);
+        std::vector<RefinedWall> out;
+        {
+          py::gil_scoped_release nogil;
+          WallRefiner r(cfg);
+          r.set_points(py_detail::as_points<double, 2>(P));
+          out = r.run(segs);
+        }
+        py::array_t<double> a({static_cast<py::ssize_t>(out.size()), py::ssize_t(7)});
+        double* o = a.mutable_data();
+        for (std::size_t i = 0; i < out.size(); ++i) {
+          const auto& r = out[i];
+          const double row[7] = {r.segment.p1.x(), r.segment.p1.y(), r.segment.p2.x(), r.segment.p2.y(),
+                                 double(r.source), double(r.points), r.refit ? 1.0 : 0.0};
+          std::copy(row, row + 7, o + 7 * i);
+        }
+        return a;
+      },
+      py::arg("walls"), py::arg("points"), py::arg("config") = WallRefineConfig{},
+      "Refine (N, 4) walls x1 y1 x2 y2 against (M, 2) points (map frame): orthogonal refit, then the extent "
+      "trimmed and split to the supported stretches. Returns (K, 7) float64 rows x1 y1 x2 y2 source points refit "
+      "(source = input row; points = points gathered for it, 0 = kept as it was; refit 1/0).");
 }

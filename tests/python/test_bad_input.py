@@ -305,3 +305,15 @@ def test_decoder_nan_tensor_gives_no_boxes():
     t[0, 0, 3] = np.inf
     out = c.decode_obb_output(t)
     assert np.isfinite(out).all()
+
+
+@pytest.mark.parametrize("walls, points, exc, word", [
+    (np.zeros((1, 4), np.int64), np.zeros((3, 2)), TypeError, "float32 or float64"),
+    (np.zeros((1, 3)), np.zeros((3, 2)), ValueError, "walls: expected shape (N, 4)"),
+    (np.zeros((1, 4)), np.zeros((3, 3)), ValueError, "points: expected shape (N, 2)"),
+    (np.array([[0.0, 0.0, np.inf, 0.0]]), np.zeros((3, 2)), ValueError, "wall 0 has a non-finite end"),
+    (np.array([[0.0, 0.0, 1.0, 0.0]]), np.array([[0.0, 0.0], [np.nan, 0.0]]), ValueError, "point 1 is not finite"),
+])
+def test_refine_walls_bad_input(walls, points, exc, word):
+    with pytest.raises(exc, match=word.replace("(", r"\(").replace(")", r"\)")):
+        c.refine_walls(walls, points)

@@ -155,3 +155,48 @@ def test_wall_offset_recovers_known_motion():
         assert score == pytest.approx(1.0)
     with pytest.raises(ValueError):
         rd.wall_offset(room, [])
+
+
+def _line(a, b, step=0.02):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    n = int(round(np.linalg.norm(b - a) / step)) + 1
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+def test_refine_map_refits_splits_and_keeps():
+    """A map wall 4 cm off its points that bridges a 0.9 m door: refitted onto
+    the points and split at the door (first piece keeps the id, the second gets
+    a new one above every id); a wall with no points nearby is kept as it is."""
+    pts = np.vstack([_line([0, 0], [3, 0]), _line([3.9, 0], [6, 0])])
+    m = {"walls": [{"id": 4, "p1": [0.0, 0.04], "p2": [6.0, 0.04], "rho": 0.04, "alpha": 1.5708, "hits": 9},
+                   {"id": 9, "p1": [0.0, 5.0], "p2": [4.0, 5.0], "rho": 5.0, "alpha": 1.5708, "hits": 3}],
+         "columns": [{"id": 11, "center": [9.0, 9.0], "radius": 0.2}], "rooms": []}
+    out = rd.refine_map(m, pts)
+    ws = out["walls"]
+    assert [w["id"] for w in ws] == [4, 12, 9]
+    assert [w["refined_from"] for w in ws] == [4, 4, 9]
+    assert ws[0]["refit"] and ws[1]["refit"] and not ws[2]["refit"]
+    assert abs(ws[0]["p1"][1]) < 1e-6 and abs(ws[1]["p2"][1]) < 1e-6
+    assert ws[0]["p2"][0] == pytest.approx(3.0, abs=0.06) and ws[1]["p1"][0] == pytest.approx(3.9, abs=0.06)
+    assert ws[0]["rho"] == pytest.approx(0.0, abs=1e-6) and ws[0]["hits"] == 9
+    assert ws[2]["p1"] == [0.0, 5.0] and ws[2]["p2"] == [4.0, 5.0]
+    assert out["refine"]["walls_in"] == 2 and out["refine"]["walls_out"] == 3 and out["refine"]["dropped"] == 0
+    assert m["walls"][0]["p1"] == [0.0, 0.04]  # the input map is not changed
+    # A wider bridge keeps the door closed; the supported share of the refined map is 1.
+    assert len(rd.refine_map(m, pts, max_gap_m=1.0)["walls"]) == 2
+    assert rd.supported_share(pts, rd.walls_array({"walls": ws[:2]})) == pytest.approx(1.0)
+
+
+def test_refine_map_bad_input():
+    m = {"walls": [{"id": 1, "p1": [0.0, 0.0], "p2": [1.0, 0.0]}]}
+    with pytest.raises(ValueError, match="no field"):
+        rd.refine_map(m, np.zeros((3, 2)), max_gapp_m=1.0)
+    with pytest.raises(ValueError, match="max_gap_m"):
+        rd.refine_map(m, np.zeros((3, 2)), max_gap_m=-1.0)
+    with pytest.raises(ValueError, match="non-finite"):
+        rd.refine_map(m, np.array([[0.0, np.nan]]))
+    with pytest.raises(ValueError, match="shape"):
+        rd.refine_map(m, np.zeros(4))
+    with pytest.raises(TypeError, match="map.json dict"):
+        rd.refine_map([[0, 0, 1, 0]], np.zeros((3, 2)))
+    assert rd.refine_map({"walls": []}, np.zeros((0, 2)))["walls"] == []
