@@ -86,10 +86,13 @@ def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
     the odd scans alone), so a refined wall is not supported by the very
     points it was trimmed to. Also reports the in-sample measures (all scans)
     of the map refined with all scans. Writes OUT/<log>/<det>/map_refined.json
-    (refined with all scans) and OUT/refine.json."""
+    (refined with all scans) and OUT/refine.json. Support bins need points of
+    2 distinct scans (WallRefineConfig.min_scans; --set min_scans=1 for any
+    point)."""
     import bevstruct as b
     from bevstruct import realdata as rd
 
+    kw = {"min_scans": 2, **sets}  # a support bin needs 2 distinct scans (a person passing once does not count)
     rows = []
     for log in logs:
         ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
@@ -102,9 +105,9 @@ def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
                 continue
             m = json.loads(f.read_text())
             t0 = time.perf_counter()
-            m_even = rd.refine_map(m, pts[even], **sets)
+            m_even = rd.refine_map(m, pts[even], scan_ids=ids[even], **kw)
             t_refine = time.perf_counter() - t0
-            m_all = rd.refine_map(m, pts, **sets)
+            m_all = rd.refine_map(m, pts, scan_ids=ids, **kw)
             (out / log / det / "map_refined.json").write_text(json.dumps(m_all))
             raw_odd = rd.score_map(m, odd_pts, odd_ids)
             ref_odd = rd.score_map(m_even, odd_pts, odd_ids)

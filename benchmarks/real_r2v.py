@@ -160,6 +160,8 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: 
         rep = evaluate(r.map, gt)
         res[det] = float(rep.loose.walls.f1)
         res[det + "_strict"] = float(rep.strict.walls.f1)
+        res[det + "_precision"] = float(rep.loose.walls.precision)
+        res[det + "_recall"] = float(rep.loose.walls.recall)
     if not keep_sequence:  # the simulated frames: 20-200 MB a plan (400 plans would take ~28 GB)
         import shutil
 

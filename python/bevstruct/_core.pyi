@@ -947,6 +947,7 @@ class WallRefineConfig:
     max_gap_m: float
     min_length_m: float
     cell_m: float
+    min_scans: int
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
 
@@ -1301,10 +1302,11 @@ def read_structure_json(path: str) -> dict:
     """Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K,
     3)}. Raises RuntimeError naming the file and field on a bad file.
     """
-def refine_walls(walls: Any, points: Any, config: WallRefineConfig = ...) -> numpy.ndarray:
-    """Refine (N, 4) walls x1 y1 x2 y2 against (M, 2) points (map frame): orthogonal refit, then the extent
-    trimmed and split to the supported stretches. Returns (K, 7) float64 rows x1 y1 x2 y2 source points
-    refit (source = input row; points = points gathered for it, 0 = kept as it was; refit 1/0).
+def refine_walls(walls: Any, points: Any, config: WallRefineConfig = ..., scan_ids: Any = None) -> numpy.ndarray:
+    """Refine (N, 4) walls x1 y1 x2 y2 against (M, 2) points (map frame; scan_ids: (M,) int, the scan of
+    each point, needed for config.min_scans > 1): orthogonal refit, then the extent trimmed and split to
+    the supported stretches. Returns (K, 7) float64 rows x1 y1 x2 y2 source points refit (source = input
+    row; points = points gathered for it, 0 = kept as it was; refit 1/0).
     """
 def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.0, max_det: int = 200, containment: float = 1.01, max_short_side_px: float = 1000000000.0) -> numpy.ndarray:
     """Class-wise rotated NMS on (K, 7) boxes (copied in and out)."""

@@ -66,10 +66,13 @@ def walls_array(map_data: Union[Mapping[str, Any], np.ndarray, Sequence]) -> np.
     return a
 
 
-def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, **overrides: Any) -> Dict[str, Any]:
+def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, scan_ids: Any = None,
+               **overrides: Any) -> Dict[str, Any]:
     """A copy of a map.json dict whose walls are refined against ``points``
     ((N, 2) map frame, e.g. :func:`carmen_endpoints`), see
-    ``include/bevstruct/map/wall_refine.hpp``.
+    ``include/bevstruct/map/wall_refine.hpp``. ``scan_ids`` ((N,) int, the
+    scan of each point) lets ``min_scans=k`` require k distinct scans per
+    support bin.
 
     ``config`` is a ``_core.WallRefineConfig`` (default: its defaults);
     keyword overrides set its fields (``max_gap_m=1.0``). Each output wall
@@ -93,7 +96,8 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, **o
     walls = list(map_data.get("walls", []) or [])
     w = walls_array(map_data)
     p = _points(points)
-    rows = _core.refine_walls(w, p, cfg)
+    ids_arr = None if scan_ids is None else np.asarray(scan_ids)
+    rows = _core.refine_walls(w, p, cfg, ids_arr)
     ids = [int(x.get("id", i)) for i, x in enumerate(walls)]
     ids += [int(x.get("id", 0)) for x in map_data.get("columns", []) or []]
     next_id = max(ids, default=-1) + 1
@@ -113,7 +117,7 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, **o
     out = dict(map_data)
     out["walls"] = out_walls
     fields = ("fit_band_m", "extend_m", "min_points", "max_shift_m", "support_band_m", "bin_m", "max_gap_m",
-              "min_length_m", "cell_m")
+              "min_length_m", "cell_m", "min_scans")
     out["refine"] = {"config": {k: getattr(cfg, k) for k in fields}, "points": int(len(p)), "walls_in": len(walls),
                      "walls_out": len(out_walls), "dropped": len(walls) - len(seen)}
     return out

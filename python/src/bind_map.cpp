@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include <cstring>
+#include <limits>
 
 #include "bevstruct/cloud/level.hpp"
 #include "bevstruct/io/map_json.hpp"
@@ -550,13 +551,30 @@ void define_map(py::module_& m) {
       BS_RW(WallRefineConfig, max_gap_m, "unsupported stretches up to this long are bridged [m]")
       BS_RW(WallRefineConfig, min_length_m, "shorter pieces are dropped [m]")
       BS_RW(WallRefineConfig, cell_m, "cell of the point index [m]")
+      BS_RW(WallRefineConfig, min_scans, "distinct scans a support bin needs (needs scan_ids; 1 = any point)")
       .def("validate", &WallRefineConfig::validate, "Raise ValueError naming the first bad field.");
 #undef BS_RW
   m.def(
       "refine_walls",
-      [](py::handle walls, py::handle points, const WallRefineConfig& cfg) {
+      [](py::handle walls, py::handle points, const WallRefineConfig& cfg, py::handle scan_ids) {
         const auto W = py_detail::float_matrix<double>(walls, "walls", 4, 4);
         const auto P = py_detail::float_matrix<double>(points, "points", 2, 2);
+        std::vector<int> ids;
+        if (!scan_ids.is_none()) {
+          py::array a = py::array::ensure(scan_ids);
+          if (!a || (a.dtype().kind() != 'i' && a.dtype().kind() != 'u'))
+            throw py::type_error("scan_ids: expected an integer array");
+          if (a.ndim() != 1 || a.shape(0) != P.shape(0))
+            throw py::value_error("scan_ids: expected shape (" + std::to_string(P.shape(0)) + ",) like points");
+          const auto I = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
+          ids.reserve(std::size_t(I.shape(0)));
+          for (py::ssize_t i = 0; i < I.shape(0); ++i) {
+            const std::int64_t v = I.data()[i];
+            if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+              throw py::value_error("scan_ids: entry " + std::to_string(i) + " does not fit in int32");
+            ids.push_back(int(v));
+          }
+        }
         std::vector<Segment2d> segs;
         segs.reserve(std::size_t(W.shape(0)));
         const double* d = W.data();
@@ -565,7 +583,7 @@ void define_map(py::module_& m) {
         {
           py::gil_scoped_release nogil;
           WallRefiner r(cfg);
-          r.set_points(py_detail::as_points<double, 2>(P));
+          r.set_points(py_detail::as_points<double, 2>(P), ids);
           out = r.run(segs);
         }
         py::array_t<double> a({static_cast<py::ssize_t>(out.size()), py::ssize_t(7)});
@@ -578,8 +596,9 @@ void define_map(py::module_& m) {
         }
         return a;
       },
-      py::arg("walls"), py::arg("points"), py::arg("config") = WallRefineConfig{},
-      "Refine (N, 4) walls x1 y1 x2 y2 against (M, 2) points (map frame): orthogonal refit, then the extent "
+      py::arg("walls"), py::arg("points"), py::arg("config") = WallRefineConfig{}, py::arg("scan_ids") = py::none(),
+      "Refine (N, 4) walls x1 y1 x2 y2 against (M, 2) points (map frame; scan_ids: (M,) int, the scan of each "
+      "point, needed for config.min_scans > 1): orthogonal refit, then the extent "
       "trimmed and split to the supported stretches. Returns (K, 7) float64 rows x1 y1 x2 y2 source points refit "
       "(source = input row; points = points gathered for it, 0 = kept as it was; refit 1/0).");
 }

@@ -178,3 +178,37 @@ TEST_CASE("wall refine: bad input is a named error", "[refine]") {
   const Segment2d bad(Vec2d(0, 0), Vec2d(std::numeric_limits<double>::infinity(), 0));
   CHECK_THROWS_WITH(r.run(std::span<const Segment2d>(&bad, 1)), Catch::Contains("wall 0 has a non-finite end"));
 }
+
+TEST_CASE("wall refine: with min_scans a stretch seen by one scan only does not support the wall", "[refine]") {
+  std::mt19937 rng(6);
+  std::vector<Vec2d> pts;
+  std::vector<int> ids;
+  // x 0-3 m seen by scans 0, 1 and 2; x 3-6 m by scan 7 only (a person walking along it).
+  for (int scan = 0; scan < 3; ++scan) {
+    add_line(pts, Vec2d(0, 0), Vec2d(3, 0), 0.02, 0.0, 0.005, rng);
+    ids.resize(pts.size(), scan);
+  }
+  add_line(pts, Vec2d(3.02, 0), Vec2d(6, 0), 0.02, 0.0, 0.005, rng);
+  ids.resize(pts.size(), 7);
+  const Segment2d wall(Vec2d(0, 0.01), Vec2d(6, 0.01));
+  WallRefineConfig cfg;
+  auto out = refine_walls(std::span<const Segment2d>(&wall, 1), pts, cfg, ids);  // min_scans 1: all of it
+  REQUIRE(out.size() == 1);
+  CHECK(out[0].segment.length() == Approx(6.0).margin(0.06));
+  cfg.min_scans = 2;
+  out = refine_walls(std::span<const Segment2d>(&wall, 1), pts, cfg, ids);
+  REQUIRE(out.size() == 1);
+  CHECK(out[0].segment.length() == Approx(3.0).margin(0.06));
+  // The index and the brute-force scan agree with scan ids too.
+  WallRefiner r(cfg);
+  r.set_points(pts, ids);
+  const auto a = r.run(std::span<const Segment2d>(&wall, 1)), b = r.run_bruteforce(std::span<const Segment2d>(&wall, 1));
+  REQUIRE(a.size() == b.size());
+  CHECK(a[0].segment.p2 == b[0].segment.p2);
+  // min_scans > 1 without ids, or a length mismatch, is an error.
+  CHECK_THROWS_WITH(r.set_points(pts), Catch::Contains("needs the points' scan ids"));
+  ids.pop_back();
+  CHECK_THROWS_WITH(r.set_points(pts, ids), Catch::Contains("scan ids for"));
+  cfg.min_scans = 0;
+  CHECK_THROWS_WITH(cfg.validate(), Catch::Contains("min_scans"));
+}

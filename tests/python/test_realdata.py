@@ -200,3 +200,19 @@ def test_refine_map_bad_input():
     with pytest.raises(TypeError, match="map.json dict"):
         rd.refine_map([[0, 0, 1, 0]], np.zeros((3, 2)))
     assert rd.refine_map({"walls": []}, np.zeros((0, 2)))["walls"] == []
+
+
+def test_refine_map_min_scans_needs_distinct_scans():
+    """A stretch seen by one scan only does not hold the wall up with min_scans=2."""
+    a = _line([0, 0], [3, 0])
+    b = _line([3.02, 0], [6, 0])
+    pts = np.vstack([a, a, b])
+    ids = np.concatenate([np.zeros(len(a), int), np.ones(len(a), int), np.full(len(b), 5)])
+    m = {"walls": [{"id": 1, "p1": [0.0, 0.0], "p2": [6.0, 0.0]}]}
+    assert len(rd.refine_map(m, pts, scan_ids=ids)["walls"]) == 1
+    out = rd.refine_map(m, pts, scan_ids=ids, min_scans=2)["walls"]
+    assert len(out) == 1 and out[0]["p2"][0] == pytest.approx(3.0, abs=0.06)
+    with pytest.raises(ValueError, match="scan ids"):
+        rd.refine_map(m, pts, min_scans=2)
+    with pytest.raises(ValueError, match="scan_ids: expected shape"):
+        rd.refine_map(m, pts, scan_ids=ids[:-1], min_scans=2)

@@ -20,7 +20,9 @@
 ///     more than max_shift_m (a fit pulled onto another surface).
 ///  3. **Support**: bins of bin_m along the wall's extent (its ends projected
 ///     onto the line); a bin is supported when it holds a point within
-///     support_band_m of the line. The wall becomes its supported runs,
+///     support_band_m of the line (with scan ids and min_scans > 1: points
+///     of at least min_scans distinct scans, so a person or a door passing
+///     once does not hold a stretch of wall up). The wall becomes its supported runs,
 ///     runs closer than max_gap_m joined; runs shorter than min_length_m are
 ///     dropped. A wall with fewer than min_points gathered points is kept as
 ///     it is (no evidence either way); one with the points but no supported
@@ -55,6 +57,7 @@ struct WallRefineConfig {
   double max_gap_m = 0.50;       ///< unsupported stretches up to this long are bridged [m], ≥ 0
   double min_length_m = 0.30;    ///< shorter pieces are dropped [m], ≥ 0
   double cell_m = 0.50;          ///< cell of the point index [m], > 0
+  int min_scans = 1;             ///< distinct scans a support bin needs (needs scan ids; 1 = any point), in [1, 64]
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
     check_positive(fit_band_m, "WallRefineConfig.fit_band_m");
@@ -66,6 +69,7 @@ struct WallRefineConfig {
     check_non_negative(max_gap_m, "WallRefineConfig.max_gap_m");
     check_non_negative(min_length_m, "WallRefineConfig.min_length_m");
     check_positive(cell_m, "WallRefineConfig.cell_m");
+    BEVSTRUCT_CHECK(min_scans >= 1 && min_scans <= 64, "WallRefineConfig.min_scans must be in [1, 64], got " << min_scans);
   }
 };
 
@@ -84,8 +88,14 @@ class WallRefiner {
   explicit WallRefiner(const WallRefineConfig& cfg = {}) : cfg_(cfg) { cfg_.validate(); }
   const WallRefineConfig& config() const { return cfg_; }
 
-  /// Indexes the points (map frame). Throws on a non-finite point.
-  void set_points(std::span<const Vec2d> points) {
+  /// Indexes the points (map frame), with the scan each came from when
+  /// `scan_ids` is given (same length; needed for min_scans > 1). Throws on a
+  /// non-finite point or a length mismatch.
+  void set_points(std::span<const Vec2d> points, std::span<const int> scan_ids = {}) {
+    BEVSTRUCT_CHECK(scan_ids.empty() || scan_ids.size() == points.size(),
+                    "WallRefiner: " << scan_ids.size() << " scan ids for " << points.size() << " points");
+    BEVSTRUCT_CHECK(cfg_.min_scans == 1 || !scan_ids.empty() || points.empty(),
+                    "WallRefiner: min_scans " << cfg_.min_scans << " needs the points' scan ids");
     const double inv = 1.0 / cfg_.cell_m;
     keyed_.clear();
     keyed_.reserve(points.size());
@@ -94,10 +104,12 @@ class WallRefiner {
       BEVSTRUCT_CHECK(std::isfinite(p.x()) && std::isfinite(p.y()), "WallRefiner: point " << i << " is not finite");
       BEVSTRUCT_CHECK(std::abs(p.x()) * inv < 1e9 && std::abs(p.y()) * inv < 1e9,
                       "WallRefiner: point " << i << " is beyond 1e9 index cells (" << cfg_.cell_m << " m) of the origin");
-      keyed_.push_back({key(cell(p.x(), inv), cell(p.y(), inv)), p});
+      keyed_.push_back({key(cell(p.x(), inv), cell(p.y(), inv)), p, scan_ids.empty() ? 0 : scan_ids[i]});
     }
     std::sort(keyed_.begin(), keyed_.end(), [](const Keyed& a, const Keyed& b) {
-      return a.key != b.key ? a.key < b.key : (a.p.x() != b.p.x() ? a.p.x() < b.p.x() : a.p.y() < b.p.y());
+      if (a.key != b.key) return a.key < b.key;
+      if (a.p.x() != b.p.x()) return a.p.x() < b.p.x();
+      return a.p.y() != b.p.y() ? a.p.y() < b.p.y() : a.scan < b.scan;
     });
   }
   std::size_t num_points() const { return keyed_.size(); }
@@ -118,10 +130,11 @@ class WallRefiner {
     for (int i = 0; i < int(walls.size()); ++i) {
       check_wall(walls[i], i);
       gathered_.clear();
+      gathered_scan_.clear();
       const Frame f = frame_of(walls[i]);
       if (f.ok)
         for (const auto& k : keyed_)
-          if (in_band(f, k.p)) gathered_.push_back(k.p);
+          if (in_band(f, k.p)) push(k);
       refine_one(walls[i], i, out);
     }
     return out;
@@ -131,7 +144,12 @@ class WallRefiner {
   struct Keyed {
     std::int64_t key;
     Vec2d p;
+    int scan;
   };
+  void push(const Keyed& k) {
+    gathered_.push_back(k.p);
+    gathered_scan_.push_back(k.scan);
+  }
   struct Frame {  // a wall's line frame: origin p1, unit t along, n across, length L
     Vec2d o, t, n;
     double L = 0;
@@ -165,6 +183,7 @@ class WallRefiner {
   }
   void gather_indexed(const Segment2d& w) {
     gathered_.clear();
+    gathered_scan_.clear();
     const Frame f = frame_of(w);
     if (!f.ok || keyed_.empty()) return;
     const double inv = 1.0 / cfg_.cell_m, m = cfg_.fit_band_m + cfg_.extend_m;
@@ -172,7 +191,7 @@ class WallRefiner {
     const std::int64_t y0 = cell(std::min(w.p1.y(), w.p2.y()) - m, inv), y1 = cell(std::max(w.p1.y(), w.p2.y()) + m, inv);
     if (std::uint64_t(x1 - x0) >= keyed_.size()) {  // more columns than points (a huge wall): scan them all
       for (const auto& k : keyed_)
-        if (in_band(f, k.p)) gathered_.push_back(k.p);
+        if (in_band(f, k.p)) push(k);
       return;
     }
     // Keys sort by cx, then cy: one binary search per column of cells.
@@ -181,7 +200,7 @@ class WallRefiner {
                                  [](const Keyed& k, std::int64_t v) { return k.key < v; });
       const std::int64_t hi = key(cx, y1);
       for (; it != keyed_.end() && it->key <= hi; ++it)
-        if (in_band(f, it->p)) gathered_.push_back(it->p);
+        if (in_band(f, it->p)) push(*it);
     }
   }
   /// Orthogonal fit of pts (≥ 2): centroid c and unit direction u.
@@ -234,13 +253,23 @@ class WallRefiner {
       return;
     }
     const int nb = std::max(1, int(std::ceil(L / cfg_.bin_m)));
-    bins_.assign(std::size_t(nb), 0);
-    for (const auto& p : gathered_) {
-      const Vec2d r = p - o;
+    const int need = cfg_.min_scans;
+    bins_.assign(std::size_t(nb), 0);  // distinct scans seen per bin, up to `need`
+    if (need > 1) bin_scans_.assign(std::size_t(nb) * std::size_t(need), 0);
+    for (std::size_t i = 0; i < gathered_.size(); ++i) {
+      const Vec2d r = gathered_[i] - o;
       const double s = r.dot(t);
       if (std::abs(r.dot(n)) > cfg_.support_band_m || s < 0 || s > L) continue;
-      bins_[std::size_t(std::min(nb - 1, int(s / cfg_.bin_m)))] = 1;
+      const std::size_t b = std::size_t(std::min(nb - 1, int(s / cfg_.bin_m)));
+      if (bins_[b] >= need) continue;
+      if (need > 1) {
+        int* ids = &bin_scans_[b * std::size_t(need)];
+        if (std::find(ids, ids + bins_[b], gathered_scan_[i]) != ids + bins_[b]) continue;
+        ids[bins_[b]] = gathered_scan_[i];
+      }
+      ++bins_[b];
     }
+    for (auto& b : bins_) b = b >= need ? 1 : 0;
     // Supported runs, gaps up to max_gap_m bridged.
     int start = -1, last = -1;
     const auto emit = [&](int a, int b) {
@@ -265,14 +294,15 @@ class WallRefiner {
   WallRefineConfig cfg_;
   std::vector<Keyed> keyed_;
   std::vector<Vec2d> gathered_, inner_;
-  std::vector<unsigned char> bins_;
+  std::vector<int> gathered_scan_, bin_scans_;
+  std::vector<int> bins_;
 };
 
 /// One-shot form: refines `walls` against `points`.
 inline std::vector<RefinedWall> refine_walls(std::span<const Segment2d> walls, std::span<const Vec2d> points,
-                                             const WallRefineConfig& cfg = {}) {
+                                             const WallRefineConfig& cfg = {}, std::span<const int> scan_ids = {}) {
   WallRefiner r(cfg);
-  r.set_points(points);
+  r.set_points(points, scan_ids);
   return r.run(walls);
 }
 
