@@ -98,8 +98,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     ds = _open(args.input, args.loader, args.loader_opt)
     cfg = _resolve_config(args)
     out = Path(args.out) if args.out else Path("results") / Path(args.input).stem
+    from . import _core
+
+    refine = None
+    if args.refine or args.refine_opt:
+        refine = {"min_scans": 2}
+        for kv in args.refine_opt or []:
+            if "=" not in kv:
+                raise CliError(f"--refine-opt {kv!r}: expected KEY=VALUE (e.g. --refine-opt max_gap_m=1.0)")
+            k, v = kv.split("=", 1)
+            if not hasattr(_core.WallRefineConfig(), k):
+                fields = [f for f in dir(_core.WallRefineConfig()) if not f.startswith("_") and f != "validate"]
+                raise CliError(f"--refine-opt {k}: WallRefineConfig has no such field; fields: {', '.join(fields)}")
+            try:
+                refine[k] = json.loads(v)
+            except ValueError:
+                raise CliError(f"--refine-opt {k}: {v!r} is not a number") from None
     res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
-                      include_candidates=True if args.candidates else None)
+                      include_candidates=True if args.candidates else None, refine=refine)
     summ = res.stage_summary()
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
           f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms)")
@@ -109,6 +125,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         from .runner import summary_metrics
 
         print("  metrics: " + ", ".join(f"{k}={v:.3f}" for k, v in summary_metrics(res.metrics).items()))
+    if res.refined_map is not None:
+        r = res.refined_map["refine"]
+        print(f"  refined against {r['points']} points -> {out}/map_refined.json: {r['walls_out']} walls "
+              f"({r['walls_in']} in, {r['dropped']} dropped)")
+        if res.refined_metrics is not None:
+            from .runner import summary_metrics
+
+            print("  refined metrics: " + ", ".join(f"{k}={v:.3f}" for k, v in summary_metrics(res.refined_metrics).items()))
     return EXIT_OK
 
 
@@ -262,6 +286,11 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument("--candidates", action="store_true",
                     help="also export unconfirmed walls (automatic when the input has fewer frames than global_.confirm_hits)")
+    sp.add_argument("--refine", action="store_true",
+                    help="also write map_refined.json: the map refined against the run's points "
+                         "(bevstruct.realdata.refine_map, support from >= 2 scans)")
+    sp.add_argument("--refine-opt", action="append", metavar="KEY=VALUE",
+                    help="a WallRefineConfig field for --refine, e.g. max_gap_m=1.0 or min_scans=1 (implies --refine)")
     config_args(sp)
     sp.set_defaults(func=cmd_run)
 

@@ -147,6 +147,8 @@ class RunResult:
     map: Dict[str, Any]
     timings: List[Dict[str, Any]] = field(default_factory=list)
     metrics: Optional[Dict[str, Any]] = None
+    refined_map: Optional[Dict[str, Any]] = None      #: map_refined.json (run_dataset(refine=...))
+    refined_metrics: Optional[Dict[str, Any]] = None  #: metrics_refined.json
 
     def stage_summary(self) -> Dict[str, Dict[str, float]]:
         """Per stage (and total): median, mean, std [ms] over the frames."""
@@ -171,12 +173,25 @@ def _transform(points: np.ndarray, pose: Optional[np.ndarray]) -> np.ndarray:
 def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = None, progress: bool = True,
                 max_frames: Optional[int] = None, picture_points: int = 200_000,
                 on_frame: Optional[Callable[[int, Any], None]] = None,
-                include_candidates: Optional[bool] = None) -> RunResult:
+                include_candidates: Optional[bool] = None,
+                refine: Optional[Dict[str, Any]] = None, refine_points: int = 4_000_000) -> RunResult:
     """Feeds every frame to the pipeline and writes the results folder.
 
     include_candidates: also export walls not yet confirmed by global fusion;
     None = only when the run is shorter than the hits a wall needs to be
-    confirmed (``global_.confirm_hits``), e.g. a single scan."""
+    confirmed (``global_.confirm_hits``), e.g. a single scan.
+
+    refine: also refine the final map against the run's points
+    (``bevstruct.realdata.refine_map`` with these keyword arguments, e.g.
+    ``{"min_scans": 2}``; the points are each frame's z band in the map frame
+    with the frame index as scan id, thinned evenly to at most
+    ``refine_points``) and write ``map_refined.json`` (and
+    ``metrics_refined.json`` with a ground truth). ``map.json`` stays the
+    pipeline's own map."""
+    if refine is not None and not isinstance(refine, dict):
+        raise TypeError(f"refine: expected a dict of refine_map keyword arguments or None, got {type(refine).__name__}")
+    if refine_points < 1:
+        raise ValueError(f"refine_points must be >= 1, got {refine_points}")
     pipe = pipeline if pipeline is not None else make_pipeline(cfg)
     n = len(dataset) if max_frames is None else min(len(dataset), max_frames)
     if n == 0:
@@ -188,6 +203,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     band = (getattr(cfg.flatten, "z_min_m", -np.inf), getattr(cfg.flatten, "z_max_m", np.inf)) if hasattr(cfg, "flatten") else None
     keep_every = 1
     acc: List[np.ndarray] = []
+    ref_every, ref_pts, ref_ids = 1, [], []  # refine: every ref_every-th band point, with its frame index
     it = range(n)
     if progress:
         from tqdm import tqdm
@@ -212,6 +228,14 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         pts = frame.points
         if band is not None and pts.shape[1] == 3:
             pts = pts[(pts[:, 2] >= band[0]) & (pts[:, 2] <= band[1])]
+        if len(pts) and refine is not None:
+            q = _transform(pts[::ref_every], frame.pose)
+            ref_pts.append(q)
+            ref_ids.append(np.full(len(q), i, dtype=np.int64))
+            if sum(len(a) for a in ref_pts) > refine_points:
+                allp, alli = np.concatenate(ref_pts), np.concatenate(ref_ids)
+                ref_pts, ref_ids = [allp[::2]], [alli[::2]]
+                ref_every *= 2
         if len(pts):
             acc.append(_transform(pts[::keep_every], frame.pose).astype(np.float32))
             if sum(len(a) for a in acc) > 2 * picture_points:
@@ -229,6 +253,17 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     if gt is not None:
         result.metrics = eval_files(out / "map.json", gt)
         (out / "metrics.json").write_text(json.dumps(result.metrics, indent=1, default=_json_default))
+    if refine is not None:
+        from .realdata import refine_map
+
+        rp = np.concatenate(ref_pts) if ref_pts else np.zeros((0, 2))
+        ri = np.concatenate(ref_ids) if ref_ids else np.zeros(0, dtype=np.int64)
+        result.refined_map = refine_map(map_data, rp, scan_ids=ri, **refine)
+        result.refined_map["refine"]["thinned_every"] = ref_every
+        (out / "map_refined.json").write_text(json.dumps(result.refined_map, indent=1, default=_json_default))
+        if gt is not None:
+            result.refined_metrics = eval_files(out / "map_refined.json", gt)
+            (out / "metrics_refined.json").write_text(json.dumps(result.refined_metrics, indent=1, default=_json_default))
     return result
 
 

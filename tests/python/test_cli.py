@@ -198,3 +198,27 @@ def test_loader_options(tmp_path, capsys):
     assert "10 points" in capsys.readouterr().out
     assert cli.main(["info", str(tmp_path / "s.bin"), "--loader-opt", "colums=6"]) == 2
     assert "colums" in capsys.readouterr().err
+
+
+def test_run_refine_writes_a_refined_map(tmp_path, pipeline, capsys):
+    """--refine writes map_refined.json (and metrics_refined.json with a ground
+    truth) next to the pipeline's own map.json, which stays as it was."""
+    if not HAS_PIPELINE:
+        pytest.skip("needs the C++ pipeline")
+    seq = room_sequence(tmp_path / "room", frames=8)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine"]) == 0
+    m = json.loads((out / "map.json").read_text())
+    r = json.loads((out / "map_refined.json").read_text())
+    assert "refine" not in m and r["refine"]["walls_in"] == len(m["walls"]) and r["refine"]["points"] > 0
+    assert r["refine"]["config"]["min_scans"] == 2
+    assert len(r["walls"]) >= 1 and all("refined_from" in w for w in r["walls"])
+    metrics = json.loads((out / "metrics_refined.json").read_text())
+    assert metrics["walls"]["f1"] > 0.9  # the four walls of the room, refitted onto its points
+    assert "map_refined.json" in capsys.readouterr().out
+    # A WallRefineConfig field goes through; a bad one is an input error that names it.
+    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine-opt", "max_gap_m=2.0"]) == 0
+    assert json.loads((out / "map_refined.json").read_text())["refine"]["config"]["max_gap_m"] == 2.0
+    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine-opt", "max_gapp_m=2.0"]) == 2
+    assert "max_gapp_m" in capsys.readouterr().err
+    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine-opt", "max_gap_m"]) == 2
