@@ -10,7 +10,7 @@
 /// openings and corridor crossings. Against the points themselves:
 ///  1. **Gather**: the points within fit_band_m of the wall's line whose
 ///     projection lies on the wall or within extend_m past an end (a grid
-///     index of cell_m cells; walls_refine_bruteforce scans every point, the
+///     index of cell_m cells; WallRefiner::run_bruteforce scans every point, the
 ///     oracle of the tests).
 ///  2. **Refit** (with at least min_points of them): the line through their
 ///     centroid along the principal axis of their scatter (orthogonal fit);
