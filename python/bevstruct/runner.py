@@ -170,6 +170,37 @@ def _transform(points: np.ndarray, pose: Optional[np.ndarray]) -> np.ndarray:
     return (p @ pose[:3, :3].T + pose[:3, 3])[:, :2]
 
 
+class _ThinnedPoints:
+    """Map-frame points accumulated over frames, thinned evenly: each frame adds
+    every `every`-th of its points, and past `cap` points every other point
+    is dropped and `every` doubles (the picture and refine_map inputs)."""
+
+    def __init__(self, cap: int, dtype: Any = np.float64, with_ids: bool = False) -> None:
+        self.cap, self.dtype, self.with_ids = cap, dtype, with_ids
+        self.every, self.count = 1, 0
+        self.pts: List[np.ndarray] = []
+        self.ids: List[np.ndarray] = []
+
+    def add(self, points: np.ndarray, pose: Optional[np.ndarray], frame: int) -> None:
+        q = _transform(points[::self.every], pose).astype(self.dtype)
+        self.pts.append(q)
+        if self.with_ids:
+            self.ids.append(np.full(len(q), frame, dtype=np.int64))
+        self.count += len(q)
+        if self.count > self.cap:
+            self.pts = [np.concatenate(self.pts)[::2]]
+            if self.with_ids:
+                self.ids = [np.concatenate(self.ids)[::2]]
+            self.count = len(self.pts[0])
+            self.every *= 2
+
+    def points(self) -> Optional[np.ndarray]:
+        return np.concatenate(self.pts) if self.pts else None
+
+    def scan_ids(self) -> np.ndarray:
+        return np.concatenate(self.ids) if self.ids else np.zeros(0, dtype=np.int64)
+
+
 def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = None, progress: bool = True,
                 max_frames: Optional[int] = None, picture_points: int = 200_000,
                 on_frame: Optional[Callable[[int, Any], None]] = None,
@@ -201,9 +232,8 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     save_config(cfg, out / "config.yaml")
     rows: List[Dict[str, Any]] = []
     band = (getattr(cfg.flatten, "z_min_m", -np.inf), getattr(cfg.flatten, "z_max_m", np.inf)) if hasattr(cfg, "flatten") else None
-    keep_every = 1
-    acc: List[np.ndarray] = []
-    ref_every, ref_pts, ref_ids = 1, [], []  # refine: every ref_every-th band point, with its frame index
+    picture = _ThinnedPoints(2 * picture_points, np.float32)
+    ref = _ThinnedPoints(refine_points, with_ids=True) if refine is not None else None  # frame index = scan id
     it = range(n)
     if progress:
         from tqdm import tqdm
@@ -228,22 +258,12 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         pts = frame.points
         if band is not None and pts.shape[1] == 3:
             pts = pts[(pts[:, 2] >= band[0]) & (pts[:, 2] <= band[1])]
-        if len(pts) and refine is not None:
-            q = _transform(pts[::ref_every], frame.pose)
-            ref_pts.append(q)
-            ref_ids.append(np.full(len(q), i, dtype=np.int64))
-            if sum(len(a) for a in ref_pts) > refine_points:
-                allp, alli = np.concatenate(ref_pts), np.concatenate(ref_ids)
-                ref_pts, ref_ids = [allp[::2]], [alli[::2]]
-                ref_every *= 2
         if len(pts):
-            acc.append(_transform(pts[::keep_every], frame.pose).astype(np.float32))
-            if sum(len(a) for a in acc) > 2 * picture_points:
-                allp = np.concatenate(acc)
-                acc = [allp[::2]]
-                keep_every *= 2
+            picture.add(pts, frame.pose, i)
+            if ref is not None:
+                ref.add(pts, frame.pose, i)
     _write_timings(out / "timings.csv", rows)
-    points = np.concatenate(acc) if acc else None
+    points = picture.points()
     if include_candidates is None:
         confirm = getattr(getattr(cfg, "global_", None), "confirm_hits", None)
         include_candidates = confirm is not None and n < confirm
@@ -256,10 +276,10 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     if refine is not None:
         from .realdata import refine_map
 
-        rp = np.concatenate(ref_pts) if ref_pts else np.zeros((0, 2))
-        ri = np.concatenate(ref_ids) if ref_ids else np.zeros(0, dtype=np.int64)
-        result.refined_map = refine_map(map_data, rp, scan_ids=ri, **refine)
-        result.refined_map["refine"]["thinned_every"] = ref_every
+        rp = ref.points()
+        result.refined_map = refine_map(map_data, rp if rp is not None else np.zeros((0, 2)), scan_ids=ref.scan_ids(),
+                                        **refine)
+        result.refined_map["refine"]["thinned_every"] = ref.every
         (out / "map_refined.json").write_text(json.dumps(result.refined_map, indent=1, default=_json_default))
         if gt is not None:
             result.refined_metrics = eval_files(out / "map_refined.json", gt)
