@@ -509,3 +509,46 @@ TEST_CASE("global fusion rejects bad input and bad configs with named errors", "
   CHECK(st.walls_in == 0);
   CHECK(e.map().walls.empty());
 }
+
+TEST_CASE("a wall first seen as a tilted stub survives being seen along its whole length", "[map][dynamic]") {
+  // csail regression: a 12 m corridor wall was first seen as a 0.5 m stub at
+  // grazing incidence (its angle 3 deg off), then along 4 m windows as the
+  // robot drove by. Measured against the stub's line, a window's midpoint 6 m
+  // on is 6 tan 3° = 0.31 m off (over max_drift_m = 0.25), and the confirmed
+  // wall was removed as a pedestrian.
+  for (double tilt_deg : {-3.0, 3.0}) {
+    GlobalMapConfig cfg;
+    cfg.extract_rooms = false;
+    GlobalMapper m(cfg);
+    const double tilt = deg2rad(tilt_deg);
+    int k = 0;
+    auto observe_map = [&](const Segment2d& g, const SE2d& T) {
+      LocalFusionResult local;
+      const Segment2d e = transform(T.inverse(), g);
+      local.walls.push_back(local_wall(e.p1.x(), e.p1.y(), e.p2.x(), e.p2.y()));
+      m.run(local, T, k++);
+    };
+    const SE2d T0(0.5, 1.5, 0.0);
+    observe_map(Segment2d(0, 0, 0.5 * std::cos(tilt), 0.5 * std::sin(tilt)), T0);
+    for (double x = 0.0; x + 4.0 <= 12.0; x += 0.5) observe_map(Segment2d(x, 0, x + 4.0, 0), SE2d(x + 2.0, 1.5, 0.0));
+    const StructuralMap sm = m.map();
+    REQUIRE(sm.walls.size() == 1);
+    CHECK(sm.walls[0].segment.length() > 11.5);
+    CHECK(mapsim::matches_truth(sm.walls[0].segment, Segment2d(0, 0, 12, 0)));
+  }
+}
+
+TEST_CASE("drift: a walker seen along a wall's line is still removed", "[map][dynamic]") {
+  // The overlap test must not miss a pedestrian: a 0.6 m body walking away at
+  // 1 m/s (0.1 m a frame at 10 Hz) overlaps its first observation along the line.
+  GlobalMapConfig cfg;
+  cfg.extract_rooms = false;
+  GlobalMapper m(cfg);
+  const SE2d T(0, 0, 0);
+  for (int k = 0; k < 12; ++k) {
+    LocalFusionResult local;
+    local.walls.push_back(local_wall(3.0 + 0.1 * k, -0.3, 3.0 + 0.1 * k, 0.3));  // walking away, body across
+    m.run(local, T, k);
+  }
+  CHECK(m.map().walls.empty());
+}

@@ -15,8 +15,9 @@
 ///     within range and field of view and not occluded by another map wall or
 ///     column (visibility.hpp: rays from the sensor, an angular depth buffer);
 ///  5. reject elements that drift (pedestrians: an observation farther than
-///     max_drift_m from the first one, perpendicular to a wall's first line or
-///     from a column's first centre), confirm candidates after N hits, prune candidates with too many misses and confirmed elements that
+///     max_drift_m from the first one where the two overlap, or a fused line
+///     that has left the first observation's midpoint, for walls; farther
+///     from the first centre, for columns), confirm candidates after N hits, prune candidates with too many misses and confirmed elements that
 ///     are contradicted for long, and merge duplicate collinear walls (pieces
 ///     of one wall seen apart): the id confirmed first survives, so a wall's
 ///     id never changes once users have seen it; ids are never reused.
@@ -624,7 +625,7 @@ class GlobalMapper {
     Eigen::Matrix4d P = Eigen::Matrix4d::Zero();  // covariance of (ρ, α, d1, d2) in the canonical parametrisation
     int first_frame = -1;
     PolarSegmentd first_line;  // first observation: a static wall's observations stay on it
-    double drift_m = 0;        // max |n₀·mid(z) − ρ₀| over the observations [m]
+    double drift_m = 0;        // max overlap_drift / settled_drift over the observations [m]
     int confirmed_frame = -1;
     double thickness_m = std::numeric_limits<double>::quiet_NaN();
     double tall_m = 0, low_m = 0;  // summed height evidence of its observations [m]
@@ -879,7 +880,7 @@ class GlobalMapper {
   }
 
   void update_wall(WallTrack& w, const Meas& z) {
-    w.drift_m = std::max(w.drift_m, point_line_distance(z.line.to_segment().midpoint(), w.first_line));
+    w.drift_m = std::max(w.drift_m, overlap_drift(w.first_line, z.line));
     Eigen::Vector4d zv;
     Eigen::Matrix4d R;
     aligned(z, w.line.alpha, zv, R);
@@ -1104,6 +1105,40 @@ class GlobalMapper {
     }
   }
 
+  // How far a wall's observation lies from its first observation (a static
+  // wall's observations lie on one line; a pedestrian's move off it),
+  // measured only where the two overlap along the longer one's direction: the
+  // shorter one is clipped to the longer one's extent and the midpoint of what
+  // is left is tested against the longer one's line. Where they do not overlap
+  // the test says nothing (0): comparing a midpoint far along the other line
+  // multiplies that line's angle error by the distance (a wall first seen as a
+  // 0.5 m stub at grazing incidence and then along 6 m "drifted" by
+  // 3° x 5 m = 0.26 m, over max_drift_m, and was removed as dynamic: a 12 m
+  // corridor wall of csail). settled_drift() covers the rest.
+  static double overlap_drift(const PolarSegmentd& a, const PolarSegmentd& b) {
+    const bool a_long = a.length() >= b.length();
+    const PolarSegmentd& lg = a_long ? a : b;
+    const PolarSegmentd& sh = a_long ? b : a;
+    const Segment2d s = sh.to_segment();
+    const Vec2d t(-std::sin(lg.alpha), std::cos(lg.alpha));
+    const double u1 = t.dot(s.p1), su = t.dot(s.p2) - u1;
+    const double lo = std::min(lg.d1, lg.d2), hi = std::max(lg.d1, lg.d2);
+    if (std::abs(su) < 1e-12) return (u1 >= lo && u1 <= hi) ? point_line_distance(s.midpoint(), lg) : 0.0;
+    double f1 = (lo - u1) / su, f2 = (hi - u1) / su;  // the part of the shorter one inside [lo, hi]
+    if (f1 > f2) std::swap(f1, f2);
+    f1 = std::max(f1, 0.0);
+    f2 = std::min(f2, 1.0);
+    if (f1 > f2) return 0.0;
+    return point_line_distance(Vec2d(s.p1 + 0.5 * (f1 + f2) * (s.p2 - s.p1)), lg);
+  }
+
+  // The first observation's midpoint against the wall's current (fused) line:
+  // a track that followed something moving has left the place it was first
+  // seen; a wall's fused line still passes through it.
+  static double settled_drift(const WallTrack& w) {
+    return point_line_distance(w.first_line.to_segment().midpoint(), w.line);
+  }
+
   // ---------------------------------------------------------------- life cycle
   // Consecutive misses that remove a confirmed element: as many as its hits,
   // at least candidate_max_misses and at most confirmed_max_consecutive_misses
@@ -1128,6 +1163,7 @@ class GlobalMapper {
       bool remove = false;
       if (w.seen_frame == last_frame_) {
         // A static wall is observed where it was first seen; a pedestrian is not.
+        w.drift_m = std::max(w.drift_m, settled_drift(w));
         if (w.drift_m > cfg_.max_drift_m) remove = true;
         if (!remove && w.status == ElementStatus::kCandidate && w.hits >= cfg_.confirm_hits &&
             w.line.length() >= cfg_.min_confirm_length_m) {
@@ -1234,7 +1270,8 @@ class GlobalMapper {
     a.seen_frame = std::max(a.seen_frame, b.seen_frame);
     if (b.status == ElementStatus::kConfirmed) a.status = ElementStatus::kConfirmed;
     if (a.confirmed_frame < 0) a.confirmed_frame = b.confirmed_frame;
-    a.drift_m = std::max(a.drift_m, point_line_distance(b.first_line.to_segment().midpoint(), a.first_line));
+    a.drift_m = std::max({a.drift_m, overlap_drift(a.first_line, b.first_line),
+                          point_line_distance(b.first_line.to_segment().midpoint(), a.line)});
   }
 
   GlobalMapConfig cfg_{};
