@@ -78,7 +78,7 @@ def rescore(out: Path, logs, detectors, every: int) -> list:
     return rows
 
 
-def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
+def refine(out: Path, logs, detectors, every: int, sets: dict, complete: bool = False) -> list:
     """Wall refinement against the endpoints (bevstruct.realdata.refine_map)
     of finished runs, measured on held-out scans: the map is refined with the
     endpoints of the even scans and both maps (raw and refined) are measured
@@ -88,7 +88,10 @@ def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
     of the map refined with all scans. Writes OUT/<log>/<det>/map_refined.json
     (refined with all scans) and OUT/refine.json. Support bins need points of
     2 distinct scans (WallRefineConfig.min_scans; --set min_scans=1 for any
-    point)."""
+    point). complete: then add walls where the endpoints show straight
+    structure no wall explains (bevstruct.realdata.complete_map, same split:
+    added from the even scans for the held-out score; writes
+    map_completed.json and complete.json instead)."""
     import bevstruct as b
     from bevstruct import realdata as rd
 
@@ -106,9 +109,13 @@ def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
             m = json.loads(f.read_text())
             t0 = time.perf_counter()
             m_even = rd.refine_map(m, pts[even], scan_ids=ids[even], **kw)
+            if complete:
+                m_even = rd.complete_map(m_even, pts[even], ids[even], min_scans=kw["min_scans"])
             t_refine = time.perf_counter() - t0
             m_all = rd.refine_map(m, pts, scan_ids=ids, **kw)
-            (out / log / det / "map_refined.json").write_text(json.dumps(m_all))
+            if complete:
+                m_all = rd.complete_map(m_all, pts, ids, min_scans=kw["min_scans"])
+            (out / log / det / ("map_completed.json" if complete else "map_refined.json")).write_text(json.dumps(m_all))
             raw_odd = rd.score_map(m, odd_pts, odd_ids)
             ref_odd = rd.score_map(m_even, odd_pts, odd_ids)
             raw_all = rd.score_map(m, pts, ids)
@@ -116,13 +123,13 @@ def refine(out: Path, logs, detectors, every: int, sets: dict) -> list:
             row = {"log": log, "detector": det, "refine_s": round(t_refine, 3),
                    "heldout_raw": raw_odd.to_dict(), "heldout_refined": ref_odd.to_dict(),
                    "all_raw": raw_all.to_dict(), "all_refined": ref_all.to_dict(),
-                   "refine": m_even["refine"]}
+                   "refine": m_even["refine"], **({"complete": m_even["complete"]} if complete else {})}
             print(f"{log:14s} {det:6s} held-out expl./supp. {raw_odd.explained:6.1%} / {raw_odd.supported:6.1%} -> "
                   f"{ref_odd.explained:6.1%} / {ref_odd.supported:6.1%} ({raw_odd.walls} -> {ref_odd.walls} walls); "
                   f"all scans {raw_all.explained:6.1%} / {raw_all.supported:6.1%} -> "
                   f"{ref_all.explained:6.1%} / {ref_all.supported:6.1%}; refine {t_refine * 1e3:.0f} ms", flush=True)
             rows.append(row)
-    (out / "refine.json").write_text(json.dumps(rows, indent=1))
+    (out / ("complete.json" if complete else "refine.json")).write_text(json.dumps(rows, indent=1))
     return rows
 
 
@@ -157,6 +164,9 @@ def main() -> int:
     ap.add_argument("--refine", action="store_true",
                     help="refine the maps already in --out against the endpoints, measured on held-out scans "
                          "(--set then sets WallRefineConfig fields, e.g. --set max_gap_m=1.0)")
+    ap.add_argument("--complete", action="store_true",
+                    help="with --refine: also add walls where the endpoints show straight structure that no "
+                         "mapped wall explains (bevstruct.realdata.complete_map), held out the same way")
     ap.add_argument("--one", nargs=2, metavar=("LOG", "DET"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     sets = parse_set(a.set)
@@ -165,7 +175,7 @@ def main() -> int:
         print(table(out))
         return 0
     if a.refine:
-        refine(out, a.logs, a.detectors, a.every, sets)
+        refine(out, a.logs, a.detectors, a.every, sets, complete=a.complete)
         return 0
     if a.rescore:
         rescore(out, a.logs, a.detectors, a.every)

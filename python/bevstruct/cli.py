@@ -101,7 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from . import _core
 
     refine = None
-    if args.refine or args.refine_opt:
+    if args.refine or args.refine_opt or args.complete:
         refine = {"min_scans": 2}
         for kv in args.refine_opt or []:
             if "=" not in kv:
@@ -115,7 +115,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             except ValueError:
                 raise CliError(f"--refine-opt {k}: {v!r} is not a number") from None
     res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
-                      include_candidates=True if args.candidates else None, refine=refine)
+                      include_candidates=True if args.candidates else None, refine=refine,
+                      complete=bool(args.complete))
     summ = res.stage_summary()
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
           f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms)")
@@ -133,6 +134,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             from .runner import summary_metrics
 
             print("  refined metrics: " + ", ".join(f"{k}={v:.3f}" for k, v in summary_metrics(res.refined_metrics).items()))
+    if res.completed_map is not None:
+        c = res.completed_map["complete"]
+        print(f"  completed -> {out}/map_completed.json: {c['added']} walls added ({c['candidates']} candidate lines)")
+        if res.completed_metrics is not None:
+            from .runner import summary_metrics
+
+            print("  completed metrics: " + ", ".join(f"{k}={v:.3f}" for k, v in summary_metrics(res.completed_metrics).items()))
     return EXIT_OK
 
 
@@ -289,6 +297,9 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--refine", action="store_true",
                     help="also write map_refined.json: the map refined against the run's points "
                          "(bevstruct.realdata.refine_map, support from >= 2 scans)")
+    sp.add_argument("--complete", action="store_true",
+                    help="also write map_completed.json: the refined map plus walls where the run's points show "
+                         "straight structure no wall explains (bevstruct.realdata.complete_map; implies --refine)")
     sp.add_argument("--refine-opt", action="append", metavar="KEY=VALUE",
                     help="a WallRefineConfig field for --refine, e.g. max_gap_m=1.0 or min_scans=1 (implies --refine)")
     config_args(sp)

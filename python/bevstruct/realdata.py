@@ -37,6 +37,12 @@ an orthogonal refit of each wall's line, then its extent trimmed and split to
 the stretches the points support. Refine with one set of scans and measure
 with another, or the supported length is partly true by construction.
 
+:func:`complete_map` adds walls to a finished (refined) map where the static
+endpoints that no wall explains show straight structure: the library's Hough
+detector on a 5 cm raster of those endpoints, each line then refined against
+them (``min_scans`` distinct scans per support bin). The same caution holds:
+add with one set of scans, measure with another.
+
 :func:`carmen_endpoints` accumulates the endpoints of a CARMEN (or any 2D)
 dataset; :func:`run_and_measure` runs the pipeline on a dataset and returns
 both measures plus the map.
@@ -108,7 +114,7 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
         wall = dict(walls[src])
         ps = _core.PolarSegment.from_endpoints(np.array([x1, y1]), np.array([x2, y2]))
         wall.update(p1=[float(x1), float(y1)], p2=[float(x2), float(y2)], rho=float(ps.rho), alpha=float(ps.alpha),
-                    refined_from=ids[src], refit=bool(refit))
+                    d1=float(ps.d1), d2=float(ps.d2), refined_from=ids[src], refit=bool(refit))
         if src in seen:
             wall["id"] = next_id
             next_id += 1
@@ -120,6 +126,94 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
               "min_length_m", "cell_m", "min_scans")
     out["refine"] = {"config": {k: getattr(cfg, k) for k in fields}, "points": int(len(p)), "walls_in": len(walls),
                      "walls_out": len(out_walls), "dropped": len(walls) - len(seen)}
+    return out
+
+
+def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m: float = 0.10,
+                 resolution_m: float = 0.05, min_length_m: float = 0.6, min_scans: int = 2,
+                 detector_config: Any = None, **refine_overrides: Any) -> Dict[str, Any]:
+    """A copy of a finished map with walls added where the accumulated static
+    endpoints show straight structure that no mapped wall explains.
+
+    The static endpoints (:func:`static_mask` with ``scan_ids``) farther than
+    ``tol_m`` from every mapped wall are rasterised on a ``resolution_m`` grid
+    and the library's Hough detector (``_core.HoughDetector``,
+    ``detector_config`` or its defaults) runs on that image once. Each line of
+    at least ``min_length_m`` is then refined against the same points with
+    :func:`refine_map` (``min_scans`` distinct scans per support bin,
+    ``refine_overrides`` for the rest of ``WallRefineConfig``): a line that
+    the refiner cannot refit (too few points) is dropped, the rest are cut to
+    their supported stretches. Added walls are ``status`` "confirmed",
+    ``added_by`` "complete", ``hits`` 0, with new ids above every id of the
+    map; the map's own walls are left as they are.
+
+    This is an offline step on a finished map: it sees every scan at once,
+    which the per-frame pipeline does not. Add walls with one set of scans and
+    measure with another (``benchmarks/real_carmen.py --complete``), or the
+    explained share is partly true by construction. ``map_data["complete"]``
+    records the settings and counts."""
+    from bevstruct import _core
+
+    if not isinstance(map_data, Mapping):
+        raise TypeError(f"map_data: expected a map.json dict, got {type(map_data).__name__}")
+    for name, v in (("tol_m", tol_m), ("resolution_m", resolution_m), ("min_length_m", min_length_m)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"complete_map: {name} must be finite and > 0, got {v}")
+    if resolution_m > 0.5:
+        raise ValueError(f"complete_map: resolution_m {resolution_m} m is too coarse for walls (at most 0.5 m)")
+    p = _points(points)
+    if scan_ids is None:
+        raise ValueError("complete_map: scan_ids are required (the static rule and min_scans need them)")
+    sid = np.asarray(scan_ids)
+    if sid.shape != (len(p),):
+        raise ValueError(f"complete_map: scan_ids shape {sid.shape}, expected ({len(p)},)")
+    walls = list(map_data.get("walls", []) or [])
+    W = walls_array(map_data)
+    info: Dict[str, Any] = {"tol_m": tol_m, "resolution_m": resolution_m, "min_length_m": min_length_m,
+                            "min_scans": min_scans, "candidates": 0, "added": 0}
+    out = dict(map_data)
+    out["complete"] = info
+    if len(p) == 0:
+        return out
+    st = static_mask(p, sid)
+    P, S = p[st], sid[st]
+    far = distance_to_walls(P, W, 2 * tol_m) > tol_m if len(W) else np.ones(len(P), bool)
+    U = P[far]
+    if len(U) < 2:
+        return out
+    c = 0.5 * (U.min(axis=0) + U.max(axis=0))
+    half = float(np.abs(U - c).max()) + 4 * resolution_m
+    if half / resolution_m > 8192:
+        raise ValueError(f"complete_map: the points span {2 * half:.0f} m, over 16384 px at {resolution_m} m/px")
+    grid = _core.BevGrid.centered(resolution_m, half)
+    px = np.floor(np.asarray(grid.metric_to_pixel(U - c))).astype(np.int64)
+    ok = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < grid.width_px) & (px[:, 1] < grid.height_px)
+    img = np.zeros((grid.height_px, grid.width_px), np.uint8)
+    img[px[ok, 1], px[ok, 0]] = 255
+    det = _core.HoughDetector(detector_config if detector_config is not None else _core.HoughConfig())
+    lines = np.asarray(det.run(image=img, grid=grid)["walls"], dtype=np.float64).reshape(-1, 4)
+    lines = lines[np.hypot(lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]) >= min_length_m] + np.r_[c, c]
+    info["candidates"] = int(len(lines))
+    if len(lines) == 0:
+        return out
+    cand = {"walls": [{"id": i, "p1": [float(l[0]), float(l[1])], "p2": [float(l[2]), float(l[3])]}
+                      for i, l in enumerate(lines)]}
+    ref = refine_map(cand, P, scan_ids=S, min_scans=min_scans, **refine_overrides)
+    ids = [int(x.get("id", i)) for i, x in enumerate(walls)]
+    ids += [int(x.get("id", 0)) for x in map_data.get("columns", []) or []]
+    next_id = max(ids, default=-1) + 1
+    added = []
+    for w in ref["walls"]:
+        if not w.get("refit"):
+            continue  # too few points to refit: not evidence of a wall
+        ps = _core.PolarSegment.from_endpoints(np.array(w["p1"]), np.array(w["p2"]))
+        added.append({"id": next_id, "category": "wall", "status": "confirmed", "p1": w["p1"], "p2": w["p2"],
+                      "rho": float(ps.rho), "alpha": float(ps.alpha), "d1": float(ps.d1), "d2": float(ps.d2),
+                      "hits": 0, "misses": 0, "rooms": [], "added_by": "complete"})
+        next_id += 1
+    out["walls"] = walls + added
+    info["added"] = len(added)
+    info["added_length_m"] = float(sum(np.hypot(w["p2"][0] - w["p1"][0], w["p2"][1] - w["p1"][1]) for w in added))
     return out
 
 

@@ -149,6 +149,8 @@ class RunResult:
     metrics: Optional[Dict[str, Any]] = None
     refined_map: Optional[Dict[str, Any]] = None      #: map_refined.json (run_dataset(refine=...))
     refined_metrics: Optional[Dict[str, Any]] = None  #: metrics_refined.json
+    completed_map: Optional[Dict[str, Any]] = None    #: map_completed.json (run_dataset(complete=True))
+    completed_metrics: Optional[Dict[str, Any]] = None  #: metrics_completed.json
 
     def stage_summary(self) -> Dict[str, Dict[str, float]]:
         """Per stage (and total): median, mean, std [ms] over the frames."""
@@ -205,7 +207,8 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
                 max_frames: Optional[int] = None, picture_points: int = 200_000,
                 on_frame: Optional[Callable[[int, Any], None]] = None,
                 include_candidates: Optional[bool] = None,
-                refine: Optional[Dict[str, Any]] = None, refine_points: int = 4_000_000) -> RunResult:
+                refine: Optional[Dict[str, Any]] = None, refine_points: int = 4_000_000,
+                complete: bool = False) -> RunResult:
     """Feeds every frame to the pipeline and writes the results folder.
 
     include_candidates: also export walls not yet confirmed by global fusion;
@@ -218,9 +221,16 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     with the frame index as scan id, thinned evenly to at most
     ``refine_points``) and write ``map_refined.json`` (and
     ``metrics_refined.json`` with a ground truth). ``map.json`` stays the
-    pipeline's own map."""
+    pipeline's own map.
+
+    complete: then also add walls where those points show straight structure
+    that no refined wall explains (``bevstruct.realdata.complete_map``, with
+    refine's ``min_scans``) and write ``map_completed.json`` (and
+    ``metrics_completed.json``). Needs ``refine``."""
     if refine is not None and not isinstance(refine, dict):
         raise TypeError(f"refine: expected a dict of refine_map keyword arguments or None, got {type(refine).__name__}")
+    if complete and refine is None:
+        raise ValueError("complete=True needs refine (e.g. refine={'min_scans': 2}): walls are added to the refined map")
     if refine_points < 1:
         raise ValueError(f"refine_points must be >= 1, got {refine_points}")
     pipe = pipeline if pipeline is not None else make_pipeline(cfg)
@@ -284,6 +294,16 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         if gt is not None:
             result.refined_metrics = eval_files(out / "map_refined.json", gt)
             (out / "metrics_refined.json").write_text(json.dumps(result.refined_metrics, indent=1, default=_json_default))
+        if complete:
+            from .realdata import complete_map
+
+            result.completed_map = complete_map(result.refined_map, rp if rp is not None else np.zeros((0, 2)),
+                                                ref.scan_ids(), min_scans=int(refine.get("min_scans", 1)))
+            (out / "map_completed.json").write_text(json.dumps(result.completed_map, indent=1, default=_json_default))
+            if gt is not None:
+                result.completed_metrics = eval_files(out / "map_completed.json", gt)
+                (out / "metrics_completed.json").write_text(
+                    json.dumps(result.completed_metrics, indent=1, default=_json_default))
     return result
 
 

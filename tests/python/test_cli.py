@@ -222,3 +222,24 @@ def test_run_refine_writes_a_refined_map(tmp_path, pipeline, capsys):
     assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine-opt", "max_gapp_m=2.0"]) == 2
     assert "max_gapp_m" in capsys.readouterr().err
     assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine-opt", "max_gap_m"]) == 2
+
+
+def test_run_complete_writes_a_completed_map(tmp_path, pipeline, capsys):
+    """--complete (implies --refine) writes map_completed.json: the refined
+    walls plus any added ones, each added wall marked added_by "complete"."""
+    if not HAS_PIPELINE:
+        pytest.skip("needs the C++ pipeline")
+    seq = room_sequence(tmp_path / "room", frames=8)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--complete"]) == 0
+    r = json.loads((out / "map_refined.json").read_text())
+    c = json.loads((out / "map_completed.json").read_text())
+    assert c["walls"][:len(r["walls"])] == r["walls"]
+    assert all(w.get("added_by") == "complete" for w in c["walls"][len(r["walls"]):])
+    assert c["complete"]["added"] == len(c["walls"]) - len(r["walls"]) and c["complete"]["min_scans"] == 2
+    assert json.loads((out / "metrics_completed.json").read_text())["walls"]["f1"] > 0.9
+    assert "map_completed.json" in capsys.readouterr().out
+    from bevstruct.runner import run_dataset
+
+    with pytest.raises(ValueError, match="complete=True needs refine"):
+        run_dataset(bs.open_dataset(seq), bs.load_config(None), tmp_path / "x", complete=True)

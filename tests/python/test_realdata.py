@@ -216,3 +216,68 @@ def test_refine_map_min_scans_needs_distinct_scans():
         rd.refine_map(m, pts, min_scans=2)
     with pytest.raises(ValueError, match="scan_ids: expected shape"):
         rd.refine_map(m, pts, scan_ids=ids[:-1], min_scans=2)
+
+
+def _scans(segments, scans=4, step=0.02, jitter=0.005, seed=0):
+    """Points of each segment as seen by `scans` scans (a little noise), with scan ids."""
+    rng = np.random.default_rng(seed)
+    pts, ids = [], []
+    for s in range(scans):
+        for a, b in segments:
+            p = _line(a, b, step) + rng.normal(0.0, jitter, (1, 2))
+            pts.append(p)
+            ids.append(np.full(len(p), s))
+    return np.vstack(pts), np.concatenate(ids)
+
+
+def test_complete_map_adds_an_unmapped_wall_only():
+    """The map has wall A; the points show A and an unmapped wall B (vertical,
+    4 m) and a single-scan stretch C (a person passing). complete_map adds B
+    (a new id above every id, cut to its points) and nothing for A or C."""
+    A, B = ([0.0, 0.0], [6.0, 0.0]), ([8.0, 1.0], [8.0, 5.0])
+    pts, ids = _scans([A, B])
+    c = _line([2.0, 3.0], [4.0, 3.0])
+    pts, ids = np.vstack([pts, c]), np.concatenate([ids, np.full(len(c), 9)])
+    m = {"walls": [{"id": 3, "p1": [0.0, 0.0], "p2": [6.0, 0.0], "hits": 7}],
+         "columns": [{"id": 5, "center": [20.0, 20.0], "radius": 0.2}], "rooms": []}
+    out = rd.complete_map(m, pts, ids)
+    ws = out["walls"]
+    assert ws[0] == m["walls"][0] and len(m["walls"]) == 1  # the map's walls as they were, input not changed
+    added = [w for w in ws if w.get("added_by") == "complete"]
+    assert len(added) == 1 and added[0]["id"] == 6 and added[0]["status"] == "confirmed"
+    p1, p2 = sorted([added[0]["p1"], added[0]["p2"]], key=lambda p: p[1])
+    assert p1[0] == pytest.approx(8.0, abs=0.03) and p2[0] == pytest.approx(8.0, abs=0.03)
+    assert p1[1] == pytest.approx(1.0, abs=0.1) and p2[1] == pytest.approx(5.0, abs=0.1)
+    assert out["complete"]["added"] == 1 and out["complete"]["added_length_m"] == pytest.approx(4.0, abs=0.2)
+    # Every static endpoint is now explained; before, B's were not.
+    st = rd.static_mask(pts, ids)
+    assert rd.explained_share(pts[st], rd.walls_array(m)) < 0.7
+    assert rd.explained_share(pts[st], rd.walls_array(out)) == pytest.approx(1.0)
+    # A map that explains everything gets nothing; the same input gives the same map.
+    assert rd.complete_map(out, pts, ids)["complete"]["added"] == 0
+    assert rd.complete_map(m, pts, ids) == out
+
+
+def test_complete_map_degenerate_and_bad_input():
+    m = {"walls": []}
+    assert rd.complete_map(m, np.zeros((0, 2)), np.zeros(0, int))["walls"] == []
+    # a map with no walls at all: the wall is found through the origin, at any angle
+    pts, ids = _scans([([-2.0, -2.0], [2.0, 2.0])])
+    out = rd.complete_map(m, pts, ids)
+    assert len(out["walls"]) == 1 and out["walls"][0]["rho"] == pytest.approx(0.0, abs=0.03)
+    with pytest.raises(ValueError, match="scan_ids are required"):
+        rd.complete_map(m, pts, None)
+    with pytest.raises(ValueError, match="scan_ids shape"):
+        rd.complete_map(m, pts, ids[:-1])
+    with pytest.raises(ValueError, match="non-finite"):
+        rd.complete_map(m, np.array([[0.0, np.inf]]), np.zeros(1, int))
+    with pytest.raises(ValueError, match="resolution_m"):
+        rd.complete_map(m, pts, ids, resolution_m=0.0)
+    with pytest.raises(ValueError, match="too coarse"):
+        rd.complete_map(m, pts, ids, resolution_m=2.0)
+    with pytest.raises(ValueError, match="min_length_m"):
+        rd.complete_map(m, pts, ids, min_length_m=float("nan"))
+    with pytest.raises(ValueError, match="16384 px"):
+        rd.complete_map(m, np.array([[0.0, 0.0], [5000.0, 0.0]] * 3), np.arange(6), resolution_m=0.05)
+    with pytest.raises(TypeError, match="map.json dict"):
+        rd.complete_map([[0, 0, 1, 0]], pts, ids)
