@@ -116,6 +116,8 @@ def refine(out: Path, logs, detectors, every: int, sets: dict, complete: bool = 
             if complete:
                 m_all = rd.complete_map(m_all, pts, ids, min_scans=kw["min_scans"])
             (out / log / det / ("map_completed.json" if complete else "map_refined.json")).write_text(json.dumps(m_all))
+            if complete:
+                picture_completed(m_all, pts, ids, out / log / det / "realdata_completed.png", f"{log} / {det}")
             raw_odd = rd.score_map(m, odd_pts, odd_ids)
             ref_odd = rd.score_map(m_even, odd_pts, odd_ids)
             raw_all = rd.score_map(m, pts, ids)
@@ -131,6 +133,30 @@ def refine(out: Path, logs, detectors, every: int, sets: dict, complete: bool = 
             rows.append(row)
     (out / ("complete.json" if complete else "refine.json")).write_text(json.dumps(rows, indent=1))
     return rows
+
+
+def picture_completed(m: dict, pts, ids, path: Path, title: str) -> None:
+    """The completed map over the static endpoints: the pipeline's (refined)
+    walls in red, the walls complete_map added in blue."""
+    from bevstruct import realdata as rd
+    from bevstruct.plot import _plt
+
+    plt = _plt()
+    st = rd.static_mask(pts, ids)
+    fig, ax = plt.subplots(figsize=(8, 8))
+    ax.scatter(pts[st, 0], pts[st, 1], s=0.2, c="0.6", linewidths=0, rasterized=True)
+    for w in m["walls"]:
+        added = w.get("added_by") == "complete"
+        ax.plot([w["p1"][0], w["p2"][0]], [w["p1"][1], w["p2"][1]], "-", lw=0.9,
+                c="tab:blue" if added else "tab:red")
+    sc = rd.score_map(m, pts, ids)
+    n_add = sum(w.get("added_by") == "complete" for w in m["walls"])
+    ax.set_title(f"{title}: refined (red) + completed (blue, {n_add})  explained {sc.explained:.1%}  "
+                 f"supported {sc.supported:.1%}", fontsize=9)
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def table(out: Path) -> str:
