@@ -128,7 +128,7 @@ def frame_count(path_m: float, frames: int, spacing_m: float) -> int:
 
 
 def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: float = 0.25,
-        config: str | None = None, keep_sequence: bool = False) -> dict:
+        config: str | None = None, keep_sequence: bool = False, refine: bool = False) -> dict:
     import bevstruct as b
     from bevstruct import r2v, sim
     from bevstruct.eval import evaluate
@@ -156,12 +156,18 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: 
         cfg = b.load_config(config, overrides=ov)
         from bevstruct import runner
 
-        r = runner.run_dataset(ds, cfg, out / det, progress=False)
+        r = runner.run_dataset(ds, cfg, out / det, progress=False, refine={"min_scans": 2} if refine else None)
         rep = evaluate(r.map, gt)
         res[det] = float(rep.loose.walls.f1)
         res[det + "_strict"] = float(rep.strict.walls.f1)
         res[det + "_precision"] = float(rep.loose.walls.precision)
         res[det + "_recall"] = float(rep.loose.walls.recall)
+        if refine:  # the same map refined against the run's own band points (offline step)
+            rr = evaluate(r.refined_map, gt)
+            res[det + "_refined"] = float(rr.loose.walls.f1)
+            res[det + "_refined_strict"] = float(rr.strict.walls.f1)
+            res[det + "_refined_precision"] = float(rr.loose.walls.precision)
+            res[det + "_refined_recall"] = float(rr.loose.walls.recall)
     if not keep_sequence:  # the simulated frames: 20-200 MB a plan (400 plans would take ~28 GB)
         import shutil
 
@@ -183,12 +189,15 @@ def main() -> int:
     ap.add_argument("--keep-sequences", action="store_true",
                     help="keep each plan's simulated frames (OUT/<plan>/seq/velodyne); by default only the "
                          "plan's gt.json, poses and maps are kept")
+    ap.add_argument("--refine", action="store_true",
+                    help="also score each map refined against the run's own band points "
+                         "(run_dataset(refine={'min_scans': 2}); columns <det>_refined*)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     out = Path(a.out)
     if a.one:
         print(json.dumps(one(Path(a.one), a.detectors, a.frames, out / Path(a.one).stem, a.set, a.spacing, a.config,
-                             a.keep_sequences)))
+                             a.keep_sequences, a.refine)))
         return 0
     files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[a.first:a.first + a.plans]
     rows = []
@@ -197,6 +206,7 @@ def main() -> int:
         p = subprocess.run([sys.executable, __file__, "--one", str(f), "--frames", str(a.frames),
                             "--spacing", str(a.spacing), "--out", str(out),
                             *(["--keep-sequences"] if a.keep_sequences else []),
+                            *(["--refine"] if a.refine else []),
                             *(["--config", str(Path(a.config).resolve())] if a.config else []),
                             "--detectors", *a.detectors, "--set", *a.set], capture_output=True, text=True)
         if p.returncode != 0:
@@ -209,7 +219,7 @@ def main() -> int:
     summary = {"plans": len(files), "frames": a.frames, "spacing_m": a.spacing, "config": a.config, "set": a.set,
                "rows": rows, "detectors": {}}
     for det in a.detectors:
-        for key in (det, det + "_strict"):
+        for key in (det, det + "_strict", det + "_refined", det + "_refined_strict"):
             v = np.array([r[key] for r in rows if key in r and np.isfinite(r[key])])
             if len(v):
                 summary["detectors"][key] = {"n": int(len(v)), "median": float(np.median(v)),
