@@ -17,7 +17,9 @@ Per plan (the first N of ../shared/data/r2v/plans, sorted):
    exactly `--frames` poses however long the path (the session-2 tables used
    30) (bevstruct.sim.simulate_plan, OS2-64, 0.7 m mount). A plan whose rooms
    cannot be reached from the first is walked through its reachable part.
-3. Each detector maps the sequence (default config); bevstruct.eval scores
+3. Each detector maps the sequence (default config, or --config, plus the
+   reach-top filter and, since session 9, the height-evidence test, both for
+   the simulated dense rings as in the accuracy table); bevstruct.eval scores
    the map against the simulator's gt.json (the visible wall faces).
 Prints per-plan F1 and, per detector, median and 10th percentile of F1.
 """
@@ -147,7 +149,9 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: 
     ds = b.open_dataset(seq)
     gt = json.loads((seq / "gt.json").read_text())
     for det in detectors:
-        ov = {"detector": det, "flatten.reach_top_filter": True}  # simulated OS2-64: dense rings (pipeline.hpp)
+        # simulated OS2-64, dense rings: the reach-top filter and the height-evidence test on, as in the
+        # accuracy table (benchmarks/accuracy_common.py); both are off by default (pipeline.hpp).
+        ov = {"detector": det, "flatten.reach_top_filter": True, "height.enabled": True}
         if det == "yolo":  # the shipped model, from the repository root
             ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
         for kv in sets:  # --set KEY=VALUE, after the defaults above

@@ -8,6 +8,15 @@
 # Use: bevstruct run SEQ --config configs/apartment.yaml --detector hough
 global_:
   min_confirm_length_m: 0.3   # default 0.8
+  clutter:
+    # Only acts with the height test on (height.enabled, dense rings). The
+    # corner rule spreads a "low clutter" verdict to walls with no tall
+    # evidence that meet a low object end to end: right for car rows, wrong
+    # here, where the top beams rarely see over 1.2 m in small rooms, so real
+    # walls have no tall evidence and a counter or bathtub took its wall with
+    # it (R2V, 400 plans, LSD with the height test: median F1 0.912 with the
+    # rule off; plans 2-81, where it was chosen: 0.903 on, 0.916 off).
+    corner_gap_m: 0
 hough:
   min_length_m: 0.2           # raw Hough segments (default 0.4)
   min_wall_length_m: 0.3      # merged walls (default 0.5)
