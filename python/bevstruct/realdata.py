@@ -39,7 +39,7 @@ with another, or the supported length is partly true by construction.
 
 :func:`complete_map` adds walls to a finished (refined) map where the static
 endpoints that no wall explains show straight structure: the library's Hough
-detector on a 5 cm raster of those endpoints, each line then refined against
+detector (0.8 m of votes) on a 5 cm raster of those endpoints, each line then refined against
 them (``min_scans`` distinct scans per support bin). The same caution holds:
 add with one set of scans, measure with another.
 
@@ -131,14 +131,16 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
 
 def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m: float = 0.10,
                  resolution_m: float = 0.05, min_length_m: float = 0.6, min_scans: int = 2,
-                 detector_config: Any = None, **refine_overrides: Any) -> Dict[str, Any]:
+                 votes_m: float = 0.8, detector_config: Any = None, **refine_overrides: Any) -> Dict[str, Any]:
     """A copy of a finished map with walls added where the accumulated static
     endpoints show straight structure that no mapped wall explains.
 
     The static endpoints (:func:`static_mask` with ``scan_ids``) farther than
     ``tol_m`` from every mapped wall are rasterised on a ``resolution_m`` grid
-    and the library's Hough detector (``_core.HoughDetector``,
-    ``detector_config`` or its defaults) runs on that image once. Each line of
+    and the library's Hough detector (``_core.HoughDetector``) runs on that
+    image once: its defaults with the vote threshold set to ``votes_m`` of
+    occupied pixels along a line (0.8 m: the frame detector's 40 votes at
+    2 cm/px, so 16 at 5 cm), or ``detector_config`` as given. Each line of
     at least ``min_length_m`` is then refined against the same points with
     :func:`refine_map` (``min_scans`` distinct scans per support bin,
     ``refine_overrides`` for the rest of ``WallRefineConfig``): a line that
@@ -156,7 +158,8 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
 
     if not isinstance(map_data, Mapping):
         raise TypeError(f"map_data: expected a map.json dict, got {type(map_data).__name__}")
-    for name, v in (("tol_m", tol_m), ("resolution_m", resolution_m), ("min_length_m", min_length_m)):
+    for name, v in (("tol_m", tol_m), ("resolution_m", resolution_m), ("min_length_m", min_length_m),
+                    ("votes_m", votes_m)):
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"complete_map: {name} must be finite and > 0, got {v}")
     if resolution_m > 0.5:
@@ -169,8 +172,12 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
         raise ValueError(f"complete_map: scan_ids shape {sid.shape}, expected ({len(p)},)")
     walls = list(map_data.get("walls", []) or [])
     W = walls_array(map_data)
+    if detector_config is None:
+        detector_config = _core.HoughConfig()
+        detector_config.threshold = max(2, int(round(votes_m / resolution_m)))
     info: Dict[str, Any] = {"tol_m": tol_m, "resolution_m": resolution_m, "min_length_m": min_length_m,
-                            "min_scans": min_scans, "candidates": 0, "added": 0}
+                            "min_scans": min_scans, "hough_threshold": int(detector_config.threshold),
+                            "candidates": 0, "added": 0}
     out = dict(map_data)
     out["complete"] = info
     if len(p) == 0:
@@ -190,7 +197,7 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
     ok = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < grid.width_px) & (px[:, 1] < grid.height_px)
     img = np.zeros((grid.height_px, grid.width_px), np.uint8)
     img[px[ok, 1], px[ok, 0]] = 255
-    det = _core.HoughDetector(detector_config if detector_config is not None else _core.HoughConfig())
+    det = _core.HoughDetector(detector_config)
     lines = np.asarray(det.run(image=img, grid=grid)["walls"], dtype=np.float64).reshape(-1, 4)
     lines = lines[np.hypot(lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]) >= min_length_m] + np.r_[c, c]
     info["candidates"] = int(len(lines))

@@ -277,6 +277,9 @@ def test_complete_map_degenerate_and_bad_input():
         rd.complete_map(m, pts, ids, resolution_m=2.0)
     with pytest.raises(ValueError, match="min_length_m"):
         rd.complete_map(m, pts, ids, min_length_m=float("nan"))
+    with pytest.raises(ValueError, match="votes_m"):
+        rd.complete_map(m, pts, ids, votes_m=-1.0)
+    assert out["complete"]["hough_threshold"] == 16  # 0.8 m of votes at 5 cm/px
     with pytest.raises(ValueError, match="16384 px"):
         rd.complete_map(m, np.array([[0.0, 0.0], [5000.0, 0.0]] * 3), np.arange(6), resolution_m=0.05)
     with pytest.raises(TypeError, match="map.json dict"):
