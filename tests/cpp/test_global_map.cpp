@@ -539,16 +539,23 @@ TEST_CASE("a wall first seen as a tilted stub survives being seen along its whol
 }
 
 TEST_CASE("drift: a walker seen along a wall's line is still removed", "[map][dynamic]") {
-  // The overlap test must not miss a pedestrian: a 0.6 m body walking away at
-  // 1 m/s (0.1 m a frame at 10 Hz) overlaps its first observation along the line.
-  GlobalMapConfig cfg;
-  cfg.extract_rooms = false;
-  GlobalMapper m(cfg);
-  const SE2d T(0, 0, 0);
-  for (int k = 0; k < 12; ++k) {
-    LocalFusionResult local;
-    local.walls.push_back(local_wall(3.0 + 0.1 * k, -0.3, 3.0 + 0.1 * k, 0.3));  // walking away, body across
-    m.run(local, T, k);
+  // The overlap test must not miss a pedestrian: a 0.6 m body shuffling away at
+  // 0.3 m/s (3 cm a frame at 10 Hz, slow enough to be associated every frame)
+  // overlaps its first observation along the line. With the drift test off
+  // (max_drift_m huge) the same track is confirmed and stays: the check below
+  // is the drift test's doing.
+  for (bool drift_test : {true, false}) {
+    GlobalMapConfig cfg;
+    cfg.extract_rooms = false;
+    cfg.min_confirm_length_m = 0.3;  // as configs/apartment.yaml: a 0.6 m body could be confirmed
+    if (!drift_test) cfg.max_drift_m = 100.0;
+    GlobalMapper m(cfg);
+    const SE2d T(0, 0, 0);
+    for (int k = 0; k < 20; ++k) {
+      LocalFusionResult local;
+      local.walls.push_back(local_wall(3.0 + 0.03 * k, -0.3, 3.0 + 0.03 * k, 0.3));  // walking away, body across
+      m.run(local, T, k);
+    }
+    CHECK(m.map().walls.empty() == drift_test);
   }
-  CHECK(m.map().walls.empty());
 }
