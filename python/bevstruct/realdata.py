@@ -105,8 +105,7 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
     ids_arr = None if scan_ids is None else np.asarray(scan_ids)
     rows = _core.refine_walls(w, p, cfg, ids_arr)
     ids = [int(x.get("id", i)) for i, x in enumerate(walls)]
-    ids += [int(x.get("id", 0)) for x in map_data.get("columns", []) or []]
-    next_id = max(ids, default=-1) + 1
+    next_id = _next_id(map_data)
     seen: set = set()
     out_walls = []
     for x1, y1, x2, y2, src, _npts, refit in rows:
@@ -127,6 +126,13 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
     out["refine"] = {"config": {k: getattr(cfg, k) for k in fields}, "points": int(len(p)), "walls_in": len(walls),
                      "walls_out": len(out_walls), "dropped": len(walls) - len(seen)}
     return out
+
+
+def _next_id(map_data: Mapping[str, Any]) -> int:
+    """An id above every wall and column id of a map.json dict (new walls get it, then the next ones)."""
+    ids = [int(x.get("id", i)) for i, x in enumerate(map_data.get("walls", []) or [])]
+    ids += [int(x.get("id", 0)) for x in map_data.get("columns", []) or []]
+    return max(ids, default=-1) + 1
 
 
 def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m: float = 0.10,
@@ -206,9 +212,7 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
     cand = {"walls": [{"id": i, "p1": [float(l[0]), float(l[1])], "p2": [float(l[2]), float(l[3])]}
                       for i, l in enumerate(lines)]}
     ref = refine_map(cand, P, scan_ids=S, min_scans=min_scans, **refine_overrides)
-    ids = [int(x.get("id", i)) for i, x in enumerate(walls)]
-    ids += [int(x.get("id", 0)) for x in map_data.get("columns", []) or []]
-    next_id = max(ids, default=-1) + 1
+    next_id = _next_id(map_data)
     added = []
     for w in ref["walls"]:
         if not w.get("refit"):
