@@ -337,6 +337,7 @@ class HeightEvidenceConfig:
     window_m: float
     min_returns: int
     every_n_frames: int
+    occluder_gap_m: float
     def validate(self) -> None: ...
 
 class HeightMemoryConfig:

@@ -107,6 +107,9 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("min_returns", &HeightEvidenceConfig::min_returns, "a stretch is low only with this many returns in its cells")
       .def_readwrite("every_n_frames", &HeightEvidenceConfig::every_n_frames,
                      "each wall is measured in every n-th frame (staggered by wall id), 1 = every frame")
+      .def_readwrite("occluder_gap_m", &HeightEvidenceConfig::occluder_gap_m,
+                     "> 0: cap a cell's visible top where something this much nearer returned above it in its "
+                     "azimuth (occlusion-aware); 0 = off [m]")
       .def("validate", &HeightEvidenceConfig::validate);
 
   py::class_<PipelineConfig>(m, "PipelineConfig", "Every parameter of every stage (metres, radians).")

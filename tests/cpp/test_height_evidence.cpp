@@ -419,3 +419,50 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
     CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_min_low_m"));
   }
 }
+
+TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlusion-aware top; a car still is",
+          "[height]") {
+  // R2V plan 0009: an alcove's back wall seen from 8 m through a door. The
+  // door's lintel, 0.3 m in front of the wall, stops every ray above 1.35 m
+  // (sensor frame), so the wall's highest return is 8 / 7.7 · 1.35 = 1.40 m
+  // while r·tan φ_up = 1.59 m: "stops short", although the sensor never saw
+  // higher. occluder_gap_m > 0 caps the visible top where something nearer
+  // returned above the cell's top in its azimuth.
+  FlattenConfig fc;
+  fc.z_max_m = 1.2;
+  fc.sensor_fov_up_rad = kPhiUp;
+  const double xw = 8.0, xl = 7.7, lintel_lo = 1.35, lintel_hi = 1.6;
+  std::vector<Vec3f> door;
+  for (double y = -0.3; y <= 0.3 + 1e-9; y += 0.01)
+    for (int k = 0; k <= 64; ++k) {
+      const double t = std::tan(kPhiUp * k / 64.0);  // ray z / range
+      const double r_l = std::hypot(xl, y * xl / xw), r_w = std::hypot(xw, y);
+      if (r_l * t >= lintel_lo && r_l * t <= lintel_hi)
+        door.emplace_back(float(xl), float(y * xl / xw), float(r_l * t));  // the lintel's underside and face
+      else if (r_l * t < lintel_lo)
+        door.emplace_back(float(xw), float(y), float(r_w * t));  // under the lintel: the wall behind
+    }
+  std::vector<Vec3f> car;  // a 0.8 m-high face at 8 m with nothing above it
+  add_face(car, 8.0, 0.0, 0.3, 0.8);
+  HeightEvidenceConfig hc;
+  const Segment2d wall(xw, -0.3, xw, 0.3);
+  auto evidence = [&](const std::vector<Vec3f>& cloud, double gap) {
+    Flattener<float> fl(fc);
+    fl.collect_height_cells(hc.z_top_m, gap);
+    std::vector<Vec2f> out;
+    fl.run(std::span<const Vec3f>(cloud), out);
+    std::vector<HeightCell> cells = fl.height_cells();
+    return measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m, wall, hc);
+  };
+  const HeightEvidence plain = evidence(door, 0.0), aware = evidence(door, 0.2);
+  CHECK(plain.low_m > 0.4);  // the old test calls the wall low
+  CHECK(aware.low_m == 0.0);
+  CHECK(aware.tall_m == 0.0);  // undecided: the sensor did not see its top
+  CHECK(evidence(car, 0.2).low_m == Approx(evidence(car, 0.0).low_m));
+  CHECK(evidence(car, 0.2).low_m > 0.4);
+  Flattener<float> fl(fc);
+  CHECK_THROWS_WITH(fl.collect_height_cells(1.6, -0.1), Catch::Contains("occluder_gap_m"));
+  HeightEvidenceConfig bad;
+  bad.occluder_gap_m = std::nan("");
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("occluder_gap_m"));
+}

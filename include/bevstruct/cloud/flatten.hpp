@@ -118,10 +118,18 @@ class Flattener {
 
   /// Also record height cells (height_cells()) over the band [z_min_m,
   /// max(z_max_m, z_top_m)]; z_top_m must be finite and > z_min_m.
-  void collect_height_cells(double z_top_m) {
+  /// occluder_gap_m > 0 makes the visible top occlusion-aware: in the cell's
+  /// azimuth (1024 bins), the lowest elevation bin (tan φ in steps of 1/128)
+  /// above the cell's highest return that holds a return at least
+  /// occluder_gap_m nearer caps it (r · tan of that bin's lower edge): the
+  /// sensor did not see higher there. 0 = off.
+  void collect_height_cells(double z_top_m, double occluder_gap_m = 0.0) {
     BEVSTRUCT_CHECK(std::isfinite(z_top_m) && z_top_m > cfg_.z_min_m,
                     "flatten: height-cell top " << z_top_m << " must be finite and > z_min_m (" << cfg_.z_min_m << ")");
+    BEVSTRUCT_CHECK(std::isfinite(occluder_gap_m) && occluder_gap_m >= 0,
+                    "flatten: occluder_gap_m must be finite and >= 0, got " << occluder_gap_m);
     height_top_m_ = z_top_m;
+    occluder_gap_m_ = occluder_gap_m;
     collect_ = true;
   }
   /// The last frame's height cells, sorted by key (empty unless collecting).
@@ -262,6 +270,8 @@ class Flattener {
     last_tan_up_ = tan_up;
     const double inv = 1.0 / cfg_.vertical_cell_m;
     sort_by_cell(inv);
+    const bool occl = collect_ && occluder_gap_m_ > 0.0;
+    if (occl) fill_occluders();
     const T zmax = T(cfg_.z_max_m);
     for (std::size_t a = 0; a < keyed_.size();) {
       std::size_t b = a;
@@ -278,8 +288,11 @@ class Flattener {
       }
       const Vec3<T>& q = band_[keyed_[a].second];
       const double r = std::hypot(double(q.x()), double(q.y()));
-      if (collect_)
-        cells_.push_back({keyed_[a].first, float(top), float(std::min(height_top_m_, r * tan_up)), std::uint32_t(b - a)});
+      if (collect_) {
+        double vis = std::min(height_top_m_, r * tan_up);
+        if (occl && r > 1e-6) vis = std::min(vis, occluded_top(q, double(top), r, std::min(tan_up, vis / r)));
+        cells_.push_back({keyed_[a].first, float(top), float(vis), std::uint32_t(b - a)});
+      }
       bool keep_cell = hi >= lo;  // the cell has 2D-band returns
       if (keep_cell && cfg_.vertical_filter) keep_cell = double(hi - lo) >= cfg_.min_vertical_span_m;
       if (keep_cell && cfg_.reach_top_filter)
@@ -292,6 +305,41 @@ class Flattener {
       a = b;
     }
     if (collect_) index_columns();
+  }
+
+  // Occlusion grid: nearest range per (azimuth, elevation) bin of the band points.
+  static constexpr int kAzBins = 1024, kElBins = 192;
+  static constexpr double kTanLo = -0.5, kTanStep = 1.0 / 128.0;  // tan φ over [−0.5, 1.0)
+  static int az_bin(double x, double y) {  // diamond angle in [0, 4): monotonic in the azimuth, no trig
+    double d;
+    if (y >= 0)
+      d = x >= 0 ? y / (x + y) : 1.0 - x / (-x + y);
+    else
+      d = x < 0 ? 2.0 - y / (-x - y) : 3.0 + x / (x - y);
+    return std::clamp(int(d * (kAzBins / 4.0)), 0, kAzBins - 1);
+  }
+  static int el_bin(double tan_el) { return int(std::floor((tan_el - kTanLo) / kTanStep)); }
+  void fill_occluders() {
+    occ_.assign(std::size_t(kAzBins) * kElBins, std::numeric_limits<float>::infinity());  // reuses capacity
+    for (const Vec3<T>& p : band_) {
+      const double r = std::hypot(double(p.x()), double(p.y()));
+      if (r <= 1e-6) continue;
+      const int e = el_bin(double(p.z()) / r);
+      if (e < 0 || e >= kElBins) continue;
+      float& slot = occ_[std::size_t(az_bin(p.x(), p.y())) * kElBins + e];
+      slot = std::min(slot, float(r));
+    }
+  }
+  // The visible top of a cell at range r whose highest return is `top`, capped
+  // by the lowest occluded elevation bin above it (up to tan_vis, the top the
+  // sensor could see there): r · tan of that bin's lower edge.
+  double occluded_top(const Vec3<T>& q, double top, double r, double tan_vis) const {
+    const std::size_t row = std::size_t(az_bin(q.x(), q.y())) * kElBins;
+    const int e0 = std::max(0, el_bin(top / r) + 1), e1 = std::min(kElBins - 1, el_bin(tan_vis));
+    const float near = float(r - occluder_gap_m_);
+    for (int e = e0; e <= e1; ++e)
+      if (occ_[row + e] < near) return r * (kTanLo + e * kTanStep);
+    return std::numeric_limits<double>::infinity();
   }
 
   // Column index of cells_ (skipped for absurd spans: lookups then search all cells).
@@ -366,6 +414,8 @@ class Flattener {
   FlattenConfig cfg_{};
   bool collect_ = false;
   double height_top_m_ = 0.0;
+  double occluder_gap_m_ = 0.0;
+  std::vector<float> occ_;  // kAzBins × kElBins nearest ranges (fill_occluders)
   double last_tan_up_ = 0.0;
   std::vector<HeightCell> cells_;
   std::int32_t col_x0_ = 0;

@@ -20,6 +20,11 @@
 ///    at grazing incidence gives too few returns to decide. Seen from close (r·tan φ_up below the
 ///    object's top) no stretch is low: clutter and walls cannot be told apart;
 ///  - undecided otherwise (no cell, or in between).
+/// With occluder_gap_m > 0 (default 0.2 m) the visible top is occlusion-aware:
+/// where, in the cell's azimuth, something at least that much nearer returned
+/// above the cell's highest return, v is capped there (Flattener::
+/// collect_height_cells): a wall seen through a door under its lintel is not
+/// "low" because the lintel hid its top.
 /// GlobalMapper::add_height_evidence sums the tall and low lengths over the
 /// frames (MapWall::tall_m, low_m), whether or not the frame's detector found
 /// the wall: a car that the reach-top filter removed from a far frame's BEV is
@@ -69,6 +74,11 @@ struct HeightEvidenceConfig {
   double window_m = 0.50;   ///< length of the stretch whose highest return is tested [m]
   int min_returns = 25;     ///< a stretch is low only with this many returns in its cells (not a sparse glass pane)
   int every_n_frames = 2;   ///< each wall is measured in every n-th frame (staggered by wall), 1 = every frame
+  /// > 0: occlusion-aware visible top (Flattener::collect_height_cells): a cell's
+  /// visible top is also capped where, in its azimuth, something at least this
+  /// much nearer returned above the cell's top (a door lintel in front of a
+  /// wall seen through the door). 0 = off: v = min(z_top, r·tan φ_up) [m], ≥ 0
+  double occluder_gap_m = 0.2;
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -78,6 +88,7 @@ struct HeightEvidenceConfig {
     check_positive(step_m, "HeightEvidenceConfig.step_m");
     check_non_negative(window_m, "HeightEvidenceConfig.window_m");
     BEVSTRUCT_CHECK(min_returns >= 0, "HeightEvidenceConfig.min_returns must be >= 0, got " << min_returns);
+    check_non_negative(occluder_gap_m, "HeightEvidenceConfig.occluder_gap_m");
     BEVSTRUCT_CHECK(every_n_frames >= 1 && every_n_frames <= 1000,
                     "HeightEvidenceConfig.every_n_frames must be in [1, 1000], got " << every_n_frames);
   }

@@ -171,7 +171,7 @@ class Pipeline {
         detector_(detail::make_detector(cfg_)),
         local_(cfg_.local),
         global_(cfg_.global) {
-    if (cfg_.height.enabled) flatten_.collect_height_cells(cfg_.height.z_top_m);
+    if (cfg_.height.enabled) flatten_.collect_height_cells(cfg_.height.z_top_m, cfg_.height.occluder_gap_m);
   }
 
   const PipelineConfig& config() const { return cfg_; }
