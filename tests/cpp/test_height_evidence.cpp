@@ -462,6 +462,19 @@ TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlu
   CHECK(evidence(car, 0.2).low_m > 0.4);
   Flattener<float> fl(fc);
   CHECK_THROWS_WITH(fl.collect_height_cells(1.6, -0.1), Catch::Contains("occluder_gap_m"));
+  // Elevations far outside the grid (fuzz_pipeline: tan φ ~ 1e21) are clamped, not cast out of range.
+  {
+    FlattenConfig wide = fc;
+    wide.min_range_m = 0.0;
+    wide.max_range_m = 1e7;
+    wide.z_min_m = -1e30;
+    Flattener<float> steep(wide);
+    steep.collect_height_cells(1e30, 0.2);
+    std::vector<Vec3f> odd = {{1e-5f, 0.f, 1e16f}, {1e-5f, 1e-5f, -1e16f}, {3.f, 0.f, 0.5f}};
+    std::vector<Vec2f> out;
+    CHECK_NOTHROW(steep.run(std::span<const Vec3f>(odd), out));
+    CHECK(steep.height_cells().size() == 2);  // the two steep points share the cell at the origin
+  }
   HeightEvidenceConfig bad;
   bad.occluder_gap_m = std::nan("");
   CHECK_THROWS_WITH(bad.validate(), Catch::Contains("occluder_gap_m"));

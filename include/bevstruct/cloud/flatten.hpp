@@ -318,7 +318,13 @@ class Flattener {
       d = x < 0 ? 2.0 - y / (-x - y) : 3.0 + x / (x - y);
     return std::clamp(int(d * (kAzBins / 4.0)), 0, kAzBins - 1);
   }
-  static int el_bin(double tan_el) { return int(std::floor((tan_el - kTanLo) / kTanStep)); }
+  // −1 below the grid, kElBins above it (clamped before the cast: a point
+  // 1e15 m up at 1 µm range, found by tests/fuzz/fuzz_pipeline, is no UB).
+  static int el_bin(double tan_el) {
+    const double v = std::floor((tan_el - kTanLo) / kTanStep);
+    if (!(v >= 0.0)) return -1;
+    return v >= double(kElBins) ? kElBins : int(v);
+  }
   void fill_occluders() {
     occ_.assign(std::size_t(kAzBins) * kElBins, std::numeric_limits<float>::infinity());  // reuses capacity
     for (const Vec3<T>& p : band_) {
