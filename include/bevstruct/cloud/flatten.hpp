@@ -27,7 +27,9 @@
 /// Height cells (collect_height_cells, used by the pipeline's height-evidence
 /// test, map/height_evidence.hpp): the same XY grid, over a taller band
 /// [z_min_m, max(z_max_m, z_top)], records per cell its highest return and the
-/// visible top min(z_top, r·tan φ_up); it changes nothing in the 2D output.
+/// visible top min(z_top, r·tan φ_up), lowered where something nearer returned
+/// above the cell in its direction (occluder_gap_m > 0); it changes nothing in
+/// the 2D output.
 /// Buffers are members and reused, so a steady stream allocates nothing.
 
 #include <algorithm>
@@ -81,7 +83,8 @@ struct FlattenConfig {
 struct HeightCell {
   std::uint64_t key = 0;  ///< packed (cx, cy), ordered by cx then cy (Flattener::key_of)
   float top_m = 0.f;     ///< highest return in the cell within the height band [m]
-  float visible_top_m = 0.f;  ///< min(z_top, r·tan φ_up) at the cell's first return [m]
+  float visible_top_m = 0.f;  ///< min(z_top, r·tan φ_up) at the cell's first return, capped by nearer occluders
+                              ///< when collect_height_cells(z_top, occluder_gap_m > 0) [m]
   std::uint32_t count = 0;    ///< returns in the cell within the height band
 };
 
