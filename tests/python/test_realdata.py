@@ -284,3 +284,29 @@ def test_complete_map_degenerate_and_bad_input():
         rd.complete_map(m, np.array([[0.0, 0.0], [5000.0, 0.0]] * 3), np.arange(6), resolution_m=0.05)
     with pytest.raises(TypeError, match="map.json dict"):
         rd.complete_map([[0, 0, 1, 0]], pts, ids)
+
+
+def _carmen_trace():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "carmen_trace.py"
+    spec = importlib.util.spec_from_file_location("carmen_trace", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_carmen_trace_nearest_wall_matches_brute_force():
+    nearest_wall = _carmen_trace().nearest_wall
+    rng = np.random.default_rng(3)
+    W = rng.uniform(-5, 5, (17, 4))
+    W[3, 2:] = W[3, :2]  # a zero-length wall is its point
+    P = rng.uniform(-6, 6, (4100, 2))  # more than one chunk
+    d, inside = nearest_wall(P, W, chunk=1000)
+    brute = np.stack([rd.point_segment_distance(P, np.repeat(w[None], len(P), 0)) for w in W], 1)
+    np.testing.assert_allclose(d, brute.min(1), atol=1e-12)
+    # beside a wall or past its end
+    d2, in2 = nearest_wall(np.array([[1.0, 0.3], [2.5, 0.0], [-0.2, -0.1]]), np.array([[0.0, 0, 2, 0]]))
+    np.testing.assert_allclose(d2, [0.3, 0.5, np.hypot(0.2, 0.1)])
+    assert in2.tolist() == [True, False, False]
