@@ -54,6 +54,18 @@ int main() {
   bench::print("stage rasterise (2D -> 1536^2 CV_8U)", s_rast);
   bench::print("flatten + rasterise", s_both);
   std::printf("target: median <= 2 ms -> %s\n", s_both.median_ms <= 2.0 ? "MET" : "NOT MET");
+  // The height test's cells (pipeline height.enabled): the plain visible top,
+  // and the occlusion-aware one (height.occluder_gap_m, default 0.2 m).
+  Flattener<float> fl_h, fl_o;
+  fl_h.collect_height_cells(2.5, 0.0);
+  fl_o.collect_height_cells(2.5, 0.2);
+  fl_h.run_range_image(lut, rs, rows, cols, 1.0, pts);
+  std::printf("height cells: %zu\n", fl_h.height_cells().size());
+  const auto s_h = bench::run([&] { fl_h.run_range_image(lut, rs, rows, cols, 1.0, pts); }, 200, 10);
+  const auto s_o = bench::run([&] { fl_o.run_range_image(lut, rs, rows, cols, 1.0, pts); }, 200, 10);
+  bench::print("flatten + height cells, plain visible top", s_h);
+  bench::print("flatten + height cells, occlusion-aware top (0.2 m)", s_o);
+  std::printf("occlusion-aware / plain: %.2fx\n", s_o.median_ms / s_h.median_ms);
   bench::keep(img);
   return 0;
 }

@@ -1,4 +1,6 @@
 #include <catch2/catch.hpp>
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <filesystem>
 #include <random>
 
@@ -23,6 +25,23 @@ TEST_CASE("uniform sensor model: a range image of a cylinder gives points at tha
   CHECK(pts[0].x() == Approx(5.0f * std::cos(deg2rad(15.0f))).epsilon(1e-4));
   // Column W/4 has encoder angle 2π·(1 − 1/4) = 3π/2 → looks along −y.
   CHECK(pts[90].y() < -4.0f);
+}
+
+TEST_CASE("BeamLut::max_tan_up is the highest stored beam's tan elevation, at least 0", "[flatten]") {
+  for (const auto& [lo, hi] : {std::pair{-15.0, 15.0}, {-22.5, 22.5}, {-30.0, -10.0}, {0.0, 0.0}}) {
+    auto m = SensorModel::uniform(16, 64, deg2rad(lo), deg2rad(hi));
+    m.T_sensor_lidar.block<3, 3>(0, 0) = Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    BeamLut<float> lut(m);
+    double brute = 0.0;  // the per-frame scan the flattener used to run
+    for (std::size_t k = 0; k < std::size_t(16 * 64); ++k) {
+      const Vec3f& d = lut.dir(k);
+      const double h = std::hypot(double(d.x()), double(d.y()));
+      if (h > 1e-9) brute = std::max(brute, double(d.z()) / h);
+    }
+    CHECK(lut.max_tan_up() == brute);
+    CHECK(lut.max_tan_up() >= 0.0);
+  }
+  CHECK(BeamLut<float>().max_tan_up() == 0.0);  // empty table
 }
 
 TEST_CASE("flatten keeps the z band and the range limits", "[flatten]") {

@@ -3,8 +3,10 @@
 // hand-built faces, degenerate segments, and the map-side clutter test in
 // global fusion and the pipeline (a low box seen from far is withheld, the wall
 // behind it is kept).
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <memory>
 #include <random>
@@ -478,4 +480,24 @@ TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlu
   HeightEvidenceConfig bad;
   bad.occluder_gap_m = std::nan("");
   CHECK_THROWS_WITH(bad.validate(), Catch::Contains("occluder_gap_m"));
+}
+
+TEST_CASE("first_below (the occlusion grid's block-skipping scan) agrees with a linear scan", "[height][property]") {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0.f, 10.f);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const int block = 1 + int(rng() % 9), nblk = 1 + int(rng() % 6), n = block * nblk;
+    std::vector<float> bins(std::size_t(n), std::numeric_limits<float>::infinity());
+    std::vector<float> blocks(static_cast<std::size_t>(nblk));
+    for (int e = 0; e < n; ++e)
+      if (rng() % 4 == 0) bins[std::size_t(e)] = u(rng);  // mostly empty, like the grid
+    for (int b = 0; b < nblk; ++b)
+      blocks[std::size_t(b)] = *std::min_element(bins.begin() + b * block, bins.begin() + (b + 1) * block);
+    const int e0 = int(rng() % std::uint32_t(n)), e1 = int(rng() % std::uint32_t(n + 1)) - 1;  // e1 < e0 is empty
+    const float near = u(rng);
+    int expect = -1;
+    for (int e = e0; e <= e1 && expect < 0; ++e)
+      if (bins[std::size_t(e)] < near) expect = e;
+    REQUIRE(first_below(bins.data(), blocks.data(), block, e0, e1, near) == expect);
+  }
 }

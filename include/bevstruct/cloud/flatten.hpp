@@ -111,6 +111,21 @@ struct HeightCells {
   }
 };
 
+/// The first index e in [e0, e1] with bins[e] < near, or -1. blocks[b] is the
+/// minimum of bins[b·block, (b+1)·block): a block whose minimum is not below
+/// `near` is skipped whole (the occlusion grid's upward scan).
+inline int first_below(const float* bins, const float* blocks, int block, int e0, int e1, float near) {
+  for (int e = e0; e <= e1;) {
+    if (e % block == 0 && !(blocks[e / block] < near)) {
+      e += block;
+      continue;
+    }
+    if (bins[e] < near) return e;
+    ++e;
+  }
+  return -1;
+}
+
 /// The flatten stage. T is the point scalar (float for sensor data).
 template <class T = float>
 class Flattener {
@@ -229,14 +244,8 @@ class Flattener {
     }
     if (vf) {
       double tan_up = std::tan(cfg_.sensor_fov_up_rad);
-      if ((cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0) {  // auto: the table's highest beam
-        tan_up = 0.0;
-        for (std::size_t k = 0; k < range.size(); ++k) {
-          const Vec3<T>& d = lut.dir(k);
-          const double h = std::hypot(double(d.x()), double(d.y()));
-          if (h > 1e-9) tan_up = std::max(tan_up, double(d.z()) / h);
-        }
-      }
+      // auto: the table's highest beam (computed once, when the table is built)
+      if ((cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0) tan_up = lut.max_tan_up();
       vertical_filter(out, tan_up);
     }
   }
@@ -290,7 +299,7 @@ class Flattener {
         ++b;
       }
       const Vec3<T>& q = band_[keyed_[a].second];
-      const double r = std::hypot(double(q.x()), double(q.y()));
+      const double r = planar_range(q);
       if (collect_) {
         double vis = std::min(height_top_m_, r * tan_up);
         if (occl && r > 1e-6) vis = std::min(vis, occluded_top(q, double(top), r, std::min(tan_up, vis / r)));
@@ -328,27 +337,40 @@ class Flattener {
     if (!(v >= 0.0)) return -1;
     return v >= double(kElBins) ? kElBins : int(v);
   }
+  // Blocks of kBlock elevation bins keep their minimum too, so that a cell's
+  // upward scan skips the blocks with nothing near enough.
+  static constexpr int kBlock = 8, kBlocks = kElBins / kBlock;
+  static_assert(kElBins % kBlock == 0);
+  // Range in the sensor's xy plane: sqrt in double of float coordinates (no
+  // overflow; std::hypot's guards cost ~10x here, per point per frame).
+  static double planar_range(const Vec3<T>& p) {
+    return std::sqrt(double(p.x()) * double(p.x()) + double(p.y()) * double(p.y()));
+  }
   void fill_occluders() {
-    occ_.assign(std::size_t(kAzBins) * kElBins, std::numeric_limits<float>::infinity());  // reuses capacity
+    constexpr float inf = std::numeric_limits<float>::infinity();
+    occ_.assign(std::size_t(kAzBins) * kElBins, inf);  // reuses capacity
+    occ_blk_.assign(std::size_t(kAzBins) * kBlocks, inf);
     for (const Vec3<T>& p : band_) {
-      const double r = std::hypot(double(p.x()), double(p.y()));
+      const double r = planar_range(p);
       if (r <= 1e-6) continue;
       const int e = el_bin(double(p.z()) / r);
       if (e < 0 || e >= kElBins) continue;
-      float& slot = occ_[std::size_t(az_bin(p.x(), p.y())) * kElBins + e];
+      const std::size_t az = std::size_t(az_bin(p.x(), p.y()));
+      float& slot = occ_[az * kElBins + e];
       slot = std::min(slot, float(r));
+      float& blk = occ_blk_[az * kBlocks + e / kBlock];
+      blk = std::min(blk, float(r));
     }
   }
   // The visible top of a cell at range r whose highest return is `top`, capped
   // by the lowest occluded elevation bin above it (up to tan_vis, the top the
   // sensor could see there): r · tan of that bin's lower edge.
   double occluded_top(const Vec3<T>& q, double top, double r, double tan_vis) const {
-    const std::size_t row = std::size_t(az_bin(q.x(), q.y())) * kElBins;
+    const std::size_t az = std::size_t(az_bin(q.x(), q.y()));
+    const std::size_t row = az * kElBins, brow = az * kBlocks;
     const int e0 = std::max(0, el_bin(top / r) + 1), e1 = std::min(kElBins - 1, el_bin(tan_vis));
-    const float near = float(r - occluder_gap_m_);
-    for (int e = e0; e <= e1; ++e)
-      if (occ_[row + e] < near) return r * (kTanLo + e * kTanStep);
-    return std::numeric_limits<double>::infinity();
+    const int e = first_below(occ_.data() + row, occ_blk_.data() + brow, kBlock, e0, e1, float(r - occluder_gap_m_));
+    return e < 0 ? std::numeric_limits<double>::infinity() : r * (kTanLo + e * kTanStep);
   }
 
   // Column index of cells_ (skipped for absurd spans: lookups then search all cells).
@@ -425,6 +447,7 @@ class Flattener {
   double height_top_m_ = 0.0;
   double occluder_gap_m_ = 0.0;
   std::vector<float> occ_;  // kAzBins × kElBins nearest ranges (fill_occluders)
+  std::vector<float> occ_blk_;  // kAzBins × kBlocks: the minimum of each block of occ_
   double last_tan_up_ = 0.0;
   std::vector<HeightCell> cells_;
   std::int32_t col_x0_ = 0;

@@ -11,6 +11,7 @@
 ///   p_sensor = T_sensor_lidar · p_lidar
 /// With n = 0 and no azimuth offsets this is the plain spherical model.
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -170,14 +171,23 @@ class BeamLut {
         off_[k] = (R * o + t).template cast<T>();
       }
     }
+    max_tan_up_ = 0.0;
+    for (const Vec3<T>& d : dir_) {
+      const double h = std::hypot(double(d.x()), double(d.y()));
+      if (h > 1e-9) max_tan_up_ = std::max(max_tan_up_, double(d.z()) / h);
+    }
   }
   int rows() const { return rows_; }
   int cols() const { return cols_; }
   const Vec3<T>& dir(std::size_t k) const { return dir_[k]; }
   const Vec3<T>& offset(std::size_t k) const { return off_[k]; }
+  /// tan of the highest beam's elevation over the horizontal (of the stored
+  /// directions, after T_sensor_lidar), at least 0: no beam looks up.
+  double max_tan_up() const { return max_tan_up_; }
 
  private:
   int rows_ = 0, cols_ = 0;
+  double max_tan_up_ = 0.0;
   std::vector<Vec3<T>> dir_, off_;
 };
 
