@@ -501,3 +501,35 @@ TEST_CASE("first_below (the occlusion grid's block-skipping scan) agrees with a 
     REQUIRE(first_below(bins.data(), blocks.data(), block, e0, e1, near) == expect);
   }
 }
+
+TEST_CASE("cell sort (radix above 4096 band points, std::sort below): points come out by cell key, then input order",
+          "[height][property]") {
+  std::mt19937 rng(5);
+  for (const int n : {300, 3000, 4096, 6000, 40000}) {
+    const float span = n > 10000 ? 12.f : 3.f;
+    std::uniform_real_distribution<float> xy(-span, span), z(-0.5f, 2.0f);
+    std::vector<Vec3f> cloud;
+    for (int i = 0; i < n; ++i) cloud.emplace_back(xy(rng), xy(rng), z(rng));
+    for (int i = 0; i < n / 10; ++i) cloud.push_back(cloud[std::size_t(rng() % std::uint32_t(n))]);  // shared cells, ties
+    FlattenConfig fc;
+    fc.min_range_m = 0.0;
+    Flattener<float> fl(fc);
+    fl.collect_height_cells(1.6);
+    std::vector<Vec2f> out;
+    fl.run(std::span<const Vec3f>(cloud), out);
+    // Oracle: the 2D-band points, stable-sorted by cell key (every cell with a 2D-band return is kept here).
+    std::vector<std::pair<std::uint64_t, std::size_t>> want;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      const Vec3f& p = cloud[i];
+      const double r = std::hypot(double(p.x()), double(p.y()));
+      if (p.z() >= fc.z_min_m && p.z() <= fc.z_max_m && r <= fc.max_range_m) want.emplace_back(fl.cell_key(p.x(), p.y()), i);
+    }
+    std::stable_sort(want.begin(), want.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    REQUIRE(out.size() == want.size());
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      const Vec3f& p = cloud[want[k].second];
+      REQUIRE(out[k].x() == p.x());
+      REQUIRE(out[k].y() == p.y());
+    }
+  }
+}
