@@ -342,7 +342,7 @@ class Flattener {
   static constexpr int kBlock = 8, kBlocks = kElBins / kBlock;
   static_assert(kElBins % kBlock == 0);
   // Range in the sensor's xy plane: sqrt in double of float coordinates (no
-  // overflow; std::hypot's guards cost ~10x here, per point per frame).
+  // overflow, so std::hypot's guards are not needed on this per-point path).
   static double planar_range(const Vec3<T>& p) {
     return std::sqrt(double(p.x()) * double(p.x()) + double(p.y()) * double(p.y()));
   }
