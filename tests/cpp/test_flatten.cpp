@@ -41,6 +41,11 @@ TEST_CASE("BeamLut::max_tan_up is the highest stored beam's tan elevation, at le
     CHECK(lut.max_tan_up() == brute);
     CHECK(lut.max_tan_up() >= 0.0);
   }
+  // Independent of that scan: an untilted uniform table's highest beam is at `hi` (none up: 0).
+  for (const double hi : {15.0, 22.5, -10.0}) {
+    BeamLut<float> lut(SensorModel::uniform(16, 64, deg2rad(hi - 30.0), deg2rad(hi)));
+    CHECK(lut.max_tan_up() == Approx(std::tan(deg2rad(std::max(hi, 0.0)))).margin(1e-6));
+  }
   CHECK(BeamLut<float>().max_tan_up() == 0.0);  // empty table
 }
 
