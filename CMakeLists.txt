@@ -14,7 +14,9 @@ include(CMakePackageConfigHelpers)
 option(BEVSTRUCT_BUILD_TESTS "Build the Catch2 tests" ${PROJECT_IS_TOP_LEVEL})
 option(BEVSTRUCT_BUILD_EXAMPLES "Build the examples" ${PROJECT_IS_TOP_LEVEL})
 option(BEVSTRUCT_BUILD_BENCHMARKS "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
-option(BEVSTRUCT_BUILD_PYTHON "Build the pybind11 module bevstruct._core" ${PROJECT_IS_TOP_LEVEL})
+# The Python extension is built by `pip install .` (scikit-build-core sets SKBUILD),
+# or on request: a plain C++ configure never looks for a Python.
+option(BEVSTRUCT_BUILD_PYTHON "Build the pybind11 module bevstruct._core" ${SKBUILD})
 option(BEVSTRUCT_INSTALL "Install and export the header-only target" ${PROJECT_IS_TOP_LEVEL})
 option(BEVSTRUCT_SANITIZE "Build our own targets with ASan + UBSan" OFF)
 option(BEVSTRUCT_WERROR "Treat warnings as errors on our own targets" ON)

@@ -1,4 +1,4 @@
-"""Shared pieces of the accuracy table and the latency breakdown (issue 8):
+"""Shared pieces of the accuracy table and the latency breakdown:
 the scenario/detector lists, the paper's published F1, simulating a scenario
 into a cached KITTI-style sequence, and running the whole pipeline on it.
 
@@ -89,7 +89,7 @@ def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> 
     # rings, pipeline.hpp, map/height_evidence.hpp) are on here.
     ov: Dict[str, Any] = {"detector": detector, "flatten.reach_top_filter": True, "height.enabled": True}
     if detector == "yolo":  # the shipped model, wherever the benchmark is started from
-        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
+        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "python" / "bevstruct" / "models" / "yolo_obb.onnx"))
     ov.update(overrides or {})
     try:
         cfg = bcfg.load_config(None, overrides=ov)
@@ -98,7 +98,7 @@ def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> 
             raise
         ov.pop("yolo.model_path")  # a build whose config has no yolo section yet
         cfg = bcfg.load_config(None, overrides=ov)
-    try:  # the packaging engineer's constructor (config Section -> _core.Pipeline)
+    try:  # the runner's constructor (config Section -> _core.Pipeline)
         from bevstruct.runner import make_pipeline as _make
     except ImportError:
         _make = None

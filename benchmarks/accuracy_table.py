@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The four-scenario accuracy table (issue 8).
+"""The four-scenario accuracy table.
 
 For every scenario × detector × seed: simulate the scenario (cached), run the
 whole pipeline with the ground-truth poses, score the final map against

@@ -1,4 +1,4 @@
-// Benchmark of the classic detectors (issue 3) on one thread.
+// Benchmark of the classic detectors on one thread.
 //
 // Frames (synthetic, ground truth known):
 //  - "hall": a 25 x 15 m hall with 6 columns, seen by a 128-beam, 1024-column

@@ -1,4 +1,4 @@
-// Speed of the map metrics (issue 8): the sampled, grid-indexed Evaluator
+// Speed of the map metrics: the sampled, grid-indexed Evaluator
 // against the brute-force alternative (every piece against every segment),
 // on a garage-sized map. Run: build/<dir>/benchmarks/bench_eval
 #include <cstdio>

@@ -1,6 +1,6 @@
 // Local fusion and the segment DBSCAN: grid index vs brute force, on
 // LSD-like fragments of real walls and on uniform clutter, 100 / 1,000 /
-// 10,000 segments, one thread. Target (issue 4): 10,000 segments ≤ 20 ms.
+// 10,000 segments, one thread. Target: 10,000 segments ≤ 20 ms.
 //
 //   build/<you>/benchmarks/bench_local_fusion [--quick]
 //

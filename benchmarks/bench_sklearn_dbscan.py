@@ -11,7 +11,7 @@ SegmentMetric.pairwise are printed too. Labels are checked to be identical.
 
     PYTHONPATH=<dir with bevstruct> /usr/bin/python3 benchmarks/bench_sklearn_dbscan.py [--quick]
 
-Target (issue 4): >= 100x faster than scikit-learn.
+Target: >= 100x faster than scikit-learn.
 """
 import os
 

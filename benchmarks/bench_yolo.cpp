@@ -29,7 +29,7 @@ static double peak_rss_mb() {
 }
 
 int main(int argc, char** argv) {
-  const std::string dir = argc > 1 ? argv[1] : "models";
+  const std::string dir = argc > 1 ? argv[1] : "python/bevstruct/models";
   const std::string fixture = argc > 2 ? argv[2] : "tests/fixtures/yolo/frame_000.png";
   // A 2048² BEV at 2 cm/px (the pipeline default, ±20.5 m): the bundled 5 cm
   // fixture frame (±8 m) upsampled (nearest) to 800² and pasted around the sensor.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 10: where a CARMEN map loses explained points and supported length.
+"""Where a CARMEN map loses explained points and supported length.
 
     .venv/bin/python benchmarks/carmen_trace.py --out build/c10 --log orebro --detector hough
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The per-stage latency breakdown (issue 8).
+"""The per-stage latency breakdown.
 
 For each detector on the garage scenario, on 1 and on 2 threads: run the
 whole pipeline with poses, take the per-frame stage timings that the
@@ -32,7 +32,7 @@ from typing import Any, Dict, List
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy_common as ac  # noqa: E402
 
-#: Issue 8 targets on one thread: frame median [ms].
+#: Targets on one thread: frame median [ms].
 TARGET_MS = {"hough": 15.0, "ransac": 20.0, "lsd": 40.0, "yolo": 60.0}
 TARGET_FUSION_FRACTION = 0.05
 TARGET_YOLO_RSS_MB = 200.0

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 10: the pipeline on the real 3D recordings of ../shared/data.
+"""The pipeline on the real 3D recordings of ../shared/data.
 
     PYTHONPATH=/tmp/<you> /usr/bin/python3 benchmarks/real_3d.py --out /tmp/<you>/real3d [--only pcl_room 3dtk scannet ouster]
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 10: the pipeline on the real CARMEN logs, scored with the
+"""The pipeline on the real CARMEN logs, scored with the
 floor-plan-free measures of bevstruct.realdata (explained points, supported
 length).
 
@@ -45,7 +45,7 @@ def one(log: str, det: str, every: int, config: str, sets: dict, out: Path) -> d
     ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
     ov = {"detector": det}
     if det == "yolo":  # the shipped model, from the repository root
-        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
+        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "python" / "bevstruct" / "models" / "yolo_obb.onnx"))
     cfg = b.load_config(config or None, overrides={**ov, **sets})
     return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
 

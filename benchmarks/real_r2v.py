@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 10: simulated LiDAR walks through real r2v floor plans, scored
+"""Simulated LiDAR walks through real r2v floor plans, scored
 against the plan's walls.
 
     PYTHONPATH=/tmp/<you> /usr/bin/python3 benchmarks/real_r2v.py --plans 20 --detectors hough lsd ransac \
@@ -14,11 +14,11 @@ Per plan (the first N of ../shared/data/r2v/plans, sorted):
    is thinned to waypoints and level poses are spread along it, one every
    `--spacing` metres (default 0.25 m: a 10 Hz scanner carried at 2.5 m/s,
    about the frame spacing of the four benchmark scenarios, 0.14-0.22 m), or
-   exactly `--frames` poses however long the path (the session-2 tables used
-   30) (bevstruct.sim.simulate_plan, OS2-64, 0.7 m mount). A plan whose rooms
+   exactly `--frames` poses however long the path (30 in BENCHMARKS.md's
+   30-pose tables) (bevstruct.sim.simulate_plan, OS2-64, 0.7 m mount). A plan whose rooms
    cannot be reached from the first is walked through its reachable part.
 3. Each detector maps the sequence (default config, or --config, plus the
-   reach-top filter and, since session 9, the height-evidence test, both for
+   reach-top filter and the height-evidence test, both for
    the simulated dense rings as in the accuracy table); bevstruct.eval scores
    the map against the simulator's gt.json (the visible wall faces).
 Prints per-plan F1 and, per detector, median and 10th percentile of F1.
@@ -153,7 +153,7 @@ def one(plan_file: Path, detectors, frames: int, out: Path, sets=(), spacing_m: 
         # accuracy table (benchmarks/accuracy_common.py); both are off by default (pipeline.hpp).
         ov = {"detector": det, "flatten.reach_top_filter": True, "height.enabled": True}
         if det == "yolo":  # the shipped model, from the repository root
-            ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "models" / "yolo_obb.onnx"))
+            ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "python" / "bevstruct" / "models" / "yolo_obb.onnx"))
         for kv in sets:  # --set KEY=VALUE, after the defaults above
             k, v = kv.split("=", 1)
             ov[k] = accuracy_common.parse_value(v)

@@ -1,4 +1,4 @@
-"""Soak benchmark (issue #11): many frames streamed through the whole Pipeline,
+"""Soak benchmark: many frames streamed through the whole Pipeline,
 with pedestrians and glass (the simulated hallway), watching memory, map size
 and id stability.
 

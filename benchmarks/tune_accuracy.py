@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Quick accuracy sweep for tuning (not the issue-8 table; that is
+"""Quick accuracy sweep for tuning (not the accuracy table; that is
 benchmarks/accuracy_table.py): one seed, few frames, every scenario × the
 listed detectors, with config overrides from the command line, printing
 loose F1 / P / R, column P/R and where the uncredited map length lies.

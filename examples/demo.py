@@ -1,10 +1,10 @@
 """The demo: simulate the garage scenario, map it, score the map.
 
     python examples/demo.py [--out results/demo] [--scenario garage] [--detector hough]
-                            [--config configs/dense_lidar.yaml | --config default]
+                            [--config dense_lidar | --config default | --config FILE]
 
 The simulated sensor is an Ouster OS2-64 (dense rings), so the demo maps with
-configs/dense_lidar.yaml: the default config plus the two height tests that
+the shipped preset dense_lidar: the default config plus the two height tests that
 need dense rings (reach-top filter, height evidence with its height memory).
 `--config default` maps with the library defaults instead (every height test
 off, what a sparse sensor needs); on the garage that keeps the parked cars.
@@ -36,8 +36,8 @@ def main(argv=None) -> int:
     ap.add_argument("--detector", default="hough", choices=["hough", "lsd", "ransac", "yolo"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frames", type=int, default=None, help="frames to simulate (default: the scenario's)")
-    ap.add_argument("--config", default=str(Path(__file__).resolve().parents[1] / "configs" / "dense_lidar.yaml"),
-                    help="config file for the pipeline, or 'default' for the library defaults")
+    ap.add_argument("--config", default="dense_lidar",
+                    help="a shipped preset or a config file, or 'default' for the library defaults")
     args = ap.parse_args(argv)
 
     out = Path(args.out)
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     cfg = default_config() if args.config == "default" else load_config(args.config)
     cfg.detector = args.detector
     ds = bs.open_dataset(seq)
-    print(f"mapping {len(ds)} frames with the {args.detector} detector ({Path(args.config).name} config) -> {out}")
+    print(f"mapping {len(ds)} frames with the {args.detector} detector ({args.config} config) -> {out}")
     res = run_dataset(ds, cfg, out, progress=sys.stderr.isatty())
 
     # A picture of one BEV image, the input of the image detectors.

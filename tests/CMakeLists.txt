@@ -1,21 +1,30 @@
-find_package(Catch2 2 REQUIRED)
+# Catch2 2.13 (Debian 12: header-only, our own main) or 3.x (Debian 13: a
+# compiled library with its own main).
+find_package(Catch2 REQUIRED)
 include(Catch)
+if(Catch2_VERSION VERSION_GREATER_EQUAL 3)
+  set(BEVSTRUCT_CATCH_LIBS Catch2::Catch2WithMain)
+  set(BEVSTRUCT_CATCH_MAIN)
+else()
+  set(BEVSTRUCT_CATCH_LIBS Catch2::Catch2)
+  set(BEVSTRUCT_CATCH_MAIN cpp/catch_main.cpp)
+endif()
 
-# One Catch2 main, compiled once.
-add_library(bevstruct_catch_main OBJECT cpp/catch_main.cpp)
-target_link_libraries(bevstruct_catch_main PUBLIC Catch2::Catch2 bevstruct::bevstruct bevstruct_dev_flags)
-
-# Every tests/cpp/test_*.cpp is its own executable, discovered by ctest.
+# Every tests/cpp/test_*.cpp goes into one executable, bevstruct_tests, built
+# with one precompiled header (Eigen, OpenCV, nlohmann-json, Catch2 and the
+# library): each file used to be its own executable that parsed all of them
+# again, twice per test run (Release and sanitizers). ctest still runs each
+# TEST_CASE as its own test.
 file(GLOB BEVSTRUCT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/test_*.cpp)
-foreach(src IN LISTS BEVSTRUCT_TEST_SOURCES)
-  get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE bevstruct_catch_main Catch2::Catch2 bevstruct::bevstruct bevstruct_dev_flags)
-  target_compile_definitions(${name} PRIVATE
-    BEVSTRUCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    BEVSTRUCT_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-  catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES SKIP_RETURN_CODE 4)
-endforeach()
+add_executable(bevstruct_tests ${BEVSTRUCT_TEST_SOURCES} ${BEVSTRUCT_CATCH_MAIN})
+target_link_libraries(bevstruct_tests PRIVATE ${BEVSTRUCT_CATCH_LIBS} bevstruct::bevstruct bevstruct_dev_flags)
+target_include_directories(bevstruct_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
+target_precompile_headers(bevstruct_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/pch.hpp)
+set_source_files_properties(cpp/catch_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+target_compile_definitions(bevstruct_tests PRIVATE
+  BEVSTRUCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BEVSTRUCT_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+catch_discover_tests(bevstruct_tests PROPERTIES SKIP_RETURN_CODE 4)
 
 if(NOT BEVSTRUCT_SANITIZE)
   add_test(NAME consumer_find_package

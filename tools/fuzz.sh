@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets of tests/fuzz/ with clang++-14
+# Builds the libFuzzer targets of tests/fuzz/ with Debian's clang++
 # (-fsanitize=fuzzer,address,undefined -O1) and runs each one.
 #
 #   bash tools/fuzz.sh --smoke            # build all, ~5 s per target (test.sh stage)
@@ -17,15 +17,15 @@
 #   --no-trace-cmp: build without -fsanitize-coverage=trace-cmp (into
 #                 $OUT-nocmp): no comparison-guided mutations, but ≈ 1.9x the
 #                 executions per second of fuzz_pipeline (its hooks took 37 % of
-#                 the time, session 7); for a long run on a corpus grown with them
+#                 the time); for a long run on a corpus grown with them
 #   --jobs N:     N independent libFuzzer processes on the shared corpus
 #                 (libFuzzer's -jobs=N -workers=N; each reloads the others' new
 #                 inputs); --runs is the total, split evenly; logs go to
 #                 $OUT/jobs-<target>/fuzz-<k>.log and the executions are summed.
 #                 Unlike -fork, no process reloads the whole corpus per job
-#                 (session 7: -fork=2 ran fuzz_pipeline at only ~1.1x one process)
+#                 (-fork=2 ran fuzz_pipeline at only ~1.1x one process)
 #   A long run must not be paused (SIGSTOP): -timeout is wall-clock, so the
-#   unit running at the pause reports a spurious timeout on resume (session 6).
+#   unit running at the pause reports a spurious timeout on resume.
 #
 # Seeds: tests/fuzz/corpus/<target>/ (read only); new inputs go to
 # build/fuzz/corpus/<target>/ and crashes to build/fuzz/artifacts/. Prints one
@@ -61,9 +61,11 @@ while (($#)); do
   esac
 done
 
-CXX=${BEVSTRUCT_FUZZ_CXX:-clang++-14}
+# Debian's unversioned clang (14 on Debian 12, 19 on Debian 13) with its
+# libFuzzer runtime (libclang-rt-dev); tools/install_deps.sh installs both.
+CXX=${BEVSTRUCT_FUZZ_CXX:-clang++}
 if ! command -v "$CXX" >/dev/null; then
-  echo "fuzz.sh: $CXX not found (apt-get install clang-14 libfuzzer-14-dev)" >&2
+  echo "fuzz.sh: $CXX not found (apt-get install clang libclang-rt-dev)" >&2
   exit 1
 fi
 if ((${#TARGETS[@]} == 0)); then

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One command for issue 8: the four-scenario accuracy table and the latency
+# One command for the four-scenario accuracy table and the latency
 # breakdown. Builds the extension into build/py-accuracy when `bevstruct` is
 # not importable, then runs
 #   benchmarks/accuracy_table.py    -> OUT/accuracy/{accuracy_table.md,.csv,runs.csv,accuracy_*.png}

@@ -1,16 +1,43 @@
 #!/usr/bin/env bash
-# Creates .venv from Debian's /usr/bin/python3 (it sees Debian's numpy, torch, ...)
-# and installs bevstruct into it offline. The pyenv python3 on PATH is not used.
+# Creates a virtual environment from the python3 on PATH and pip-installs
+# bevstruct into it from this checkout: its dependencies come from PyPI, the
+# build (scikit-build-core, pybind11) in pip's isolated build environment.
+#
+#   bash tools/setup_venv.sh             # the package and its core dependencies
+#   bash tools/setup_venv.sh dev,train   # + extras (pyproject.toml)
+#
+#   BEVSTRUCT_VENV    the environment's folder (default .venv)
+#   BEVSTRUCT_PYTHON  the interpreter to make it from (default python3)
+# The C++ build folder is build/py/ (kept: a second install recompiles only
+# what changed). The full pip log goes to $BEVSTRUCT_VENV/pip-install.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${BEVSTRUCT_VENV:-.venv}
+PY=${BEVSTRUCT_PYTHON:-python3}
+EXTRAS=${1:-}
+command -v "$PY" >/dev/null || { echo "[setup_venv] no '$PY' on PATH (set BEVSTRUCT_PYTHON)" >&2; exit 1; }
 if [ ! -x "$VENV/bin/python" ]; then
-  /usr/bin/python3 -m venv --system-site-packages "$VENV"
+  echo "[setup_venv] creating $VENV from $(command -v "$PY") ($("$PY" --version 2>&1))"
+  "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install --no-build-isolation --no-index --no-deps -q .
-# A Jupyter kernel that runs this venv's Python (tests/python/test_notebooks.py executes notebooks/ with it).
-# python3-ipykernel comes with the full dependency set only (the demo skips it).
-if "$VENV/bin/python" -c "import ipykernel" 2>/dev/null; then
-  "$VENV/bin/python" -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (bevstruct)" >/dev/null
+spec=.
+[ -n "$EXTRAS" ] && spec=".[$EXTRAS]"
+# PyPI's default torch wheel for x86_64 is a multi-GB CUDA build; the
+# constraints file pins the CPU build that this project's machines keep.
+args=(install -v -c tools/constraints.txt "$spec")
+log=$VENV/pip-install.log
+echo "[setup_venv] pip ${args[*]} (dependencies, then the C++ extension: a few minutes on 2 cores)"
+start=$(date +%s)
+set +e
+# The progress lines: each dependency, each compiled file, the result.
+"$VENV/bin/python" -m pip "${args[@]}" 2>&1 | tee "$log" \
+  | grep --line-buffered -E '^Collecting |^ *\[[0-9]+/[0-9]+\] |^Successfully installed|^ERROR|error:' \
+  | sed -u -E 's/^ *(\[[0-9]+\/[0-9]+\]) ([A-Za-z]+ [A-Za-z ]*object) .*\/([^/]+\.o)$/  \1 compiling \3/; s/^/[setup_venv]   /'
+rc=${PIPESTATUS[0]}
+set -e
+if [ "$rc" != 0 ]; then
+  echo "[setup_venv] pip failed (exit $rc); the last lines of $log:" >&2
+  tail -n 40 "$log" >&2
+  exit "$rc"
 fi
-"$VENV/bin/python" -c "import bevstruct; print('[setup_venv] bevstruct', bevstruct.__version__, 'installed in $VENV')"
+"$VENV/bin/python" -c "import bevstruct; print('[setup_venv] bevstruct', bevstruct.__version__, 'installed in $VENV in $(( $(date +%s) - start )) s')"

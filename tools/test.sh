@@ -1,34 +1,62 @@
 #!/usr/bin/env bash
-# Runs every test: C++ (Release), C++ under ASan+UBSan, the find_package
-# consumer, and pytest against the pip-installed package. Installs its own
-# dependencies first. Exit code is non-zero if anything fails.
+# Every test, from nothing (Debian 12 or 13, as root): installs its own
+# dependencies, then
+#   1. the demo command (tools/demo.sh) in a fresh virtual environment;
+#   2. ruff and mypy on python/;
+#   3. an sdist (PyPI `build`), a wheel built from it, installed with every
+#      extra into a fresh environment;
+#   4. the C++ tests (Release), under ASan+UBSan, the find_package consumer;
+#   5. the libFuzzer smoke;
+#   6. pytest against the installed wheel.
+# Exit code is non-zero if anything fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-2}
 JOBS=${BEVSTRUCT_JOBS:-2}
+T0=$(date +%s)
+stage() { echo; echo "== $* ($(( $(date +%s) - T0 )) s)"; }
+
+stage "dependencies (apt)"
 bash tools/install_deps.sh
 
-echo "== C++ tests (Release) =="
-cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DBEVSTRUCT_BUILD_PYTHON=OFF
+stage "the demo command, in a fresh environment"
+rm -rf build/demo-venv build/demo
+BEVSTRUCT_VENV=build/demo-venv bash tools/demo.sh build/demo
+test -s build/demo/map.json && test -s build/demo/metrics.json
+
+stage "sdist -> wheel, installed with every extra into a fresh environment"
+VENV=build/test-venv
+rm -rf "$VENV" build/dist
+python3 -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q -c tools/constraints.txt "build>=1.0"
+"$VENV/bin/python" -m build --outdir build/dist . 2>&1 | grep --line-buffered -E '^\* |^Successfully|^ERROR|error:' | sed -u 's/^/[build]   /'
+whl=$(ls build/dist/bevstruct-*.whl)
+"$VENV/bin/python" -m pip install -c tools/constraints.txt "${whl}[dev,train,sweep,ort]" 2>&1 \
+  | grep --line-buffered -E '^Successfully installed|^ERROR' | sed -u 's/^/[pip]   /'
+
+stage "ruff and mypy on python/"
+"$VENV/bin/ruff" check python
+"$VENV/bin/mypy"
+
+stage "C++ tests (Release)"
+cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build/release -j "$JOBS"
 ctest --test-dir build/release --output-on-failure -j "$JOBS"
 
-echo "== C++ tests (ASan + UBSan) =="
+stage "C++ tests (ASan + UBSan)"
 # -O1 -g1 (line tables): the sanitizer-recommended level, and about half the
-# compile time of RelWithDebInfo's -O2 -g on these Eigen-heavy test files
-# (test_determinism.cpp: 194 s instead of 356 s on this 2-core machine).
+# compile time of RelWithDebInfo's -O2 -g on these Eigen-heavy test files.
 cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBEVSTRUCT_SANITIZE=ON \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
-  -DBEVSTRUCT_BUILD_PYTHON=OFF -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF
+  -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF
 cmake --build build/asan -j "$JOBS"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build/asan --output-on-failure -j "$JOBS"
 
-# -- fuzz smoke (issue #11, owner: reliability): builds tests/fuzz/ with clang-14
-#    libFuzzer + ASan + UBSan and runs each target ~5 s on its seed corpus.
-echo "== Fuzz smoke (libFuzzer) =="
+stage "fuzz smoke (libFuzzer)"
 bash tools/fuzz.sh --smoke
 
-echo "== Python tests =="
-bash tools/setup_venv.sh
-.venv/bin/python -m pytest -q tests/python
+stage "Python tests (the installed wheel)"
+# From tests/python's parent, so `import bevstruct` is the installed package, not python/.
+"$VENV/bin/python" -m pytest -q -p no:cacheprovider tests/python
+stage "all tests passed"

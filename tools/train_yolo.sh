@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
-# Retrains the shipped YOLO-OBB detector from scratch on CPU (issue 7):
+# Retrains the shipped YOLO-OBB detector from scratch on CPU:
 #   1. builds the extension (the generator rasterises through bevstruct.Rasterizer),
-#   2. generates the seeded dataset rendered from simulated scans (bevstruct.yolo_data, issue 6),
+#   2. generates the seeded dataset rendered from simulated scans (bevstruct.yolo_data),
 #   3. trains the model sizes (seeded; from scratch, resumable: rerun with the same WORK_DIR to continue),
-#   4. evaluates on the held-out split and exports models/yolo_obb.onnx (the first size at 640 px,
-#      the runner's default) and models/yolo_obb_<size>.onnx (320 px).
+#   4. evaluates on the held-out split and exports MODELS_DIR/yolo_obb.onnx (the first size at 640 px,
+#      the runner's default) and MODELS_DIR/yolo_obb_<size>.onnx (320 px).
 # Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~40 min for xs on a free 2-core machine)
 # Env: SIZES="xs" (add s for the larger alternative), N_TRAIN=8000 N_VAL=800 SEED=7 THREADS=1
-#      (THREADS per run; the runs go in parallel); MODELS_DIR (default models/), RUNS_DIR
-#      (default MODELS_DIR/train_runs); EPOCHS_XS EPOCHS_S1 EPOCHS_S2 LIMIT_S1 to smoke-test it small:
+#      (THREADS per run; the runs go in parallel); MODELS_DIR (default python/bevstruct/models/), RUNS_DIR
+#      (default build/train_runs); EPOCHS_XS EPOCHS_S1 EPOCHS_S2 LIMIT_S1 to smoke-test it small:
 #      MODELS_DIR=/tmp/m N_TRAIN=64 N_VAL=16 EPOCHS_XS=1 tools/train_yolo.sh /tmp/w
-# Recipes (models/MODEL_CARD.md):
+# Recipes (python/bevstruct/models/MODEL_CARD.md):
 #   xs (the default model): 24 epochs on all 8000 images, IoU-aware class targets, from scratch;
 #   s: 2 epochs on the first 5000 images with binary targets, then to epoch 8 on all 8000 with
 #      IoU-aware targets (the two stages the shipped s went through).
@@ -23,8 +23,8 @@ N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"
 SEED="${SEED:-7}"
 THREADS="${THREADS:-1}"
-MODELS="${MODELS_DIR:-$ROOT/models}"          # where the ONNX files go
-RUNS="${RUNS_DIR:-$MODELS/train_runs}"        # checkpoints and logs
+MODELS="${MODELS_DIR:-$ROOT/python/bevstruct/models}"  # where the ONNX files go (shipped in the package)
+RUNS="${RUNS_DIR:-$ROOT/build/train_runs}"    # checkpoints and logs (never committed)
 EPOCHS_XS="${EPOCHS_XS:-24}"                  # the shipped recipe; smaller only to smoke-test this script
 EPOCHS_S1="${EPOCHS_S1:-2}"
 EPOCHS_S2="${EPOCHS_S2:-8}"
@@ -44,7 +44,7 @@ if [ ! -f "$WORK/data/dataset.json" ]; then
   $PY -c "from bevstruct import yolo_data; yolo_data.write_yolo_dataset('$WORK/data', n_train=$N_TRAIN, n_val=$N_VAL, seed=$SEED, threads=2, progress=False)"
 fi
 
-# 3. training (resumable with --resume; the runs go to models/train_runs/<size>)
+# 3. training (resumable with --resume; the runs go to RUNS_DIR/<size>)
 mkdir -p "$RUNS"
 train() {  # size, extra args...
   local s=$1

@@ -3,51 +3,64 @@
 The hot path runs in the C++ extension ``bevstruct._core``; this package adds
 typed wrappers, I/O, the CLI and experiment tooling.
 """
-from . import _core
-from ._core import (  # noqa: F401  (re-exported API)
+from . import (
+    _core,
+    cluster,  # noqa: E402,F401  (DBSCAN and local fusion, issue 4)
+    map,  # noqa: E402,F401  (global fusion, issue 5)
+    realdata,  # noqa: E402,F401  (floor-plan-free measures on real recordings, issue 10)
+)
+from ._core import (  # noqa: F401  (re-exported API)  # noqa: E402,F401  (detectors, issue 3)  # noqa: E402,F401  (YOLO-OBB, issue 7)
     OCCUPIED,
+    SE2,
     BeamLut,
     BevGrid,
-    Flattener,
+    EnvelopeMergeConfig,
     FlattenConfig,
+    Flattener,
+    HoughConfig,
+    HoughDetector,
+    HoughPreprocess,
+    LsdConfig,
+    LsdDetector,
     PolarSegment,
-    Rasterizer,
+    RansacConfig,
+    RansacDetector,
     RasterizeConfig,
-    SE2,
+    Rasterizer,
     SensorModel,
+    YoloObbConfig,
+    YoloObbDetector,
     line_angle_diff,
+    merge_envelopes,
     occupied_bounds,
     polar_to_segments,
     segments_to_polar,
     unproject_range_image,
     wrap_to_pi,
 )
-
-from .eval import eval_files, evaluate  # noqa: E402,F401  (map metrics)
-from ._core import (  # noqa: E402,F401  (detectors, issue 3)
-    EnvelopeMergeConfig,
-    HoughConfig,
-    HoughDetector,
-    HoughPreprocess,
-    LsdConfig,
-    LsdDetector,
-    RansacConfig,
-    RansacDetector,
-    merge_envelopes,
-)
-from ._core import YoloObbConfig, YoloObbDetector  # noqa: E402,F401  (YOLO-OBB, issue 7)
-from .detect import Detections, detect, make_detector  # noqa: E402,F401
+from .cluster import DbscanResult, LocalFusion, LocalFusionConfig, SegmentMetric, dbscan  # noqa: E402,F401
 from .config import default_config, load_config  # noqa: E402,F401  (config mirror, issue 9)
 from .datasets import Frame, open_dataset, register_loader  # noqa: E402,F401  (loaders, issue 9)
-from . import cluster  # noqa: E402,F401  (DBSCAN and local fusion, issue 4)
-from .cluster import DbscanResult, LocalFusion, LocalFusionConfig, SegmentMetric, dbscan  # noqa: E402,F401
-from .sim import read_kitti_sequence, simulate  # noqa: E402,F401  (simulator, issue 6)
-from . import map  # noqa: E402,F401  (global fusion, issue 5)
-from . import realdata  # noqa: E402,F401  (floor-plan-free measures on real recordings, issue 10)
+from .detect import Detections, detect, make_detector  # noqa: E402,F401
+from .eval import eval_files, evaluate  # noqa: E402,F401  (map metrics)
 from .map import (  # noqa: E402,F401
-    AssociationConfig, AssociationPolicy, ElementStatus, GlobalMapConfig, GlobalMapper, ManhattanConfig, RoomConfig,
-    StructuralMap, VisibilityConfig, WallFilterModel, assign, level_pose, load_map, save_map, wall_match_score,
+    AssociationConfig,
+    AssociationPolicy,
+    ElementStatus,
+    GlobalMapConfig,
+    GlobalMapper,
+    ManhattanConfig,
+    RoomConfig,
+    StructuralMap,
+    VisibilityConfig,
+    WallFilterModel,
+    assign,
+    level_pose,
+    load_map,
+    save_map,
+    wall_match_score,
 )
+from .sim import read_kitti_sequence, simulate  # noqa: E402,F401  (simulator, issue 6)
 
 __version__: str = _core.__version__
 

@@ -10,8 +10,12 @@
     bevstruct info INPUT
     bevstruct --version
 
-Exit codes: 0 ok, 1 a failure while running, 2 bad input (paths, formats,
-config keys; the message names the problem), 3 a feature this build lacks.
+Exit codes, one rule for every command: 0 ok; 2 the input was rejected (an
+argument, a file, a model or a config key that the message names: missing,
+malformed, corrupt or out of range); 1 a run that failed on accepted input
+(e.g. the output folder cannot be written); 3 a feature this build lacks.
+Errors are one line on stderr, never a traceback, except for a bug (an
+exception that no input check raised), whose traceback is printed with exit 1.
 """
 from __future__ import annotations
 
@@ -23,6 +27,9 @@ from typing import Any, Dict, List, Optional
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNAVAILABLE = 0, 1, 2, 3
 
+#: Suffixes that wrap another format (aces-corrected.log.gz is a .log).
+_COMPRESSED = (".gz", ".bz2", ".xz", ".zst")
+
 
 class CliError(Exception):
     def __init__(self, msg: str, code: int = EXIT_INPUT):
@@ -31,6 +38,66 @@ class CliError(Exception):
 
 
 # ----------------------------------------------------------------------------- helpers
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description's layout and appends each option's default to its
+    help (not for flags, nor where the help already says what the absence means)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        h = action.help or ""
+        d = action.default
+        if "%(default)" in h or d is None or d is argparse.SUPPRESS or isinstance(d, bool) or not action.option_strings:
+            return h
+        return h + " (default: %(default)s)"
+
+
+def _int_at_least(lo: int) -> Any:
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{v} must be >= {lo}")
+        return v
+
+    parse.__name__ = f"integer >= {lo}"
+    return parse
+
+
+def input_stem(path: str) -> str:
+    """The name of an input without its format suffixes: runs/garage -> garage,
+    aces-corrected.log.gz -> aces-corrected, scan.pcd -> scan."""
+    p = Path(path.rstrip("/"))
+    name = p.name
+    if p.suffix.lower() in _COMPRESSED:
+        name = Path(name).stem
+    return Path(name).stem if not p.is_dir() else name
+
+
+def _plausibility_warning(points: Any, loader: str) -> Optional[str]:
+    """A warning when a frame's coordinates look like another column layout
+    was read as x y z (e.g. a 6-column x y z r g b .bin read as x y z i)."""
+    import numpy as np
+
+    if len(points) == 0:
+        return None
+    xyz = np.asarray(points[:, :3], dtype=np.float64)
+    finite = xyz[np.all(np.isfinite(xyz), axis=1)]
+    if len(finite) == 0:
+        return f"frame 0 has no finite point: is the {loader} layout right for this file?"
+    r = np.linalg.norm(finite, axis=1)
+    far = float(np.percentile(r, 99))
+    if far > 300.0:  # no LiDAR ranges this far indoors; colour bytes read as metres reach 255 m+
+        return (f"frame 0's points reach {far:.0f} m (99th percentile of the range): implausible for a LiDAR "
+                f"frame read with the {loader} loader's column layout; if the file has other columns, "
+                f"say so (e.g. --loader-opt columns=6)")
+    return None
+
+
+def _warn(command: str, msg: str) -> None:
+    print(f"bevstruct {command}: warning: {msg}", file=sys.stderr)
+
 
 def _parse_sets(items: Optional[List[str]]) -> Dict[str, Any]:
     import yaml
@@ -97,8 +164,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     ds = _open(args.input, args.loader, args.loader_opt)
     cfg = _resolve_config(args)
-    out = Path(args.out) if args.out else Path("results") / Path(args.input).stem
+    out = Path(args.out) if args.out else Path("results") / input_stem(args.input)
     from . import _core
+    from .datasets import guess_loader
+
+    if len(ds):
+        w = _plausibility_warning(ds[0].points, args.loader or guess_loader(args.input))
+        if w:
+            _warn("run", w)
 
     refine = None
     if args.refine or args.refine_opt or args.complete:
@@ -117,6 +190,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
                       include_candidates=True if args.candidates else None, refine=refine,
                       complete=bool(args.complete))
+    for w in res.warnings:
+        _warn("run", w)
+    if args.quiet:
+        return EXIT_OK
     summ = res.stage_summary()
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
           f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms)")
@@ -150,6 +227,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     m = eval_files(args.map, args.gt)
     if args.json:
         Path(args.json).write_text(json.dumps(m, indent=1, default=_json_default))
+    if args.quiet:
+        return EXIT_OK
     for k, v in summary_metrics(m).items():
         print(f"{k}: {v:.4f}")
     return EXIT_OK
@@ -258,9 +337,13 @@ def cmd_info(args: argparse.Namespace) -> int:
             print(f"{e.name:>8}: {e.description}")
         return EXIT_OK
     ds = _open(args.input, args.loader, args.loader_opt)
-    print(f"{args.input}: loader {args.loader or guess_loader(args.input)}, {len(ds)} frames")
+    loader = args.loader or guess_loader(args.input)
+    print(f"{args.input}: loader {loader}, {len(ds)} frames")
     if len(ds):
         f = ds[0]
+        w = _plausibility_warning(f.points, loader)
+        if w:
+            _warn("info", w)
         lo, hi = (f.points.min(0), f.points.max(0)) if len(f.points) else (np.zeros(3), np.zeros(3))
         print(f"  frame 0: {len(f.points)} points ({'2D' if f.is_2d else '3D'}), pose {'yes' if f.pose is not None else 'no'}, "
               f"bounds {np.round(lo, 2).tolist()} .. {np.round(hi, 2).tolist()} m")
@@ -271,29 +354,47 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def build_parser(version: str) -> argparse.ArgumentParser:
     from .config import DETECTORS
+    from .resources import preset_names
 
-    p = argparse.ArgumentParser(prog="bevstruct", description="LiDAR scans -> BEV images -> a structural map.")
+    fmt = _HelpFormatter
+    p = argparse.ArgumentParser(prog="bevstruct", description="LiDAR scans -> BEV images -> a structural map.",
+                                epilog="Exit codes" + (__doc__ or "Exit codes").split("Exit codes", 1)[1],
+                                formatter_class=fmt)
     p.add_argument("--version", action="version", version=f"bevstruct {version}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    pos = _int_at_least(1)
 
     def config_args(sp: argparse.ArgumentParser, detector: bool = True) -> None:
-        sp.add_argument("--config", metavar="FILE", help="YAML or JSON overlay onto the defaults")
-        sp.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one key (repeatable)")
+        sp.add_argument("--config", metavar="NAME|FILE",
+                        help=f"a shipped preset ({', '.join(preset_names())}) or a YAML/JSON file, "
+                             "overlaid onto the defaults (default: the library defaults)")
+        sp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override one config key, on top of --config (repeatable), e.g. flatten.z_max_m=1.5")
         if detector:
-            sp.add_argument("--detector", choices=DETECTORS, help="wall detector (overrides the config)")
+            sp.add_argument("--detector", choices=DETECTORS, help="wall detector (default: the config's, hough)")
         sp.add_argument("--z-band", nargs=2, type=float, metavar=("ZMIN", "ZMAX"),
-                        help="kept z band in the sensor frame [m] (overrides flatten.z_min_m/z_max_m)")
+                        help="kept z band in the sensor frame [m], overriding flatten.z_min_m/z_max_m "
+                             "(default: the config's)")
 
-    sp = sub.add_parser("run", help="run the pipeline over a dataset and write a results folder")
-    sp.add_argument("input", help="KITTI folder, PCD/PLY file or folder, .npy/.npz, CARMEN log, Ouster pcap, 3DTK folder")
-    sp.add_argument("--out", metavar="DIR", help="results folder (default results/<input name>)")
-    sp.add_argument("--loader", help="force a loader (see `bevstruct info`)")
-    sp.add_argument("--loader-opt", action="append", metavar="KEY=VALUE",
-                    help="loader option, e.g. metadata=sensor.json, poses=traj.txt, max_range_m=50, columns=6")
-    sp.add_argument("--max-frames", type=int, metavar="N")
-    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    def loader_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--loader", help="force a loader, by name (default: guessed from the path; "
+                                         "`bevstruct info` lists them)")
+        sp.add_argument("--loader-opt", action="append", metavar="KEY=VALUE",
+                        help="a loader option (repeatable), e.g. metadata=sensor.json, poses=traj.txt, "
+                             "max_range_m=50, columns=6")
+
+    sp = sub.add_parser("run", help="run the pipeline over a recording and write a results folder",
+                        formatter_class=fmt)
+    sp.add_argument("input", help="the recording: a KITTI folder, PCD/PLY file or folder, .npy/.npz, "
+                                  "CARMEN log, Ouster pcap, 3DTK folder")
+    sp.add_argument("--out", metavar="DIR", help="results folder (default: results/<input name without suffixes>)")
+    loader_args(sp)
+    sp.add_argument("--max-frames", type=pos, metavar="N", help="map only the first N frames (default: all)")
+    sp.add_argument("--quiet", action="store_true",
+                    help="print nothing but warnings and errors (no progress bar, no timing table)")
     sp.add_argument("--candidates", action="store_true",
-                    help="also export unconfirmed walls (automatic when the input has fewer frames than global_.confirm_hits)")
+                    help="also export unconfirmed walls (automatic when the input has fewer frames than "
+                         "global_.confirm_hits)")
     sp.add_argument("--refine", action="store_true",
                     help="also write map_refined.json: the map refined against the run's points "
                          "(bevstruct.realdata.refine_map, support from >= 2 scans)")
@@ -301,66 +402,74 @@ def build_parser(version: str) -> argparse.ArgumentParser:
                     help="also write map_completed.json: the refined map plus walls where the run's points show "
                          "straight structure no wall explains (bevstruct.realdata.complete_map; implies --refine)")
     sp.add_argument("--refine-opt", action="append", metavar="KEY=VALUE",
-                    help="a WallRefineConfig field for --refine, e.g. max_gap_m=1.0 or min_scans=1 (implies --refine)")
+                    help="a WallRefineConfig field for --refine (repeatable), e.g. max_gap_m=1.0 or min_scans=1 "
+                         "(implies --refine)")
     config_args(sp)
     sp.set_defaults(func=cmd_run)
 
-    sp = sub.add_parser("eval", help="score a map.json against a gt.json")
-    sp.add_argument("map")
-    sp.add_argument("gt")
-    sp.add_argument("--json", metavar="FILE", help="also write the full metrics")
+    sp = sub.add_parser("eval", help="score a map.json against a gt.json", formatter_class=fmt)
+    sp.add_argument("map", help="the map to score (a map.json, whose walls carry ids)")
+    sp.add_argument("gt", help="the ground truth (a gt.json)")
+    sp.add_argument("--json", metavar="FILE", help="also write the full metrics to FILE (default: none)")
+    sp.add_argument("--quiet", action="store_true", help="print nothing (with --json)")
     sp.set_defaults(func=cmd_eval)
 
-    sp = sub.add_parser("simulate", help="simulate a sequence (garage, corridor, laboratory, hallway)")
-    sp.add_argument("scenario")
-    sp.add_argument("--out", required=True, metavar="DIR")
-    sp.add_argument("--frames", type=int)
-    sp.add_argument("--seed", type=int)
-    sp.add_argument("--sensor", help="sensor preset (e.g. os2-64, os2-128, laser-2d) or an Ouster metadata JSON")
+    sp = sub.add_parser("simulate", help="simulate a recording (garage, corridor, laboratory, hallway)",
+                        formatter_class=fmt)
+    sp.add_argument("scenario", help="garage, corridor, laboratory or hallway")
+    sp.add_argument("--out", required=True, metavar="DIR", help="the recording's folder (KITTI layout + gt.json)")
+    sp.add_argument("--frames", type=pos, help="frames to simulate (default: the scenario's own)")
+    sp.add_argument("--seed", type=_int_at_least(0), help="random seed (default: 0)")
+    sp.add_argument("--sensor", help="sensor preset (e.g. os2-64, os2-128, laser-2d) or an Ouster metadata JSON "
+                                     "(default: os2-64)")
     sp.set_defaults(func=cmd_simulate)
 
-    sp = sub.add_parser("dataset", help="write YOLO-OBB training data")
-    sp.add_argument("--out", required=True, metavar="DIR")
-    sp.add_argument("--train", type=int, default=2000)
-    sp.add_argument("--val", type=int, default=200)
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--quiet", action="store_true")
+    sp = sub.add_parser("dataset", help="write YOLO-OBB training data", formatter_class=fmt)
+    sp.add_argument("--out", required=True, metavar="DIR", help="the dataset's folder (images/, labels/)")
+    sp.add_argument("--train", type=pos, default=2000, help="training images")
+    sp.add_argument("--val", type=pos, default=200, help="validation images")
+    sp.add_argument("--seed", type=_int_at_least(0), default=0, help="random seed")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.set_defaults(func=cmd_dataset)
 
-    sp = sub.add_parser("bench", help="time the stages (on INPUT, or a synthetic room)")
-    sp.add_argument("input", nargs="?")
-    sp.add_argument("--frames", type=int, default=5)
-    sp.add_argument("--repeat", type=int, default=5)
-    sp.add_argument("--loader")
-    sp.add_argument("--csv", metavar="FILE")
+    sp = sub.add_parser("bench", help="time the stages (on INPUT, or a synthetic room)", formatter_class=fmt)
+    sp.add_argument("input", nargs="?", help="a recording to time (default: a synthetic room)")
+    sp.add_argument("--frames", type=pos, default=5, help="frames per repeat")
+    sp.add_argument("--repeat", type=pos, default=5, help="repeats (the medians are over them)")
+    sp.add_argument("--loader", help="force a loader, by name (default: guessed from the path)")
+    sp.add_argument("--csv", metavar="FILE", help="also write the rows to FILE (default: none)")
     config_args(sp)
     sp.set_defaults(func=cmd_bench)
 
-    sp = sub.add_parser("sweep", help="parameter sweep over config values x sequences")
-    sp.add_argument("sequences", nargs="+", help="sequence folders with gt.json")
-    sp.add_argument("--grid", action="append", metavar="KEY=V1,V2,...")
-    sp.add_argument("--random", action="append", metavar="KEY=LO:HI")
-    sp.add_argument("--samples", type=int, default=10)
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--workers", type=int, help="local processes (0 = in this process)")
-    sp.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask cluster")
-    sp.add_argument("--out", default="sweep.csv", metavar="FILE", help=".csv or .parquet")
-    sp.add_argument("--plot", metavar="FILE", help="F1 against each parameter (PNG/SVG)")
-    sp.add_argument("--quiet", action="store_true")
+    sp = sub.add_parser("sweep", help="parameter sweep over config values x recordings", formatter_class=fmt)
+    sp.add_argument("sequences", nargs="+", help="recording folders, each with a gt.json")
+    sp.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
+                    help="a grid axis (repeatable): every combination runs")
+    sp.add_argument("--random", action="append", metavar="KEY=LO:HI",
+                    help="a random-search range (repeatable), sampled --samples times")
+    sp.add_argument("--samples", type=pos, default=10, help="points of a --random search")
+    sp.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of a --random search")
+    sp.add_argument("--workers", type=_int_at_least(0),
+                    help="local processes, 0 = in this process (default: one per core)")
+    sp.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                    help="run on this Dask cluster (default: local processes)")
+    sp.add_argument("--out", default="sweep.csv", metavar="FILE", help="the result table, .csv or .parquet")
+    sp.add_argument("--plot", metavar="FILE", help="also plot F1 against each parameter, PNG/SVG (default: none)")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
     config_args(sp)
     sp.set_defaults(func=cmd_sweep)
 
-    sp = sub.add_parser("config", help="print the resolved config")
-    sp.add_argument("--dump", action="store_true", help="print it (the default action)")
-    sp.add_argument("--format", choices=("yaml", "json"), default="yaml")
-    sp.add_argument("--out", metavar="FILE")
+    sp = sub.add_parser("config", help="print the resolved config", formatter_class=fmt)
+    sp.add_argument("--dump", action="store_true", help="print it (what this command always does)")
+    sp.add_argument("--format", choices=("yaml", "json"), default="yaml", help="output format")
+    sp.add_argument("--out", metavar="FILE", help="write it to FILE (default: standard output)")
     config_args(sp)
     sp.set_defaults(func=cmd_config)
 
-    sp = sub.add_parser("info", help="show the loader and frames of an input (or list the loaders)")
-    sp.add_argument("input", nargs="?")
-    sp.add_argument("--loader")
-    sp.add_argument("--loader-opt", action="append", metavar="KEY=VALUE")
+    sp = sub.add_parser("info", help="show the loader and frames of an input (or list the loaders)",
+                        formatter_class=fmt)
+    sp.add_argument("input", nargs="?", help="a recording (default: list the loaders)")
+    loader_args(sp)
     sp.set_defaults(func=cmd_info)
     return p
 
@@ -372,12 +481,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"bevstruct: error: cannot import the C++ extension bevstruct._core ({e})", file=sys.stderr)
         return EXIT_UNAVAILABLE
     parser = build_parser(__version__)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # a bad argument exits 2 with argparse's message
     if args.command is None:
         parser.print_help()
         return EXIT_OK
-    from .config import ConfigError
-    from .datasets import DatasetError
     from .runner import FeatureUnavailable
 
     try:
@@ -388,10 +495,15 @@ def main(argv: Optional[List[str]] = None) -> int:
     except FeatureUnavailable as e:
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return EXIT_UNAVAILABLE
-    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, DatasetError, ConfigError) as e:
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return EXIT_INPUT
-    except (ValueError, RuntimeError, OSError) as e:
+    except (ValueError, TypeError, LookupError, RuntimeError) as e:
+        # every input check raises one of these (bevstruct::Error -> ValueError,
+        # bevstruct::IoError -> RuntimeError, DatasetError, ConfigError, json errors)
+        print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as e:  # writing the results
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return EXIT_FAIL
     except KeyboardInterrupt:

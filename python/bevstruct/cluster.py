@@ -22,7 +22,6 @@ from typing import Optional, Union
 
 import numpy as np
 
-from . import _core
 from ._core import (  # noqa: F401  (re-exported API)
     NOISE,
     LocalFusion,

@@ -32,9 +32,9 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple, Type, Union
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
-from . import _core
+from . import _core, resources
 
 PathLike = Union[str, Path]
 
@@ -239,12 +239,19 @@ def _root_class() -> type:
 
 
 def default_config() -> Section:
-    """The default configuration: every field at its C++ default."""
+    """The default configuration: every field at its C++ default, except
+    ``yolo.model_path``, which names the model shipped in the package (the C++
+    default is a path relative to the working directory)."""
     cls = _root_class()
     if cls.__core_type__ is not None:
         base = mirror(cls.__core_type__())
-        return cls(**{f.name: getattr(base, f.name) for f in dataclasses.fields(base)})
-    return cls()
+        cfg = cls(**{f.name: getattr(base, f.name) for f in dataclasses.fields(base)})
+    else:
+        cfg = cls()
+    yolo = getattr(cfg, "yolo", None)
+    if yolo is not None:
+        cfg = dataclasses.replace(cfg, yolo=dataclasses.replace(yolo, model_path=str(resources.model_path())))
+    return cfg
 
 
 def __getattr__(name: str):
@@ -435,12 +442,28 @@ def _resolve_paths(data: Any, base_dir: Path) -> Any:
     return data
 
 
+def config_file(name_or_path: PathLike) -> Path:
+    """The file that ``--config X`` means: X itself when it is a file, else the
+    shipped preset named X (``dense_lidar``; see bevstruct.resources)."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    if len(p.parts) == 1 and p.suffix in ("", ".yaml"):
+        try:
+            return resources.preset_path(str(p))
+        except FileNotFoundError as e:
+            raise FileNotFoundError(f"config file does not exist: {p} ({e})") from None
+    raise FileNotFoundError(f"config file does not exist: {p}")
+
+
 def load_config(path: Optional[PathLike] = None, overrides: Optional[Mapping[str, Any]] = None,
                 base: Optional[Section] = None) -> Section:
-    """Defaults (or `base`), then the YAML/JSON file at `path`, then dotted
-    `overrides`; validated through the C++ validate() of every section."""
+    """Defaults (or `base`), then the YAML/JSON file at `path` (or the shipped
+    preset of that name), then dotted `overrides`; validated through the C++
+    validate() of every section."""
     cfg = base if base is not None else default_config()
     if path is not None:
+        path = config_file(path)
         try:
             cfg = overlay(cfg, _resolve_paths(_read_mapping(path), Path(path).resolve().parent))
         except ConfigError as e:

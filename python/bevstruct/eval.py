@@ -26,7 +26,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence, Union
+from typing import Any, Iterable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -282,7 +282,12 @@ def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: 
          "tolerance": {...}, "walls": {...}, "columns": {...},   # the method's (loose) tolerance
          "strict": {"tolerance", "walls", "columns"}, "loose": {...}}
 
-    RuntimeError names a file that cannot be read; ValueError a bad value."""
+    RuntimeError names a file that cannot be read; ValueError a bad value,
+    or a map and a ground truth given the wrong way round (a map.json's walls
+    carry ids, a gt.json's do not)."""
+    if _has_wall_ids(map_path) is False and _has_wall_ids(gt_path) is True:
+        raise ValueError(f"the map and the ground truth look swapped: {map_path}'s walls have no ids (a gt.json), "
+                         f"{gt_path}'s have (a map.json); the order is MAP GT")
     report = evaluate(Path(map_path), Path(gt_path), **kwargs)
     per_tol = report.to_dict()
     out: dict = {"map": str(map_path), "gt": str(gt_path)}
@@ -290,6 +295,19 @@ def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: 
     out.update(primary)
     out.update(per_tol)
     return out
+
+
+def _has_wall_ids(path: Union[str, Path]) -> Optional[bool]:
+    """Whether every wall of a structure file has an "id" (None: no walls, or
+    unreadable, which evaluate() then reports)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    walls = data.get("walls") if isinstance(data, dict) else None
+    if not isinstance(walls, list) or not walls:
+        return None
+    return all(isinstance(w, dict) and "id" in w for w in walls)
 
 
 def _interval_segments(walls: np.ndarray, intervals: np.ndarray) -> np.ndarray:

@@ -23,7 +23,6 @@ from typing import Any, Dict, Iterable, Optional, Tuple, Union
 
 import numpy as np
 
-from . import _core
 from ._core import (  # noqa: F401  (re-exported)
     AssociationConfig,
     AssociationPolicy,

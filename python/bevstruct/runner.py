@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Union
@@ -151,6 +153,7 @@ class RunResult:
     refined_metrics: Optional[Dict[str, Any]] = None  #: metrics_refined.json
     completed_map: Optional[Dict[str, Any]] = None    #: map_completed.json (run_dataset(complete=True))
     completed_metrics: Optional[Dict[str, Any]] = None  #: metrics_completed.json
+    warnings: List[str] = field(default_factory=list)  #: what looked wrong with the input (also warnings.warn)
 
     def stage_summary(self) -> Dict[str, Dict[str, float]]:
         """Per stage (and total): median, mean, std [ms] over the frames."""
@@ -244,11 +247,12 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     band = (getattr(cfg.flatten, "z_min_m", -np.inf), getattr(cfg.flatten, "z_max_m", np.inf)) if hasattr(cfg, "flatten") else None
     picture = _ThinnedPoints(2 * picture_points, np.float32)
     ref = _ThinnedPoints(refine_points, with_ids=True) if refine is not None else None  # frame index = scan id
-    it = range(n)
-    if progress:
+    it: Any = range(n)
+    if progress and sys.stderr.isatty():  # a bar in a log file is hundreds of carriage returns
         from tqdm import tqdm
 
         it = tqdm(it, desc="frames", unit="frame")
+    kept_2d = 0  # points that survived the flatten stage, over all frames
     for i in it:
         frame = dataset[i]
         t0 = time.perf_counter()
@@ -261,6 +265,10 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
             row[k if k.endswith("_ms") else f"{k}_ms"] = v
         row.setdefault("total_ms", wall_ms)
         row["python_ms"] = wall_ms
+        p2 = getattr(res, "points_2d", None)
+        if p2 is not None:
+            row["points_2d"] = int(p2)
+            kept_2d += int(p2)
         rows.append(row)
         if on_frame is not None:
             on_frame(i, res)
@@ -279,6 +287,16 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         include_candidates = confirm is not None and n < confirm
     map_data = export_map(pipe, out, points=points, include_candidates=include_candidates)
     result = RunResult(out, n, map_data, rows)
+    if kept_2d == 0 and all("points_2d" in r for r in rows):
+        fl = cfg.flatten
+        detail = (f" (the z band [{fl.z_min_m}, {fl.z_max_m}] m in the sensor frame and the range "
+                  f"[{fl.min_range_m}, {fl.max_range_m}] m)")
+        total_in = sum(int(r["points"]) for r in rows)
+        result.warnings.append(f"no point of the {total_in} in {n} frames passed the flatten stage{detail}, so the "
+                               "map is empty: is the z band below the floor or above the ceiling, or every point out "
+                               "of range? (--z-band ZMIN ZMAX, --set flatten.max_range_m=...)")
+    for w in result.warnings:
+        warnings.warn(w, RuntimeWarning, stacklevel=2)
     gt = getattr(dataset, "gt_path", None)
     if gt is not None:
         result.metrics = eval_files(out / "map.json", gt)

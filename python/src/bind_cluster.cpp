@@ -1,4 +1,4 @@
-// Clustering and local fusion (issue 4): the segment metric, DBSCAN on numpy
+// Clustering and local fusion: the segment metric, DBSCAN on numpy
 // points / segments / distance matrices with a choice of neighbour query, and
 // the LocalFusion stage. Every input array is converted once to float64
 // C-contiguous (no copy when it already is); every output is a new array.

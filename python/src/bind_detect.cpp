@@ -1,4 +1,4 @@
-// The classic detectors (issue 3): Hough, LSD, DBSCAN-aided RANSAC and the
+// The classic detectors: Hough, LSD, DBSCAN-aided RANSAC and the
 // envelope merge. Each detector is built from its config and called on numpy
 // arrays; the result is a dict of new numpy arrays (copies of the C++ result,
 // see _detections_to_dict) that python/bevstruct/detect.py wraps in a dataclass.

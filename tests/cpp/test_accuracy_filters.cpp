@@ -1,6 +1,6 @@
-// Tests of the accuracy filters (issues 8/3): the reach-top filter's auto
+// Tests of the accuracy filters: the reach-top filter's auto
 // φ_up (flatten) and the compact-blob columns of the image detectors.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <cmath>
 #include <span>
 #include <vector>
@@ -71,9 +71,9 @@ TEST_CASE("reach-top auto phi_up: a wider up-FOV is estimated, not assumed", "[f
 TEST_CASE("reach-top sensor_fov_up_rad validation names the field", "[flatten]") {
   FlattenConfig c;
   c.sensor_fov_up_rad = -0.1;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("sensor_fov_up_rad"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("sensor_fov_up_rad"));
   c.sensor_fov_up_rad = 2.0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("sensor_fov_up_rad"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("sensor_fov_up_rad"));
   c.sensor_fov_up_rad = 0.0;
   CHECK_NOTHROW(c.validate());
 }
@@ -140,8 +140,8 @@ TEST_CASE("LSD emits a compact blob as a column, not as walls", "[detect]") {
 TEST_CASE("image column config validation names the field", "[detect]") {
   HoughConfig h;
   h.columns.max_radius_m = 0.0;
-  CHECK_THROWS_WITH(h.validate(), Catch::Contains("HoughConfig.columns.max_radius_m"));
+  CHECK_THROWS_WITH(h.validate(), bvt::Contains("HoughConfig.columns.max_radius_m"));
   LsdConfig l;
   l.columns.min_pixels = 0;
-  CHECK_THROWS_WITH(l.validate(), Catch::Contains("LsdConfig.columns.min_pixels"));
+  CHECK_THROWS_WITH(l.validate(), bvt::Contains("LsdConfig.columns.min_pixels"));
 }

@@ -1,9 +1,9 @@
-// Bad-input matrix (issue #11), C++ side. Each row is a bad input and the clear
+// Bad-input matrix, C++ side. Each row is a bad input and the clear
 // error it must raise (exception type + a word naming the argument), or the
 // correct empty result. Python-only rows (10^7 points, dtype, strides, PCD,
 // ONNX built with python3-onnx) live in tests/python/test_bad_input.py; the
 // whole list is in RELIABILITY.md.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 
 #include <cmath>
 #include <filesystem>

@@ -1,4 +1,4 @@
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <random>
 
 #include "bevstruct/bev/bev_grid.hpp"
@@ -34,11 +34,11 @@ TEST_CASE("BevGrid metre <-> pixel round trips are exact", "[bev]") {
 }
 
 TEST_CASE("BevGrid rejects absurd parameters with a clear error", "[bev]") {
-  CHECK_THROWS_WITH(BevGrid(0.0, 10, 10), Catch::Contains("resolution_m_per_px"));
-  CHECK_THROWS_WITH(BevGrid(-0.02, 10, 10), Catch::Contains("resolution_m_per_px"));
-  CHECK_THROWS_WITH(BevGrid(std::nan(""), 10, 10), Catch::Contains("resolution_m_per_px"));
-  CHECK_THROWS_WITH(BevGrid(0.02, 0, 10), Catch::Contains("width_px"));
-  CHECK_THROWS_WITH(BevGrid(0.02, 10, 16385), Catch::Contains("height_px"));
+  CHECK_THROWS_WITH(BevGrid(0.0, 10, 10), bvt::Contains("resolution_m_per_px"));
+  CHECK_THROWS_WITH(BevGrid(-0.02, 10, 10), bvt::Contains("resolution_m_per_px"));
+  CHECK_THROWS_WITH(BevGrid(std::nan(""), 10, 10), bvt::Contains("resolution_m_per_px"));
+  CHECK_THROWS_WITH(BevGrid(0.02, 0, 10), bvt::Contains("width_px"));
+  CHECK_THROWS_WITH(BevGrid(0.02, 10, 16385), bvt::Contains("height_px"));
   CHECK_THROWS_AS(BevGrid::centered(0.001, 100.0), Error);
   CHECK_NOTHROW(BevGrid(0.02, 16384, 1));
 }

@@ -1,6 +1,6 @@
 // Generic DBSCAN: sklearn semantics on hand-made cases, every policy against
 // the brute-force oracle on random inputs, and the segment metric's axioms.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <array>
 #include <random>
 
@@ -119,14 +119,14 @@ TEST_CASE("DbscanConfig rejects absurd parameters naming the field", "[dbscan]")
   DbscanConfig c;
   CHECK_NOTHROW(c.validate());
   c.eps = 0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("eps"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("eps"));
   c.eps = std::numeric_limits<double>::quiet_NaN();
   CHECK_THROWS_AS(c.validate(), Error);
   c.eps = std::numeric_limits<double>::infinity();
   CHECK_THROWS_AS(c.validate(), Error);
   c.eps = 1;
   c.min_samples = 0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("min_samples"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("min_samples"));
   CHECK_THROWS_AS((Dbscan<Vec2d, L2Metric>(c)), Error);
 }
 
@@ -221,7 +221,7 @@ TEST_CASE("a precomputed matrix means what sklearn's metric='precomputed' means"
   CHECK_THROWS_AS(dbscan_precomputed(D, 2, c), Error);
   std::vector<double> bad = D;
   bad[4] = -1;
-  CHECK_THROWS_WITH(dbscan_precomputed(bad, 3, c), Catch::Contains("finite and >= 0"));
+  CHECK_THROWS_WITH(dbscan_precomputed(bad, 3, c), bvt::Contains("finite and >= 0"));
   // Same labels as the metric on points.
   std::mt19937 rng(3);
   const auto pts = random_points<double>(rng, 150, 5.0, 1);
@@ -235,7 +235,7 @@ TEST_CASE("a precomputed matrix means what sklearn's metric='precomputed' means"
 
 TEST_CASE("dbscan_points rejects non-finite points naming the index", "[dbscan]") {
   std::vector<Vec2d> p = {{0, 0}, {std::numeric_limits<double>::quiet_NaN(), 0}};
-  CHECK_THROWS_WITH(dbscan_points<double>(p, DbscanConfig{}), Catch::Contains("points_m[1]"));
+  CHECK_THROWS_WITH(dbscan_points<double>(p, DbscanConfig{}), bvt::Contains("points_m[1]"));
 }
 
 TEST_CASE("a far outlier does not break the point grid", "[dbscan]") {
@@ -312,7 +312,7 @@ TEMPLATE_TEST_CASE("segment metric components match their definitions", "[metric
   CHECK_THROWS_AS(P::from({T(1), T(1), T(1), T(1)}), Error);
   M bad;
   bad.tau_o_m = 0;
-  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("tau_o_m"));
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("tau_o_m"));
 }
 
 TEMPLATE_TEST_CASE("the segment grid gives the brute-force labels on random segments", "[dbscan][property]", float,

@@ -1,6 +1,6 @@
-// Tests of the classic detectors (issue 3): Hough, LSD, envelope merge and
+// Tests of the classic detectors: Hough, LSD, envelope merge and
 // DBSCAN-aided RANSAC, on synthetic scenes with known walls.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <Eigen/Geometry>
 #include <cstdio>
 #include <random>
@@ -183,8 +183,8 @@ TEST_CASE("envelope merge respects the thickness, angle and overlap bounds", "[d
     }
     CHECK(members == 200);
   }
-  CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{-0.1, 0.1, 0.5, 0.0}), Catch::Contains("max_thickness_m"));
-  CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{0.3, 0.1, 0.0, 0.0}), Catch::Contains("min_overlap"));
+  CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{-0.1, 0.1, 0.5, 0.0}), bvt::Contains("max_thickness_m"));
+  CHECK_THROWS_WITH(EnvelopeMerger(EnvelopeMergeConfig{0.3, 0.1, 0.0, 0.0}), bvt::Contains("min_overlap"));
 }
 
 TEST_CASE("envelope merge of oriented edges: faces by direction, fragments joined across gaps", "[detect]") {
@@ -295,12 +295,12 @@ TEMPLATE_TEST_CASE("image detectors: empty image, speckle, 4096 px image, bad fr
     Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 3));
     Frame f = s.frame();
     f.grid = BevGrid(0.02, 512, 512);
-    CHECK_THROWS_WITH(det.run(f), Catch::Contains("frame.grid"));
+    CHECK_THROWS_WITH(det.run(f), bvt::Contains("frame.grid"));
     cv::Mat f32;
     s.bev.convertTo(f32, CV_32F);
     f = s.frame();
     f.bev = f32;
-    CHECK_THROWS_WITH(det.run(f), Catch::Contains("CV_8UC1"));
+    CHECK_THROWS_WITH(det.run(f), bvt::Contains("CV_8UC1"));
   }
   SECTION("same input gives the same output") {
     const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.02, 4));
@@ -319,26 +319,26 @@ TEST_CASE("Hough and LSD configs reject bad values with a clear error", "[detect
     f(c);
     return HoughDetector(c);
   };
-  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.rho_px = -1; }), Catch::Contains("rho_px"));
-  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.theta_rad = 0; }), Catch::Contains("theta_rad"));
-  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.threshold = 0; }), Catch::Contains("threshold"));
-  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.min_length_m = -0.1; }), Catch::Contains("min_length_m"));
-  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.max_gap_m = -0.1; }), Catch::Contains("max_gap_m"));
-  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.merge.max_angle_rad = -0.1; }), Catch::Contains("max_angle_rad"));
-  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.quant = -2; return c; }()), Catch::Contains("quant"));
-  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.scale = 0; return c; }()), Catch::Contains("scale"));
-  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.density_th = 2; return c; }()), Catch::Contains("density_th"));
-  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.min_length_m = -1; return c; }()), Catch::Contains("min_length_m"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.rho_px = -1; }), bvt::Contains("rho_px"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.theta_rad = 0; }), bvt::Contains("theta_rad"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.threshold = 0; }), bvt::Contains("threshold"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.min_length_m = -0.1; }), bvt::Contains("min_length_m"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.max_gap_m = -0.1; }), bvt::Contains("max_gap_m"));
+  CHECK_THROWS_WITH(hough_with([](HoughConfig& c) { c.merge.max_angle_rad = -0.1; }), bvt::Contains("max_angle_rad"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.quant = -2; return c; }()), bvt::Contains("quant"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.scale = 0; return c; }()), bvt::Contains("scale"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.density_th = 2; return c; }()), bvt::Contains("density_th"));
+  CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.min_length_m = -1; return c; }()), bvt::Contains("min_length_m"));
   // A minimum length longer than the image is only known at run time.
   const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 5), BevGrid(0.02, 256, 256));
   HoughConfig hc;
   hc.min_length_m = 10.0;  // 500 px > 256 px
   HoughDetector h(hc);
-  CHECK_THROWS_WITH(h.run(s.frame()), Catch::Contains("exceeds the image size"));
+  CHECK_THROWS_WITH(h.run(s.frame()), bvt::Contains("exceeds the image size"));
   LsdConfig lc;
   lc.min_wall_length_m = 10.0;
   LsdDetector l(lc);
-  CHECK_THROWS_WITH(l.run(s.frame()), Catch::Contains("min_wall_length_m"));
+  CHECK_THROWS_WITH(l.run(s.frame()), bvt::Contains("min_wall_length_m"));
 }
 
 TEST_CASE("Hough pre-processing variants all run and find the room", "[detect]") {
@@ -411,7 +411,7 @@ TEST_CASE("RANSAC: empty cloud, 10 points, speckle, same seed", "[detect]") {
   SECTION("a non-finite point is a clear error") {
     std::vector<Vec2f> pts{Vec2f(1.f, 1.f), Vec2f(std::nanf(""), 0.f)};
     CHECK_THROWS_WITH(det.run(Frame{std::span<const Vec2f>(pts), cv::Mat(), BevGrid()}),
-                      Catch::Contains("points_m[1]"));
+                      bvt::Contains("points_m[1]"));
   }
 }
 
@@ -485,13 +485,13 @@ TEST_CASE("RANSAC config errors name the field", "[detect]") {
     f(c);
     return RansacDetector(c);
   };
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.dbscan.eps = 0.0; }), Catch::Contains("eps"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.dbscan.eps = -1.0; }), Catch::Contains("eps"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.inlier_threshold_m = -0.01; }), Catch::Contains("inlier_threshold_m"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.min_inliers = 1; }), Catch::Contains("min_inliers"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.max_iterations = 0; }), Catch::Contains("max_iterations"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.confidence = 1.0; }), Catch::Contains("confidence"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.max_gap_m = -1.0; }), Catch::Contains("max_gap_m"));
-  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.voxel_m = std::nan(""); }), Catch::Contains("voxel_m"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.dbscan.eps = 0.0; }), bvt::Contains("eps"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.dbscan.eps = -1.0; }), bvt::Contains("eps"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.inlier_threshold_m = -0.01; }), bvt::Contains("inlier_threshold_m"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.min_inliers = 1; }), bvt::Contains("min_inliers"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.max_iterations = 0; }), bvt::Contains("max_iterations"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.confidence = 1.0; }), bvt::Contains("confidence"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.max_gap_m = -1.0; }), bvt::Contains("max_gap_m"));
+  CHECK_THROWS_WITH(with([](RansacConfig& c) { c.voxel_m = std::nan(""); }), bvt::Contains("voxel_m"));
   CHECK_THROWS_AS(with([](RansacConfig& c) { c.min_wall_length_m = -0.5; }), Error);
 }

@@ -1,7 +1,7 @@
-// Determinism and threads (issue #11): the same frames and config give a
+// Determinism and threads: the same frames and config give a
 // byte-identical map.json across runs, across OpenCV thread counts (1 and 2)
 // and when two Pipelines run at once in two std::threads.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 
 #include <opencv2/core/utility.hpp>
 #include <random>

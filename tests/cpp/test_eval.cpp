@@ -2,7 +2,7 @@
 // brute-force and an analytic oracle, and the gt.json/map.json reader.
 #include <algorithm>
 #include <Eigen/Geometry>
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <cmath>
 #include <random>
 #include <vector>
@@ -250,19 +250,19 @@ TEST_CASE("eval: degenerate walls count nothing and bad input throws", "[eval]")
   CHECK(r.walls.f1 == Approx(1.0));
   pred.walls.push_back(Segment2d(0, 0, std::nan(""), 1));
   CHECK_THROWS_AS(evaluate(pred, gt, Cfg::loose()), Error);
-  CHECK_THROWS_WITH(evaluate(pred, gt, Cfg::loose()), Catch::Contains("prediction walls[2]"));
+  CHECK_THROWS_WITH(evaluate(pred, gt, Cfg::loose()), bvt::Contains("prediction walls[2]"));
   pred.walls.pop_back();
   pred.columns = {{Vec2d(0, 0), -1.0}};
-  CHECK_THROWS_WITH(evaluate(pred, gt, Cfg::loose()), Catch::Contains("radius"));
+  CHECK_THROWS_WITH(evaluate(pred, gt, Cfg::loose()), bvt::Contains("radius"));
   Cfg c;
   c.angle_tol_rad = 2.0;
-  CHECK_THROWS_WITH(Evaluatord(c), Catch::Contains("angle_tol_rad"));
+  CHECK_THROWS_WITH(Evaluatord(c), bvt::Contains("angle_tol_rad"));
   c = Cfg{};
   c.sample_step_m = 0.0;
-  CHECK_THROWS_WITH(Evaluatord(c), Catch::Contains("sample_step_m"));
+  CHECK_THROWS_WITH(Evaluatord(c), bvt::Contains("sample_step_m"));
   c = Cfg{};
   c.distance_tol_m = -1;
-  CHECK_THROWS_WITH(Evaluatord(c), Catch::Contains("distance_tol_m"));
+  CHECK_THROWS_WITH(Evaluatord(c), bvt::Contains("distance_tol_m"));
 }
 
 namespace {
@@ -455,10 +455,10 @@ TEST_CASE("io: gt.json and map.json walls and columns", "[eval]") {
   CHECK(parse_structure_json_text("{}", "x").walls.empty());
   CHECK_THROWS_AS(parse_structure_json_text("[1]", "x"), IoError);
   CHECK_THROWS_AS(parse_structure_json_text("{not json", "x"), IoError);
-  CHECK_THROWS_WITH(parse_structure_json_text(R"({"units": "cm"})", "gt.json"), Catch::Contains("units"));
+  CHECK_THROWS_WITH(parse_structure_json_text(R"({"units": "cm"})", "gt.json"), bvt::Contains("units"));
   CHECK_THROWS_WITH(parse_structure_json_text(R"({"walls": [{"p1": [0, 0], "p2": [1]}]})", "gt.json"),
-                    Catch::Contains("walls[0].p2"));
+                    bvt::Contains("walls[0].p2"));
   CHECK_THROWS_WITH(parse_structure_json_text(R"({"columns": [{"center": [0, 0], "radius": -1}]})", "gt.json"),
-                    Catch::Contains("columns[0].radius"));
+                    bvt::Contains("columns[0].radius"));
   CHECK_THROWS_AS(read_structure_json("/nonexistent/gt.json"), IoError);
 }

@@ -1,4 +1,4 @@
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <filesystem>
@@ -66,7 +66,7 @@ TEST_CASE("flatten keeps the z band and the range limits", "[flatten]") {
   fl.run(std::span<const Vec3f>(empty), out);
   CHECK(out.empty());
   std::vector<Vec3f> bad{{1, 1, 0}, {std::numeric_limits<float>::infinity(), 0, 0}};
-  CHECK_THROWS_WITH(fl.run(std::span<const Vec3f>(bad), out), Catch::Contains("point 1"));
+  CHECK_THROWS_WITH(fl.run(std::span<const Vec3f>(bad), out), bvt::Contains("point 1"));
 }
 
 TEST_CASE("range image path equals unproject + filter", "[flatten]") {
@@ -99,15 +99,15 @@ TEST_CASE("range image shape mismatches are named", "[flatten]") {
   std::vector<Vec2f> out;
   Flattener<float> fl;
   CHECK_THROWS_WITH(fl.run_range_image(lut, std::span<const float>(range), 15, 64, 1.0, out),
-                    Catch::Contains("15 rows") && Catch::Contains("16 beams"));
+                    bvt::Contains("15 rows") && bvt::Contains("16 beams"));
   CHECK_THROWS_AS(fl.run_range_image(lut, std::span<const float>(range), 16, 60, 1.0, out), Error);
   FlattenConfig bad;
   bad.z_min_m = 2.0;
   bad.z_max_m = 1.0;
-  CHECK_THROWS_WITH(Flattener<float>(bad), Catch::Contains("z_min_m"));
+  CHECK_THROWS_WITH(Flattener<float>(bad), bvt::Contains("z_min_m"));
   bad = FlattenConfig{};
   bad.max_range_m = std::nan("");
-  CHECK_THROWS_WITH(Flattener<float>(bad), Catch::Contains("max_range_m"));
+  CHECK_THROWS_WITH(Flattener<float>(bad), bvt::Contains("max_range_m"));
   CHECK_THROWS_AS(SensorModel::uniform(0, 64, -0.1, 0.1), Error);
 }
 
@@ -139,7 +139,7 @@ TEST_CASE("Ouster metadata JSON is parsed, and corrupt metadata is named", "[fla
   CHECK(m.T_sensor_lidar(2, 3) == Approx(0.03618));
   CHECK_THROWS_AS(SensorModel::from_ouster_json_string("{not json"), IoError);
   CHECK_THROWS_WITH(SensorModel::from_ouster_json_string(R"({"beam_altitude_angles": [1]})"),
-                    Catch::Contains("beam_azimuth_angles"));
+                    bvt::Contains("beam_azimuth_angles"));
   CHECK_THROWS_AS(SensorModel::from_ouster_json("/nonexistent/meta.json"), IoError);
 
   const std::filesystem::path real = std::filesystem::path(BEVSTRUCT_SHARED_DATA_DIR) / "ouster" / "OS-1-128_v2.3.0_1024x10.json";

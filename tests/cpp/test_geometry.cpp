@@ -1,5 +1,5 @@
 // Axiom suites for the geometry stage, over float and double.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <random>
 
 #include "bevstruct/geometry/geometry.hpp"

@@ -1,5 +1,5 @@
 // Global fusion: association, visibility, life cycle, id stability.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <functional>
 #include <map>
 #include <random>
@@ -487,22 +487,22 @@ TEST_CASE("global fusion rejects bad input and bad configs with named errors", "
   LocalFusionResult f;
   f.walls = {local_wall(1, 0, 1, 2)};
   f.walls[0].line.rho = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_WITH(m.run(f, SE2d(), 0), Catch::Contains("local wall 0"));
+  CHECK_THROWS_WITH(m.run(f, SE2d(), 0), bvt::Contains("local wall 0"));
   LocalFusionResult ok;
   m.run(ok, SE2d(), 5);
-  CHECK_THROWS_WITH(m.run(ok, SE2d(), 4), Catch::Contains("frame_index"));
+  CHECK_THROWS_WITH(m.run(ok, SE2d(), 4), bvt::Contains("frame_index"));
   LocalFusionResult badc;
   badc.columns = {LocalColumn{Vec2d(std::nan(""), 0), 0.2}};
   CHECK_THROWS_AS(m.run(badc, SE2d(), 6), Error);
   GlobalMapConfig c;
   c.confirm_hits = 0;
-  CHECK_THROWS_WITH(GlobalMapper(c), Catch::Contains("confirm_hits"));
+  CHECK_THROWS_WITH(GlobalMapper(c), bvt::Contains("confirm_hits"));
   c = GlobalMapConfig{};
   c.association.max_angle_rad = 3.0;
-  CHECK_THROWS_WITH(GlobalMapper(c), Catch::Contains("max_angle_rad"));
+  CHECK_THROWS_WITH(GlobalMapper(c), bvt::Contains("max_angle_rad"));
   c = GlobalMapConfig{};
   c.visibility.bins = 2;
-  CHECK_THROWS_WITH(GlobalMapper(c), Catch::Contains("bins"));
+  CHECK_THROWS_WITH(GlobalMapper(c), bvt::Contains("bins"));
   // Empty input is a correct empty update.
   GlobalMapper e;
   const auto st = e.run(LocalFusionResult{});

@@ -4,7 +4,7 @@
 // global fusion and the pipeline (a low box seen from far is withheld, the wall
 // behind it is kept).
 #include <algorithm>
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <cmath>
 #include <limits>
 #include <map>
@@ -97,8 +97,8 @@ TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D ou
   REQUIRE(wf.height_cells().size() == cells.size() + 2);
   for (std::size_t i = 1; i < wf.height_cells().size(); ++i) REQUIRE(wf.height_cells()[i - 1].key < wf.height_cells()[i].key);
   // Bad top: named error.
-  CHECK_THROWS_WITH(collecting.collect_height_cells(std::nan("")), Catch::Contains("height-cell top"));
-  CHECK_THROWS_WITH(collecting.collect_height_cells(-1.0), Catch::Contains("must be finite and > z_min_m"));
+  CHECK_THROWS_WITH(collecting.collect_height_cells(std::nan("")), bvt::Contains("height-cell top"));
+  CHECK_THROWS_WITH(collecting.collect_height_cells(-1.0), bvt::Contains("must be finite and > z_min_m"));
 }
 
 TEST_CASE("height evidence: a far low face is low, a wall reaching the band top is tall, close up is undecided",
@@ -159,20 +159,20 @@ TEST_CASE("height evidence: a far low face is low, a wall reaching the band top 
 TEST_CASE("height evidence config: bad values are named errors", "[height]") {
   HeightEvidenceConfig h;
   h.step_m = 0;
-  CHECK_THROWS_WITH(h.validate(), Catch::Contains("HeightEvidenceConfig.step_m"));
+  CHECK_THROWS_WITH(h.validate(), bvt::Contains("HeightEvidenceConfig.step_m"));
   h = {};
   h.z_top_m = std::nan("");
-  CHECK_THROWS_WITH(h.validate(), Catch::Contains("HeightEvidenceConfig.z_top_m"));
+  CHECK_THROWS_WITH(h.validate(), bvt::Contains("HeightEvidenceConfig.z_top_m"));
   h = {};
   h.min_returns = -1;
-  CHECK_THROWS_WITH(h.validate(), Catch::Contains("min_returns"));
+  CHECK_THROWS_WITH(h.validate(), bvt::Contains("min_returns"));
   PipelineConfig pc;
   pc.height.enabled = true;
   pc.height.z_top_m = -1.0;  // below the band's bottom (-0.3)
-  CHECK_THROWS_WITH(Pipeline(pc), Catch::Contains("height.z_top_m"));
+  CHECK_THROWS_WITH(Pipeline(pc), bvt::Contains("height.z_top_m"));
   ClutterConfig cc;
   cc.max_tall_fraction = 1.5;
-  CHECK_THROWS_WITH(cc.validate(), Catch::Contains("max_tall_fraction"));
+  CHECK_THROWS_WITH(cc.validate(), bvt::Contains("max_tall_fraction"));
 }
 
 TEST_CASE("pipeline: a low box seen from far is withheld as clutter, the wall behind it is kept", "[height]") {
@@ -254,7 +254,7 @@ TEST_CASE("global mapper: height evidence sums over frames, 2D scans add none", 
   gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(100.0, 0.0, 0.0), hc);
   CHECK(gm.raw_map(false).find_wall(id)->low_m == Approx(raw.find_wall(id)->low_m));
   CHECK_THROWS_WITH(gm.add_height_evidence(std::span<const HeightCell>(cells), 0.0, SE2d(), hc),
-                    Catch::Contains("cell_m must be > 0"));
+                    bvt::Contains("cell_m must be > 0"));
   // The pipeline's 2D path measures nothing.
   PipelineConfig pc;
   pc.height.enabled = true;
@@ -412,13 +412,13 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
   {  // Bad values are named errors.
     ClutterConfig cc;
     cc.corner_gap_m = -0.1;
-    CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_gap_m"));
+    CHECK_THROWS_WITH(cc.validate(), bvt::Contains("corner_gap_m"));
     cc = {};
     cc.corner_min_angle_rad = 2.0;
-    CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_min_angle_rad"));
+    CHECK_THROWS_WITH(cc.validate(), bvt::Contains("corner_min_angle_rad"));
     cc = {};
     cc.corner_min_low_m = std::nan("");
-    CHECK_THROWS_WITH(cc.validate(), Catch::Contains("corner_min_low_m"));
+    CHECK_THROWS_WITH(cc.validate(), bvt::Contains("corner_min_low_m"));
   }
 }
 
@@ -463,7 +463,7 @@ TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlu
   CHECK(evidence(car, 0.2).low_m == Approx(evidence(car, 0.0).low_m));
   CHECK(evidence(car, 0.2).low_m > 0.4);
   Flattener<float> fl(fc);
-  CHECK_THROWS_WITH(fl.collect_height_cells(1.6, -0.1), Catch::Contains("occluder_gap_m"));
+  CHECK_THROWS_WITH(fl.collect_height_cells(1.6, -0.1), bvt::Contains("occluder_gap_m"));
   // Elevations far outside the grid (fuzz_pipeline: tan φ ~ 1e21) are clamped, not cast out of range.
   {
     FlattenConfig wide = fc;
@@ -479,7 +479,7 @@ TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlu
   }
   HeightEvidenceConfig bad;
   bad.occluder_gap_m = std::nan("");
-  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("occluder_gap_m"));
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("occluder_gap_m"));
 }
 
 TEST_CASE("first_below (the occlusion grid's block-skipping scan) agrees with a linear scan", "[height][property]") {

@@ -6,7 +6,7 @@
 // return; a noise-split wall face), degenerate input, the cell cap, config
 // errors, and the map side: a wall first mapped from close up over a place
 // seen low from far is withheld, unless the low part is too small a share.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <cmath>
 #include <limits>
 #include <map>
@@ -192,7 +192,7 @@ TEST_CASE("height memory: degenerate input, the cell cap and config errors", "[h
   const double nan = std::numeric_limits<double>::quiet_NaN();
   CHECK(mem.low_length(Segment2d(Vec2d(nan, 0), Vec2d(8, 0))) == 0.0);
   CHECK(mem.low_length(Segment2d(Vec2d(8e30, 0), Vec2d(8e30, 1))) == 0.0);  // far beyond any tile
-  CHECK_THROWS_WITH(mem.add(std::span<const HeightCell>(cells), 0.0, SE2d(), 3), Catch::Contains("cell_m must be > 0"));
+  CHECK_THROWS_WITH(mem.add(std::span<const HeightCell>(cells), 0.0, SE2d(), 3), bvt::Contains("cell_m must be > 0"));
   mem.clear();
   CHECK(mem.size() == 0);
 
@@ -206,8 +206,8 @@ TEST_CASE("height memory: degenerate input, the cell cap and config errors", "[h
   auto bad = [](auto edit, const char* what) {
     HeightMemoryConfig c;
     edit(c);
-    CHECK_THROWS_WITH(c.validate(), Catch::Contains(what));
-    CHECK_THROWS_WITH(HeightMemory(c), Catch::Contains(what));
+    CHECK_THROWS_WITH(c.validate(), bvt::Contains(what));
+    CHECK_THROWS_WITH(HeightMemory(c), bvt::Contains(what));
   };
   bad([](HeightMemoryConfig& c) { c.cell_m = 0; }, "cell_m");
   bad([](HeightMemoryConfig& c) { c.cell_m = std::numeric_limits<double>::infinity(); }, "cell_m");
@@ -219,10 +219,10 @@ TEST_CASE("height memory: degenerate input, the cell cap and config errors", "[h
   bad([](HeightMemoryConfig& c) { c.every_n_frames = 0; }, "every_n_frames");
   GlobalMapConfig g;
   g.clutter.memory_min_fraction = 1.5;
-  CHECK_THROWS_WITH(g.validate(), Catch::Contains("memory_min_fraction"));
+  CHECK_THROWS_WITH(g.validate(), bvt::Contains("memory_min_fraction"));
   g.clutter.memory_min_fraction = 0.5;
   g.clutter.memory.min_frames = 0;
-  CHECK_THROWS_WITH(GlobalMapper(g), Catch::Contains("min_frames"));
+  CHECK_THROWS_WITH(GlobalMapper(g), bvt::Contains("min_frames"));
 }
 
 TEST_CASE("global mapper: a wall mapped from close over a place seen low from far is withheld", "[height][memory]") {

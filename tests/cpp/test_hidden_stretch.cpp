@@ -4,7 +4,7 @@
 // (a room behind glass) is kept; a wall wholly hidden is withheld with the
 // mirror images; a place on the far side keeps everything; off = untouched;
 // degenerate maps; config errors.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <limits>
 
 #include "bevstruct/map/global_map.hpp"
@@ -121,8 +121,8 @@ TEST_CASE("hidden stretches: bad config values are named errors", "[map][hidden]
   auto bad = [](auto edit, const char* what) {
     GlobalMapConfig c;
     edit(c.hidden);
-    CHECK_THROWS_WITH(c.validate(), Catch::Contains(what));
-    CHECK_THROWS_WITH(GlobalMapper(c), Catch::Contains(what));
+    CHECK_THROWS_WITH(c.validate(), bvt::Contains(what));
+    CHECK_THROWS_WITH(GlobalMapper(c), bvt::Contains(what));
   };
   bad([](HiddenStretchConfig& h) { h.min_walls_crossed = 0; }, "min_walls_crossed");
   bad([](HiddenStretchConfig& h) { h.step_m = 0; }, "step_m");

@@ -1,5 +1,5 @@
 // The fixed-size Kalman filter on its own, against closed forms and batch least squares.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <Eigen/Dense>
 #include <random>
 
@@ -100,5 +100,5 @@ TEST_CASE("the Kalman filter rejects non-finite starts and a non-positive innova
   CHECK_THROWS_AS(kf.reset(KF::State(std::nan(""), 0), KF::StateCov::Identity()), Error);
   CHECK_THROWS_AS(kf.reset(KF::State(0, 0), KF::StateCov::Constant(INFINITY)), Error);
   CHECK_THROWS_WITH(kf.update(KF::Measurement(0, 0), KF::MeasurementMatrix::Identity(), -10 * KF::MeasurementCov::Identity()),
-                    Catch::Contains("positive definite"));
+                    bvt::Contains("positive definite"));
 }

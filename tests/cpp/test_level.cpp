@@ -1,5 +1,5 @@
 // Gravity compensation: levelling a tilted cloud and reducing SE(3) to SE(2).
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <Eigen/Geometry>
 #include <random>
 
@@ -75,13 +75,13 @@ TEST_CASE("a tilted sensor sees a horizontal floor as horizontal after levelling
 TEST_CASE("level_pose rejects matrices that are not rigid transforms", "[cloud][level][errors]") {
   Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
   M(0, 0) = 2;
-  CHECK_THROWS_WITH(level_pose<double>(M), Catch::Contains("orthonormal"));
+  CHECK_THROWS_WITH(level_pose<double>(M), bvt::Contains("orthonormal"));
   M = Eigen::Matrix4d::Identity();
   M(3, 0) = 1;
-  CHECK_THROWS_WITH(level_pose<double>(M), Catch::Contains("last row"));
+  CHECK_THROWS_WITH(level_pose<double>(M), bvt::Contains("last row"));
   M = Eigen::Matrix4d::Identity();
   M(0, 3) = std::nan("");
   CHECK_THROWS_AS(level_pose<double>(M), Error);
   std::vector<Eigen::Vector3d> bad = {Eigen::Vector3d(0, std::nan(""), 0)}, out;
-  CHECK_THROWS_WITH(level_points<double>(bad, Eigen::Matrix3d::Identity(), out), Catch::Contains("point 0"));
+  CHECK_THROWS_WITH(level_points<double>(bad, Eigen::Matrix3d::Identity(), out), bvt::Contains("point 0"));
 }

@@ -1,7 +1,7 @@
-// Local fusion: fragments → walls, with the cases of issue 4 (gaps, band
+// Local fusion: fragments → walls, with the cases of the method (gaps, band
 // faces, parallel walls, door gaps, angle wrap, lines through the origin),
 // columns, corners, covariance and policy equivalence.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <random>
 
 #include "bevstruct/fusion/local_fusion.hpp"
@@ -68,19 +68,19 @@ TEST_CASE("LocalFusionConfig rejects absurd parameters naming the field", "[loca
   LocalFusionConfig c;
   CHECK_NOTHROW(c.validate());
   c.tau_d_m = -1;
-  CHECK_THROWS_WITH(LocalFusion(c), Catch::Contains("tau_d_m"));
+  CHECK_THROWS_WITH(LocalFusion(c), bvt::Contains("tau_d_m"));
   c = {};
   c.tau_theta_rad = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("tau_theta_rad"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("tau_theta_rad"));
   c = {};
   c.min_samples = 0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("min_samples"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("min_samples"));
   c = {};
   c.corner_min_angle_rad = 3;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("corner_min_angle_rad"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("corner_min_angle_rad"));
   c = {};
   c.min_length_m = -0.1;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("min_length_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("min_length_m"));
 }
 
 TEST_CASE("local fusion of nothing is nothing, and bad input names the detection", "[local_fusion]") {
@@ -93,15 +93,15 @@ TEST_CASE("local fusion of nothing is nothing, and bad input names the detection
   Detections d;
   d.walls.push_back(wall(0, 0, 1, 0));
   d.walls.push_back(wall(0, 0, std::numeric_limits<double>::infinity(), 0));
-  CHECK_THROWS_WITH(lf.run(d), Catch::Contains("walls[1]"));
+  CHECK_THROWS_WITH(lf.run(d), bvt::Contains("walls[1]"));
   d.walls.pop_back();
   d.walls[0].thickness_m = -1;
-  CHECK_THROWS_WITH(lf.run(d), Catch::Contains("walls[0].thickness_m"));
+  CHECK_THROWS_WITH(lf.run(d), bvt::Contains("walls[0].thickness_m"));
   d.walls[0].thickness_m = 0.1;
   ColumnDetection c;
   c.radius_m = std::numeric_limits<double>::quiet_NaN();
   d.columns.push_back(c);
-  CHECK_THROWS_WITH(lf.run(d), Catch::Contains("columns[0].radius_m"));
+  CHECK_THROWS_WITH(lf.run(d), bvt::Contains("columns[0].radius_m"));
 }
 
 TEST_CASE("a single clean detection is a wall and short ones are dropped", "[local_fusion]") {

@@ -1,6 +1,6 @@
 // Manhattan optimiser: dominant direction, snapping, merge, corners, and
 // walls that must keep their angle.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <Eigen/Geometry>
 #include <random>
 
@@ -160,5 +160,5 @@ TEST_CASE("the Manhattan step can be switched off", "[manhattan]") {
   for (std::size_t i = 0; i < walls.size(); ++i) CHECK(walls[i].line.alpha == before[i].line.alpha);
   ManhattanConfig bad;
   bad.snap_tolerance_rad = 1.0;
-  CHECK_THROWS_WITH(ManhattanOptimizer(bad), Catch::Contains("snap_tolerance_rad"));
+  CHECK_THROWS_WITH(ManhattanOptimizer(bad), bvt::Contains("snap_tolerance_rad"));
 }

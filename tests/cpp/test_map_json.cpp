@@ -1,5 +1,5 @@
 // map.json round trip (the CONTRACTS.md schema), bad files, SVG and PNG.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -81,13 +81,13 @@ TEST_CASE("map.json has exactly the contract schema and reads back", "[io][json]
 TEST_CASE("bad map files throw IoError naming the problem", "[io][json][errors]") {
   CHECK_THROWS_AS(map_from_json_string("{not json"), IoError);
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "cm", "walls": [], "columns": [], "rooms": []})"),
-                    Catch::Contains("units"));
+                    bvt::Contains("units"));
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "columns": [], "rooms": []})"),
-                    Catch::Contains("walls"));
+                    bvt::Contains("walls"));
   CHECK_THROWS_WITH(map_from_json_string(
                         R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [0, 0]}], "columns": [], "rooms": []})"),
-                    Catch::Contains("walls[0]"));
-  CHECK_THROWS_WITH(read_map_json("/nonexistent/map.json"), Catch::Contains("/nonexistent/map.json"));
+                    bvt::Contains("walls[0]"));
+  CHECK_THROWS_WITH(read_map_json("/nonexistent/map.json"), bvt::Contains("/nonexistent/map.json"));
   CHECK_THROWS_AS(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
                                           "rooms": [{"id": 1, "polygon": [], "walls": ["seven"]}]})"),
                   IoError);
@@ -96,27 +96,27 @@ TEST_CASE("bad map files throw IoError naming the problem", "[io][json][errors]"
   CHECK_THROWS_WITH(map_from_json_string(
                         R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [1e23, 0], "p2": [1e23, 1]}],
                             "columns": [], "rooms": []})"),
-                    Catch::Contains("walls[0]") && Catch::Contains("1e9"));
+                    bvt::Contains("walls[0]") && bvt::Contains("1e9"));
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [],
                                             "columns": [{"id": 3, "center": [0, 0], "radius": -1}], "rooms": []})"),
-                    Catch::Contains("columns[0]") && Catch::Contains("radius"));
+                    bvt::Contains("columns[0]") && bvt::Contains("radius"));
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
                                             "rooms": [{"id": 1, "polygon": [[0, 0], [2e9, 0], [0, 1]]}]})"),
-                    Catch::Contains("rooms[0]") && Catch::Contains("polygon"));
+                    bvt::Contains("rooms[0]") && bvt::Contains("polygon"));
   // An id that is not an int: a float (1e300 as an int was undefined behaviour, found by
-  // fuzz_json_readers in session 3) or a 64-bit value that would wrap; named, not truncated.
+  // fuzz_json_readers) or a 64-bit value that would wrap; named, not truncated.
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
                                             "rooms": [{"id": 1, "polygon": [], "walls": [1e300]}]})"),
-                    Catch::Contains("rooms[0]") && Catch::Contains("'walls' must be an integer"));
+                    bvt::Contains("rooms[0]") && bvt::Contains("'walls' must be an integer"));
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [],
                                             "rooms": [{"id": 4294967297, "polygon": []}]})"),
-                    Catch::Contains("rooms[0]") && Catch::Contains("outside the int range"));
+                    bvt::Contains("rooms[0]") && bvt::Contains("outside the int range"));
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [], "rooms": [],
                                             "frame_index": -9000000000})"),
-                    Catch::Contains("frame_index") && Catch::Contains("outside the int range"));
+                    bvt::Contains("frame_index") && bvt::Contains("outside the int range"));
   CHECK_THROWS_WITH(map_from_json_string(R"({"frame": "map", "units": "m", "walls": [], "columns": [], "rooms": [],
                                             "reflections": [2.5]})"),
-                    Catch::Contains("reflections"));
+                    bvt::Contains("reflections"));
   // The bound itself is accepted.
   CHECK_NOTHROW(map_from_json_string(
       R"({"frame": "map", "units": "m", "walls": [{"id": 1, "p1": [-1e9, 0], "p2": [1e9, 0]}], "columns": [], "rooms": []})"));

@@ -1,5 +1,5 @@
 // The composed pipeline on a synthetic 3D room: floor, ceiling, four walls.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <random>
 
 #include "bevstruct/pipeline/pipeline.hpp"
@@ -104,12 +104,12 @@ TEST_CASE("pipeline: empty frames, bad input and bad configs", "[pipeline]") {
   CHECK_THROWS_AS(pipe.process(std::span<const Vec3f>(one), &nan_pose), Error);
   PipelineConfig cfg;
   cfg.flatten.z_min_m = 5;
-  CHECK_THROWS_WITH(Pipeline(cfg), Catch::Contains("z_min_m"));
+  CHECK_THROWS_WITH(Pipeline(cfg), bvt::Contains("z_min_m"));
   CHECK_THROWS_AS(detector_kind_from_string("sonar"), Error);
   PipelineConfig yolo;
   yolo.detector = DetectorKind::kYolo;
   yolo.yolo.model_path = "/nonexistent/model.onnx";
-  CHECK_THROWS_WITH(Pipeline(yolo), Catch::Contains("/nonexistent/model.onnx"));
+  CHECK_THROWS_WITH(Pipeline(yolo), bvt::Contains("/nonexistent/model.onnx"));
 }
 
 TEST_CASE("pipeline: same input gives the same map", "[pipeline]") {

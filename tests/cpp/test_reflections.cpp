@@ -1,6 +1,6 @@
 // Mirror phantoms behind glass: the reflection test (map/reflections.hpp) against a
 // brute-force oracle, and its use in GlobalMapper::map().
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <random>
 #include <set>
 
@@ -231,20 +231,20 @@ TEST_CASE("global fusion withholds mirror phantoms from the map and lists their 
 TEST_CASE("reflection config errors name the field", "[map][reflections][errors]") {
   ReflectionConfig c;
   c.angle_rad = 0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("angle_rad"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("angle_rad"));
   c = {};
   c.distance_m = -1;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("distance_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("distance_m"));
   c = {};
   c.min_overlap = 1.5;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("min_overlap"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("min_overlap"));
   c = {};
   c.glass_margin_m = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("glass_margin_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("glass_margin_m"));
   GlobalMapConfig g;
   g.reflections.index_cell_m = 0;
-  CHECK_THROWS_WITH(g.validate(), Catch::Contains("index_cell_m"));
+  CHECK_THROWS_WITH(g.validate(), bvt::Contains("index_cell_m"));
   ReflectionFilter f;
-  CHECK_THROWS_WITH(f.run({seg(0, 0, 1, 0)}, {}), Catch::Contains("observers"));
+  CHECK_THROWS_WITH(f.run({seg(0, 0, 1, 0)}, {}), bvt::Contains("observers"));
   CHECK(f.run({}, {}).empty());
 }

@@ -1,5 +1,5 @@
 // Rooms (faces of the planar wall graph) and the relation graph.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <random>
 
 #include "bevstruct/map/global_map.hpp"

@@ -1,7 +1,7 @@
 // Simulator: ray casting against analytic answers and the brute-force
 // oracle, the z band, glass, pedestrians, ground truth, sequences on disk,
 // floor plans and the four scenarios.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <filesystem>
 #include <random>
 #include <set>
@@ -488,17 +488,17 @@ TEST_CASE("scenario ground truth: corridor walls and garage columns", "[sim]") {
 TEST_CASE("configs reject bad values, naming the field", "[sim]") {
   LidarConfig c;
   c.range_noise_sigma_m = -1;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("range_noise_sigma_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("range_noise_sigma_m"));
   c = LidarConfig{};
   c.dropout_prob = 1.0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("dropout_prob"));
-  CHECK_THROWS_WITH(LidarConfig::preset("velodyne"), Catch::Contains("velodyne"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("dropout_prob"));
+  CHECK_THROWS_WITH(LidarConfig::preset("velodyne"), bvt::Contains("velodyne"));
   VisibilityConfig v;
   v.bin_m = 0;
-  CHECK_THROWS_WITH(v.validate(), Catch::Contains("bin_m"));
+  CHECK_THROWS_WITH(v.validate(), bvt::Contains("bin_m"));
   Scene s;
   const std::vector<Vec2d> concave = {Vec2d(0, 0), Vec2d(2, 0), Vec2d(1, 0.2), Vec2d(2, 2), Vec2d(0, 2)};
-  CHECK_THROWS_WITH(s.add_polygon(concave, 0, 1, PrimitiveKind::kWall), Catch::Contains("convex"));
+  CHECK_THROWS_WITH(s.add_polygon(concave, 0, 1, PrimitiveKind::kWall), bvt::Contains("convex"));
   CHECK_THROWS_AS(s.add_disc(Vec2d(0, 0), -1, 0, 1, PrimitiveKind::kColumn), Error);
   CHECK_THROWS_AS(s.add_box(Vec2d(0, 0), Vec2d(1, 1), 0, 1, 1, PrimitiveKind::kWall), Error);
 }

@@ -3,7 +3,7 @@
 // dropped cases, degenerate input (empty, vertical, through the origin,
 // negative coordinates), bad input, and the grid index against a brute-force
 // scan of every point.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 #include <cmath>
 #include <random>
 #include <vector>
@@ -163,20 +163,20 @@ TEST_CASE("wall refine: the grid index gathers exactly what a scan of every poin
 TEST_CASE("wall refine: bad input is a named error", "[refine]") {
   WallRefineConfig c;
   c.fit_band_m = 0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("fit_band_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("fit_band_m"));
   c = {};
   c.min_points = 1;
-  CHECK_THROWS_WITH(WallRefiner(c), Catch::Contains("min_points"));
+  CHECK_THROWS_WITH(WallRefiner(c), bvt::Contains("min_points"));
   c = {};
   c.max_gap_m = std::nan("");
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("max_gap_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("max_gap_m"));
   WallRefiner r;
   std::vector<Vec2d> pts{Vec2d(0, 0), Vec2d(std::nan(""), 1.0)};
-  CHECK_THROWS_WITH(r.set_points(pts), Catch::Contains("point 1 is not finite"));
+  CHECK_THROWS_WITH(r.set_points(pts), bvt::Contains("point 1 is not finite"));
   pts = {Vec2d(1e12, 0)};
-  CHECK_THROWS_WITH(r.set_points(pts), Catch::Contains("beyond"));
+  CHECK_THROWS_WITH(r.set_points(pts), bvt::Contains("beyond"));
   const Segment2d bad(Vec2d(0, 0), Vec2d(std::numeric_limits<double>::infinity(), 0));
-  CHECK_THROWS_WITH(r.run(std::span<const Segment2d>(&bad, 1)), Catch::Contains("wall 0 has a non-finite end"));
+  CHECK_THROWS_WITH(r.run(std::span<const Segment2d>(&bad, 1)), bvt::Contains("wall 0 has a non-finite end"));
 }
 
 TEST_CASE("wall refine: with min_scans a stretch seen by one scan only does not support the wall", "[refine]") {
@@ -206,9 +206,9 @@ TEST_CASE("wall refine: with min_scans a stretch seen by one scan only does not 
   REQUIRE(a.size() == b.size());
   CHECK(a[0].segment.p2 == b[0].segment.p2);
   // min_scans > 1 without ids, or a length mismatch, is an error.
-  CHECK_THROWS_WITH(r.set_points(pts), Catch::Contains("needs the points' scan ids"));
+  CHECK_THROWS_WITH(r.set_points(pts), bvt::Contains("needs the points' scan ids"));
   ids.pop_back();
-  CHECK_THROWS_WITH(r.set_points(pts, ids), Catch::Contains("scan ids for"));
+  CHECK_THROWS_WITH(r.set_points(pts, ids), bvt::Contains("scan ids for"));
   cfg.min_scans = 0;
-  CHECK_THROWS_WITH(cfg.validate(), Catch::Contains("min_scans"));
+  CHECK_THROWS_WITH(cfg.validate(), bvt::Contains("min_scans"));
 }

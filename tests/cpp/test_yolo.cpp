@@ -1,6 +1,6 @@
 // YOLO-OBB runner: decoding, NMS, transforms, metric conversion, model loading
 // and the committed model on a bundled synthetic frame.
-#include <catch2/catch.hpp>
+#include "catch.hpp"
 
 #include <cstdio>
 #include <filesystem>
@@ -19,7 +19,7 @@ template class bevstruct::YoloObbDetector<bevstruct::OpenCvDnnBackend>;
 
 namespace {
 constexpr double PI = std::numbers::pi;
-const std::string kModel = std::string(BEVSTRUCT_SOURCE_DIR) + "/models/yolo_obb.onnx";
+const std::string kModel = std::string(BEVSTRUCT_SOURCE_DIR) + "/python/bevstruct/models/yolo_obb.onnx";
 const std::string kFixtures = std::string(BEVSTRUCT_SOURCE_DIR) + "/tests/fixtures/yolo";
 
 /// A [1, 4 + nc + 1, N] tensor holding `boxes` in its first columns, zeros elsewhere.
@@ -55,10 +55,11 @@ bool wall_matches(const Segment2d& p, const Segment2d& g, double band) {
   return inter / uni >= 0.5;
 }
 
+// The model ships in the package (python/bevstruct/models/): its absence is a failure, not a skip.
 bool have_model() {
-  if (fs::exists(kModel)) return true;
-  WARN("models/yolo_obb.onnx is absent: skipping the model test");
-  return false;
+  INFO("the shipped model " << kModel);
+  REQUIRE(fs::is_regular_file(kModel));
+  return true;
 }
 }  // namespace
 
@@ -94,7 +95,7 @@ TEST_CASE("yolo decode rejects wrong layouts with clear errors", "[yolo]") {
   std::vector<ObbBox> out;
   cv::Mat wrong_rows(std::vector<int>{1, 6, 10}, CV_32F, cv::Scalar(0));
   CHECK_THROWS_AS(decode_obb_output(wrong_rows, 2, 0.25, 10, out), IoError);
-  CHECK_THROWS_WITH(decode_obb_output(wrong_rows, 2, 0.25, 10, out), Catch::Contains("4 + nc + 1 = 7"));
+  CHECK_THROWS_WITH(decode_obb_output(wrong_rows, 2, 0.25, 10, out), bvt::Contains("4 + nc + 1 = 7"));
   cv::Mat four_d(std::vector<int>{1, 7, 10, 1}, CV_32F, cv::Scalar(0));
   CHECK_THROWS_AS(decode_obb_output(four_d, 2, 0.25, 10, out), IoError);
   cv::Mat ints(std::vector<int>{1, 7, 10}, CV_32S, cv::Scalar(0));
@@ -210,23 +211,23 @@ TEST_CASE("yolo config validation names the field", "[yolo]") {
   YoloObbConfig c;
   CHECK_NOTHROW(c.validate());
   c.input_px = 300;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("input_px"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("input_px"));
   c = {};
   c.conf_threshold = 1.5;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("conf_threshold"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("conf_threshold"));
   c = {};
   c.crop_half_extent_m = -1;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("crop_half_extent_m"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("crop_half_extent_m"));
   c = {};
   c.column_class = 0;
-  CHECK_THROWS_WITH(c.validate(), Catch::Contains("differ"));
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("differ"));
 }
 
 TEST_CASE("yolo missing and corrupt models give IoError", "[yolo]") {
   YoloObbConfig c;
   c.model_path = "/nonexistent/dir/model.onnx";
   CHECK_THROWS_AS(YoloObbDetectorCv(c), IoError);
-  CHECK_THROWS_WITH(YoloObbDetectorCv(c), Catch::Contains("not found"));
+  CHECK_THROWS_WITH(YoloObbDetectorCv(c), bvt::Contains("not found"));
   const fs::path bad = fs::temp_directory_path() / "bevstruct_test_corrupt_yolo.onnx";
   {
     std::ofstream f(bad, std::ios::binary);
@@ -247,7 +248,7 @@ TEST_CASE("yolo model with the wrong output layout gives IoError", "[yolo]") {
   c.model_path = p;
   c.input_px = 320;  // the size the fixture was exported at
   CHECK_THROWS_AS(YoloObbDetectorCv(c), IoError);
-  CHECK_THROWS_WITH(YoloObbDetectorCv(c), Catch::Contains("Ultralytics OBB layout"));
+  CHECK_THROWS_WITH(YoloObbDetectorCv(c), bvt::Contains("Ultralytics OBB layout"));
 }
 
 TEST_CASE("yolo committed model rejects a wrong input size", "[yolo]") {
@@ -305,22 +306,16 @@ double committed_model_f1() {
 }
 }  // namespace
 
-// Issue 7's acceptance bar: the committed model with the default config finds the walls of the
-// bundled synthetic frames. Measured F1 0.95 (21 walls, 3 short ones missed; models/MODEL_CARD.md).
+// The acceptance bar: the shipped model with the default config finds the walls of the
+// bundled synthetic frames. Measured F1 0.95 (21 walls, 3 short ones missed; python/bevstruct/models/MODEL_CARD.md).
 TEST_CASE("yolo committed model reaches F1 0.9 on the bundled frames", "[yolo]") {
   const double F1 = committed_model_f1();
-  if (F1 < 0) {
-    WARN("models/yolo_obb.onnx absent: skipped");
-    return;
-  }
+  REQUIRE(F1 >= 0);  // < 0: the model file is missing
   CHECK(F1 >= 0.9);
 }
 
 TEST_CASE("yolo detector rejects bad frames", "[yolo]") {
-  if (!have_model()) {
-    WARN("models/yolo_obb.onnx absent: skipped");
-    return;
-  }
+  if (!have_model()) return;
   YoloObbConfig c;
   c.model_path = kModel;
   YoloObbDetectorCv det(c);

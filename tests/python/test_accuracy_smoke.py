@@ -1,4 +1,4 @@
-"""Smoke test of the accuracy table (issue 8): one short simulated sequence
+"""Smoke test of the accuracy table: one short simulated sequence
 through the whole pipeline, scored against its gt.json, with the table files
 written and the F1 checked against a bound."""
 import csv
@@ -12,7 +12,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 # Loose-tolerance wall F1 that the 12-frame laboratory run must reach with
 # Hough. Measured 0.77 when this test was written (the full 120-frame table
-# gives 0.62 ± 0.01, see BENCHMARKS.md, issue 8); the bound leaves room for
+# gives 0.62 ± 0.01, see BENCHMARKS.md); the bound leaves room for
 # tuning elsewhere but fails on a broken pipeline, an empty map or a metric
 # that stops matching.
 F1_BOUND = 0.60

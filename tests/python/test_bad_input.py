@@ -1,4 +1,4 @@
-"""Bad-input matrix (issue #11): every row is a bad input and the clear error it
+"""Bad-input matrix: every row is a bad input and the clear error it
 must raise (exception type + a word naming the argument), or the correct empty
 result. Nothing may crash or hang; every row runs in well under a second except
 the 10^7-point row (one flatten call). The list is mirrored in RELIABILITY.md."""

@@ -154,17 +154,18 @@ def test_relative_paths_in_a_config_file_resolve_beside_it(tmp_path):
     assert C.get_value(C.load_config(tmp_path / "cfgdir" / "d.yaml"), key) == "elsewhere/m.onnx"
 
 
-def test_the_shipped_config_files_load_and_their_yolo_model_runs():
-    from pathlib import Path
-
+def test_the_shipped_config_files_load_and_their_yolo_model_runs(tmp_path, monkeypatch):
     import numpy as np
 
-    from bevstruct import _core
+    from bevstruct import _core, resources
 
-    files = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.yaml"))
-    assert files, "configs/ holds the shipped config files"
-    for f in files:
-        cfg = C.load_config(f)  # every key known, every value valid
+    monkeypatch.chdir(tmp_path)  # far from the checkout: the presets and models come from the package
+
+    names = resources.preset_names()
+    assert {"apartment", "carmen", "dense_lidar", "yolo_320"} <= set(names)
+    for name in names:
+        cfg = C.load_config(name)  # by name; every key known, every value valid
+        assert C.to_dict(cfg) == C.to_dict(C.load_config(resources.preset_path(name)))  # a path works too
         if C.get_value(cfg, "detector") == "yolo":
             y = _core.YoloObbConfig()
             for k in ("model_path", "input_px", "crop_half_extent_m"):
@@ -172,3 +173,16 @@ def test_the_shipped_config_files_load_and_their_yolo_model_runs():
             det = _core.YoloObbDetector(y)  # the model exists and has the configured input size
             out = det.run(np.zeros((512, 512), np.uint8), _core.BevGrid(0.02, 512, 512))
             assert len(out["walls"]) == 0  # an empty BEV has no walls
+    # the default config names the shipped model, which loads from here
+    y = _core.YoloObbConfig()
+    y.model_path = C.get_value(C.default_config(), "yolo.model_path")
+    assert y.model_path == str(resources.model_path())
+    _core.YoloObbDetector(y)
+
+
+def test_an_unknown_preset_names_the_known_ones(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FileNotFoundError, match="dense_lidar"):
+        C.load_config("no_such_preset")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        C.load_config("some/dir/missing.yaml")

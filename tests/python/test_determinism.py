@@ -1,4 +1,4 @@
-"""Determinism and threads (issue #11): the same frames and config give a
+"""Determinism and threads: the same frames and config give a
 byte-identical map.json across runs, across OpenCV thread counts (1 and 2, via
 OPENCV_FOR_THREADS_NUM in a fresh interpreter) and when two Pipelines run at
 once in two Python threads (process() releases the GIL)."""

@@ -1,4 +1,4 @@
-"""DBSCAN, the segment metric and local fusion from Python (issue 4).
+"""DBSCAN, the segment metric and local fusion from Python.
 
 scikit-learn's DBSCAN is the oracle for the labels; a NumPy implementation of
 the segment metric is the oracle for the C++ metric.

@@ -1,4 +1,4 @@
-"""Property-based fuzzing of the Python readers (issue #11): the PCD, PLY, CARMEN
+"""Property-based fuzzing of the Python readers: the PCD, PLY, CARMEN
 and pcap readers, fed arbitrary bytes and mutations (bit flips, truncation,
 insertions) of valid files, must return a well-formed result or raise
 DatasetError naming the file; any other exception is a finding. Hypothesis is

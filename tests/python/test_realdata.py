@@ -1,4 +1,4 @@
-"""Floor-plan-free measures (bevstruct.realdata, issue 10): hand-checked
+"""Floor-plan-free measures (bevstruct.realdata): hand-checked
 answers on tiny inputs, a brute-force oracle for the distance search, and a
 short run on a real CARMEN log when ../shared/data is present."""
 import numpy as np

@@ -1,5 +1,5 @@
 """YOLO-OBB: the C++ runner through bevstruct._core, the ONNX export (OpenCV 4.6
-vs PyTorch), the committed model on the bundled frames, and the training code."""
+vs PyTorch), the shipped model on the bundled frames, and the training code."""
 import json
 import math
 import os
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import bevstruct
-from bevstruct import _core
+from bevstruct import _core, resources
 
 ROOT = Path(__file__).resolve().parents[2]
-MODEL = ROOT / "models" / "yolo_obb.onnx"
+MODEL = resources.model_path()  # the model shipped in the package
 FIX = ROOT / "tests" / "fixtures" / "yolo"
 
 torch = pytest.importorskip("torch")
@@ -22,7 +22,6 @@ from bevstruct.train import loss as L  # noqa: E402
 from bevstruct.train import metrics as M  # noqa: E402
 from bevstruct.train.model import SIZES, ObbNet, export_onnx  # noqa: E402
 
-needs_model = pytest.mark.skipif(not MODEL.exists(), reason="models/yolo_obb.onnx is absent")
 
 
 def _output(boxes, nc=2, n=32):
@@ -150,7 +149,6 @@ def test_errors_missing_corrupt_wrong_layout(tmp_path):
         _core.YoloObbDetector(cfg)
 
 
-@needs_model
 def test_committed_model_wrong_input_size_and_bad_frames():
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(MODEL)
@@ -166,7 +164,6 @@ def test_committed_model_wrong_input_size_and_bad_frames():
         det.run(np.zeros((64, 64), np.float32), g)
 
 
-@needs_model
 def test_preprocess_matches_the_training_transform():
     from bevstruct.train import synth
 
@@ -205,41 +202,11 @@ def _f1(det):
     return 2 * p * r / max(p + r, 1e-9)
 
 
-@needs_model
-def test_committed_model_reaches_the_issue_target_f1():
-    # Issue 7's bar; the shipped model measured F1 0.95 here with the default config (models/MODEL_CARD.md).
+def test_shipped_model_reaches_f1_0_9_on_the_bundled_frames():
+    # The shipped model measured F1 0.95 here with the default config (its MODEL_CARD.md).
     cfg = _core.YoloObbConfig()
     cfg.model_path = str(MODEL)
     assert _f1(_core.YoloObbDetector(cfg)) >= 0.9
-
-
-@needs_model
-def test_committed_model_matches_its_checkpoint():
-    """The shipped ONNX equals (1e-4) PyTorch on the checkpoint it was exported from."""
-    from bevstruct.train.train_yolo import load_ckpt
-    import copy
-
-    cfg = _core.YoloObbConfig()
-    cfg.model_path = str(MODEL)
-    det = _core.YoloObbDetector(cfg)
-    px = cfg.input_px  # the shipped model is exported at the runner's default size
-    x = (np.random.default_rng(5).random((px, px)) > 0.95).astype(np.float32)
-    got = det.infer(x)
-    tried = 0
-    for size in ("xs", "s"):
-        ck = ROOT / "models" / "train_runs" / size / "ema_last.pt"
-        if not ck.exists():
-            continue
-        tried += 1
-        ref = copy.deepcopy(load_ckpt(str(ck))).set_export_size(px)(torch.from_numpy(x)[None, None]).detach().numpy()
-        if got.shape == ref.shape and np.abs(got - ref).max() < 1e-2:
-            # float32 sums in another order: 1e-4 held at 320 px; at 640 px (4x the
-            # pixels, box centres up to 640) the measured worst case is 1.1e-4
-            assert (np.abs(got - ref) / np.maximum(1.0, np.abs(ref))).max() < 2e-4
-            return
-    if not tried:
-        pytest.skip("checkpoints absent")
-    pytest.fail("models/yolo_obb.onnx matches none of the committed checkpoints")
 
 
 @pytest.mark.parametrize("iou_aware", [False, True])

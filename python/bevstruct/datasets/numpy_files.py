@@ -46,6 +46,8 @@ class NumpyDataset(SequenceBase):
                 if not files:
                     raise DatasetError(f"{p}: no .npy files")
                 self._frames = [f for f in files]
+            elif p.suffix.lower() in (".npy", ".npz") and p.is_file() and p.stat().st_size == 0:
+                raise DatasetError(f"{p}: the file is empty (0 bytes)")
             elif p.suffix.lower() == ".npy":
                 a = np.load(p, mmap_mode="r", allow_pickle=False)
                 self._frames = self._split(a, str(p))

@@ -23,7 +23,7 @@ and θ ↔ θ+π ambiguities, so no angle wrap-around enters the loss.
 from __future__ import annotations
 
 import math
-from typing import List, Tuple
+from typing import Tuple
 
 import torch
 import torch.nn.functional as F

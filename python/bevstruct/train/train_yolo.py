@@ -23,10 +23,10 @@ from typing import Dict, List, Optional
 import numpy as np
 import torch
 
+from ..yolo_labels import read_obb_labels
 from . import metrics
 from .loss import ObbLoss, corners_to_xywht
 from .model import SIZES, ObbNet, count_params, export_onnx
-from ..yolo_labels import read_obb_labels
 
 
 # ---------------------------------------------------------------------------

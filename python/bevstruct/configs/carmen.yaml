@@ -1,5 +1,5 @@
 # Settings for sparse 2D laser scans (CARMEN logs: 180-361 beams over 180 deg,
-# one scan = one 2D frame, flattening skipped). Issue 10; measured on
+# one scan = one 2D frame, flattening skipped). Measured on
 # freiburg-101 (every 3rd scan, Hough) -- see BENCHMARKS.md "Real recordings":
 #   defaults                                   2 walls, explained 16 %
 #   + fov pi + dilation 2                     30 walls, explained 62 %, supported 90 %

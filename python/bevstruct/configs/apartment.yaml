@@ -1,5 +1,5 @@
 # Settings for small rooms with short wall pieces: apartments, offices with
-# door jambs and wall stubs (issue 10; measured on the R2V plans, see
+# door jambs and wall stubs (measured on the R2V plans, see
 # BENCHMARKS.md "R2V floor plans"). The defaults are tuned on halls and
 # garages, where a short straight piece is more often a car flank or a
 # shelf than a wall, and never confirm a wall under 0.8 m: in the R2V walks
@@ -24,7 +24,7 @@ hough:
     enabled: false            # a free-standing 0.3-0.8 m stub is a wall here, not a column
 lsd:
   min_wall_length_m: 0.5      # the default: LSD's 0.3-0.5 m pieces were more often fragments than jambs
-                              # (all 400 plans, session 8: median F1 0.893 with 0.3, 0.900 with 0.5)
+                              # (all 400 plans: median F1 0.893 with 0.3, 0.900 with 0.5)
   columns:
     enabled: false
 ransac:
