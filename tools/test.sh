@@ -38,15 +38,21 @@ stage "ruff and mypy on python/"
 "$VENV/bin/ruff" check python
 "$VENV/bin/mypy"
 
+# Warnings fail the build on the compiler they were checked with (GCC 12,
+# Debian 12); a newer GCC may add warnings, which it prints without failing.
+GCC_MAJOR=$(g++ -dumpversion | cut -d. -f1)
+WERROR=OFF; [ "$GCC_MAJOR" = 12 ] && WERROR=ON
+echo "g++ $GCC_MAJOR: warnings as errors $WERROR"
+
 stage "C++ tests (Release)"
-cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DBEVSTRUCT_WERROR=$WERROR
 cmake --build build/release -j "$JOBS"
 ctest --test-dir build/release --output-on-failure -j "$JOBS"
 
 stage "C++ tests (ASan + UBSan)"
 # -O1 -g1 (line tables): the sanitizer-recommended level, and about half the
 # compile time of RelWithDebInfo's -O2 -g on these Eigen-heavy test files.
-cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBEVSTRUCT_SANITIZE=ON \
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBEVSTRUCT_SANITIZE=ON -DBEVSTRUCT_WERROR=$WERROR \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
   -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF
 cmake --build build/asan -j "$JOBS"

@@ -5,11 +5,11 @@ typed wrappers, I/O, the CLI and experiment tooling.
 """
 from . import (
     _core,
-    cluster,  # noqa: E402,F401  (DBSCAN and local fusion, issue 4)
-    map,  # noqa: E402,F401  (global fusion, issue 5)
-    realdata,  # noqa: E402,F401  (floor-plan-free measures on real recordings, issue 10)
+    cluster,  # noqa: E402,F401  (DBSCAN and local fusion)
+    map,  # noqa: E402,F401  (global fusion)
+    realdata,  # noqa: E402,F401  (floor-plan-free measures on real recordings)
 )
-from ._core import (  # noqa: F401  (re-exported API)  # noqa: E402,F401  (detectors, issue 3)  # noqa: E402,F401  (YOLO-OBB, issue 7)
+from ._core import (  # noqa: E402,F401  (re-exported API, detectors and YOLO-OBB included)
     OCCUPIED,
     SE2,
     BeamLut,
@@ -39,8 +39,8 @@ from ._core import (  # noqa: F401  (re-exported API)  # noqa: E402,F401  (detec
     wrap_to_pi,
 )
 from .cluster import DbscanResult, LocalFusion, LocalFusionConfig, SegmentMetric, dbscan  # noqa: E402,F401
-from .config import default_config, load_config  # noqa: E402,F401  (config mirror, issue 9)
-from .datasets import Frame, open_dataset, register_loader  # noqa: E402,F401  (loaders, issue 9)
+from .config import default_config, load_config  # noqa: E402,F401  (config mirror)
+from .datasets import Frame, open_dataset, register_loader  # noqa: E402,F401  (loaders)
 from .detect import Detections, detect, make_detector  # noqa: E402,F401
 from .eval import eval_files, evaluate  # noqa: E402,F401  (map metrics)
 from .map import (  # noqa: E402,F401
@@ -60,7 +60,7 @@ from .map import (  # noqa: E402,F401
     save_map,
     wall_match_score,
 )
-from .sim import read_kitti_sequence, simulate  # noqa: E402,F401  (simulator, issue 6)
+from .sim import read_kitti_sequence, simulate  # noqa: E402,F401  (simulator)
 
 __version__: str = _core.__version__
 
@@ -82,7 +82,7 @@ __all__ = [
     "segments_to_polar",
     "unproject_range_image",
     "wrap_to_pi",
-    # detectors (issue 3)
+    # detectors
     "Detections",
     "EnvelopeMergeConfig",
     "HoughConfig",
@@ -95,23 +95,23 @@ __all__ = [
     "detect",
     "make_detector",
     "merge_envelopes",
-    # Python package (issue 9)
+    # config and datasets
     "Frame",
     "default_config",
     "load_config",
     "open_dataset",
     "register_loader",
-    # simulator (issue 6)
+    # simulator
     "read_kitti_sequence",
     "simulate",
-    # DBSCAN and local fusion (issue 4)
+    # DBSCAN and local fusion
     "DbscanResult",
     "LocalFusion",
     "LocalFusionConfig",
     "SegmentMetric",
     "cluster",
     "dbscan",
-    # global fusion (issue 5)
+    # global fusion
     "AssociationConfig",
     "AssociationPolicy",
     "ElementStatus",

@@ -66,7 +66,8 @@ class BevGrid:
         """(N, 2) metres -> (N, 2) continuous pixel (u, v), float64."""
     def pixel_to_metric(self, pixels: Any) -> numpy.ndarray:
         """(N, 2) pixel (u, v) -> (N, 2) metres, float64."""
-    def __eq__(self, arg0: BevGrid) -> bool: ...
+    # pybind11 binds operator== without is_operator: a non-BevGrid argument raises TypeError.
+    def __eq__(self, arg0: BevGrid) -> bool: ...  # type: ignore[override]
 
 class ClutterConfig:
     """Withholds low clutter by its height evidence (see map/global_map.hpp)."""
@@ -1064,12 +1065,12 @@ class sim:
 
     class HitSurface:
         """Members:"""
-        NONE: HitSurface
-        SIDE: HitSurface
-        CAP: HitSurface
-        FLOOR: HitSurface
-        CEILING: HitSurface
-        PEDESTRIAN: HitSurface
+        NONE: sim.HitSurface
+        SIDE: sim.HitSurface
+        CAP: sim.HitSurface
+        FLOOR: sim.HitSurface
+        CEILING: sim.HitSurface
+        PEDESTRIAN: sim.HitSurface
         value: int
         name: str
         def __init__(self, value: int) -> None: ...
@@ -1105,8 +1106,8 @@ class sim:
 
     class Material:
         """Members:"""
-        OPAQUE: Material
-        GLASS: Material
+        OPAQUE: sim.Material
+        GLASS: sim.Material
         value: int
         name: str
         def __init__(self, value: int) -> None: ...
@@ -1125,11 +1126,11 @@ class sim:
 
     class PrimitiveKind:
         """Members:"""
-        WALL: PrimitiveKind
-        COLUMN: PrimitiveKind
-        FURNITURE: PrimitiveKind
-        VEHICLE: PrimitiveKind
-        OTHER: PrimitiveKind
+        WALL: sim.PrimitiveKind
+        COLUMN: sim.PrimitiveKind
+        FURNITURE: sim.PrimitiveKind
+        VEHICLE: sim.PrimitiveKind
+        OTHER: sim.PrimitiveKind
         value: int
         name: str
         def __init__(self, value: int) -> None: ...

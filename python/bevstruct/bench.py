@@ -9,7 +9,7 @@ frames × repeats.
 from __future__ import annotations
 
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -25,9 +25,9 @@ def synthetic_room(n_per_wall: int = 20000, seed: int = 0) -> np.ndarray:
         t = rng.uniform(0, 1, n_per_wall)
         z = rng.uniform(-0.8, 2.0, n_per_wall)
         pts.append(np.stack([x0 + t * (x1 - x0), y0 + t * (y1 - y0), z], 1))
-    for z in (-0.8, 2.0):
+    for z_plane in (-0.8, 2.0):
         xy = rng.uniform([-4, -3], [6, 3], size=(2 * n_per_wall, 2))
-        pts.append(np.column_stack([xy, np.full(len(xy), z)]))
+        pts.append(np.column_stack([xy, np.full(len(xy), z_plane)]))
     p = np.concatenate(pts)
     return (p + rng.normal(0, 0.01, p.shape)).astype(np.float32)
 
@@ -55,6 +55,7 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
     from .config import default_config
 
     cfg = cfg if cfg is not None else default_config()
+    clouds: List[Tuple[np.ndarray, Optional[np.ndarray]]]
     if input is None:
         clouds = [(synthetic_room(seed=i), None) for i in range(max(1, frames))]
     else:
@@ -109,7 +110,7 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
                 total.append(dt)
                 for k, v in timings_of(res).items():
                     per_stage.setdefault(k, []).append(v)
-        for k, v in per_stage.items():
-            rows.append(_stats(f"pipeline.{k}", v))
+        for k, samples in per_stage.items():
+            rows.append(_stats(f"pipeline.{k}", samples))
         rows.append(_stats("pipeline.process (Python call)", total))
     return rows

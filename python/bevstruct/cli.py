@@ -75,7 +75,7 @@ def input_stem(path: str) -> str:
     return Path(name).stem if not p.is_dir() else name
 
 
-def _plausibility_warning(points: Any, loader: str) -> Optional[str]:
+def _plausibility_warning(points: Any, loader: Optional[str]) -> Optional[str]:
     """A warning when a frame's coordinates look like another column layout
     was read as x y z (e.g. a 6-column x y z r g b .bin read as x y z i)."""
     import numpy as np
@@ -125,19 +125,6 @@ def _resolve_config(args: argparse.Namespace):
         overrides["flatten.z_min_m"] = zmin
         overrides["flatten.z_max_m"] = zmax
     return load_config(getattr(args, "config", None), overrides=overrides)
-
-
-def _accepted(fn: Any, kw: Dict[str, Any]) -> Dict[str, Any]:
-    """The keyword arguments `fn` takes (another stage's function may not take them all)."""
-    import inspect
-
-    try:
-        params = inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return kw
-    if any(p.kind == p.VAR_KEYWORD for p in params.values()):
-        return kw
-    return {k: v for k, v in kw.items() if k in params}
 
 
 def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] = None):
@@ -235,12 +222,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    try:
-        from . import sim  # type: ignore[attr-defined]
-    except (ImportError, AttributeError) as e:  # sim.py present but _core built without the simulator
-        raise CliError(f"the simulator is not in this build (bevstruct.sim: {e})", EXIT_UNAVAILABLE) from e
-    if not hasattr(sim, "simulate"):
-        raise CliError("bevstruct.sim has no simulate() in this build", EXIT_UNAVAILABLE)
+    from .sim import SCENARIOS, simulate
+
     kw: Dict[str, Any] = {}
     if args.frames is not None:
         kw["frames"] = args.frames
@@ -248,31 +231,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         kw["seed"] = args.seed
     if args.sensor is not None:
         kw["sensor"] = args.sensor
-    scenarios = getattr(sim, "SCENARIOS", None)
-    if scenarios is not None and args.scenario not in scenarios:
-        raise CliError(f"unknown scenario {args.scenario!r}; expected one of {', '.join(scenarios)}")
-    out = sim.simulate(args.scenario, args.out, **_accepted(sim.simulate, kw))
-    print(f"simulated {args.scenario} -> {out if out is not None else args.out}")
+    if args.scenario not in SCENARIOS:
+        raise CliError(f"unknown scenario {args.scenario!r}; expected one of {', '.join(SCENARIOS)}")
+    out = simulate(args.scenario, args.out, **kw)
+    print(f"simulated {args.scenario} -> {out}")
     return EXIT_OK
 
 
 def cmd_dataset(args: argparse.Namespace) -> int:
-    gen = None
-    try:
-        from . import sim  # type: ignore[attr-defined]
+    from .yolo_data import write_yolo_dataset
 
-        gen = getattr(sim, "write_yolo_dataset", None)
-    except (ImportError, AttributeError):
-        pass
-    if gen is not None:
-        gen(args.out, **_accepted(gen, {"n_train": args.train, "n_val": args.val, "seed": args.seed,
-                                        "progress": not args.quiet}))
-    else:
-        try:
-            from .train import synth
-        except ImportError as e:
-            raise CliError(f"no YOLO training-data generator in this build ({e})", EXIT_UNAVAILABLE) from e
-        synth.write_dataset(args.out, args.train, args.val, progress=not args.quiet)
+    write_yolo_dataset(args.out, n_train=args.train, n_val=args.val, seed=args.seed, progress=not args.quiet)
     print(f"YOLO-OBB training data -> {args.out}")
     return EXIT_OK
 

@@ -4,7 +4,7 @@ The Python config is built by introspecting the pybind11 config classes of
 ``bevstruct._core`` (each ``def_readwrite`` field becomes a dataclass field
 with the C++ default), so a field added in C++ appears here, in YAML/JSON and
 in ``bevstruct config --dump`` without touching this file. When the C++
-``PipelineConfig`` is bound it is the root; until then the root holds the
+``PipelineConfig`` is bound it is the root; otherwise the root holds the
 stage configs that are bound (flatten, bev, detectors, local and global fusion).
 
 Field kinds: bool, int, float, str, enums (written in lower case without
@@ -32,7 +32,7 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, ClassVar, Dict, List, Mapping, Optional, Tuple, Type, Union, cast
 
 from . import _core, resources
 
@@ -102,6 +102,13 @@ class Section:
 
     __core_type__: Optional[type] = None
 
+    if TYPE_CHECKING:
+        # Every Section is a dataclass made at run time (dataclass_for), whose fields
+        # are the C++ struct's: the type checker sees a dataclass with any attribute.
+        __dataclass_fields__: ClassVar[Dict[str, dataclasses.Field[Any]]]
+
+        def __getattr__(self, name: str) -> Any: ...
+
     def to_dict(self) -> Dict[str, Any]:
         return to_dict(self)
 
@@ -115,7 +122,8 @@ class Section:
         return overlay(self, _unflatten(overrides))
 
 
-_DATACLASS_CACHE: Dict[type, type] = {}
+#: Mirror dataclasses by pybind11 config class, and the root under "Config".
+_DATACLASS_CACHE: Dict[Any, Type[Section]] = {}
 
 
 def _kind_and_default(value: Any, where: str) -> Tuple[str, Any, Dict[str, Any]]:
@@ -154,11 +162,12 @@ def enum_member(enum_type: type, value: Any, key: str) -> Any:
     """The member of `enum_type` spelled `value` (config label or C++ name, any case)."""
     if isinstance(value, enum_type):
         return value
+    members: Mapping[str, Any] = cast(Any, enum_type).__members__  # a pybind11 enum class
     if isinstance(value, str):
-        for name, member in enum_type.__members__.items():
+        for name, member in members.items():
             if value == name or value.lower() in (enum_label(name), name.lower()):
                 return member
-    labels = ", ".join(enum_label(n) for n in enum_type.__members__)
+    labels = ", ".join(enum_label(n) for n in members)
     raise ConfigError(f"{key}: {value!r} is not one of {labels}")
 
 
@@ -188,7 +197,8 @@ def dataclass_for(core_type: type) -> type:
             fields.append((name, Any, dataclasses.field(default_factory=_copier(dflt), metadata=meta)))
         else:
             fields.append((name, type(dflt), dataclasses.field(default=dflt, metadata=meta)))
-    cls = dataclasses.make_dataclass(core_type.__name__, fields, bases=(Section,), namespace={"__core_type__": core_type})
+    cls = cast(Type[Section], dataclasses.make_dataclass(core_type.__name__, fields, bases=(Section,),
+                                                         namespace={"__core_type__": core_type}))
     cls.__doc__ = (core_type.__doc__ or f"Mirror of _core.{core_type.__name__}.").strip()
     _DATACLASS_CACHE[core_type] = cls
     return cls
@@ -213,15 +223,16 @@ def mirror(core_obj: Any) -> Section:
 
 # ----------------------------------------------------------------------------- the root
 
-def _root_class() -> type:
-    if "Config" in _DATACLASS_CACHE:  # type: ignore[comparison-overlap]
-        return _DATACLASS_CACHE["Config"]  # type: ignore[index]
+def _root_class() -> Type[Section]:
+    if "Config" in _DATACLASS_CACHE:
+        return _DATACLASS_CACHE["Config"]
     if hasattr(_core, "PipelineConfig"):
         base = dataclass_for(_core.PipelineConfig)
         extra = [] if any(f.name == "detector" for f in dataclasses.fields(base)) else [
             ("detector", str, dataclasses.field(default="hough", metadata={"kind": "str", "choices": DETECTORS,
                                                                             "doc": "hough, lsd, ransac or yolo"}))]
-        cls = dataclasses.make_dataclass("Config", extra, bases=(base,), namespace={"__core_type__": _core.PipelineConfig})
+        cls = cast(Type[Section], dataclasses.make_dataclass("Config", extra, bases=(base,),
+                                                             namespace={"__core_type__": _core.PipelineConfig}))
     else:
         fields: List[Any] = [("detector", str, dataclasses.field(
             default="hough", metadata={"kind": "str", "choices": DETECTORS, "doc": "hough, lsd, ransac or yolo"}))]
@@ -232,9 +243,10 @@ def _root_class() -> type:
             sub = dataclass_for(core_type)
             fields.append((section, sub, dataclasses.field(default_factory=sub,
                                                            metadata={"kind": "section", "core_type": core_type})))
-        cls = dataclasses.make_dataclass("Config", fields, bases=(Section,), namespace={"__core_type__": None})
+        cls = cast(Type[Section], dataclasses.make_dataclass("Config", fields, bases=(Section,),
+                                                             namespace={"__core_type__": None}))
     cls.__doc__ = "The resolved bevstruct configuration (root)."
-    _DATACLASS_CACHE["Config"] = cls  # type: ignore[index]
+    _DATACLASS_CACHE["Config"] = cls
     return cls
 
 
@@ -267,7 +279,7 @@ def to_dict(cfg: Any) -> Dict[str, Any]:
     out: Dict[str, Any] = {}
     for f in dataclasses.fields(cfg):
         v = getattr(cfg, f.name)
-        if dataclasses.is_dataclass(v):
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
             out[f.name] = to_dict(v) if isinstance(v, Section) else dataclasses.asdict(v)
         else:
             out[f.name] = v

@@ -125,18 +125,18 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
         d = _core.parse_structure_json(text if isinstance(text, str) else json.dumps(text), name)
         return Structure(d["walls"], d["columns"], d["frame"])
     if obj is None:
-        return Structure(None, None)
+        return Structure(np.zeros((0, 4)), np.zeros((0, 3)))
     if isinstance(obj, np.ndarray):
-        return Structure(obj, None)
+        return Structure(obj, np.zeros((0, 3)))
     if isinstance(obj, (tuple, list)):
         if len(obj) == 0:
-            return Structure(None, None)
+            return Structure(np.zeros((0, 4)), np.zeros((0, 3)))
         try:  # a list of [x1, y1, x2, y2] rows
             arr = np.asarray(obj, dtype=np.float64)
         except (ValueError, TypeError):
             arr = None
         if arr is not None and arr.ndim == 2 and arr.shape[1] == 4:
-            return Structure(arr, None)
+            return Structure(arr, np.zeros((0, 3)))
         if len(obj) == 2:
             return Structure(obj[0], obj[1])
     raise TypeError(f"{name}: cannot read walls and columns from {type(obj).__name__}")
@@ -291,7 +291,7 @@ def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: 
     report = evaluate(Path(map_path), Path(gt_path), **kwargs)
     per_tol = report.to_dict()
     out: dict = {"map": str(map_path), "gt": str(gt_path)}
-    primary = per_tol.get("loose") or next(iter(per_tol.values()), {})
+    primary: dict = per_tol.get("loose") or next(iter(per_tol.values()), {})
     out.update(primary)
     out.update(per_tol)
     return out

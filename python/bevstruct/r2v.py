@@ -112,7 +112,7 @@ def read_r2v_plan(path: PathLike, door_width_m: float = 0.8, wall_thickness_m: f
 def read_r2v_plans(folder: PathLike, limit: Optional[int] = None, **kw: Any) -> List[Dict[str, Any]]:
     """Every ``*.txt`` plan of ``folder`` (sorted), converted with
     :func:`read_r2v_plan`; plans that cannot be read are skipped."""
-    out = []
+    out: List[Dict[str, Any]] = []
     for f in sorted(Path(folder).glob("*.txt")):
         if limit is not None and len(out) >= limit:
             break

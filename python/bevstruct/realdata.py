@@ -1,4 +1,4 @@
-"""Floor-plan-free measures of a map against real laser data (issue 10).
+"""Floor-plan-free measures of a map against real laser data.
 
 A real recording has poses but no floor plan, so the map is checked against
 the laser endpoints themselves, accumulated in the map frame with the given
@@ -209,8 +209,8 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
     info["candidates"] = int(len(lines))
     if len(lines) == 0:
         return out
-    cand = {"walls": [{"id": i, "p1": [float(l[0]), float(l[1])], "p2": [float(l[2]), float(l[3])]}
-                      for i, l in enumerate(lines)]}
+    cand = {"walls": [{"id": i, "p1": [float(ln[0]), float(ln[1])], "p2": [float(ln[2]), float(ln[3])]}
+                      for i, ln in enumerate(lines)]}
     ref = refine_map(cand, P, scan_ids=S, min_scans=min_scans, **refine_overrides)
     next_id = _next_id(map_data)
     added = []
@@ -445,14 +445,14 @@ def wall_offset(w1: Any, w2: Any, tol_m: float = 0.05, angle_tol_rad: float = fl
         score = 0.0
         th = dominant_angle(w1)
         for nrm in (np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])):
-            def perp(w):
+            def perp(w, n):
                 d = w[:, 2:] - w[:, :2]
                 L = np.hypot(d[:, 0], d[:, 1])
-                cosang = np.abs(d @ nrm) / np.maximum(L, 1e-9)
+                cosang = np.abs(d @ n) / np.maximum(L, 1e-9)
                 sel = cosang < np.sin(angle_tol_rad)  # wall direction ⟂ n
-                return ((w[:, :2] + w[:, 2:]) / 2)[sel] @ nrm, L[sel]
-            o1, l1 = perp(w1)
-            o2, l2 = perp(r2)
+                return ((w[:, :2] + w[:, 2:]) / 2)[sel] @ n, L[sel]
+            o1, l1 = perp(w1, nrm)
+            o2, l2 = perp(r2, nrm)
             if not len(o1) or not len(o2):
                 continue
             cand = (o1[:, None] - o2[None, :]).ravel()
@@ -464,6 +464,7 @@ def wall_offset(w1: Any, w2: Any, tol_m: float = 0.05, angle_tol_rad: float = fl
         res = (float(t[0]), float(t[1]), yaw, float(score / total))
         if best is None or res[3] > best[3]:
             best = res
+    assert best is not None  # set by the first of the four yaw candidates
     return best
 
 
@@ -497,8 +498,8 @@ def score_map(map_data: Any, points: Any, scan_ids: Any, explained_tol_m: float 
 class _PythonWriters:
     """A pipeline seen without its C++ map writers (``save_map``), so
     runner.export_map writes map.json from ``map_json()`` and the pictures
-    with matplotlib. Pipeline.save_map crashed (SIGSEGV) in some runs of
-    this issue's CARMEN benchmark (aces, freiburg-101 with YOLO)."""
+    with matplotlib. Pipeline.save_map has crashed (SIGSEGV) on some CARMEN
+    recordings (aces, freiburg-101 with YOLO); the cause is not traced."""
 
     def __init__(self, pipe: Any):
         self._pipe = pipe

@@ -32,19 +32,12 @@ PathLike = Union[str, Path]
 
 
 class FeatureUnavailable(RuntimeError):
-    """A part of bevstruct this build does not have yet (the message names it)."""
+    """A part of bevstruct this build or object does not offer (the message names it)."""
 
 
 def make_pipeline(cfg: Section) -> Any:
     """``_core.Pipeline`` built from the resolved config."""
-    if not hasattr(_core, "Pipeline"):
-        raise FeatureUnavailable("this build of bevstruct._core has no Pipeline binding yet")
-    core_cfg = cfg.to_core()
-    try:
-        return _core.Pipeline(core_cfg)
-    except TypeError:
-        # a binding that takes the detector name next to its config
-        return _core.Pipeline(core_cfg, getattr(cfg, "detector", "hough"))
+    return _core.Pipeline(cfg.to_core())
 
 
 def timings_of(result: Any) -> Dict[str, float]:
@@ -304,6 +297,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     if refine is not None:
         from .realdata import refine_map
 
+        assert ref is not None  # made above whenever refine is given
         rp = ref.points()
         result.refined_map = refine_map(map_data, rp if rp is not None else np.zeros((0, 2)), scan_ids=ref.scan_ids(),
                                         **refine)
@@ -327,22 +321,14 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
 
 def eval_files(map_path: PathLike, gt_path: PathLike) -> Dict[str, Any]:
     """Metrics of a map.json against a gt.json: ``bevstruct.eval.eval_files``
-    when that module exists, else the C++ scorer ``_core.evaluate_structure``
-    (default tolerances). A dict with "walls" and "columns" score dicts."""
+    (a dict with "walls" and "columns" score dicts), after checking that both
+    files exist."""
     for p, what in ((map_path, "map"), (gt_path, "ground truth")):
         if not Path(p).is_file():
             raise FileNotFoundError(f"{what} file does not exist: {p}")
-    try:
-        from .eval import eval_files as _eval_files  # type: ignore[attr-defined]
-    except ImportError:
-        _eval_files = None
-    if _eval_files is not None:
-        return _eval_files(map_path, gt_path)
-    if not hasattr(_core, "evaluate_structure"):
-        raise FeatureUnavailable("this build has no evaluation (bevstruct.eval / _core.evaluate_structure)")
-    pred = _core.read_structure_json(str(map_path))
-    gt = _core.read_structure_json(str(gt_path))
-    return _core.evaluate_structure(pred["walls"], gt["walls"], pred["columns"], gt["columns"])
+    from .eval import eval_files as _eval_files
+
+    return _eval_files(map_path, gt_path)
 
 
 def summary_metrics(m: Mapping[str, Any]) -> Dict[str, float]:

@@ -35,11 +35,14 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _core
+
+if TYPE_CHECKING:  # served lazily by __getattr__ below
+    from .yolo_data import YoloDataConfig, render_yolo_sample, write_yolo_dataset
 
 _sim = _core.sim
 

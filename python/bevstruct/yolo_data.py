@@ -1,4 +1,4 @@
-"""YOLO-OBB training data rendered from SIMULATED scans (issue 6).
+"""YOLO-OBB training data rendered from SIMULATED scans.
 
 Each image is one scan of the C++ LiDAR simulator in a procedural floor plan
 (offices with rooms, corridors, glass walls, thin partitions, a slanted wall

@@ -96,13 +96,6 @@ def test_bad_input_exits_nonzero_naming_the_problem(tmp_path, pipeline, capsys, 
     assert words in capsys.readouterr().err
 
 
-def test_run_without_a_pipeline_says_so(tmp_path, monkeypatch, capsys):
-    monkeypatch.delattr(bs._core, "Pipeline", raising=False)
-    seq = room_sequence(tmp_path / "room", frames=1)
-    assert cli.main(["run", str(seq), "--out", str(tmp_path / "o"), "--quiet"]) == 3
-    assert "Pipeline" in capsys.readouterr().err
-
-
 def test_config_dump_is_loadable(tmp_path, capsys):
     assert cli.main(["config", "--dump"]) == 0
     text = capsys.readouterr().out

@@ -222,6 +222,7 @@ def read_pcd_fields(path: PathLike) -> Tuple[PcdHeader, np.ndarray]:
         dt = h.dtype()
     except DatasetError as e:  # the header's own errors do not know the file
         raise DatasetError(f"{p}: {e}") from e
+    assert dt.names is not None  # a structured dtype (one field per header FIELD)
     n = h.points
     if h.data == "ascii":
         lines = [ln for ln in buf[pos:].decode("ascii", errors="replace").splitlines() if ln.strip()]

@@ -56,23 +56,23 @@ def read_ply(path: PathLike, keep_nan: bool = False) -> Tuple[np.ndarray, Dict[s
                     if tok[1] not in _PLY_TYPES:
                         raise DatasetError(f"{p}: unknown PLY type {tok[1]!r}")
                     elements[-1][2].append((tok[2], _PLY_TYPES[tok[1]]))
-        except (ValueError, IndexError) as e:  # found by tests/python/test_reader_fuzz.py
+        except (ValueError, IndexError) as e:  # a malformed line (tests/python/test_reader_fuzz.py)
             if isinstance(e, DatasetError):
                 raise
             raise DatasetError(f"{p}: bad PLY header line {line[:60]!r}") from e
-    for e in elements:
-        names_e = [nm for nm, _ in e[2]]
+    for el in elements:
+        names_e = [nm for nm, _ in el[2]]
         if len(set(names_e)) != len(names_e):
-            raise DatasetError(f"{p}: PLY element {e[0]!r} repeats a property name")
+            raise DatasetError(f"{p}: PLY element {el[0]!r} repeats a property name")
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise DatasetError(f"{p}: unsupported PLY format {fmt!r}")
     names = [e[0] for e in elements]
     if "vertex" not in names:
         raise DatasetError(f"{p}: PLY has no vertex element")
     vi = names.index("vertex")
-    for e in elements[: vi + 1]:
-        if any(t == "list" for _, t in e[2]):
-            raise DatasetError(f"{p}: PLY element {e[0]!r} with list properties before/at vertex is not supported")
+    for el in elements[: vi + 1]:
+        if any(t == "list" for _, t in el[2]):
+            raise DatasetError(f"{p}: PLY element {el[0]!r} with list properties before/at vertex is not supported")
     _, n, props = elements[vi]
     if fmt == "ascii":
         lines = buf[body:].decode("ascii", errors="replace").splitlines()
@@ -88,8 +88,8 @@ def read_ply(path: PathLike, keep_nan: bool = False) -> Tuple[np.ndarray, Dict[s
     else:
         order = "<" if fmt == "binary_little_endian" else ">"
         offset = body
-        for e in elements[:vi]:
-            offset += e[1] * np.dtype([(nm, order + t) for nm, t in e[2]]).itemsize
+        for el in elements[:vi]:
+            offset += el[1] * np.dtype([(nm, order + t) for nm, t in el[2]]).itemsize
         dt = np.dtype([(name, order + t) for name, t in props])
         if len(buf) - offset < n * dt.itemsize:
             raise DatasetError(f"{p}: PLY binary vertex data is short: {n} vertices need {n * dt.itemsize} bytes "

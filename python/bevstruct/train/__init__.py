@@ -1,1 +1,1 @@
-"""Training tooling for the YOLO-OBB detector (issue 7): data, model, loss, metrics, training."""
+"""Training tooling for the YOLO-OBB detector: data, model, loss, metrics, training."""

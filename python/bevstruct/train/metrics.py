@@ -13,12 +13,15 @@ the true one ≥ 0.5.
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Sequence, Tuple, Union
 
 import numpy as np
 
+#: A rotated box (cx, cy, w, h, θ): a sequence or a (5,) array.
+Box = Union[Sequence[float], np.ndarray]
 
-def box_corners(b: Sequence[float]) -> np.ndarray:
+
+def box_corners(b: Box) -> np.ndarray:
     """(cx, cy, w, h, θ) → (4, 2) corners, counter-clockwise in a y-down image."""
     cx, cy, w, h, t = b
     c, s = math.cos(t), math.sin(t)
@@ -54,14 +57,14 @@ def _clip(subject: List[np.ndarray], a: np.ndarray, b: np.ndarray, sign: float) 
     return out
 
 
-def rotated_iou(b1: Sequence[float], b2: Sequence[float]) -> float:
+def rotated_iou(b1: Box, b2: Box) -> float:
     """Exact IoU of two rotated rectangles (Sutherland–Hodgman clipping)."""
     inter = intersection_area(b1, b2)
     union = b1[2] * b1[3] + b2[2] * b2[3] - inter
     return float(inter / union) if union > 0 else 0.0
 
 
-def intersection_area(b1: Sequence[float], b2: Sequence[float]) -> float:
+def intersection_area(b1: Box, b2: Box) -> float:
     """Exact intersection area of two rotated rectangles."""
     p, q = box_corners(b1), box_corners(b2)
     # Orientation of q decides which side is inside.
@@ -153,7 +156,8 @@ def suppress_collinear(dets, wall_class: int = 0, max_angle_deg: float = 10.0, m
     wall: angle ≤ max_angle_deg, its midpoint within max_dist_px of the kept
     line, and ≥ min_overlap of its length projecting onto the kept segment.
     Same rule as suppress_collinear_walls in yolo_obb.hpp."""
-    kept, segs = [], []
+    kept: List[Any] = []
+    segs: List[Tuple[np.ndarray, np.ndarray]] = []
     cos_t = math.cos(math.radians(max_angle_deg))
     for d in dets:
         if d[0] != wall_class:
@@ -232,7 +236,7 @@ def map50(preds: List[List[Tuple[int, float, np.ndarray]]], gts: List[List[Tuple
             "AP50_wall": aps.get(0, float("nan")), "AP50_column": aps.get(1, float("nan"))}
 
 
-def box_to_segment(b: Sequence[float]) -> Tuple[np.ndarray, np.ndarray, float]:
+def box_to_segment(b: Box) -> Tuple[np.ndarray, np.ndarray, float]:
     """Long-axis centre line: endpoints at the midpoints of the short edges,
     thickness = short side (same rule as the C++ runner)."""
     cx, cy, w, h, t = b

@@ -14,7 +14,7 @@ raw (r_l, r_r, r_o, r_h, r_a); decoding (the same code in training and export):
 The export produces the Ultralytics OBB layout [1, 4 + nc + 1, N]:
 (cx, cy, w, h) in input pixels (edge coordinates), nc sigmoid scores, θ [rad].
 
-OpenCV-4.6 importer rules followed here (measured in issue 7): slicing, never
+OpenCV-4.6 importer rules followed here (each checked against it): slicing, never
 chunk; anchors and strides baked as one pre-expanded constant each; no TopK.
 """
 from __future__ import annotations

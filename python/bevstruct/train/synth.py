@@ -1,4 +1,4 @@
-"""Our own YOLO-OBB training-data generator (the fallback of issue 7).
+"""A Python YOLO-OBB training-data generator, independent of the C++ simulator of bevstruct.yolo_data.
 
 Scenes are extruded 2D prisms around a sensor at the origin (sensor frame,
 metres, REP-103: x forward, y left). A 2D multi-ring LiDAR is ray-cast
@@ -388,7 +388,7 @@ def simulate_points(sc: Scene, rng: np.random.Generator, sensor: SensorSpec):
             pts.append(p[keep])
         along = np.sum((base - seg[sidx, :2]) * tan, 1)
         lab = group[sidx] >= 0
-        hits = [(int(group[s]), float(a), float(t), int(s)) for s, a, t, l in zip(sidx, along, t_s[ii], lab) if l]
+        hits = [(int(group[s]), float(a), float(t), int(s)) for s, a, t, lb in zip(sidx, along, t_s[ii], lab) if lb]
     # Speckle.
     n_sp = int(rng.integers(0, 200))
     if n_sp:
@@ -469,7 +469,7 @@ def visible_ground_truth(sc: Scene, hits, sensor: SensorSpec, half_extent_m: flo
             c = _clip_segment(p, q, half_extent_m)
             if c is None or np.hypot(*(c[1] - c[0])) < min_len_m:
                 continue
-            walls.append(GtWall(tuple(map(float, c[0])), tuple(map(float, c[1])), float(thick),
+            walls.append(GtWall((float(c[0][0]), float(c[0][1])), (float(c[1][0]), float(c[1][1])), float(thick),
                                 float(band + 4 * sensor.sigma_m)))
     return walls, cols
 
@@ -554,7 +554,11 @@ def render_frame(index: int, cfg: SynthConfig, res: Optional[float] = None):
                 m_per_input_px=res * scale, points=pts)
 
 
-def write_dataset(out_dir: str, n_train: int, n_val: int, cfg: SynthConfig = SynthConfig(), progress=True,
+#: write_dataset's default config (never modified).
+_DEFAULT_SYNTH_CONFIG = SynthConfig()
+
+
+def write_dataset(out_dir: str, n_train: int, n_val: int, cfg: SynthConfig = _DEFAULT_SYNTH_CONFIG, progress=True,
                   shard: Tuple[int, int] = (0, 1)) -> str:
     """Writes the Ultralytics layout: images/{train,val}/*.png (the model input,
     uint8), labels/{train,val}/*.txt, meta/{train,val}/*.json (metric ground

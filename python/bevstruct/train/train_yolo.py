@@ -18,7 +18,7 @@ import json
 import math
 import os
 import time
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 import torch
@@ -323,7 +323,8 @@ def load_ckpt(path: str) -> ObbNet:
 
     ck = torch.load(path, map_location="cpu")
     c = ck["model_cfg"]
-    cfg = ModelConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in c.items()})
+    kw: Dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in c.items()}
+    cfg = ModelConfig(**kw)
     m = ObbNet(cfg)
     m.load_state_dict(ck["ema"])
     return m.eval()
