@@ -10,17 +10,22 @@ else()
   set(BEVSTRUCT_CATCH_MAIN cpp/catch_main.cpp)
 endif()
 
-# Every tests/cpp/test_*.cpp goes into one executable, bevstruct_tests, built
-# with one precompiled header (Eigen, OpenCV, nlohmann-json, Catch2 and the
-# library): each file used to be its own executable that parsed all of them
-# again, twice per test run (Release and sanitizers). ctest still runs each
-# TEST_CASE as its own test.
+# Every tests/cpp/test_*.cpp goes into one executable, bevstruct_tests: its
+# files are compiled five at a time as unity batches over one precompiled
+# header of the third-party libraries (Eigen, OpenCV, nlohmann-json, Catch2).
+# Each file used to be its own executable that parsed those headers and
+# instantiated the library's templates again, twice per test run (Release and
+# sanitizers). ctest still runs each TEST_CASE as its own test.
 file(GLOB BEVSTRUCT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/test_*.cpp)
 add_executable(bevstruct_tests ${BEVSTRUCT_TEST_SOURCES} ${BEVSTRUCT_CATCH_MAIN})
 target_link_libraries(bevstruct_tests PRIVATE ${BEVSTRUCT_CATCH_LIBS} bevstruct::bevstruct bevstruct_dev_flags)
 target_include_directories(bevstruct_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
 target_precompile_headers(bevstruct_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/pch.hpp)
-set_source_files_properties(cpp/catch_main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+set_target_properties(bevstruct_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
+if(BEVSTRUCT_CATCH_MAIN)
+  # Catch2 2's implementation is compiled in this file alone (CATCH_CONFIG_MAIN).
+  set_source_files_properties(${BEVSTRUCT_CATCH_MAIN} PROPERTIES SKIP_PRECOMPILE_HEADERS ON SKIP_UNITY_BUILD_INCLUSION ON)
+endif()
 target_compile_definitions(bevstruct_tests PRIVATE
   BEVSTRUCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BEVSTRUCT_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -285,9 +285,12 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         detail = (f" (the z band [{fl.z_min_m}, {fl.z_max_m}] m in the sensor frame and the range "
                   f"[{fl.min_range_m}, {fl.max_range_m}] m)")
         total_in = sum(int(r["points"]) for r in rows)
-        result.warnings.append(f"no point of the {total_in} in {n} frames passed the flatten stage{detail}, so the "
-                               "map is empty: is the z band below the floor or above the ceiling, or every point out "
-                               "of range? (--z-band ZMIN ZMAX, --set flatten.max_range_m=...)")
+        if total_in == 0:
+            result.warnings.append(f"the {n} frames hold no points, so the map is empty")
+        else:
+            result.warnings.append(f"no point of the {total_in} in {n} frames passed the flatten stage{detail}, so "
+                                   "the map is empty: is the z band below the floor or above the ceiling, or every "
+                                   "point out of range? (--z-band ZMIN ZMAX, --set flatten.max_range_m=...)")
     for w in result.warnings:
         warnings.warn(w, RuntimeWarning, stacklevel=2)
     gt = getattr(dataset, "gt_path", None)

@@ -56,6 +56,12 @@ from . import _core
 
 _sim = _core.sim
 
+
+def _cross2(a: np.ndarray, b: np.ndarray) -> float:
+    """z of the cross product of two 2D vectors (np.cross of 2D vectors is deprecated in NumPy 2)."""
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 GENERATOR_VERSION = "bevstruct-sim-yolo-1"
 CLASS_NAMES = {0: "wall", 1: "column"}
 
@@ -200,7 +206,7 @@ def draw_labels(labels: np.ndarray, image_size_px: int, cls: Optional[int] = Non
             continue
         c = row[1:].reshape(4, 2) * n
         inside = np.ones((n, n), bool)
-        sgn = np.sign(np.cross(c[1] - c[0], c[2] - c[1]))
+        sgn = np.sign(_cross2(c[1] - c[0], c[2] - c[1]))
         for k in range(4):
             a, b = c[k], c[(k + 1) % 4]
             cr = (b[0] - a[0]) * (v - a[1]) - (b[1] - a[1]) * (u - a[0])

@@ -449,7 +449,7 @@ void define_map(py::module_& m) {
                 lr = &local.cast<const LocalFusionResult&>();  // no copy
               } catch (const py::cast_error&) {
                 throw py::type_error("local: expected a LocalFusionResult or an (N, 4) array of walls x1 y1 x2 y2, got " +
-                                     std::string(py::str(local.get_type())));
+                                     std::string(py::str(py::type::handle_of(local))));
               }
             }
             const bool next = frame_index.is_none();

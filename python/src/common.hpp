@@ -30,7 +30,7 @@ template <class Scalar>
 inline py::array_t<Scalar, py::array::c_style> float_matrix(py::handle obj, const char* name, int min_cols,
                                                               int max_cols) {
   py::array arr = py::array::ensure(obj);
-  if (!arr) throw py::type_error(std::string(name) + ": expected a numpy array, got " + std::string(py::str(obj.get_type())));
+  if (!arr) throw py::type_error(std::string(name) + ": expected a numpy array, got " + std::string(py::str(py::type::handle_of(obj))));
   const char kind = arr.dtype().kind();
   if (kind != 'f')
     throw py::type_error(std::string(name) + ": expected a float32 or float64 array, got dtype " +

@@ -48,15 +48,15 @@ std::vector<Segment2d> room_walls() {
   return {Segment2d(x0, y0, x1, y0), Segment2d(x1, y0, x1, y1), Segment2d(x1, y1, x0, y1), Segment2d(x0, y1, x0, y0)};
 }
 
-struct Scene {
+struct DetectorScene {
   std::vector<Vec2f> points;
   cv::Mat bev;
   BevGrid grid;
   Frame frame() const { return Frame{std::span<const Vec2f>(points), bev, grid}; }
 };
 
-Scene make_scene(std::vector<Vec2f> pts, const BevGrid& grid = BevGrid()) {
-  Scene s;
+DetectorScene make_scene(std::vector<Vec2f> pts, const BevGrid& grid = BevGrid()) {
+  DetectorScene s;
   s.points = std::move(pts);
   s.grid = grid;
   RasterizeConfig rc;
@@ -95,7 +95,7 @@ Match match_wall(const Segment2d& gt, const std::vector<WallDetection>& walls) {
 }
 
 template <class D>
-void check_recovers(D& det, const Scene& s, const std::vector<Segment2d>& gt, double min_cov = 0.85) {
+void check_recovers(D& det, const DetectorScene& s, const std::vector<Segment2d>& gt, double min_cov = 0.85) {
   const Detections d = det.run(s.frame());
   for (std::size_t i = 0; i < gt.size(); ++i) {
     const Match m = match_wall(gt[i], d.walls);
@@ -114,7 +114,7 @@ double longest_wall(const Detections& d) {
   return l;
 }
 
-Scene speckle_scene(unsigned seed) {
+DetectorScene speckle_scene(unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-10.f, 10.f);
   std::vector<Vec2f> pts;
@@ -225,7 +225,7 @@ TEST_CASE("envelope merge of oriented edges: faces by direction, fragments joine
 TEMPLATE_TEST_CASE("each detector recovers the 6x4 m room within 3 cm and 0.5 deg", "[detect]", HoughDetector,
                    LsdDetector, RansacDetector) {
   const auto gt = room_walls();
-  const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 1));
+  const DetectorScene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 1));
   TestType det;
   check_recovers(det, s, gt);
   const Detections d = det.run(s.frame());
@@ -258,7 +258,7 @@ TEMPLATE_TEST_CASE("each detector finds vertical, horizontal and 45 deg walls", 
       const Vec2d p = w.p1 + (w.p2 - w.p1) * (i / 600.0);
       pts.emplace_back(float(p.x() + n(rng)), float(p.y() + n(rng)));
     }
-  const Scene s = make_scene(std::move(pts));
+  const DetectorScene s = make_scene(std::move(pts));
   TestType det;
   check_recovers(det, s, gt, 0.9);
 }
@@ -267,7 +267,7 @@ TEMPLATE_TEST_CASE("image detectors: empty image, speckle, 4096 px image, bad fr
                    LsdDetector) {
   TestType det;
   SECTION("empty image or no image gives nothing and no error") {
-    const Scene s = make_scene({});
+    const DetectorScene s = make_scene({});
     const Detections d = det.run(s.frame());
     CHECK(d.walls.empty());
     CHECK(d.columns.empty());
@@ -279,20 +279,20 @@ TEMPLATE_TEST_CASE("image detectors: empty image, speckle, 4096 px image, bad fr
   }
   SECTION("a 4096 x 4096 image is handled") {
     const auto gt = room_walls();
-    const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 2), BevGrid(0.02, 4096, 4096));
+    const DetectorScene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 2), BevGrid(0.02, 4096, 4096));
     check_recovers(det, s, gt);
   }
   SECTION("a tiny image with a few pixels is handled") {
     std::vector<Vec2f> ten;
     for (int i = 0; i < 10; ++i) ten.emplace_back(0.01f * i, 0.0f);
-    const Scene s = make_scene(ten, BevGrid(0.02, 64, 64));
+    const DetectorScene s = make_scene(ten, BevGrid(0.02, 64, 64));
     CHECK(det.run(s.frame()).walls.empty());
     cv::Mat one = cv::Mat::zeros(64, 64, CV_8UC1);
     one.at<std::uint8_t>(0, 63) = kOccupied;  // a corner pixel: the crop touches the border
     CHECK(det.run(Frame{{}, one, BevGrid(0.02, 64, 64)}).walls.empty());
   }
   SECTION("a wrong image size or type is a clear error") {
-    Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 3));
+    DetectorScene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 3));
     Frame f = s.frame();
     f.grid = BevGrid(0.02, 512, 512);
     CHECK_THROWS_WITH(det.run(f), bvt::Contains("frame.grid"));
@@ -303,7 +303,7 @@ TEMPLATE_TEST_CASE("image detectors: empty image, speckle, 4096 px image, bad fr
     CHECK_THROWS_WITH(det.run(f), bvt::Contains("CV_8UC1"));
   }
   SECTION("same input gives the same output") {
-    const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.02, 4));
+    const DetectorScene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.02, 4));
     const Detections a = det.run(s.frame()), b = det.run(s.frame());
     REQUIRE(a.walls.size() == b.walls.size());
     for (std::size_t i = 0; i < a.walls.size(); ++i) {
@@ -330,7 +330,7 @@ TEST_CASE("Hough and LSD configs reject bad values with a clear error", "[detect
   CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.density_th = 2; return c; }()), bvt::Contains("density_th"));
   CHECK_THROWS_WITH(LsdDetector([] { LsdConfig c; c.min_length_m = -1; return c; }()), bvt::Contains("min_length_m"));
   // A minimum length longer than the image is only known at run time.
-  const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 5), BevGrid(0.02, 256, 256));
+  const DetectorScene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 512, 0.02, 5), BevGrid(0.02, 256, 256));
   HoughConfig hc;
   hc.min_length_m = 10.0;  // 500 px > 256 px
   HoughDetector h(hc);
@@ -343,7 +343,7 @@ TEST_CASE("Hough and LSD configs reject bad values with a clear error", "[detect
 
 TEST_CASE("Hough pre-processing variants all run and find the room", "[detect]") {
   const auto gt = room_walls();
-  const Scene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 6));
+  const DetectorScene s = make_scene(cast_scene(gt, Vec2d::Zero(), 4096, 0.02, 6));
   for (auto pp : {HoughPreprocess::kNone, HoughPreprocess::kEdges, HoughPreprocess::kThin}) {
     HoughConfig c;
     c.preprocess = pp;
@@ -358,7 +358,7 @@ TEST_CASE("Hough pre-processing variants all run and find the room", "[detect]")
 
 TEST_CASE("RANSAC: the global sequential baseline also recovers the room", "[detect]") {
   const auto gt = room_walls();
-  const Scene s = make_scene(cast_scene(gt, Vec2d(0.4, -0.3), 4096, 0.02, 8));
+  const DetectorScene s = make_scene(cast_scene(gt, Vec2d(0.4, -0.3), 4096, 0.02, 8));
   RansacConfig c;
   c.use_clustering = false;
   RansacDetector det(c);
@@ -393,7 +393,7 @@ TEST_CASE("RANSAC: empty cloud, 10 points, speckle, same seed", "[detect]") {
     }
   }
   SECTION("the same seed gives the same output, run after run") {
-    const Scene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.03, 9));
+    const DetectorScene s = make_scene(cast_scene(room_walls(), Vec2d::Zero(), 2048, 0.03, 9));
     RansacConfig c;
     c.seed = 1234;
     RansacDetector a(c), b(c);

@@ -493,7 +493,7 @@ TEST_CASE("configs reject bad values, naming the field", "[sim]") {
   c.dropout_prob = 1.0;
   CHECK_THROWS_WITH(c.validate(), bvt::Contains("dropout_prob"));
   CHECK_THROWS_WITH(LidarConfig::preset("velodyne"), bvt::Contains("velodyne"));
-  VisibilityConfig v;
+  sim::VisibilityConfig v;
   v.bin_m = 0;
   CHECK_THROWS_WITH(v.validate(), bvt::Contains("bin_m"));
   Scene s;

@@ -44,7 +44,7 @@ def test_run_writes_the_results_folder(tmp_path, pipeline, capsys):
     cfg_file = tmp_path / "c.yaml"
     cfg_file.write_text("flatten:\n  max_range_m: 30.0\n")
     rc = cli.main(["run", str(seq), "--out", str(out), "--config", str(cfg_file), "--z-band", "-0.2", "1.5",
-                   "--detector", "lsd", "--quiet"])
+                   "--detector", "lsd"])  # not --quiet: the summary is printed
     assert rc == 0
     for name in ("map.json", "map.svg", "map.png", "timings.csv", "config.yaml", "metrics.json"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
@@ -200,7 +200,7 @@ def test_run_refine_writes_a_refined_map(tmp_path, pipeline, capsys):
         pytest.skip("needs the C++ pipeline")
     seq = room_sequence(tmp_path / "room", frames=8)
     out = tmp_path / "out"
-    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine"]) == 0
+    assert cli.main(["run", str(seq), "--out", str(out), "--refine"]) == 0
     m = json.loads((out / "map.json").read_text())
     r = json.loads((out / "map_refined.json").read_text())
     assert "refine" not in m and r["refine"]["walls_in"] == len(m["walls"]) and r["refine"]["points"] > 0
@@ -224,7 +224,7 @@ def test_run_complete_writes_a_completed_map(tmp_path, pipeline, capsys):
         pytest.skip("needs the C++ pipeline")
     seq = room_sequence(tmp_path / "room", frames=8)
     out = tmp_path / "out"
-    assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--complete"]) == 0
+    assert cli.main(["run", str(seq), "--out", str(out), "--complete"]) == 0
     r = json.loads((out / "map_refined.json").read_text())
     c = json.loads((out / "map_completed.json").read_text())
     assert c["walls"][:len(r["walls"])] == r["walls"]

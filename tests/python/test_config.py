@@ -23,6 +23,11 @@ def test_defaults_equal_the_cpp_defaults():
         core = bs._core.PipelineConfig()
         assert cfg.bev.grid.width_px == core.bev.grid.width_px and cfg.detector == core.detector
         root = C.mirror(core)
+        # the one deliberate difference: the model path names the model shipped in the package
+        from bevstruct import resources
+
+        assert cfg.yolo.model_path == str(resources.model_path()) != root.yolo.model_path
+        root = dataclasses.replace(root, yolo=dataclasses.replace(root.yolo, model_path=cfg.yolo.model_path))
         for f in dataclasses.fields(root):
             assert getattr(cfg, f.name) == getattr(root, f.name), f.name
     else:

@@ -17,6 +17,11 @@ from typing import Any, Dict, List, Sequence, Tuple, Union
 
 import numpy as np
 
+
+def _cross2(a: np.ndarray, b: np.ndarray) -> float:
+    """z of the cross product of two 2D vectors (np.cross of 2D vectors is deprecated in NumPy 2)."""
+    return float(a[0] * b[1] - a[1] * b[0])
+
 #: A rotated box (cx, cy, w, h, θ): a sequence or a (5,) array.
 Box = Union[Sequence[float], np.ndarray]
 
@@ -68,7 +73,7 @@ def intersection_area(b1: Box, b2: Box) -> float:
     """Exact intersection area of two rotated rectangles."""
     p, q = box_corners(b1), box_corners(b2)
     # Orientation of q decides which side is inside.
-    sign = 1.0 if (np.cross(q[1] - q[0], q[2] - q[1]) > 0) else -1.0
+    sign = 1.0 if _cross2(q[1] - q[0], q[2] - q[1]) > 0 else -1.0
     poly = list(p)
     for i in range(4):
         poly = _clip(poly, q[i], q[(i + 1) % 4], sign)

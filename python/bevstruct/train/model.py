@@ -223,7 +223,7 @@ def export_onnx(model: ObbNet, path: str, input_px: int, opset: int = 12) -> Non
     x = torch.zeros(1, m.cfg.in_ch, input_px, input_px)
     with torch.no_grad():
         torch.onnx.export(m, x, path, opset_version=opset, input_names=["images"], output_names=["output0"],
-                          do_constant_folding=True)
+                          do_constant_folding=True, dynamo=False)  # the TorchScript exporter: opset 12 for OpenCV DNN
     _inline_identity_initializers(path)
 
 
