@@ -11,7 +11,7 @@ gt.json with bevstruct.eval at both tolerances, and write
   OUT/accuracy_<scenario>.png  map over GT (seed 0), one panel per detector
   OUT/maps/<scenario>_<detector>_s<seed>.json  every final map
 
-    /usr/bin/python3 benchmarks/accuracy_table.py --seeds 0 1 2 --jobs 2 --out build/accuracy
+    .venv/bin/python benchmarks/accuracy_table.py --seeds 0 1 2 --jobs 2 --out build/accuracy
 
 (--frames N spreads N frames over each trajectory; the default 0 takes every
 frame of the scenario's own trajectory.)

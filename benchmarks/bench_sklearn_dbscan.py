@@ -1,4 +1,4 @@
-#!/usr/bin/python3
+#!/usr/bin/env python3
 """Our segment DBSCAN / local fusion vs scikit-learn's DBSCAN(metric='precomputed').
 
 Same normalised metric D = max(dd/tau_d, dtheta/tau_theta, do/tau_o), eps = 1,
@@ -9,7 +9,7 @@ bevstruct.cluster.segment_distance_matrix_numpy, the fastest pure-Python way)
 plus fit(); the fit alone and the fit on a matrix built by our C++
 SegmentMetric.pairwise are printed too. Labels are checked to be identical.
 
-    PYTHONPATH=<dir with bevstruct> /usr/bin/python3 benchmarks/bench_sklearn_dbscan.py [--quick]
+    PYTHONPATH=<dir with bevstruct> .venv/bin/python benchmarks/bench_sklearn_dbscan.py [--quick]
 
 Target: >= 100x faster than scikit-learn.
 """

@@ -11,7 +11,7 @@ Each (detector, threads) runs in its own process, pinned to `threads` cores
 (sched_setaffinity) with the thread pools capped, so RSS and CPU are its own.
 The first --warmup frames are not counted.
 
-    /usr/bin/python3 benchmarks/latency_breakdown.py --frames 60 --out build/latency
+    .venv/bin/python benchmarks/latency_breakdown.py --frames 60 --out build/latency
 
 Writes OUT/latency.csv, OUT/latency.md and OUT/latency_breakdown.png (stacked
 bars of the stage medians against the 100 ms line of 10 Hz).

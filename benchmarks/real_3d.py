@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The pipeline on the real 3D recordings of ../shared/data.
 
-    PYTHONPATH=/tmp/<you> /usr/bin/python3 benchmarks/real_3d.py --out /tmp/<you>/real3d [--only pcl_room 3dtk scannet ouster]
+    .venv/bin/python benchmarks/real_3d.py --out /tmp/<you>/real3d [--only pcl_room 3dtk scannet ouster]
 
 * pcl_room: each scan mapped on its own (Hough, default config, unconfirmed
   walls kept: one scan), pictured; the 2D offset of scan 2 in scan 1's frame

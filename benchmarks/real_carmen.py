@@ -3,7 +3,7 @@
 floor-plan-free measures of bevstruct.realdata (explained points, supported
 length).
 
-    PYTHONPATH=/tmp/<you> /usr/bin/python3 benchmarks/real_carmen.py \
+    .venv/bin/python benchmarks/real_carmen.py \
         --detectors hough lsd ransac --every 1 --config configs/carmen.yaml --out /tmp/<you>/carmen
 
 Each (log, detector) runs in its own process (a crash in one run is a row,

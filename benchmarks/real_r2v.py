@@ -2,7 +2,7 @@
 """Simulated LiDAR walks through real r2v floor plans, scored
 against the plan's walls.
 
-    PYTHONPATH=/tmp/<you> /usr/bin/python3 benchmarks/real_r2v.py --plans 20 --detectors hough lsd ransac \
+    .venv/bin/python benchmarks/real_r2v.py --plans 20 --detectors hough lsd ransac \
         --out /tmp/<you>/r2v
 
 Per plan (the first N of ../shared/data/r2v/plans, sorted):

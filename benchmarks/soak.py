@@ -2,7 +2,7 @@
 with pedestrians and glass (the simulated hallway), watching memory, map size
 and id stability.
 
-    PYTHONPATH=<dir of built bevstruct/> /usr/bin/python3 benchmarks/soak.py --frames 20000
+    PYTHONPATH=<dir of built bevstruct/> .venv/bin/python benchmarks/soak.py --frames 20000
 
 The scenario's trajectory is simulated once (``--distinct`` scans spread over
 it, each at its own time so the pedestrians walk) and then looped, frame after

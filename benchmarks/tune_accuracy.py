@@ -4,7 +4,7 @@ benchmarks/accuracy_table.py): one seed, few frames, every scenario × the
 listed detectors, with config overrides from the command line, printing
 loose F1 / P / R, column P/R and where the uncredited map length lies.
 
-    /usr/bin/python3 benchmarks/tune_accuracy.py --frames 60 --seed 0 \
+    .venv/bin/python benchmarks/tune_accuracy.py --frames 60 --seed 0 \
         --detectors hough lsd ransac --set flatten.reach_top_filter=true --png OUT
 
 Reuses the table's adapters (accuracy_common) and its FP attribution."""

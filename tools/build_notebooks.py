@@ -3,7 +3,7 @@
 
 The notebooks are committed without outputs and executed by
 tests/python/test_notebooks.py. Edit the cells here (or in Jupyter, then
-clear the outputs) and re-run:  /usr/bin/python3 tools/build_notebooks.py
+clear the outputs) and re-run:  .venv/bin/python tools/build_notebooks.py
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Writes python/bevstruct/_core.pyi from the built extension's pybind11
-signatures (no pybind11-stubgen in Debian 12, and no PyPI here).
+signatures.
 
-    PYTHONPATH=<dir holding bevstruct/_core*.so> /usr/bin/python3 tools/gen_stubs.py [OUT]
+    .venv/bin/python tools/gen_stubs.py [OUT]   # the installed bevstruct._core
 
 Signatures come from the first docstring line(s) pybind11 writes for every
 function (overloads become ``@overload``); property types from their getters;

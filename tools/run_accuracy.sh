@@ -10,7 +10,7 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 OUT="${1:-$ROOT/build/issue8}"
-PY=/usr/bin/python3
+PY="${PYTHON:-.venv/bin/python}"
 FRAMES="${FRAMES:-0}"
 SEEDS="${SEEDS:-0 1 2}"
 JOBS="${JOBS:-2}"

@@ -17,7 +17,7 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${1:-/tmp/bevstruct_yolo}"
-PY=/usr/bin/python3
+PY="${PYTHON:-$ROOT/.venv/bin/python}"   # bash tools/setup_venv.sh dev,train
 SIZES="${SIZES:-xs}"
 N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"

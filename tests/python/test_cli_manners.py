@@ -131,3 +131,20 @@ def test_every_argument_and_option_has_help_and_options_show_their_default():
             if a.option_strings and a.default is not None and not isinstance(a.default, bool):
                 assert "default" in text, f"{name} {a.option_strings}: the help does not show the default"
     assert "sweep.csv" in sub.choices["sweep"].format_help()
+
+
+def test_presets_and_the_yolo_model_work_by_name_from_any_directory(tmp_path, monkeypatch, capsys):
+    seq = room_sequence(tmp_path / "room", frames=2)
+    monkeypatch.chdir(tmp_path)  # no configs/ or models/ here: both come from the installed package
+    assert cli.main(["run", str(seq), "--config", "dense_lidar", "--detector", "yolo", "--out", "o", "--quiet"]) == 0
+    import yaml
+
+    from bevstruct import resources
+
+    c = yaml.safe_load((tmp_path / "o" / "config.yaml").read_text())
+    assert c["detector"] == "yolo" and c["yolo"]["model_path"] == str(resources.model_path())
+    assert c["flatten"]["reach_top_filter"] is True  # what dense_lidar sets
+    assert cli.main(["config", "--config", "yolo_320"]) == 0
+    assert "yolo_obb_xs.onnx" in capsys.readouterr().out
+    assert cli.main(["run", str(seq), "--config", "no_such_preset", "--quiet"]) == 2
+    assert "presets: apartment, carmen, dense_lidar, yolo_320" in capsys.readouterr().err

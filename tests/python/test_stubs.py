@@ -1,7 +1,7 @@
 """python/bevstruct/_core.pyi covers the extension: every public name of
 bevstruct._core (and every public member of its classes) has a stub, and the
 stub names nothing the extension lacks. After adding bindings, regenerate:
-    PYTHONPATH=<build dir> /usr/bin/python3 tools/gen_stubs.py"""
+    .venv/bin/python tools/gen_stubs.py"""
 import ast
 import inspect
 from pathlib import Path
@@ -9,7 +9,7 @@ from pathlib import Path
 import bevstruct._core as core
 
 STUB = Path(__file__).resolve().parents[2] / "python" / "bevstruct" / "_core.pyi"
-REGEN = "regenerate with: PYTHONPATH=<dir of the built bevstruct/> /usr/bin/python3 tools/gen_stubs.py"
+REGEN = "regenerate with: .venv/bin/python tools/gen_stubs.py (the installed package)"
 
 
 def _stub_tree():
