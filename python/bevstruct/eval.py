@@ -365,7 +365,7 @@ def plot_evaluation(report: EvalReport, tolerance: str = "loose", ax: Any = None
     for walls, iv, colour, width, z in layers:
         segs = _interval_segments(walls, iv)
         if len(segs):
-            ax.add_collection(LineCollection(segs, colors=colour, linewidths=width, zorder=z, capstyle="butt"))
+            ax.add_collection(LineCollection(list(segs), colors=colour, linewidths=width, zorder=z, capstyle="butt"))
     matched_pred_cols = set(int(m[0]) for m in d["column_matches"])
     matched_gt_cols = set(int(m[1]) for m in d["column_matches"])
     for i, (cx, cy, rad) in enumerate(gt.columns):

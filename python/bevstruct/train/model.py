@@ -200,7 +200,7 @@ class ObbNet(nn.Module):
         return asdict(self.cfg)
 
 
-def fuse_bn(model: nn.Module) -> nn.Module:
+def fuse_bn(model: ObbNet) -> ObbNet:
     """Folds every Conv's BatchNorm into its convolution (in place, eval only)."""
     for m in model.modules():
         if isinstance(m, Conv) and not isinstance(m.bn, nn.Identity):
@@ -210,6 +210,7 @@ def fuse_bn(model: nn.Module) -> nn.Module:
             fused = nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding,
                               bias=True)
             fused.weight.data = w * (bn.weight / std).reshape(-1, 1, 1, 1)
+            assert fused.bias is not None  # bias=True
             fused.bias.data = bn.bias - bn.running_mean * bn.weight / std
             m.conv, m.bn = fused, nn.Identity()
     return model
@@ -222,7 +223,7 @@ def export_onnx(model: ObbNet, path: str, input_px: int, opset: int = 12) -> Non
     m = fuse_bn(copy.deepcopy(model).eval()).set_export_size(input_px)
     x = torch.zeros(1, m.cfg.in_ch, input_px, input_px)
     with torch.no_grad():
-        torch.onnx.export(m, x, path, opset_version=opset, input_names=["images"], output_names=["output0"],
+        torch.onnx.export(m, (x,), path, opset_version=opset, input_names=["images"], output_names=["output0"],
                           do_constant_folding=True, dynamo=False)  # the TorchScript exporter: opset 12 for OpenCV DNN
     _inline_identity_initializers(path)
 

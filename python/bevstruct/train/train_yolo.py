@@ -57,7 +57,7 @@ class ObbDataset:
         for i, f in enumerate(files):
             im = Image.open(f).convert("L")
             if im.size != (input_px, input_px):
-                im = im.resize((input_px, input_px), Image.BOX)
+                im = im.resize((input_px, input_px), Image.Resampling.BOX)
             self.images[i] = np.asarray(im)
             name = os.path.splitext(os.path.basename(f))[0]
             lab = []
@@ -258,7 +258,7 @@ def train(a) -> None:
     with open(os.path.join(a.out, "args.json"), "w") as f:
         json.dump({**vars(a), "model": model.config_dict()}, f, indent=1)
     if a.channels_last:
-        model = model.to(memory_format=torch.channels_last)
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch's stub of Module.to omits memory_format
     model.train()
     for ep in range(start_epoch, a.epochs):
         t0 = time.time()
