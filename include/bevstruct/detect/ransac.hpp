@@ -15,7 +15,7 @@
 ///     min_wall_length_m): a stretch of wall seen between obstacles, or a
 ///     square column seen on one face. Every cluster, compact or not, then
 ///     goes to step 4: a compact L is as often the corner of two short walls
-///     as a column (session 7: not fitting the compact clusters cost the
+///     as a column (measured: not fitting the compact clusters cost the
 ///     garage 0.05 wall recall and the CARMEN logs 3-33 % of their walls);
 ///  4. sequential RANSAC inside the cluster: hypotheses from two
 ///     random points, inliers by *orthogonal* distance |n·p − c| ≤
@@ -29,7 +29,7 @@
 ///     runs shorter than min_wall_length_m are dropped (a compact cluster is
 ///     the only source of columns, as a compact blob is for Hough and LSD:
 ///     short runs of a larger cluster are wall fragments far more often than
-///     columns, session 7);
+///     columns);
 ///  6. the line's inliers leave the cluster; repeat until too few remain.
 /// With use_clustering = false, step 2–3 are skipped and one global sequential
 /// RANSAC runs on all reduced points: the baseline of the benchmark.
