@@ -1,0 +1,17 @@
+# The robustness benchmark's split, fixed before any number was looked at.
+#
+# tune:     the only cells any default, threshold or filter may be chosen on.
+# held_out: evaluated only. A choice made while looking at held-out numbers
+#           voids them; BENCHMARKS.md says so where it happened.
+#
+# The held-out half differs from the tuning half in three ways at once:
+# other building families, other sensors (three of the six are never seen
+# while tuning) and other seeds (layout, mounting, tilt, noise, people).
+tune:
+  families: [office, garage, corridor]
+  sensors: [vlp16, os1-64, laser-2d]
+  seeds: [0, 1]
+held_out:
+  families: [laboratory, apartment, warehouse, hall]
+  sensors: [vlp16, hdl32, os1-64, os0-128, livox, laser-2d]
+  seeds: [100, 101]
