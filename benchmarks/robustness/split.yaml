@@ -15,3 +15,9 @@ held_out:
   families: [laboratory, apartment, warehouse, hall]
   sensors: [vlp16, hdl32, os1-64, os0-128, livox, laser-2d]
   seeds: [100, 101]
+# The real 2D laser logs of ../shared/data/carmen (benchmarks/real_carmen.py),
+# split the same way. The carmen preset was first measured on freiburg-101,
+# which is why it sits in the tuning half.
+real_logs:
+  tune: [freiburg-101, aces, csail]
+  held_out: [belgioioso, edmonton, orebro, seattle]
