@@ -38,15 +38,15 @@ def parse_set(items):
     return out
 
 
-def one(log: str, det: str, every: int, config: str, sets: dict, out: Path) -> dict:
+def one(log: str, det: str, every: int, config: str, sets: dict, out: Path, auto: bool = True) -> dict:
     import bevstruct as b
-    from bevstruct import realdata
+    from bevstruct import autoconfig, realdata
 
     ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
     ov = {"detector": det}
-    if det == "yolo":  # the shipped model, from the repository root
-        ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "python" / "bevstruct" / "models" / "yolo_obb.onnx"))
-    cfg = b.load_config(config or None, overrides={**ov, **sets})
+    # what `bevstruct run LOG` does: the settings chosen from the data, under --config and --set
+    base = b.load_config(None, overrides=autoconfig.auto_config(ds).overrides()) if auto else None
+    cfg = b.load_config(config or None, overrides={**ov, **sets}, base=base)
     return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
 
 
@@ -184,6 +184,7 @@ def main() -> int:
     ap.add_argument("--every", type=int, default=1, help="use every k-th scan")
     ap.add_argument("--config", default="", help="config file (e.g. configs/carmen.yaml)")
     ap.add_argument("--set", action="append", help="KEY=VALUE config override (dotted)")
+    ap.add_argument("--no-auto", action="store_true", help="without the settings chosen from the data")
     ap.add_argument("--out", default="/tmp/real_carmen")
     ap.add_argument("--rescore", action="store_true", help="diagnostics of the runs already in --out")
     ap.add_argument("--table", action="store_true", help="markdown table of OUT/diagnostics.json")
@@ -207,7 +208,7 @@ def main() -> int:
         rescore(out, a.logs, a.detectors, a.every)
         return 0
     if a.one:
-        d = one(a.one[0], a.one[1], a.every, a.config, sets, out / a.one[0] / a.one[1])
+        d = one(a.one[0], a.one[1], a.every, a.config, sets, out / a.one[0] / a.one[1], auto=not a.no_auto)
         print(json.dumps(d))
         return 0
     rows = []
@@ -217,6 +218,8 @@ def main() -> int:
             cmd = [sys.executable, __file__, "--one", log, det, "--every", str(a.every), "--out", str(out)]
             if a.config:
                 cmd += ["--config", a.config]
+            if a.no_auto:
+                cmd += ["--no-auto"]
             for it in a.set or []:
                 cmd += ["--set", it]
             t0 = time.time()

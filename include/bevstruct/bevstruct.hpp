@@ -9,6 +9,7 @@
 #include "bevstruct/cloud/sensor_model.hpp"
 #include "bevstruct/cloud/flatten.hpp"
 #include "bevstruct/cloud/level.hpp"
+#include "bevstruct/cloud/scene_probe.hpp"
 // 2. BEV image
 #include "bevstruct/bev/bev_grid.hpp"
 #include "bevstruct/bev/rasterize.hpp"

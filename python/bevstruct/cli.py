@@ -111,7 +111,7 @@ def _parse_sets(items: Optional[List[str]]) -> Dict[str, Any]:
     return out
 
 
-def _resolve_config(args: argparse.Namespace):
+def _resolve_config(args: argparse.Namespace, base: Any = None):
     from .config import load_config
 
     overrides = _parse_sets(getattr(args, "set", None))
@@ -124,7 +124,7 @@ def _resolve_config(args: argparse.Namespace):
             raise CliError(f"--z-band: ZMIN ({zmin}) must be < ZMAX ({zmax})")
         overrides["flatten.z_min_m"] = zmin
         overrides["flatten.z_max_m"] = zmax
-    return load_config(getattr(args, "config", None), overrides=overrides)
+    return load_config(getattr(args, "config", None), overrides=overrides, base=base)
 
 
 def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] = None):
@@ -150,7 +150,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_dataset
 
     ds = _open(args.input, args.loader, args.loader_opt)
-    cfg = _resolve_config(args)
+    header = ""
+    base = None
+    if not args.no_auto and len(ds):
+        from .autoconfig import auto_config
+        from .config import load_config
+
+        ac = auto_config(ds)
+        base = load_config(None, overrides=ac.overrides())
+        header = ac.yaml_comment()
+        if not args.quiet:
+            print("auto-config (--no-auto turns it off; --config and --set override it):")
+            for line in ac.lines():
+                print(f"  {line}")
+        for w in ac.warnings:
+            _warn("run", w)
+    cfg = _resolve_config(args, base=base)
     out = Path(args.out) if args.out else Path("results") / input_stem(args.input)
     from . import _core
     from .datasets import guess_loader
@@ -176,7 +191,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 raise CliError(f"--refine-opt {k}: {v!r} is not a number") from None
     res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
                       include_candidates=True if args.candidates else None, refine=refine,
-                      complete=bool(args.complete))
+                      complete=bool(args.complete), config_header=header)
     for w in res.warnings:
         _warn("run", w)
     if args.quiet:
@@ -343,7 +358,7 @@ def build_parser(version: str) -> argparse.ArgumentParser:
             sp.add_argument("--detector", choices=DETECTORS, help="wall detector (default: the config's, hough)")
         sp.add_argument("--z-band", nargs=2, type=float, metavar=("ZMIN", "ZMAX"),
                         help="kept z band in the sensor frame [m], overriding flatten.z_min_m/z_max_m "
-                             "(default: the config's)")
+                             "(default: the config's; for `run`, chosen relative to the floor found in the data)")
 
     def loader_args(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--loader", help="force a loader, by name (default: guessed from the path; "
@@ -373,6 +388,9 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--refine-opt", action="append", metavar="KEY=VALUE",
                     help="a WallRefineConfig field for --refine (repeatable), e.g. max_gap_m=1.0 or min_scans=1 "
                          "(implies --refine)")
+    sp.add_argument("--no-auto", action="store_true",
+                    help="do not choose settings from the data (the z band relative to the floor, the reach-top "
+                         "filter with the sensor's ring step, a 2D scanner's field of view; bevstruct.autoconfig)")
     config_args(sp)
     sp.set_defaults(func=cmd_run)
 

@@ -496,10 +496,14 @@ def to_json(cfg: Section) -> str:
     return json.dumps(to_dict(cfg), indent=2)
 
 
-def save_config(cfg: Section, path: PathLike) -> Path:
-    """Writes YAML (.yaml/.yml) or JSON (.json), by the file suffix."""
+def save_config(cfg: Section, path: PathLike, header: str = "") -> Path:
+    """Writes YAML (.yaml/.yml) or JSON (.json), by the file suffix; a YAML
+    file starts with `header` (comment lines, e.g. the automatic choices)."""
     p = Path(path)
-    p.write_text(to_json(cfg) + "\n" if p.suffix.lower() == ".json" else to_yaml(cfg))
+    if p.suffix.lower() == ".json":
+        p.write_text(to_json(cfg) + "\n")
+    else:
+        p.write_text(header + to_yaml(cfg))
     return p
 
 

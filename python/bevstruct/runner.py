@@ -204,7 +204,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
                 on_frame: Optional[Callable[[int, Any], None]] = None,
                 include_candidates: Optional[bool] = None,
                 refine: Optional[Dict[str, Any]] = None, refine_points: int = 4_000_000,
-                complete: bool = False) -> RunResult:
+                complete: bool = False, config_header: str = "") -> RunResult:
     """Feeds every frame to the pipeline and writes the results folder.
 
     include_candidates: also export walls not yet confirmed by global fusion;
@@ -222,7 +222,10 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     complete: then also add walls where those points show straight structure
     that no refined wall explains (``bevstruct.realdata.complete_map``, with
     refine's ``min_scans``) and write ``map_completed.json`` (and
-    ``metrics_completed.json``). Needs ``refine``."""
+    ``metrics_completed.json``). Needs ``refine``.
+
+    config_header: comment lines written at the top of config.yaml (the
+    automatic choices and their reasons, ``AutoConfig.yaml_comment()``)."""
     if refine is not None and not isinstance(refine, dict):
         raise TypeError(f"refine: expected a dict of refine_map keyword arguments or None, got {type(refine).__name__}")
     if complete and refine is None:
@@ -235,7 +238,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         raise ValueError("the dataset has no frames")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out / "config.yaml")
+    save_config(cfg, out / "config.yaml", header=config_header)
     rows: List[Dict[str, Any]] = []
     band = (getattr(cfg.flatten, "z_min_m", -np.inf), getattr(cfg.flatten, "z_max_m", np.inf)) if hasattr(cfg, "flatten") else None
     picture = _ThinnedPoints(2 * picture_points, np.float32)

@@ -2,6 +2,7 @@
 #include <pybind11/eigen.h>
 
 #include "bevstruct/cloud/flatten.hpp"
+#include "bevstruct/cloud/scene_probe.hpp"
 #include "bevstruct/cloud/sensor_model.hpp"
 #include "common.hpp"
 
@@ -62,7 +63,92 @@ void define_cloud(py::module_& m) {
       .def_readwrite("sensor_fov_up_rad", &FlattenConfig::sensor_fov_up_rad,
                      "elevation of the highest beam [rad]; 0 = auto (beam table or the frame's highest return)")
       .def_readwrite("top_tolerance_m", &FlattenConfig::top_tolerance_m, "slack of the reach-top test [m]")
+      .def_readwrite("top_tolerance_per_m", &FlattenConfig::top_tolerance_per_m,
+                     "more slack per metre of range [m/m]: one ring step under the band's top")
       .def("validate", &FlattenConfig::validate);
+
+  py::class_<SceneProbeConfig>(m, "SceneProbeConfig", "Parameters of the scene probe (cloud/scene_probe.hpp).")
+      .def(py::init<>())
+      .def_readwrite("planar_z_m", &SceneProbeConfig::planar_z_m, "every |z| at most this: a 2D scan [m]")
+      .def_readwrite("ring_min_range_m", &SceneProbeConfig::ring_min_range_m, "nearer returns do not measure rings [m]")
+      .def_readwrite("elevation_bin_rad", &SceneProbeConfig::elevation_bin_rad, "elevation histogram bin [rad]")
+      .def_readwrite("ring_min_fraction", &SceneProbeConfig::ring_min_fraction, "occupied-bin share of the returns")
+      .def_readwrite("floor_bin_m", &SceneProbeConfig::floor_bin_m, "z histogram bin [m]")
+      .def_readwrite("min_clearance_m", &SceneProbeConfig::min_clearance_m, "floor below -this, ceiling above +this [m]")
+      .def_readwrite("min_surface_fraction", &SceneProbeConfig::min_surface_fraction,
+                     "a floor or ceiling bin holds at least this share of the returns")
+      .def_readwrite("min_surface_returns", &SceneProbeConfig::min_surface_returns, "... and this many returns")
+      .def("validate", &SceneProbeConfig::validate);
+
+  py::class_<SceneProbeResult>(m, "SceneProbeResult", "What the scene probe measured (levelled sensor frame, m, rad).")
+      .def_readonly("frames", &SceneProbeResult::frames)
+      .def_readonly("returns", &SceneProbeResult::returns)
+      .def_readonly("posed", &SceneProbeResult::posed)
+      .def_readonly("planar", &SceneProbeResult::planar)
+      .def_readonly("rings", &SceneProbeResult::rings)
+      .def_readonly("non_repetitive", &SceneProbeResult::non_repetitive)
+      .def_readonly("elevation_min_rad", &SceneProbeResult::elevation_min_rad)
+      .def_readonly("elevation_max_rad", &SceneProbeResult::elevation_max_rad)
+      .def_readonly("top_gap_rad", &SceneProbeResult::top_gap_rad)
+      .def_readonly("mean_gap_rad", &SceneProbeResult::mean_gap_rad)
+      .def_readonly("floor_z_m", &SceneProbeResult::floor_z_m, "None when no floor was found")
+      .def_readonly("floor_fraction", &SceneProbeResult::floor_fraction)
+      .def_readonly("ceiling_z_m", &SceneProbeResult::ceiling_z_m, "None when no ceiling was found")
+      .def_readonly("ceiling_fraction", &SceneProbeResult::ceiling_fraction)
+      .def_readonly("azimuth_coverage_rad", &SceneProbeResult::azimuth_coverage_rad)
+      .def_readonly("azimuth_step_rad", &SceneProbeResult::azimuth_step_rad)
+      .def_readonly("range_median_m", &SceneProbeResult::range_median_m)
+      .def_readonly("range_p90_m", &SceneProbeResult::range_p90_m);
+
+  py::class_<SceneProbe>(m, "SceneProbe", "Measures the sensor and the building from a few frames.")
+      .def(py::init<const SceneProbeConfig&>(), py::arg("config") = SceneProbeConfig{})
+      .def_property_readonly("config", &SceneProbe::config)
+      .def(
+          "run",
+          [](SceneProbe& probe, const py::list& frames, const py::object& poses) {
+            // Each frame (N, 3+) float; float32 (N, 3) is read in place, anything else copied once.
+            std::vector<py::array_t<float, py::array::c_style>> keep;
+            std::vector<std::vector<Vec3f>> copies;
+            std::vector<std::span<const Vec3f>> spans;
+            keep.reserve(frames.size());
+            copies.reserve(frames.size());
+            for (std::size_t f = 0; f < frames.size(); ++f) {
+              const std::string name = "frames[" + std::to_string(f) + "]";
+              auto a = py_detail::float_matrix<float>(frames[f], name.c_str(), 3, 64);
+              if (a.shape(1) == 3) {
+                spans.push_back(py_detail::as_points<float, 3>(a));
+                keep.push_back(std::move(a));
+              } else {
+                std::vector<Vec3f>& xyz = copies.emplace_back(std::size_t(a.shape(0)));
+                const float* s = a.data();
+                for (py::ssize_t i = 0; i < a.shape(0); ++i)
+                  xyz[std::size_t(i)] = Vec3f(s[i * a.shape(1)], s[i * a.shape(1) + 1], s[i * a.shape(1) + 2]);
+                spans.emplace_back(xyz);
+              }
+            }
+            std::vector<std::optional<Mat4<double>>> T;
+            if (!poses.is_none()) {
+              const py::list pl = poses.cast<py::list>();
+              if (pl.size() != frames.size())
+                throw py::value_error("poses: " + std::to_string(pl.size()) + " poses for " +
+                                      std::to_string(frames.size()) + " frames");
+              for (std::size_t f = 0; f < pl.size(); ++f) {
+                if (pl[f].is_none()) {
+                  T.emplace_back();
+                  continue;
+                }
+                auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pl[f]);
+                if (!a || a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4)
+                  throw py::value_error("poses[" + std::to_string(f) + "]: expected a 4x4 T_map_sensor or None");
+                T.emplace_back(Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(a.data()));
+              }
+            }
+            py::gil_scoped_release rel;
+            return probe.run(spans, T);
+          },
+          py::arg("frames"), py::arg("poses") = py::none(),
+          "frames: list of (N, 3 or more) x y z [...] clouds, sensor frame; poses: None or a list of 4x4 "
+          "T_map_sensor (or None) a frame. Returns a SceneProbeResult.");
 
   py::class_<BeamLut<float>>(m, "BeamLut", "Per-pixel lookup table of a SensorModel.")
       .def(py::init<const SensorModel&>(), py::arg("model"))

@@ -101,6 +101,8 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("enabled", &HeightEvidenceConfig::enabled, "measure each wall's tall / low length (off by default)")
       .def_readwrite("z_top_m", &HeightEvidenceConfig::z_top_m, "top of the height band, sensor frame [m]")
       .def_readwrite("tolerance_m", &HeightEvidenceConfig::tolerance_m, "slack of 'reaches the top' [m]")
+      .def_readwrite("tolerance_per_m", &HeightEvidenceConfig::tolerance_per_m,
+                     "more slack per metre of the sample's range [m/m]: one ring step")
       .def_readwrite("margin_m", &HeightEvidenceConfig::margin_m, "low = this far below the visible top, beyond the tolerance [m]")
       .def_readwrite("step_m", &HeightEvidenceConfig::step_m, "sampling step along a wall [m]")
       .def_readwrite("window_m", &HeightEvidenceConfig::window_m, "length of the stretch whose highest return is tested [m]")

@@ -10,7 +10,9 @@
 ///       - span filter: keep a cell whose z span is ≥ min_vertical_span_m;
 ///       - reach-top filter: keep a cell whose highest return reaches the top
 ///         of what the sensor can see there, z_max(c) ≥ min(z_max_m, r·tan φ_up)
-///         − top_tolerance_m, with r the cell's range and φ_up the highest
+///         − top_tolerance_m − r·top_tolerance_per_m, with r the cell's range
+///         (the second slack: a ring step under the band's top, which sparse
+///         rings leave at range; the scene probe measures it) and φ_up the highest
 ///         beam's elevation. Low furniture and parked cars seen from far
 ///         enough stop short of it; walls and columns reach it. φ_up is
 ///         sensor_fov_up_rad when set (> 0); when 0 (auto) it is the sensor's
@@ -59,6 +61,8 @@ struct FlattenConfig {
   double sensor_fov_up_rad = 0.0;     ///< elevation of the highest beam φ_up [rad] in (0, π/2) (OS2: 0.19635 = 11.25°);
                                       ///< 0 = auto, from the beam table or the frame's returns (see file comment)
   double top_tolerance_m = 0.10;      ///< slack of the reach-top test [m], ≥ 0
+  double top_tolerance_per_m = 0.0;   ///< more slack per metre of range [m/m], ≥ 0: a wall's highest return in
+                                      ///< the band can sit one ring step (≈ r·Δφ) under the band's top
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -74,6 +78,8 @@ struct FlattenConfig {
     BEVSTRUCT_CHECK(std::isfinite(sensor_fov_up_rad) && sensor_fov_up_rad >= 0 && sensor_fov_up_rad < 1.5707963,
                     "FlattenConfig.sensor_fov_up_rad must be 0 (auto) or in (0, pi/2), got " << sensor_fov_up_rad);
     check_non_negative(top_tolerance_m, "FlattenConfig.top_tolerance_m");
+    BEVSTRUCT_CHECK(std::isfinite(top_tolerance_per_m) && top_tolerance_per_m >= 0 && top_tolerance_per_m <= 1,
+                    "FlattenConfig.top_tolerance_per_m must be in [0, 1], got " << top_tolerance_per_m);
   }
   /// True when any per-cell filter is on.
   bool cell_filter() const { return vertical_filter || reach_top_filter; }
@@ -308,7 +314,7 @@ class Flattener {
       bool keep_cell = hi >= lo;  // the cell has 2D-band returns
       if (keep_cell && cfg_.vertical_filter) keep_cell = double(hi - lo) >= cfg_.min_vertical_span_m;
       if (keep_cell && cfg_.reach_top_filter)
-        keep_cell = double(hi) >= std::min(cfg_.z_max_m, r * tan_up) - cfg_.top_tolerance_m;
+        keep_cell = double(hi) >= std::min(cfg_.z_max_m, r * tan_up) - cfg_.top_tolerance_m - r * cfg_.top_tolerance_per_m;
       if (keep_cell)
         for (std::size_t k = a; k < b; ++k) {
           const Vec3<T>& p = band_[keyed_[k].second];

@@ -12,9 +12,10 @@
 /// there, h is the highest of those returns and v the lowest visible top
 /// (sparse returns, e.g. from a glass pane, reach the top somewhere in the
 /// stretch). The sample's length is
-///  - **tall** when h ≥ z_top_m − tolerance_m: the structure reaches the top of
+///  - **tall** when h ≥ z_top_m − tol, tol = tolerance_m + r·tolerance_per_m
+///    (r the sample's range): the structure reaches the top of
 ///    the height band, above any clutter the band is set to exceed;
-///  - **low** when h < v − tolerance_m − margin_m and the stretch's cells hold
+///  - **low** when h < v − tol − margin_m and the stretch's cells hold
 ///    at least min_returns returns: the sensor saw higher there and a dense surface stops
 ///    short of it. A glass pane (a few % of its rays return) or a surface seen
 ///    at grazing incidence gives too few returns to decide. Seen from close (r·tan φ_up below the
@@ -68,7 +69,9 @@ namespace bevstruct {
 struct HeightEvidenceConfig {
   bool enabled = false;     ///< measure LocalWall::tall_m / low_m (costs a per-cell sort in flatten)
   double z_top_m = 1.6;     ///< top of the height band, sensor frame [m]: above clutter, below the ceiling
-  double tolerance_m = 0.05;  ///< slack of "reaches the top" [m]; keep it ≥ the ring spacing at the walls' range
+  double tolerance_m = 0.05;  ///< slack of "reaches the top" [m]
+  double tolerance_per_m = 0.0;  ///< more slack per metre of the sample's range [m/m], ≥ 0: one ring step
+                                 ///< (≈ r·Δφ) for sparse rings (the scene probe's top gap)
   double margin_m = 0.05;   ///< a stretch is low when its top is this far below the visible top, beyond the tolerance [m]
   double step_m = 0.20;     ///< sampling step along a wall [m]
   double window_m = 0.50;   ///< length of the stretch whose highest return is tested [m]
@@ -85,6 +88,8 @@ struct HeightEvidenceConfig {
     check_finite(z_top_m, "HeightEvidenceConfig.z_top_m");
     check_non_negative(tolerance_m, "HeightEvidenceConfig.tolerance_m");
     check_non_negative(margin_m, "HeightEvidenceConfig.margin_m");
+    BEVSTRUCT_CHECK(std::isfinite(tolerance_per_m) && tolerance_per_m >= 0 && tolerance_per_m <= 1,
+                    "HeightEvidenceConfig.tolerance_per_m must be in [0, 1], got " << tolerance_per_m);
     check_positive(step_m, "HeightEvidenceConfig.step_m");
     check_non_negative(window_m, "HeightEvidenceConfig.window_m");
     BEVSTRUCT_CHECK(min_returns >= 0, "HeightEvidenceConfig.min_returns must be >= 0, got " << min_returns);
@@ -158,9 +163,11 @@ inline HeightEvidence measure_height_evidence(const HeightCells& grid, double ce
       vis = std::min(vis, work[j].y());
       returns += counts[j];
     }
-    if (double(top) >= cfg.z_top_m - cfg.tolerance_m)
+    const double tol = cfg.tolerance_m +
+                       (cfg.tolerance_per_m > 0 ? cfg.tolerance_per_m * (seg.p1 + d * ((k + 0.5) / n)).norm() : 0.0);
+    if (double(top) >= cfg.z_top_m - tol)
       e.tall_m += w;
-    else if (returns >= std::uint64_t(cfg.min_returns) && double(top) < double(vis) - cfg.tolerance_m - cfg.margin_m)
+    else if (returns >= std::uint64_t(cfg.min_returns) && double(top) < double(vis) - tol - cfg.margin_m)
       e.low_m += w;
   }
   return e;
