@@ -68,6 +68,17 @@ def simulate(family: str, sensor: str, seed: int, cache: Path) -> Path:
         return out
     from bevstruct import sim
 
+    if family.startswith("scenario-"):  # one of the project's four, with its own sensor and ground truth
+        tmp = out.with_name(out.name + f".tmp{os.getpid()}")
+        sim.simulate(family[len("scenario-"):], tmp, seed=seed, sensor=sensor)
+        if out.exists():
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.rename(out)
+        return out
+
     b = bl.building(family, seed)
     m = bl.mounting(sensor, seed)
     plan = sim.FloorPlan.from_json(json.dumps(b.plan))
@@ -317,6 +328,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                             or (args.seeds and seed not in args.seeds)):
                         continue
                     jobs.append((h, fam, sen, seed))
+        for sc in s.get("scenarios", []):
+            for seed in s.get("scenario_seeds", [0]):
+                fam = f"scenario-{sc}"
+                if (args.families and fam not in args.families) or (args.sensors and "os2-64" not in args.sensors):
+                    continue
+                jobs.append((h, fam, "os2-64", seed))
     if not jobs:
         ap.error("no (family, sensor, seed) of the split matches the filters")
     out = Path(args.out) / args.label

@@ -1,13 +1,13 @@
 """The demo: simulate the garage scenario, map it, score the map.
 
     python examples/demo.py [--out results/demo] [--scenario garage] [--detector hough]
-                            [--config dense_lidar | --config default | --config FILE]
+                            [--config NAME|FILE] [--no-auto]
 
-The simulated sensor is an Ouster OS2-64 (dense rings), so the demo maps with
-the shipped preset dense_lidar: the default config plus the two height tests that
-need dense rings (reach-top filter, height evidence with its height memory).
-`--config default` maps with the library defaults instead (every height test
-off, what a sparse sensor needs); on the garage that keeps the parked cars.
+The demo maps the way `bevstruct run` does: with the settings chosen from the
+data (bevstruct.autoconfig: the sensor's rings, the floor and the ceiling set
+the z band and the reach-top filter; it prints what it chose and why), under
+an optional preset or config file. `--no-auto` maps with the plain library
+defaults instead; on the garage that keeps the parked cars.
 
 Writes OUT/sequence/ (a KITTI-style simulated recording with gt.json) and the
 results folder OUT/ (map.json, map.svg, map.png, map_points.png, bev.png,
@@ -25,7 +25,8 @@ import numpy as np
 
 import bevstruct as bs
 from bevstruct import _core
-from bevstruct.config import default_config, load_config, save_config  # noqa: F401
+from bevstruct.autoconfig import auto_config
+from bevstruct.config import load_config
 from bevstruct.runner import run_dataset, summary_metrics
 
 
@@ -36,8 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument("--detector", default="hough", choices=["hough", "lsd", "ransac", "yolo"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frames", type=int, default=None, help="frames to simulate (default: the scenario's)")
-    ap.add_argument("--config", default="dense_lidar",
-                    help="a shipped preset or a config file, or 'default' for the library defaults")
+    ap.add_argument("--config", default=None, help="a shipped preset or a config file, over the automatic settings")
+    ap.add_argument("--no-auto", action="store_true", help="without the settings chosen from the data")
     args = ap.parse_args(argv)
 
     out = Path(args.out)
@@ -48,11 +49,18 @@ def main(argv=None) -> int:
         kw["frames"] = args.frames
     bs.simulate(args.scenario, seq, **kw)
 
-    cfg = default_config() if args.config == "default" else load_config(args.config)
-    cfg.detector = args.detector
     ds = bs.open_dataset(seq)
-    print(f"mapping {len(ds)} frames with the {args.detector} detector ({args.config} config) -> {out}")
-    res = run_dataset(ds, cfg, out, progress=sys.stderr.isatty())
+    base, header = None, ""
+    if not args.no_auto:
+        ac = auto_config(ds)
+        base, header = load_config(None, overrides=ac.overrides()), ac.yaml_comment()
+        print("settings chosen from the data:")
+        for line in ac.lines():
+            print(f"  {line}")
+    cfg = load_config(args.config, overrides={"detector": args.detector}, base=base)
+    what = ("automatic" if not args.no_auto else "default") + (f" + {args.config}" if args.config else "")
+    print(f"mapping {len(ds)} frames with the {args.detector} detector ({what} config) -> {out}")
+    res = run_dataset(ds, cfg, out, progress=sys.stderr.isatty(), config_header=header)
 
     # A picture of one BEV image, the input of the image detectors.
     pipe = _core.Pipeline(cfg.to_core())

@@ -11,6 +11,9 @@ tune:
   families: [office, garage, corridor]
   sensors: [vlp16, os1-64, laser-2d]
   seeds: [0, 1]
+  # the project's own four scenarios (their OS2-64 at 0.7 m), tuning only
+  scenarios: [garage, corridor, laboratory, hallway]
+  scenario_seeds: [0]
 held_out:
   families: [laboratory, apartment, warehouse, hall]
   sensors: [vlp16, hdl32, os1-64, os0-128, livox, laser-2d]

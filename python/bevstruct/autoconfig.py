@@ -9,14 +9,21 @@ top of the run's config.yaml. ``--no-auto`` turns them off.
 The rules (chosen on the tuning half of benchmarks/robustness.py only):
 
 - **3D clouds with a floor in view**: the 2D band is set relative to the
-  floor, ``[floor + 0.8, floor + 2.6]`` m, kept 0.3 m under a ceiling when
-  one is in view: above desks, chairs and counters, and high enough that
-  walls reach into it while shelves, cars and people stop short. The
-  reach-top filter runs, with the highest beam's elevation measured and a
-  slack of one ring step per metre of range (``top_tolerance_per_m``), so
-  that sparse rings do not make walls look low. The height test
-  (``height.enabled``) stays off: on the tuning half it helped garages and
-  hurt offices.
+  floor and kept 0.3 m under a ceiling when one is in view. The reach-top
+  filter runs, with the highest beam's elevation measured and a slack of one
+  ring step per metre of range (``top_tolerance_per_m``), so that sparse
+  rings do not make walls look low. How high the band reaches depends on how
+  far up the sensor looks:
+
+  - a sensor whose highest beam looks up 13 deg or more (VLP-16, OS1, OS0,
+    a Livox): ``[floor + 0.8, floor + 2.6]`` m, above desks, chairs and
+    counters and high enough that walls reach into it while shelves, cars
+    and people stop short; the height test stays off (on the tuning half it
+    helped garages and hurt offices);
+  - a narrower one (an OS2's 11.25 deg): the reach-top filter would see the
+    top of that band only from far away, so the band is the paper's
+    ``[floor + 0.4, floor + 1.9]`` m and the height test (with its height
+    memory) runs up to ``floor + 2.3`` m, with the same ring-step slack.
 - **3D clouds without a floor in view**: the band stays in the sensor frame
   and the reach-top filter stays off (nothing says where the floor is).
 - **2D scans** (every z = 0): the visibility model's field of view is the
@@ -38,8 +45,17 @@ import numpy as np
 
 from . import _core
 
-#: The 2D band relative to the floor [m].
+#: The 2D band relative to the floor [m], for a sensor whose highest beam
+#: looks up at least NARROW_UP_RAD.
 BAND_ABOVE_FLOOR_M = (0.8, 2.6)
+#: A sensor whose highest beam looks up less than this [rad] is narrow: the
+#: reach-top filter sees the top of a tall band only from far away, so the band
+#: stays lower and the height test (with its height memory) judges clutter.
+NARROW_UP_RAD = math.radians(13.0)
+#: The narrow sensor's 2D band relative to the floor [m] (the paper's band for
+#: a sensor 0.7 m up) and the top of its height test above the floor [m].
+NARROW_BAND_ABOVE_FLOOR_M = (0.4, 1.9)
+NARROW_HEIGHT_TOP_M = 2.3
 #: A 2D scanner with beams farther apart than this [rad] is sparse: at 5 m
 #: its returns are over 1.5 px (3 cm) apart in the 2 cm BEV.
 SPARSE_STEP_RAD = math.radians(0.35)
@@ -166,20 +182,22 @@ def _choose_2d(p: Any) -> List[Choice]:
 def _choose_3d(p: Any) -> List[Choice]:
     floor = float(p.floor_z_m)
     ceiling: Optional[float] = None if p.ceiling_z_m is None else float(p.ceiling_z_m)
-    lo, hi = floor + BAND_ABOVE_FLOOR_M[0], floor + BAND_ABOVE_FLOOR_M[1]
-    why = f"{BAND_ABOVE_FLOOR_M[1]:.1f} m above the floor"
+    up = float(p.elevation_max_rad)
+    narrow = up < NARROW_UP_RAD
+    band = NARROW_BAND_ABOVE_FLOOR_M if narrow else BAND_ABOVE_FLOOR_M
+    lo, hi = floor + band[0], floor + band[1]
+    why = f"{band[1]:.1f} m above the floor"
     if ceiling is not None and hi > ceiling - CEILING_CLEARANCE_M:
         hi, why = ceiling - CEILING_CLEARANCE_M, f"{CEILING_CLEARANCE_M:.1f} m under the ceiling"
-    out: List[Choice] = []
-    if hi - lo >= 0.3:
-        out += [Choice("flatten.z_min_m", round(lo, 3), f"{BAND_ABOVE_FLOOR_M[0]:.1f} m above the floor found "
-                                                         f"{-floor:.2f} m below the sensor"),
-                Choice("flatten.z_max_m", round(hi, 3), why)]
-    else:
-        return out  # a room too low for the band: choose() warns
+    if hi - lo < 0.3:
+        return []  # a room too low for the band: choose() warns
+    sensor = (f"the highest beam looks up {math.degrees(up):.1f} deg, "
+              f"{'under' if narrow else 'at least'} {math.degrees(NARROW_UP_RAD):.0f}")
+    out = [Choice("flatten.z_min_m", round(lo, 3), f"{band[0]:.1f} m above the floor found {-floor:.2f} m below "
+                                                   f"the sensor ({sensor})"),
+           Choice("flatten.z_max_m", round(hi, 3), why)]
     gap = float(p.top_gap_rad)
     slack = round(math.tan(gap), 4) if gap > 0 else 0.0
-    up = float(p.elevation_max_rad)
     out.append(Choice("flatten.reach_top_filter", True, "a 3D sensor and a floor: clutter that stops short of "
                                                          "the visible top leaves the band"))
     if 0.0 < up < 1.5:
@@ -187,6 +205,15 @@ def _choose_3d(p: Any) -> List[Choice]:
                           f"the highest ring is at {math.degrees(up):+.2f} deg"))
     out.append(Choice("flatten.top_tolerance_per_m", slack,
                       f"one ring step ({math.degrees(gap):.2f} deg) under the band's top, per metre of range"))
+    if narrow:
+        top, why_top = floor + NARROW_HEIGHT_TOP_M, f"{NARROW_HEIGHT_TOP_M:.1f} m above the floor"
+        if ceiling is not None and top > ceiling - CEILING_CLEARANCE_M:
+            top, why_top = ceiling - CEILING_CLEARANCE_M, f"{CEILING_CLEARANCE_M:.1f} m under the ceiling"
+        if top > hi + 0.1:
+            out += [Choice("height.enabled", True, f"a narrow sensor ({sensor}): walls whose height cells stop "
+                                                    "short of the visible top are clutter"),
+                    Choice("height.z_top_m", round(top, 3), why_top),
+                    Choice("height.tolerance_per_m", slack, "one ring step per metre of range")]
     return out
 
 

@@ -23,8 +23,10 @@
 ///    of the returns and ≥ 3 times the mean of the bins 5–10 bins away on
 ///    both sides. A floor or a ceiling is a plane of returns at one height;
 ///    walls spread their returns over many bins, thinning with the height, a
-///    slope and not a peak. The height is the median of the returns within
-///    one bin of the peak;
+///    slope and not a peak. One ring hitting walls at similar ranges makes a
+///    narrow peak too, at one elevation, so the peak's returns must also span
+///    at least 4 elevation bins of 0.5°: several beams see a floor. The
+///    height is the median of the returns within one bin of the peak;
 ///  - **azimuth coverage** [rad]: 2π minus the widest azimuth gap without
 ///    returns, in 1° bins (a 2D scanner that sees a half-plane gives ≈ π);
 ///  - **azimuth step** [rad]: the median gap between azimuth-neighbouring
@@ -57,7 +59,7 @@ struct SceneProbeConfig {
   double ring_min_fraction = 2e-4;    ///< a bin is occupied with this fraction of the ring returns, in [0, 1)
   double floor_bin_m = 0.02;          ///< z histogram bin [m], > 0
   double min_clearance_m = 0.15;      ///< floor below −this, ceiling above +this [m], ≥ 0
-  double min_surface_fraction = 0.01; ///< a floor or ceiling bin holds at least this fraction of the returns, in (0, 1)
+  double min_surface_fraction = 0.002;  ///< a floor or ceiling bin holds at least this fraction of the returns, in (0, 1)
   int min_surface_returns = 50;       ///< … and at least this many returns, ≥ 1
 
   /// Throws bevstruct::Error naming the first bad field.
@@ -120,6 +122,7 @@ class SceneProbe {
     zhist_.fill(0);
     az_.fill(0);
     z_.clear();
+    elev_deg_.clear();
     range_.clear();
     steps_.clear();
     double max_abs_z = 0;
@@ -146,6 +149,7 @@ class SceneProbe {
           ++ring_returns;
         }
         z_.push_back((R * p).z());
+        elev_deg_.push_back(float(std::atan2(double(p.z()), rr) * (180.0 / kPi<double>)));
       }
       std::sort(frame_az_.begin(), frame_az_.end());
       for (std::size_t i = 1; i < frame_az_.size(); ++i)
@@ -175,6 +179,7 @@ class SceneProbe {
   static constexpr int kElev = 6400;  // bins of ≥ 0.5 mrad over [−π/2, π/2]
   static constexpr int kZ = 1000;     // z bins over [−10, 10) m at ≥ 2 cm
   static constexpr double kPeak = 3.0;
+  static constexpr int kMinElevations = 4;
 
   void measure_rings(SceneProbeResult& r, std::size_t ring_returns) {
     if (r.planar || ring_returns == 0) return;
@@ -244,16 +249,34 @@ class SceneProbe {
           }
       return n ? sum / n : 0.0;
     };
+    // ... and it is seen by several beams: its returns span at least
+    // kMinElevations elevation bins of 0.5° (one ring hitting the walls at a
+    // similar range also makes a narrow z peak, but at one elevation).
+    auto spread = [&](int b) {
+      const double lo = (b - 1) * bin - 10.0, hi = (b + 2) * bin - 10.0;
+      std::array<bool, 361> seen{};
+      int n = 0;
+      for (std::size_t i = 0; i < z_.size() && n < kMinElevations; ++i)
+        if (z_[i] >= lo && z_[i] < hi) {
+          const std::size_t e = std::size_t(std::clamp(int(std::floor(elev_deg_[i] * 2.0f)) + 180, 0, 360));
+          if (!seen[e]) ++n;
+          seen[e] = true;
+        }
+      return n >= kMinElevations;
+    };
     auto fullest = [&](bool below) -> int {
-      int best = -1;
+      candidates_.clear();
       for (int b = 0; b < nb; ++b) {
         const double lo = b * bin - 10.0, hi = lo + bin;
         if (below ? !(hi <= -cfg_.min_clearance_m) : !(lo >= cfg_.min_clearance_m)) continue;
         const double c = zhist_[std::size_t(b)];
-        if (c < need || c < kPeak * background(b)) continue;
-        if (best < 0 || c > zhist_[std::size_t(best)]) best = b;
+        if (c >= need && c >= kPeak * background(b)) candidates_.push_back(b);
       }
-      return best;
+      std::sort(candidates_.begin(), candidates_.end(),
+                [&](int a, int b) { return zhist_[std::size_t(a)] > zhist_[std::size_t(b)]; });
+      for (std::size_t k = 0; k < std::min<std::size_t>(candidates_.size(), 4); ++k)
+        if (spread(candidates_[k])) return candidates_[k];
+      return -1;
     };
     auto surface = [&](int b, std::optional<double>& z_out, double& fraction) {
       if (b < 0) return;
@@ -286,7 +309,8 @@ class SceneProbe {
   std::array<std::uint32_t, kElev> elev_{};
   std::array<std::uint32_t, kZ> zhist_{};
   std::array<std::uint32_t, 360> az_{};
-  std::vector<float> z_, range_, near_, frame_az_, steps_;
+  std::vector<float> z_, elev_deg_, range_, near_, frame_az_, steps_;
+  std::vector<int> candidates_;
   std::vector<std::pair<double, double>> rings_;
 };
 
