@@ -3,8 +3,14 @@
 floor-plan-free measures of bevstruct.realdata (explained points, supported
 length).
 
-    .venv/bin/python benchmarks/real_carmen.py \
-        --detectors hough lsd ransac --every 1 --config configs/carmen.yaml --out /tmp/<you>/carmen
+    .venv/bin/python benchmarks/real_carmen.py --detectors hough lsd ransac --out build/carmen
+
+With no --config, each run takes the settings `bevstruct run LOG` would
+choose from the data (bevstruct.autoconfig; --no-auto for the plain
+defaults). Every log also gets the trivial offline baseline in the same run:
+one probabilistic Hough over all its static endpoints (5 cm BEV, no fusion;
+offline_baseline.py). The logs are split in robustness/split.yaml
+(real_logs): choices are made on the tuning logs only.
 
 Each (log, detector) runs in its own process (a crash in one run is a row,
 not the end of the table) and writes OUT/<log>/<detector>/ with map.json,
@@ -24,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("BEVSTRUCT_SHARED_DATA", ROOT.parent / "shared" / "data"))
 LOGS = ["aces", "csail", "freiburg-101", "belgioioso", "orebro", "seattle", "edmonton"]
+BASELINE = "offline-hough"
 
 
 def parse_set(items):
@@ -48,6 +55,23 @@ def one(log: str, det: str, every: int, config: str, sets: dict, out: Path, auto
     base = b.load_config(None, overrides=autoconfig.auto_config(ds).overrides()) if auto else None
     cfg = b.load_config(config or None, overrides={**ov, **sets}, base=base)
     return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
+
+
+def baseline(log: str, every: int) -> dict:
+    """The offline Hough over all static endpoints of the log (offline_baseline.py), scored the same way."""
+    import bevstruct as b
+    from bevstruct import realdata
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from offline_baseline import hough_over_points
+
+    ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
+    t0 = time.perf_counter()
+    pts, ids = realdata.carmen_endpoints(ds, every)
+    m = hough_over_points(pts[realdata.static_mask(pts, ids)])
+    sc = realdata.score_map(m, pts, ids)
+    return {**sc.to_dict(), "frames": (len(ds) + every - 1) // every, "every": every,
+            "seconds": time.perf_counter() - t0}
 
 
 def rescore(out: Path, logs, detectors, every: int) -> list:
@@ -185,6 +209,7 @@ def main() -> int:
     ap.add_argument("--config", default="", help="config file (e.g. configs/carmen.yaml)")
     ap.add_argument("--set", action="append", help="KEY=VALUE config override (dotted)")
     ap.add_argument("--no-auto", action="store_true", help="without the settings chosen from the data")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the offline Hough baseline")
     ap.add_argument("--out", default="/tmp/real_carmen")
     ap.add_argument("--rescore", action="store_true", help="diagnostics of the runs already in --out")
     ap.add_argument("--table", action="store_true", help="markdown table of OUT/diagnostics.json")
@@ -207,6 +232,9 @@ def main() -> int:
     if a.rescore:
         rescore(out, a.logs, a.detectors, a.every)
         return 0
+    if a.one and a.one[1] == BASELINE:
+        print(json.dumps(baseline(a.one[0], a.every)))
+        return 0
     if a.one:
         d = one(a.one[0], a.one[1], a.every, a.config, sets, out / a.one[0] / a.one[1], auto=not a.no_auto)
         print(json.dumps(d))
@@ -214,7 +242,7 @@ def main() -> int:
     rows = []
     print(f"{'log':14s} {'detector':8s} {'frames':>6s} {'walls':>5s} {'length_m':>8s} {'explained':>9s} {'supported':>9s} {'s':>6s}")
     for log in a.logs:
-        for det in a.detectors:
+        for det in [*a.detectors, *([] if a.no_baseline else [BASELINE])]:
             cmd = [sys.executable, __file__, "--one", log, det, "--every", str(a.every), "--out", str(out)]
             if a.config:
                 cmd += ["--config", a.config]
@@ -229,7 +257,7 @@ def main() -> int:
                 print(f"{log:14s} {det:8s} FAILED rc={p.returncode}: {row['error']}", flush=True)
             else:
                 row = {"log": log, "detector": det, **json.loads(p.stdout.strip().splitlines()[-1])}
-                print(f"{log:14s} {det:8s} {row['frames']:6d} {row['walls']:5d} {row['wall_length_m']:8.1f} "
+                print(f"{log:14s} {det[:8]:8s} {row['frames']:6d} {row['walls']:5d} {row['wall_length_m']:8.1f} "
                       f"{row['explained']:9.1%} {row['supported']:9.1%} {time.time() - t0:6.1f}", flush=True)
             rows.append(row)
     out.mkdir(parents=True, exist_ok=True)

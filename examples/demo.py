@@ -21,9 +21,8 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 import bevstruct as bs
+import numpy as np
 from bevstruct import _core
 from bevstruct.autoconfig import auto_config
 from bevstruct.config import load_config

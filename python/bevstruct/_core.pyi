@@ -173,6 +173,7 @@ class FlattenConfig:
     reach_top_filter: bool
     sensor_fov_up_rad: float
     top_tolerance_m: float
+    top_tolerance_per_m: float
     def validate(self) -> None: ...
 
 class Flattener:
@@ -333,6 +334,7 @@ class HeightEvidenceConfig:
     enabled: bool
     z_top_m: float
     tolerance_m: float
+    tolerance_per_m: float
     margin_m: float
     step_m: float
     window_m: float
@@ -791,6 +793,68 @@ class SE2:
     def __mul__(self, arg0: SE2) -> SE2: ...
     def apply(self, points: Any) -> numpy.ndarray:
         """Transform an (N, 2) array of points (one float64 copy in, one out)."""
+
+class SceneProbe:
+    """Measures the sensor and the building from a few frames."""
+    def __init__(self, config: SceneProbeConfig = ...) -> None: ...
+    @property
+    def config(self) -> SceneProbeConfig: ...
+    def run(self, frames: list, poses: Any = None) -> SceneProbeResult:
+        """frames: list of (N, 3 or more) x y z [...] clouds, sensor frame; poses: None or a list of 4x4
+        T_map_sensor (or None) a frame. Returns a SceneProbeResult.
+        """
+
+class SceneProbeConfig:
+    """Parameters of the scene probe (cloud/scene_probe.hpp)."""
+    def __init__(self) -> None: ...
+    planar_z_m: float
+    ring_min_range_m: float
+    elevation_bin_rad: float
+    ring_min_fraction: float
+    floor_bin_m: float
+    min_clearance_m: float
+    min_surface_fraction: float
+    min_surface_returns: int
+    def validate(self) -> None: ...
+
+class SceneProbeResult:
+    """What the scene probe measured (levelled sensor frame, m, rad)."""
+    @property
+    def frames(self) -> int: ...
+    @property
+    def returns(self) -> int: ...
+    @property
+    def posed(self) -> bool: ...
+    @property
+    def planar(self) -> bool: ...
+    @property
+    def rings(self) -> int: ...
+    @property
+    def non_repetitive(self) -> bool: ...
+    @property
+    def elevation_min_rad(self) -> float: ...
+    @property
+    def elevation_max_rad(self) -> float: ...
+    @property
+    def top_gap_rad(self) -> float: ...
+    @property
+    def mean_gap_rad(self) -> float: ...
+    @property
+    def floor_z_m(self) -> float | None: ...
+    @property
+    def floor_fraction(self) -> float: ...
+    @property
+    def ceiling_z_m(self) -> float | None: ...
+    @property
+    def ceiling_fraction(self) -> float: ...
+    @property
+    def azimuth_coverage_rad(self) -> float: ...
+    @property
+    def azimuth_step_rad(self) -> float: ...
+    @property
+    def range_median_m(self) -> float: ...
+    @property
+    def range_p90_m(self) -> float: ...
 
 class SegmentMetric:
     """Local-fusion segment metric D = max(dd/tau_d, dtheta/tau_theta, do/tau_o); neighbours have D <= 1. Symmetric, D(s, s) = 0."""

@@ -163,8 +163,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             print("auto-config (--no-auto turns it off; --config and --set override it):")
             for line in ac.lines():
                 print(f"  {line}")
-        for w in ac.warnings:
-            _warn("run", w)
+        for msg in ac.warnings:
+            _warn("run", msg)
     cfg = _resolve_config(args, base=base)
     out = Path(args.out) if args.out else Path("results") / input_stem(args.input)
     from . import _core

@@ -22,11 +22,15 @@ poses:
 * **offset between two maps** (:func:`wall_offset`): dominant directions, then
   a vote over wall offsets per normal (used for the two pcl_room scans).
 * **supported length** (:func:`supported_share`): each mapped wall is cut
-  into bins of ``bin_m`` (0.05 m) along its length (the last bin is shorter);
-  a bin is supported when at least one static endpoint lies within
-  ``tol_m`` (0.05 m) of the wall's line (perpendicular distance) with its
-  projection inside the bin. Supported length = supported bin length / total
-  wall length (over all walls of the map, so long walls weigh more).
+  into samples of ``bin_m`` (0.05 m) along its length (the last one shorter);
+  a sample is supported when at least one static endpoint lies within
+  ``tol_m`` (0.05 m) of the wall's line (perpendicular distance) and within
+  ``along_m`` (0.15 m) of the sample's centre along it. The slack along the
+  wall forgives the spacing between neighbouring returns, which grows with
+  the range (1 deg beams are 17 cm apart at 10 m); a doorway of 0.6 m or more
+  still leaves at least 0.3 m unsupported. Supported length = supported
+  sample length / total wall length (over all walls of the map, so long walls
+  weigh more).
 
 Both use a k-d tree (scipy ``cKDTree``) for the candidate search, then an
 exact point-segment test, so they are O((N + S) log) rather than O(N·M).
@@ -304,21 +308,24 @@ def explained_share(points: Any, walls: Any, tol_m: float = 0.10) -> float:
     return float(np.mean(distance_to_walls(p, walls, tol_m) <= tol_m))
 
 
-def supported_bins(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 0.05) -> list:
-    """Per wall, a bool array: bin k (along the wall, from p1, width bin_m, the
-    last one shorter) has an endpoint with perpendicular distance ≤ tol_m to
-    the wall's line and projection inside the bin."""
+def supported_bins(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 0.05,
+                   along_m: float = 0.15) -> list:
+    """Per wall, a bool array: sample k (along the wall, from p1, width bin_m,
+    the last one shorter) has an endpoint with perpendicular distance ≤ tol_m
+    to the wall's line whose projection lies on the wall within along_m of
+    the sample's centre (along_m = 0: inside the sample)."""
     p = _points(points)
     w = walls_array(walls)
-    if tol_m <= 0 or bin_m <= 0:
-        raise ValueError(f"tol_m and bin_m must be positive, got {tol_m}, {bin_m}")
+    if tol_m <= 0 or bin_m <= 0 or along_m < 0:
+        raise ValueError(f"tol_m and bin_m must be positive and along_m >= 0, got {tol_m}, {bin_m}, {along_m}")
     out = []
     tree = None
     if len(p):
         from scipy.spatial import cKDTree
 
         tree = cKDTree(p)
-    r = float(np.hypot(tol_m, bin_m / 2)) + 1e-9  # a qualifying point is within r of its bin's centre
+    # a qualifying point is within r of its sample's centre
+    r = float(np.hypot(tol_m, max(bin_m / 2, along_m))) + 1e-9
     for x1, y1, x2, y2 in w:
         L = float(np.hypot(x2 - x1, y2 - y1))
         n = max(1, int(np.ceil(L / bin_m - 1e-9)))
@@ -336,16 +343,25 @@ def supported_bins(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 
             q = p[ids] - np.array([x1, y1])
             s, dperp = q @ u, np.abs(q @ nrm)
             ok = (dperp <= tol_m) & (s >= 0) & (s <= L)
-            k = np.minimum((s[ok] / bin_m).astype(np.int64), n - 1)
-            sup[k] = True
+            if along_m == 0:
+                sup[np.minimum((s[ok] / bin_m).astype(np.int64), n - 1)] = True
+            else:
+                so = np.sort(s[ok])
+                j = np.searchsorted(so, centres_s)  # the nearest projection on either side of each centre
+                near = np.full(n, np.inf)
+                has_r, has_l = j < len(so), j > 0
+                near[has_r] = so[j[has_r]] - centres_s[has_r]
+                near[has_l] = np.minimum(near[has_l], centres_s[has_l] - so[j[has_l] - 1])
+                sup = near <= along_m + 1e-12
         out.append(sup)
     return out
 
 
-def supported_share(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 0.05) -> float:
+def supported_share(points: Any, walls: Any, tol_m: float = 0.05, bin_m: float = 0.05,
+                    along_m: float = 0.15) -> float:
     """Supported wall length / total wall length (see the module doc); NaN for no walls."""
     w = walls_array(walls)
-    bins = supported_bins(points, w, tol_m, bin_m)
+    bins = supported_bins(points, w, tol_m, bin_m, along_m)
     total = sup_len = 0.0
     for (x1, y1, x2, y2), b in zip(w, bins):
         L = float(np.hypot(x2 - x1, y2 - y1))
@@ -484,13 +500,14 @@ class RealScore:
 
 
 def score_map(map_data: Any, points: Any, scan_ids: Any, explained_tol_m: float = 0.10,
-              support_tol_m: float = 0.05, bin_m: float = 0.05, **static_kw: Any) -> RealScore:
+              support_tol_m: float = 0.05, bin_m: float = 0.05, support_along_m: float = 0.15,
+              **static_kw: Any) -> RealScore:
     """Both measures of a map against accumulated endpoints (static rule: static_kw → :func:`static_mask`)."""
     p = _points(points)
     w = walls_array(map_data)
     st = p[static_mask(p, scan_ids, **static_kw)]
     return RealScore(explained=explained_share(st, w, explained_tol_m),
-                     supported=supported_share(st, w, support_tol_m, bin_m), walls=len(w),
+                     supported=supported_share(st, w, support_tol_m, bin_m, support_along_m), walls=len(w),
                      wall_length_m=float(np.hypot(w[:, 2] - w[:, 0], w[:, 3] - w[:, 1]).sum()),
                      static_points=len(st), points=len(p))
 

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from bevstruct import _core, autoconfig, cli, config, sim
 from bevstruct.datasets import Frame, open_dataset
 

@@ -3,7 +3,6 @@ answers on tiny inputs, a brute-force oracle for the distance search, and a
 short run on a real CARMEN log when ../shared/data is present."""
 import numpy as np
 import pytest
-
 from bevstruct import realdata as rd
 
 
@@ -45,17 +44,56 @@ def test_supported_by_hand():
     xs = np.arange(0.005, 0.5, 0.01)
     near = np.column_stack([xs, np.full_like(xs, 0.03)])     # 3 cm off: supports bins 0..9
     far = np.column_stack([xs + 0.5, np.full_like(xs, 0.06)])  # 6 cm off: supports nothing
-    assert rd.supported_share(np.vstack([near, far]), wall, 0.05, 0.05) == pytest.approx(0.5)
-    bins = rd.supported_bins(near, wall, 0.05, 0.05)[0]
+    assert rd.supported_share(np.vstack([near, far]), wall, 0.05, 0.05, along_m=0) == pytest.approx(0.5)
+    bins = rd.supported_bins(near, wall, 0.05, 0.05, along_m=0)[0]
     assert bins[:10].all() and not bins[10:].any()
+    # with the default 15 cm along the wall, 3 more samples past the last return
+    bins = rd.supported_bins(near, wall)[0]
+    assert bins[:13].all() and not bins[13:].any()
     # a point beyond the end does not support the last bin
     assert rd.supported_share([[1.02, 0.0]], wall) == 0.0
 
 
+def test_supported_forgives_return_spacing_but_not_a_doorway():
+    wall = [[0, 0, 6, 0]]
+    # returns 17 cm apart (1 deg beams at 10 m), 2 cm off the line, with a 0.9 m doorway at 3.0-3.9 m
+    xs = np.array([x for x in np.arange(0.0, 6.0 + 1e-9, 0.17) if not 3.0 < x < 3.9])
+    pts = np.column_stack([xs, np.full_like(xs, 0.02)])
+    bins = rd.supported_bins(pts, wall)[0]
+    centres = (np.arange(len(bins)) + 0.5) * 0.05
+    assert bins[(centres < 2.9) | (centres > 4.0)].all()
+    gap = ~bins
+    assert gap.sum() * 0.05 >= 0.3 and gap[(centres > 3.2) & (centres < 3.7)].all()
+    # the old rule (along_m = 0) calls two thirds of the spaced wall unsupported
+    assert rd.supported_share(pts, wall, along_m=0) < 0.4
+
+
+def test_supported_bins_match_a_brute_force_oracle():
+    rng = np.random.default_rng(3)
+    walls = rng.uniform(-3, 3, (5, 4))
+    pts = rng.uniform(-3, 3, (400, 2))
+    for tol, along in ((0.05, 0.15), (0.2, 0.0), (0.1, 0.4)):
+        got = rd.supported_bins(pts, walls, tol, 0.05, along)
+        for (x1, y1, x2, y2), b in zip(walls, got):
+            L = np.hypot(x2 - x1, y2 - y1)
+            u = np.array([x2 - x1, y2 - y1]) / L
+            q = pts - [x1, y1]
+            s, d = q @ u, np.abs(q @ [-u[1], u[0]])
+            ok = (d <= tol) & (s >= 0) & (s <= L)
+            n = len(b)
+            c = np.minimum((np.arange(n) + 0.5) * 0.05, L)
+            if along == 0:
+                ref = np.zeros(n, bool)
+                ref[np.minimum((s[ok] / 0.05).astype(int), n - 1)] = True
+            else:
+                ref = np.array([np.any(np.abs(s[ok] - ck) <= along + 1e-12) for ck in c])
+            np.testing.assert_array_equal(b, ref)
+
+
 def test_supported_short_last_bin_and_direction():
     wall = [[0.12, 0, 0, 0]]  # drawn right to left: bins from p1 = (0.12, 0): 5, 5 and 2 cm
-    assert rd.supported_share([[0.01, 0.0]], wall, 0.05, 0.05) == pytest.approx(0.02 / 0.12)
-    assert rd.supported_share([[0.11, 0.0]], wall, 0.05, 0.05) == pytest.approx(0.05 / 0.12)
+    assert rd.supported_share([[0.01, 0.0]], wall, 0.05, 0.05, along_m=0) == pytest.approx(0.02 / 0.12)
+    assert rd.supported_share([[0.11, 0.0]], wall, 0.05, 0.05, along_m=0) == pytest.approx(0.05 / 0.12)
     # length-weighted over walls: a 1 m wall fully supported, a 3 m wall not at all
     walls = [[0, 0, 1, 0], [0, 5, 3, 5]]
     xs = np.arange(0.0, 1.0, 0.02)
