@@ -13,6 +13,7 @@ fusion). Then score every map against the sequence's gt.json.
     .venv/bin/python benchmarks/robustness.py --half held_out --jobs 2 --out build/robustness
     .venv/bin/python benchmarks/robustness.py --half tune --label no_reach_top --set flatten.reach_top_filter=false
     .venv/bin/python benchmarks/robustness.py --compare build/robustness/default build/robustness/no_reach_top
+    .venv/bin/python benchmarks/robustness.py --ablations build/robustness/default build/robustness/no_*
 
 Writes OUT/LABEL/runs.csv (one row per sequence × detector) and
 OUT/LABEL/matrix.md (strict F1 per family × sensor cell). ``--dask`` runs
@@ -277,6 +278,28 @@ def compare(a: Path, b: Path) -> str:
     return "\n".join(out)
 
 
+def ablation_table(base: Path, others: Sequence[Path]) -> str:
+    """One row per ablation run: strict F1 of it minus `base`, mean over
+    detectors and seeds, per family and per sensor, and over all."""
+    rb = [r for r in read_rows(base) if r["detector"] != BASELINE]
+    key = lambda r: (r["half"], r["family"], r["sensor"], r["seed"], r["detector"])  # noqa: E731
+    ib = {key(r): r for r in rb}
+    fams = sorted({r["family"] for r in rb})
+    sens = sorted({r["sensor"] for r in rb})
+    out = [f"| run (vs {base.name}) | " + " | ".join(fams + sens) + " | all |",
+           "|---|" + "---|" * (len(fams) + len(sens) + 1)]
+    for o in others:
+        pairs = [(ib[key(r)], r) for r in read_rows(o) if key(r) in ib]
+        cells = []
+        for by, vals in (("family", fams), ("sensor", sens)):
+            for v in vals:
+                ps = [p for p in pairs if p[0][by] == v]
+                cells.append(f"{_mean([p[1]['f1'] - p[0]['f1'] for p in ps]):+.3f}" if ps else "")
+        cells.append(f"{_mean([p[1]['f1'] - p[0]['f1'] for p in pairs]):+.3f}")
+        out.append(f"| {o.name} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 # ----------------------------------------------------------------------------- main
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -296,9 +319,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2)))
     ap.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --jobs processes")
     ap.add_argument("--compare", nargs=2, metavar=("A", "B"), help="print B - A of two finished runs and exit")
+    ap.add_argument("--ablations", nargs="+", metavar="RUN",
+                    help="print the ablation table of finished runs against the first and exit")
     args = ap.parse_args(argv)
     if args.compare:
         print(compare(Path(args.compare[0]), Path(args.compare[1])))
+        return 0
+    if args.ablations:
+        print(ablation_table(Path(args.ablations[0]), [Path(p) for p in args.ablations[1:]]))
         return 0
     if args.jobs < 1:
         ap.error("--jobs must be >= 1")

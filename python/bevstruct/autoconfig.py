@@ -31,7 +31,9 @@ The rules (chosen on the tuning half of benchmarks/robustness.py only):
   not "expected but missed". A sparse scanner (beams more than 0.35 deg
   apart) draws dotted lines, which a 2 px dilation joins, and puts few
   returns on each wall per scan, so walls are confirmed after 3 hits,
-  forgive 10 misses and may be 0.4 m long.
+  forgive 10 misses and may be 0.4 m long; and its image detectors look for
+  no columns (on the tuning logs they strung 490-920 "columns" along the
+  walls).
 - **Several frames and no poses** get a warning: they are stacked at the
   identity pose.
 """
@@ -175,7 +177,9 @@ def _choose_2d(p: Any) -> List[Choice]:
         out += [Choice("bev.dilation_px", 2, f"{why} draw dotted lines"),
                 Choice("global_.confirm_hits", 3, f"{why}: few fall on a wall per scan"),
                 Choice("global_.candidate_max_misses", 10, f"{why}: a wall is missed often"),
-                Choice("global_.min_confirm_length_m", 0.4, f"{why}: short walls are seen in pieces")]
+                Choice("global_.min_confirm_length_m", 0.4, f"{why}: short walls are seen in pieces"),
+                Choice("hough.columns.enabled", False, f"{why}: a few returns of a wall or a chair look like a column"),
+                Choice("lsd.columns.enabled", False, f"{why}: a few returns of a wall or a chair look like a column")]
     return out
 
 

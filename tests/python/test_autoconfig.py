@@ -70,6 +70,7 @@ def test_a_sparse_half_plane_scanner_gets_its_field_of_view_and_the_sparse_setti
     assert ov["global_.visibility.fov_rad"] == pytest.approx(math.pi, abs=math.radians(2))
     assert ov["bev.dilation_px"] == 2
     assert ov["global_.confirm_hits"] == 3
+    assert ov["hough.columns.enabled"] is False and ov["lsd.columns.enabled"] is False
     assert math.degrees(ac.probe.azimuth_step_rad) == pytest.approx(1.0, abs=1e-3)
 
 
