@@ -45,7 +45,10 @@ def test_a_3d_sequence_gets_a_floor_relative_band_and_the_ring_step_slack(garage
     assert ac.kind == "3d"
     assert ac.probe.floor_z_m == pytest.approx(-0.9, abs=0.02)
     ov = ac.overrides()
-    lo, hi = autoconfig.BAND_ABOVE_FLOOR_M
+    # the OS2's top beam looks up 11.25 deg: a narrow sensor, the lower band and the height test
+    assert ac.probe.elevation_max_rad < autoconfig.NARROW_UP_RAD
+    lo, hi = autoconfig.NARROW_BAND_ABOVE_FLOOR_M
+    assert ov["height.enabled"] is True
     assert ov["flatten.z_min_m"] == pytest.approx(-0.9 + lo, abs=0.02)
     ceiling = ac.probe.ceiling_z_m
     expect_hi = -0.9 + hi if ceiling is None else min(-0.9 + hi, ceiling - autoconfig.CEILING_CLEARANCE_M)
@@ -60,6 +63,20 @@ def test_a_3d_sequence_gets_a_floor_relative_band_and_the_ring_step_slack(garage
     for c in ac.choices:
         assert config.get_value(cfg, c.key) == pytest.approx(c.value) if isinstance(c.value, float) else c.value
         assert c.reason
+
+
+def test_a_wide_sensor_gets_the_tall_band_and_no_height_test(tmp_path):
+    seq = sim.simulate("corridor", tmp_path / "c", seed=0, frames=4,
+                       sensor=sim.lidar_config("os2-64", model=_core.SensorModel.uniform(32, 512, math.radians(-22.5),
+                                                                                        math.radians(22.5))),
+                       mount_height_m=0.8)
+    ac = autoconfig.auto_config(open_dataset(seq))
+    # the steepest rings hit the floor nearer than ring_min_range_m (3 m) and are not counted
+    assert 20 <= ac.probe.rings <= 32 and ac.probe.elevation_max_rad >= autoconfig.NARROW_UP_RAD
+    ov = ac.overrides()
+    assert ov["flatten.z_min_m"] == pytest.approx(-0.8 + autoconfig.BAND_ABOVE_FLOOR_M[0], abs=0.02)
+    assert "height.enabled" not in ov
+    assert ov["flatten.top_tolerance_per_m"] == pytest.approx(math.tan(math.radians(45.0 / 31)), rel=0.05)
 
 
 def test_a_sparse_half_plane_scanner_gets_its_field_of_view_and_the_sparse_settings():
