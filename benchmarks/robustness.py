@@ -382,8 +382,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for p in parts:
             rows += p
     else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
         import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as ex:
             futs = {ex.submit(run_sequence, *c): c for c in call}

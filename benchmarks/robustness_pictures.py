@@ -41,7 +41,6 @@ def main() -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     from bevstruct.datasets import open_dataset
 
     split = rb.load_split()[a.half]
