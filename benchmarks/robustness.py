@@ -37,6 +37,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "robustness"))
+sys.path.insert(0, str(HERE))
 import buildings as bl  # noqa: E402
 
 DETECTORS = ("hough", "lsd", "ransac", "yolo")
@@ -152,10 +153,9 @@ def run_detector(ds: Any, detector: str, auto: bool, sets: Dict[str, Any]) -> Tu
 
 def offline_hough(ds: Any, band: Tuple[float, float]) -> Dict[str, Any]:
     """The trivial offline baseline: every frame's points with band[0] ≤ z ≤
-    band[1] (levelled sensor frame) in the map frame, one 5 cm BEV of all of
-    them, one probabilistic Hough (its defaults scaled to 5 cm), no fusion."""
-    from bevstruct import _core
-    from bevstruct.detect import detect, make_detector
+    band[1] (levelled sensor frame) in the map frame, then one Hough over
+    all of them (offline_baseline.hough_over_points: 5 cm BEV, no fusion)."""
+    from offline_baseline import hough_over_points
 
     chunks = []
     for i in range(len(ds)):
@@ -167,20 +167,7 @@ def offline_hough(ds: Any, band: Tuple[float, float]) -> Dict[str, Any]:
         q = p[:, :3] @ T[:3, :3].T  # levelled and rotated: z is the map's up
         keep = (q[:, 2] >= band[0]) & (q[:, 2] <= band[1])
         chunks.append(q[keep, :2] + T[:2, 3])
-    pts = np.vstack(chunks) if chunks else np.zeros((0, 2))
-    if len(pts) == 0:
-        return {"units": "m", "frame": "map", "walls": [], "columns": []}
-    c = 0.5 * (pts.min(0) + pts.max(0))
-    res = 0.05
-    half = float(np.max(pts.max(0) - pts.min(0))) / 2 + 1.0
-    n = int(math.ceil(2 * half / res))
-    rc = _core.RasterizeConfig()
-    rc.grid = _core.BevGrid(res, n, n)
-    img = _core.Rasterizer(rc).rasterize(np.ascontiguousarray(pts - c, np.float32))
-    det = detect(make_detector("hough"), image=img, grid=rc.grid)
-    walls = [{"p1": [float(w[0] + c[0]), float(w[1] + c[1])], "p2": [float(w[2] + c[0]), float(w[3] + c[1])]}
-             for w in det.walls]
-    return {"units": "m", "frame": "map", "walls": walls, "columns": []}
+    return hough_over_points(np.vstack(chunks) if chunks else np.zeros((0, 2)))
 
 
 def run_sequence(half: str, family: str, sensor: str, seed: int, detectors: Sequence[str], cache: str, auto: bool,
@@ -332,18 +319,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("--jobs must be >= 1")
     import yaml
 
-    sets = {}
-    for it in args.set:
-        if "=" not in it:
-            ap.error(f"--set {it!r}: expected KEY=VALUE")
-        k, v = it.split("=", 1)
-        sets[k] = yaml.safe_load(v)
-    auto_params = {}
-    for it in args.auto:
-        if "=" not in it:
-            ap.error(f"--auto {it!r}: expected NAME=VALUE")
-        k, v = it.split("=", 1)
-        auto_params[k] = yaml.safe_load(v)
+    def pairs(items: Sequence[str], flag: str) -> Dict[str, Any]:
+        out = {}
+        for it in items:
+            if "=" not in it:
+                ap.error(f"{flag} {it!r}: expected KEY=VALUE")
+            k, v = it.split("=", 1)
+            out[k] = yaml.safe_load(v)
+        return out
+
+    sets, auto_params = pairs(args.set, "--set"), pairs(args.auto, "--auto")
     split = load_split()
     halves = ("tune", "held_out") if args.half == "both" else (args.half,)
     jobs = []
