@@ -23,9 +23,10 @@
 ///    of the returns and ≥ 3 times the mean of the bins 5–10 bins away on
 ///    both sides. A floor or a ceiling is a plane of returns at one height;
 ///    walls spread their returns over many bins, thinning with the height, a
-///    slope and not a peak. One ring hitting walls at similar ranges makes a
-///    narrow peak too, at one elevation, so the peak's returns must also span
-///    at least 4 elevation bins of 0.5°: several beams see a floor. The
+///    slope and not a peak. Rings meeting the walls where they are nearest
+///    make narrow peaks too, so a surface must also end the view: at most 5 %
+///    of the returns on its side of the sensor lie more than 0.1 m beyond it.
+///    The
 ///    height is the median of the returns within one bin of the peak;
 ///  - **azimuth coverage** [rad]: 2π minus the widest azimuth gap without
 ///    returns, in 1° bins (a 2D scanner that sees a half-plane gives ≈ π);
@@ -122,7 +123,6 @@ class SceneProbe {
     zhist_.fill(0);
     az_.fill(0);
     z_.clear();
-    elev_deg_.clear();
     range_.clear();
     steps_.clear();
     double max_abs_z = 0;
@@ -149,7 +149,6 @@ class SceneProbe {
           ++ring_returns;
         }
         z_.push_back((R * p).z());
-        elev_deg_.push_back(float(std::atan2(double(p.z()), rr) * (180.0 / kPi<double>)));
       }
       std::sort(frame_az_.begin(), frame_az_.end());
       for (std::size_t i = 1; i < frame_az_.size(); ++i)
@@ -179,7 +178,7 @@ class SceneProbe {
   static constexpr int kElev = 6400;  // bins of ≥ 0.5 mrad over [−π/2, π/2]
   static constexpr int kZ = 1000;     // z bins over [−10, 10) m at ≥ 2 cm
   static constexpr double kPeak = 3.0;
-  static constexpr int kMinElevations = 4;
+  static constexpr double kMaxBeyond = 0.05;
 
   void measure_rings(SceneProbeResult& r, std::size_t ring_returns) {
     if (r.planar || ring_returns == 0) return;
@@ -249,20 +248,20 @@ class SceneProbe {
           }
       return n ? sum / n : 0.0;
     };
-    // ... and it is seen by several beams: its returns span at least
-    // kMinElevations elevation bins of 0.5° (one ring hitting the walls at a
-    // similar range also makes a narrow z peak, but at one elevation).
-    auto spread = [&](int b) {
-      const double lo = (b - 1) * bin - 10.0, hi = (b + 2) * bin - 10.0;
-      std::array<bool, 361> seen{};
-      int n = 0;
-      for (std::size_t i = 0; i < z_.size() && n < kMinElevations; ++i)
-        if (z_[i] >= lo && z_[i] < hi) {
-          const std::size_t e = std::size_t(std::clamp(int(std::floor(elev_deg_[i] * 2.0f)) + 180, 0, 360));
-          if (!seen[e]) ++n;
-          seen[e] = true;
-        }
-      return n >= kMinElevations;
+    // ... and nothing lies beyond it: at most kMaxBeyond of the returns on its
+    // side of the sensor lie more than 0.1 m past it (a ceiling or a floor
+    // ends the view; rings meeting the walls where they are nearest also make
+    // narrow z peaks, but the walls go on past them).
+    std::size_t n_above = 0, n_below = 0;
+    for (float z : z_) {
+      n_above += double(z) >= cfg_.min_clearance_m;
+      n_below += double(z) <= -cfg_.min_clearance_m;
+    }
+    auto nothing_beyond = [&](int b, bool is_floor) {
+      const double lo = (b - 1) * bin - 10.0 - 0.1, hi = (b + 2) * bin - 10.0 + 0.1;
+      std::size_t beyond = 0;
+      for (float z : z_) beyond += is_floor ? double(z) < lo : double(z) > hi;
+      return double(beyond) <= kMaxBeyond * double(is_floor ? n_below : n_above);
     };
     auto fullest = [&](bool below) -> int {
       candidates_.clear();
@@ -275,7 +274,7 @@ class SceneProbe {
       std::sort(candidates_.begin(), candidates_.end(),
                 [&](int a, int b) { return zhist_[std::size_t(a)] > zhist_[std::size_t(b)]; });
       for (std::size_t k = 0; k < std::min<std::size_t>(candidates_.size(), 4); ++k)
-        if (spread(candidates_[k])) return candidates_[k];
+        if (nothing_beyond(candidates_[k], below)) return candidates_[k];
       return -1;
     };
     auto surface = [&](int b, std::optional<double>& z_out, double& fraction) {
@@ -309,7 +308,7 @@ class SceneProbe {
   std::array<std::uint32_t, kElev> elev_{};
   std::array<std::uint32_t, kZ> zhist_{};
   std::array<std::uint32_t, 360> az_{};
-  std::vector<float> z_, elev_deg_, range_, near_, frame_az_, steps_;
+  std::vector<float> z_, range_, near_, frame_az_, steps_;
   std::vector<int> candidates_;
   std::vector<std::pair<double, double>> rings_;
 };
