@@ -52,7 +52,7 @@ def one(log: str, det: str, every: int, config: str, sets: dict, out: Path, auto
     ds = b.open_dataset(DATA / "carmen" / f"{log}-corrected.log.gz")
     ov = {"detector": det}
     # what `bevstruct run LOG` does: the settings chosen from the data, under --config and --set
-    base = b.load_config(None, overrides=autoconfig.auto_config(ds).overrides()) if auto else None
+    base = autoconfig.auto_config(ds).base_config() if auto else None
     cfg = b.load_config(config or None, overrides={**ov, **sets}, base=base)
     return realdata.run_and_measure(ds, cfg, out, every=every, title=f"{log} / {det}")
 

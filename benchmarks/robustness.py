@@ -129,17 +129,15 @@ def _score(map_doc: Any, gt: Path) -> Dict[str, float]:
             "angle_error_deg": math.degrees(s.angle_error_rad), "loose_f1": lo.f1, "n_gt": s.n_gt, "n_map": s.n_pred}
 
 
-def run_detector(ds: Any, detector: str, auto: bool, sets: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    """One detector over the whole dataset, as ``bevstruct run`` would; returns (map.json dict, info)."""
-    from bevstruct import autoconfig, config
+def run_detector(ds: Any, detector: str, ac: Any, sets: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """One detector over the whole dataset, as ``bevstruct run`` would, with
+    the AutoConfig `ac` of the dataset (None: the plain defaults); returns
+    (map.json dict, info)."""
+    from bevstruct import config
     from bevstruct.runner import make_pipeline, pipeline_map, pose_arg
 
-    base = None
-    chosen = ""
-    if auto:
-        ac = autoconfig.auto_config(ds)
-        base = config.load_config(None, overrides=ac.overrides())
-        chosen = ";".join(f"{c.key}={c.value}" for c in ac.choices)
+    base = None if ac is None else ac.base_config()
+    chosen = "" if ac is None else ";".join(f"{c.key}={c.value}" for c in ac.choices)
     cfg = config.load_config(None, overrides={"detector": detector, **sets}, base=base)
     pipe = make_pipeline(cfg)
     times = []
@@ -186,13 +184,14 @@ def run_sequence(half: str, family: str, sensor: str, seed: int, detectors: Sequ
     gt = seq / "gt.json"
     rows = []
     key = {"half": half, "family": family, "sensor": sensor, "seed": seed}
+    ac = autoconfig.auto_config(ds) if auto else None  # probed once, as `bevstruct run` does
     for det in detectors:
-        m, info = run_detector(ds, det, auto, sets)
+        m, info = run_detector(ds, det, ac, sets)
         rows.append({**key, "detector": det, **info, **_score(m, gt)})
     if baseline:
-        from bevstruct import autoconfig, config
+        from bevstruct import config
 
-        cfg = config.load_config(None, overrides=autoconfig.auto_config(ds).overrides() if auto else None)
+        cfg = config.default_config() if ac is None else ac.base_config()
         t0 = time.perf_counter()
         m = offline_hough(ds, (cfg.flatten.z_min_m, cfg.flatten.z_max_m))
         rows.append({**key, "detector": BASELINE, "frames": len(ds), "ms_per_frame": (time.perf_counter() - t0) * 1e3,

@@ -48,7 +48,9 @@ def main() -> int:
         seed = split["seeds"][0]
         seq = rb.simulate(fam, sen, seed, run.parent / "cache")
         ds = open_dataset(seq)
-        m, _ = rb.run_detector(ds, det, True, {})
+        from bevstruct.autoconfig import auto_config
+
+        m, _ = rb.run_detector(ds, det, auto_config(ds), {})
         score = rb._score(m, seq / "gt.json")
         gt = json.loads((seq / "gt.json").read_text())
         plan = json.loads((seq / "plan.json").read_text())

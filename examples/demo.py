@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     base, header = None, ""
     if not args.no_auto:
         ac = auto_config(ds)
-        base, header = load_config(None, overrides=ac.overrides()), ac.yaml_comment()
+        base, header = ac.base_config(), ac.yaml_comment()
         print("settings chosen from the data:")
         for line in ac.lines():
             print(f"  {line}")

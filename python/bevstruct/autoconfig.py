@@ -90,6 +90,13 @@ class AutoConfig:
         """The choices as dotted config overrides."""
         return {c.key: c.value for c in self.choices}
 
+    def base_config(self) -> Any:
+        """The defaults with the choices applied: the ``base`` that a preset
+        and ``--set`` go on top of (``config.load_config(path, overrides, base=...)``)."""
+        from .config import load_config
+
+        return load_config(None, overrides=self.overrides())
+
     def summary(self) -> str:
         """One line: what the data is."""
         p = self.probe
@@ -223,15 +230,9 @@ def _choose_3d(p: Any) -> List[Choice]:
 
 def auto_config(dataset: Any, frames: int = PROBE_FRAMES) -> AutoConfig:
     """Probes `dataset` and chooses (``choose(probe_dataset(dataset))``),
-    with the unposed-stack warning when no probed frame had a pose."""
+    with the unposed-stack warning when a probed frame had no pose."""
     probe = probe_dataset(dataset, frames)
-    unposed = len(dataset) if (not probe.posed and len(dataset) > 1 and not _any_pose(dataset, frames)) else 0
-    return choose(probe, unposed)
-
-
-def _any_pose(dataset: Any, frames: int) -> bool:
-    n = min(len(dataset), frames)
-    return any(getattr(dataset[i], "pose", None) is not None for i in range(n))
+    return choose(probe, len(dataset) if not probe.posed and len(dataset) > 1 else 0)
 
 
 __all__ = ["Choice", "AutoConfig", "probe_dataset", "choose", "auto_config", "BAND_ABOVE_FLOOR_M"]

@@ -154,10 +154,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     base = None
     if not args.no_auto and len(ds):
         from .autoconfig import auto_config
-        from .config import load_config
 
         ac = auto_config(ds)
-        base = load_config(None, overrides=ac.overrides())
+        base = ac.base_config()
         header = ac.yaml_comment()
         if not args.quiet:
             print("auto-config (--no-auto turns it off; --config and --set override it):")

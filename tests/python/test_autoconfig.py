@@ -61,7 +61,8 @@ def test_a_3d_sequence_gets_a_floor_relative_band_and_the_ring_step_slack(garage
     # every choice is a real config key with its reason
     cfg = config.load_config(None, overrides=ov)
     for c in ac.choices:
-        assert config.get_value(cfg, c.key) == pytest.approx(c.value) if isinstance(c.value, float) else c.value
+        got = config.get_value(cfg, c.key)
+        assert got == (pytest.approx(c.value) if isinstance(c.value, float) else c.value), c.key
         assert c.reason
 
 

@@ -231,7 +231,7 @@ class SceneProbe {
     const double bin = cfg_.floor_bin_m;
     for (float z : z_) {
       const int b = int(std::floor((double(z) + 10.0) / bin));
-      if (b >= 0 && b < kZ && double(b) * bin < 20.0) zhist_[std::size_t(b)]++;
+      if (b >= 0 && b < kZ) zhist_[std::size_t(b)]++;
     }
     const int nb = std::min(kZ, int(20.0 / bin));
     const double need = std::max(double(cfg_.min_surface_returns), cfg_.min_surface_fraction * double(z_.size()));
