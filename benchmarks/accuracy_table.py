@@ -304,7 +304,7 @@ def main(argv: List[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ac.ROOT / "build" / "accuracy")
     ap.add_argument("--no-pictures", action="store_true")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="config overrides (dotted keys, after the benchmark's own), e.g. global_.clutter.corner_gap_m=0")
+                    help="config overrides (dotted keys, after the benchmark's own), e.g. post.clutter.corner_gap_m=0")
     a = ap.parse_args(argv)
     overrides: Dict[str, Any] = {}
     for kv in a.set:

@@ -10,6 +10,7 @@
 #include "../tests/cpp/map_sim.hpp"
 #include "bench_common.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "bevstruct/postprocess/postprocess.hpp"
 
 using namespace bevstruct;
 
@@ -40,8 +41,6 @@ Quality walk_quality(WallFilterModel model, int seed, double pose_noise) {
   GlobalMapConfig cfg;
   cfg.wall_filter = model;
   cfg.visibility.max_range_m = 15;
-  cfg.extract_rooms = false;
-  cfg.manhattan.enabled = false;
   GlobalMapper m(cfg);
   const auto world = mapsim::building();
   const auto poses = mapsim::building_walk();
@@ -52,7 +51,7 @@ Quality walk_quality(WallFilterModel model, int seed, double pose_noise) {
   std::mt19937 rng(seed);
   for (int k = 0; k < int(poses.size()); ++k)
     m.run(mapsim::observe(world, poses[k], spec, nz, rng), mapsim::noisy_pose(poses[k], nz, rng), k);
-  const StructuralMap sm = m.raw_map();
+  const StructuralMap sm = m.tracked_map();
   Quality q;
   q.walls = int(sm.walls.size());
   for (const auto& w : sm.walls) {
@@ -159,11 +158,12 @@ int main() {
 
   {
     GlobalMapper m = make(true, true, AssociationPolicy::kHungarian);
-    const auto s_raw = bench::run([&] { bench::keep(m.raw_map()); }, 20, 2);
-    const auto s_map = bench::run([&] { bench::keep(m.map()); }, 20, 2);
-    bench::print("output: raw_map() (copy only)", s_raw);
-    bench::print("output: map() (Manhattan + rooms + relations)", s_map);
-    const StructuralMap sm = m.map();
+    const auto s_raw = bench::run([&] { bench::keep(m.tracked_map()); }, 20, 2);
+    PostProcessor post;
+    const auto s_map = bench::run([&] { bench::keep(post.run(m.tracked_map(), m.evidence())); }, 20, 2);
+    bench::print("output: tracked_map() (copy only)", s_raw);
+    bench::print("output: PostProcessor (filters + Manhattan + rooms + relations)", s_map);
+    const StructuralMap sm = post.run(m.tracked_map(), m.evidence());
     std::printf("    %zu walls, %zu rooms, %zu relations\n\n", sm.walls.size(), sm.rooms.size(), sm.relations.size());
   }
 

@@ -20,14 +20,18 @@
 #include "bevstruct/cluster/dbscan.hpp"
 #include "bevstruct/cluster/segment_metric.hpp"
 #include "bevstruct/fusion/local_fusion.hpp"
-// 5. global fusion
+// 5. global fusion (tracking), with the generic Kalman filter it uses
+#include "bevstruct/estimation/kalman.hpp"
 #include "bevstruct/map/global_map.hpp"
-#include "bevstruct/map/wall_refine.hpp"
-// 6. output
+// 6. the output stages: reflections, clutter, hidden stretches, Manhattan, rooms
+#include "bevstruct/postprocess/postprocess.hpp"
+// offline: refinement against accumulated points
+#include "bevstruct/offline/wall_refine.hpp"
+// 7. output
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/io/gt_json.hpp"
 #include "bevstruct/io/kitti.hpp"
-// 7. evaluate
+// 8. evaluate
 #include "bevstruct/eval/metrics.hpp"
 // the composed pipeline
 #include "bevstruct/pipeline/pipeline.hpp"

@@ -70,13 +70,11 @@ class BevGrid:
     def __eq__(self, arg0: BevGrid) -> bool: ...  # type: ignore[override]
 
 class ClutterConfig:
-    """Withholds low clutter by its height evidence (see map/global_map.hpp)."""
+    """Withholds low clutter by its height evidence (see postprocess/clutter_filter.hpp)."""
     def __init__(self) -> None: ...
     enabled: bool
     min_low_m: float
     max_tall_fraction: float
-    height_memory: bool
-    memory: HeightMemoryConfig
     memory_min_fraction: float
     corner_gap_m: float
     corner_min_low_m: float
@@ -214,11 +212,6 @@ class GlobalMapConfig:
     def __init__(self) -> None: ...
     association: AssociationConfig
     visibility: VisibilityConfig
-    manhattan: ManhattanConfig
-    rooms: RoomConfig
-    reflections: ReflectionConfig
-    clutter: ClutterConfig
-    hidden: HiddenStretchConfig
     confirm_hits: int
     candidate_max_misses: int
     candidate_max_idle_frames: int
@@ -249,8 +242,9 @@ class GlobalMapConfig:
     index_cell_m: float
     use_spatial_index: bool
     use_angular_buffer: bool
+    observer_cell_m: float
+    max_observers: int
     include_candidates: bool
-    extract_rooms: bool
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
 
@@ -265,19 +259,15 @@ class GlobalMapper:
         4x4 / 3x4 SE(3) matrix (reduced to x, y, yaw; level the cloud with its roll and pitch first).
         frame_index: None = next. Returns GlobalUpdateStats.
         """
-    def map(self, include_candidates: Any = None) -> StructuralMap:
-        """StructuralMap after Manhattan + rooms (a copy)."""
-    def raw_map(self, include_candidates: bool = False) -> StructuralMap:
-        """StructuralMap of the filter state, no Manhattan, no rooms (a copy)."""
+    def tracked_map(self, include_candidates: Any = None) -> StructuralMap:
+        """StructuralMap of the tracked state (a copy): no output stage has run (see PostProcessor)."""
+    @property
+    def observers(self) -> numpy.ndarray:
+        """(K, 2) float64 copy of the places the sensor has been (one per observer cell) [m]."""
     def wall_array(self, include_candidates: bool = False) -> numpy.ndarray:
         """(N, 9) float64 id x1 y1 x2 y2 rho alpha hits misses of the state."""
     def column_array(self, include_candidates: bool = False) -> numpy.ndarray:
         """(M, 4) float64 id cx cy r of the state."""
-    def to_json(self, indent: int = 1) -> str:
-        """map.json text of map()."""
-    def save_json(self, path: str) -> None: ...
-    def save_svg(self, path: str) -> None: ...
-    def save_png(self, path: str, resolution_m_per_px: float = 0.05) -> None: ...
     @property
     def wall_count(self) -> int: ...
     @property
@@ -341,11 +331,13 @@ class HeightEvidenceConfig:
     min_returns: int
     every_n_frames: int
     occluder_gap_m: float
+    memory: HeightMemoryConfig
     def validate(self) -> None: ...
 
 class HeightMemoryConfig:
     """Map-frame height memory (see map/height_evidence.hpp)."""
     def __init__(self) -> None: ...
+    enabled: bool
     cell_m: float
     min_cell_returns: int
     min_visible_m: float
@@ -356,7 +348,7 @@ class HeightMemoryConfig:
     def validate(self) -> None: ...
 
 class HiddenStretchConfig:
-    """Trims wall stretches seen only through several mapped walls (see map/global_map.hpp)."""
+    """Trims wall stretches seen only through several mapped walls (see postprocess/hidden_stretch.hpp)."""
     def __init__(self) -> None: ...
     enabled: bool
     min_walls_crossed: int
@@ -364,8 +356,6 @@ class HiddenStretchConfig:
     end_margin_m: float
     near_margin_m: float
     min_length_m: float
-    observer_cell_m: float
-    max_observers: int
     def validate(self) -> None: ...
 
 class HoughConfig:
@@ -660,8 +650,33 @@ class PipelineConfig:
     local: LocalFusionConfig
     global_: GlobalMapConfig
     height: HeightEvidenceConfig
+    post: PostProcessConfig
     level_with_pose: bool
     def validate(self) -> None: ...
+
+class PostProcessConfig:
+    """The output stages, in order: reflections, clutter, hidden stretches, Manhattan, rooms (see postprocess/postprocess.hpp)."""
+    def __init__(self) -> None: ...
+    reflections: ReflectionConfig
+    clutter: ClutterConfig
+    hidden: HiddenStretchConfig
+    manhattan: ManhattanConfig
+    rooms: RoomConfig
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+
+class PostProcessor:
+    """The output stages over a tracked map: reflections, clutter, hidden stretches, Manhattan, rooms. Keeps room ids stable from one run to the next."""
+    def __init__(self, config: PostProcessConfig = ...) -> None: ...
+    @property
+    def config(self) -> PostProcessConfig:
+        """A copy of the config."""
+    def run(self, tracked: StructuralMap, mapper: Optional[GlobalMapper] = None) -> StructuralMap:
+        """The output map from `tracked` (GlobalMapper.tracked_map(); copied once). With `mapper`, its observer
+        places and visibility range feed the hidden-stretch trimmer (without, that stage keeps every stretch).
+        """
+    def reset(self) -> None:
+        """Forget the room ids handed out (they restart at 1)."""
 
 class PolarSegment:
     """Polar segment (rho, alpha, d1, d2): rho >= 0, alpha in (-pi, pi] is the normal angle, endpoints are rho*n + d*t with t = (-sin a, cos a), d1 <= d2."""
@@ -736,7 +751,7 @@ class Rasterizer:
         """(N, 2) metres -> (H, W) uint8 image (a copy of the C++ buffer)."""
 
 class ReflectionConfig:
-    """Mirror phantoms behind glass (see map/reflections.hpp)."""
+    """Mirror phantoms behind glass (see postprocess/reflection_filter.hpp)."""
     def __init__(self) -> None: ...
     enabled: bool
     angle_rad: float
@@ -1002,7 +1017,7 @@ class WallMatchScore:
     def gated(self) -> bool: ...
 
 class WallRefineConfig:
-    """Refinement of map walls against accumulated points (see map/wall_refine.hpp)."""
+    """Refinement of map walls against accumulated points (see offline/wall_refine.hpp)."""
     def __init__(self) -> None: ...
     fit_band_m: float
     extend_m: float
@@ -1345,7 +1360,7 @@ def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None,
     as arc length from the wall's p1. Releases the GIL while scoring.
     """
 def find_reflections(segments: Any, observers: Any, second_observers: Any = None, config: ReflectionConfig = ...) -> numpy.ndarray:
-    """Mirror phantoms behind glass (map/reflections.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N,
+    """Mirror phantoms behind glass (postprocess/reflection_filter.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N,
     2) sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64
     array of (phantom, glass, source) row indices. The inputs are read (copied when not float64
     C-contiguous).

@@ -1,13 +1,16 @@
 """Global fusion from Python: the persistent structural map.
 
-The work is done by the C++ ``GlobalMapper`` (``include/bevstruct/map/``);
-this module adds the conveniences around it::
+The work is done in C++: ``GlobalMapper`` tracks (``include/bevstruct/map/``)
+and ``PostProcessor`` runs the output stages over the tracked map
+(``include/bevstruct/postprocess/``: reflections, clutter, hidden stretches,
+Manhattan, rooms). This module adds the conveniences around them::
 
     >>> import bevstruct as bs
     >>> mapper = bs.GlobalMapper(bs.GlobalMapConfig())
+    >>> post = bs.PostProcessor(bs.PostProcessConfig())  # one per run: it keeps room ids stable
     >>> for k, (walls, pose) in enumerate(frames):       # walls: (N, 4) x1 y1 x2 y2, sensor frame
     ...     mapper.update(walls, pose=pose)                # or a LocalFusionResult
-    >>> m = mapper.map()                                   # StructuralMap: confirmed walls, columns, rooms
+    >>> m = post.run(mapper.tracked_map(), mapper)       # StructuralMap: confirmed walls, columns, rooms
     >>> m.wall_array()                                     # (N, 9) id x1 y1 x2 y2 rho alpha hits misses
     >>> bs.map.save_map(m, "out/")                         # map.json, map.svg, map.png
 
@@ -34,6 +37,8 @@ from ._core import (  # noqa: F401  (re-exported)
     ManhattanConfig,
     MapColumn,
     MapWall,
+    PostProcessConfig,
+    PostProcessor,
     Room,
     RoomConfig,
     StructuralMap,
@@ -58,6 +63,8 @@ __all__ = [
     "ManhattanConfig",
     "MapColumn",
     "MapWall",
+    "PostProcessConfig",
+    "PostProcessor",
     "Room",
     "RoomConfig",
     "StructuralMap",
@@ -107,12 +114,14 @@ def level_cloud(points: np.ndarray, T_map_sensor: np.ndarray) -> Tuple[np.ndarra
 
 
 def build_map(frames: Iterable[Any], poses: Optional[Iterable[Any]] = None,
-              config: Optional[GlobalMapConfig] = None) -> Tuple[StructuralMap, GlobalMapper]:
-    """Runs global fusion over `frames` and returns ``(map, mapper)``.
+              config: Optional[GlobalMapConfig] = None,
+              post: Optional[PostProcessConfig] = None) -> Tuple[StructuralMap, GlobalMapper]:
+    """Runs global fusion over `frames`, then the output stages, and returns ``(map, mapper)``.
 
     Each frame is a ``LocalFusionResult``, an (N, 4) wall array, or a
     ``(walls, columns)`` pair of arrays, in the sensor frame. `poses` gives one
-    pose per frame (None = static sensor).
+    pose per frame (None = static sensor). `post` configures the output stages
+    (default ``PostProcessConfig()``).
     """
     mapper = GlobalMapper(config if config is not None else GlobalMapConfig())
     pose_list = list(poses) if poses is not None else None
@@ -124,4 +133,5 @@ def build_map(frames: Iterable[Any], poses: Optional[Iterable[Any]] = None,
                           columns=np.asarray(cols, dtype=np.float64).reshape(-1, 3))
         else:
             mapper.update(f, pose=pose, frame_index=k)
-    return mapper.map(), mapper
+    tracked = mapper.tracked_map()
+    return PostProcessor(post if post is not None else PostProcessConfig()).run(tracked, mapper), mapper

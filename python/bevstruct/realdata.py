@@ -36,7 +36,7 @@ Both use a k-d tree (scipy ``cKDTree``) for the candidate search, then an
 exact point-segment test, so they are O((N + S) log) rather than O(N·M).
 
 :func:`refine_map` refines a finished map's walls against accumulated points
-(``bevstruct._core.refine_walls``, ``include/bevstruct/map/wall_refine.hpp``):
+(``bevstruct._core.refine_walls``, ``include/bevstruct/offline/wall_refine.hpp``):
 an orthogonal refit of each wall's line, then its extent trimmed and split to
 the stretches the points support. Refine with one set of scans and measure
 with another, or the supported length is partly true by construction.
@@ -80,7 +80,7 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
                **overrides: Any) -> Dict[str, Any]:
     """A copy of a map.json dict whose walls are refined against ``points``
     ((N, 2) map frame, e.g. :func:`carmen_endpoints`), see
-    ``include/bevstruct/map/wall_refine.hpp``. ``scan_ids`` ((N,) int, the
+    ``include/bevstruct/offline/wall_refine.hpp``. ``scan_ids`` ((N,) int, the
     scan of each point) lets ``min_scans=k`` require k distinct scans per
     support bin.
 

@@ -1,4 +1,4 @@
-// Global fusion: GlobalMapper and its configs, the StructuralMap output
+// Global fusion: GlobalMapper and its configs, the output stages (PostProcessor), the StructuralMap output
 // (simple objects + numpy arrays), map.json / SVG / PNG, association helpers
 // and the SE(3) levelling. Every array returned is a new copy; inputs are
 // read once into C++ values (one copy, documented per call).
@@ -11,7 +11,8 @@
 #include "bevstruct/cloud/level.hpp"
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/map/global_map.hpp"
-#include "bevstruct/map/wall_refine.hpp"
+#include "bevstruct/postprocess/postprocess.hpp"
+#include "bevstruct/offline/wall_refine.hpp"
 #include "common.hpp"
 
 namespace py = pybind11;
@@ -163,7 +164,7 @@ void define_map(py::module_& m) {
       BS_RW(RoomConfig, relation_max_distance_m, "pairs farther apart are not related [m]")
       BS_RW(RoomConfig, room_match_jaccard, "wall-set overlap that keeps a room id")
       .def("validate", &RoomConfig::validate);
-  py::class_<ReflectionConfig>(m, "ReflectionConfig", "Mirror phantoms behind glass (see map/reflections.hpp).")
+  py::class_<ReflectionConfig>(m, "ReflectionConfig", "Mirror phantoms behind glass (see postprocess/reflection_filter.hpp).")
       .def(py::init<>())
       BS_RW(ReflectionConfig, enabled, "False = keep walls that mirror another wall in a glass pane")
       BS_RW(ReflectionConfig, angle_rad, "mirror image <-> source wall angle gate [rad]")
@@ -208,11 +209,12 @@ void define_map(py::module_& m) {
       },
       py::arg("segments"), py::arg("observers"), py::arg("second_observers") = py::none(),
       py::arg("config") = ReflectionConfig{},
-      "Mirror phantoms behind glass (map/reflections.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N, 2) "
+      "Mirror phantoms behind glass (postprocess/reflection_filter.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N, 2) "
       "sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64 array of "
       "(phantom, glass, source) row indices. The inputs are read (copied when not float64 C-contiguous).");
   py::class_<HeightMemoryConfig>(m, "HeightMemoryConfig", "Map-frame height memory (see map/height_evidence.hpp).")
       .def(py::init<>())
+      BS_RW(HeightMemoryConfig, enabled, "keep the memory while height evidence is measured (the clutter filter reads it)")
       BS_RW(HeightMemoryConfig, cell_m, "map-frame cell [m], > 0")
       BS_RW(HeightMemoryConfig, min_cell_returns, "a frame's height cell with this many returns is a dense view, >= 1")
       BS_RW(HeightMemoryConfig, min_visible_m, "height cells with a lower visible top are not recorded [m]")
@@ -221,13 +223,11 @@ void define_map(py::module_& m) {
       BS_RW(HeightMemoryConfig, every_n_frames, "frames recorded: every n-th, >= 1")
       BS_RW(HeightMemoryConfig, max_cells, "cells kept at most (64 x 64 tiles); cells in new tiles beyond it are not recorded")
       .def("validate", &HeightMemoryConfig::validate);
-  py::class_<ClutterConfig>(m, "ClutterConfig", "Withholds low clutter by its height evidence (see map/global_map.hpp).")
+  py::class_<ClutterConfig>(m, "ClutterConfig", "Withholds low clutter by its height evidence (see postprocess/clutter_filter.hpp).")
       .def(py::init<>())
       BS_RW(ClutterConfig, enabled, "False = keep every wall whatever its height evidence")
       BS_RW(ClutterConfig, min_low_m, "summed low length (over frames) needed to withhold [m]")
       BS_RW(ClutterConfig, max_tall_fraction, "a wall with this share of tall evidence or more is kept")
-      BS_RW(ClutterConfig, height_memory, "keep a map-frame height memory (a wall over low places counts that length as low)")
-      BS_RW(ClutterConfig, memory, "HeightMemoryConfig")
       BS_RW(ClutterConfig, memory_min_fraction, "the remembered low length counts only when it covers this share of the wall")
       BS_RW(ClutterConfig, corner_gap_m, "a wall with no tall evidence meeting a withheld wall end to end within this is withheld too [m] (0 = off)")
       BS_RW(ClutterConfig, corner_min_low_m, "low length a withheld wall needs to spread its verdict to its corners [m]")
@@ -235,7 +235,7 @@ void define_map(py::module_& m) {
       BS_RW(ClutterConfig, corner_min_angle_rad, "smallest angle between the two walls at such a corner [rad]")
       .def("validate", &ClutterConfig::validate);
   py::class_<HiddenStretchConfig>(m, "HiddenStretchConfig",
-                                  "Trims wall stretches seen only through several mapped walls (see map/global_map.hpp).")
+                                  "Trims wall stretches seen only through several mapped walls (see postprocess/hidden_stretch.hpp).")
       .def(py::init<>())
       BS_RW(HiddenStretchConfig, enabled, "False = keep every stretch")
       BS_RW(HiddenStretchConfig, min_walls_crossed, "mapped walls a sight line must cross to hide a stretch, >= 1")
@@ -243,18 +243,11 @@ void define_map(py::module_& m) {
       BS_RW(HiddenStretchConfig, end_margin_m, "crossings this close to the crossed wall's ends do not count [m]")
       BS_RW(HiddenStretchConfig, near_margin_m, "crossings this close to the stretch do not count [m]")
       BS_RW(HiddenStretchConfig, min_length_m, "a wall trimmed below this is withheld (reflection_ids) [m]")
-      BS_RW(HiddenStretchConfig, observer_cell_m, "one sensor place is kept per cell of this size [m]")
-      BS_RW(HiddenStretchConfig, max_observers, "places kept at most")
       .def("validate", &HiddenStretchConfig::validate);
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())
       BS_RW(GlobalMapConfig, association, "AssociationConfig")
       BS_RW(GlobalMapConfig, visibility, "VisibilityConfig")
-      BS_RW(GlobalMapConfig, manhattan, "ManhattanConfig")
-      BS_RW(GlobalMapConfig, rooms, "RoomConfig")
-      BS_RW(GlobalMapConfig, reflections, "ReflectionConfig")
-      BS_RW(GlobalMapConfig, clutter, "ClutterConfig")
-      BS_RW(GlobalMapConfig, hidden, "HiddenStretchConfig")
       BS_RW(GlobalMapConfig, confirm_hits, "N: hits that confirm a candidate")
       BS_RW(GlobalMapConfig, candidate_max_misses, "misses that prune a candidate")
       BS_RW(GlobalMapConfig, candidate_max_idle_frames, "frames unseen that prune a candidate")
@@ -285,9 +278,20 @@ void define_map(py::module_& m) {
       BS_RW(GlobalMapConfig, index_cell_m, "spatial index cell [m]")
       BS_RW(GlobalMapConfig, use_spatial_index, "False = brute-force association (baseline)")
       BS_RW(GlobalMapConfig, use_angular_buffer, "False = brute-force visibility rays (baseline)")
-      BS_RW(GlobalMapConfig, include_candidates, "map() lists candidates too")
-      BS_RW(GlobalMapConfig, extract_rooms, "map() extracts rooms and relations")
+      BS_RW(GlobalMapConfig, observer_cell_m, "one sensor place is kept per cell of this size [m] (the output stages' evidence)")
+      BS_RW(GlobalMapConfig, max_observers, "places kept at most")
+      BS_RW(GlobalMapConfig, include_candidates, "tracked_map() lists candidates too")
       .def("validate", &GlobalMapConfig::validate, "Raise ValueError naming the first bad field.");
+  py::class_<PostProcessConfig>(m, "PostProcessConfig",
+                                "The output stages, in order: reflections, clutter, hidden stretches, Manhattan, rooms "
+                                "(see postprocess/postprocess.hpp).")
+      .def(py::init<>())
+      BS_RW(PostProcessConfig, reflections, "ReflectionConfig")
+      BS_RW(PostProcessConfig, clutter, "ClutterConfig")
+      BS_RW(PostProcessConfig, hidden, "HiddenStretchConfig")
+      BS_RW(PostProcessConfig, manhattan, "ManhattanConfig")
+      BS_RW(PostProcessConfig, rooms, "RoomConfig")
+      .def("validate", &PostProcessConfig::validate, "Raise ValueError naming the first bad field.");
 #undef BS_RW
 
   py::class_<GlobalUpdateStats>(m, "GlobalUpdateStats", "What one GlobalMapper.update did.")
@@ -463,20 +467,29 @@ void define_map(py::module_& m) {
           "columns (M, 3) cx cy r. pose: None (static sensor), SE2, (x, y, yaw), a 3x3 SE(2) or a 4x4 / 3x4 SE(3) "
           "matrix (reduced to x, y, yaw; level the cloud with its roll and pitch first). frame_index: None = next. "
           "Returns GlobalUpdateStats.")
-      .def("map", [](const GlobalMapper& g, py::object cand) { return cand.is_none() ? g.map() : g.map(cand.cast<bool>()); },
-           py::arg("include_candidates") = py::none(), "StructuralMap after Manhattan + rooms (a copy).")
-      .def("raw_map", &GlobalMapper::raw_map, py::arg("include_candidates") = false,
-           "StructuralMap of the filter state, no Manhattan, no rooms (a copy).")
-      .def("wall_array", [](const GlobalMapper& g, bool cand) { return wall_array(g.raw_map(cand)); },
+      .def(
+          "tracked_map",
+          [](const GlobalMapper& g, py::object cand) {
+            return cand.is_none() ? g.tracked_map() : g.tracked_map(cand.cast<bool>());
+          },
+          py::arg("include_candidates") = py::none(),
+          "StructuralMap of the tracked state (a copy): no output stage has run (see PostProcessor).")
+      .def_property_readonly(
+          "observers",
+          [](const GlobalMapper& g) {
+            const auto& o = g.observers();
+            py::array_t<double> out({py::ssize_t(o.size()), py::ssize_t(2)});
+            for (std::size_t i = 0; i < o.size(); ++i) {
+              out.mutable_at(py::ssize_t(i), 0) = o[i].x();
+              out.mutable_at(py::ssize_t(i), 1) = o[i].y();
+            }
+            return out;
+          },
+          "(K, 2) float64 copy of the places the sensor has been (one per observer cell) [m].")
+      .def("wall_array", [](const GlobalMapper& g, bool cand) { return wall_array(g.tracked_map(cand)); },
            py::arg("include_candidates") = false, "(N, 9) float64 id x1 y1 x2 y2 rho alpha hits misses of the state.")
-      .def("column_array", [](const GlobalMapper& g, bool cand) { return column_array(g.raw_map(cand)); },
+      .def("column_array", [](const GlobalMapper& g, bool cand) { return column_array(g.tracked_map(cand)); },
            py::arg("include_candidates") = false, "(M, 4) float64 id cx cy r of the state.")
-      .def("to_json", [](const GlobalMapper& g, int indent) { return map_to_json_string(g.map(), indent); },
-           py::arg("indent") = 1, "map.json text of map().")
-      .def("save_json", [](const GlobalMapper& g, const std::string& p) { write_map_json(g.map(), p); }, py::arg("path"))
-      .def("save_svg", [](const GlobalMapper& g, const std::string& p) { save_map_svg(g.map(), p); }, py::arg("path"))
-      .def("save_png", [](const GlobalMapper& g, const std::string& p, double res) { save_map_png(g.map(), p, res); },
-           py::arg("path"), py::arg("resolution_m_per_px") = 0.05)
       .def_property_readonly("wall_count", &GlobalMapper::wall_count, "live walls in the state (all statuses)")
       .def_property_readonly("column_count", &GlobalMapper::column_count)
       .def_property_readonly("last_wall_id", &GlobalMapper::last_wall_id, "largest wall id handed out")
@@ -489,6 +502,23 @@ void define_map(py::module_& m) {
           py::arg("p1"), py::arg("p2"), py::arg("hits") = 1, py::arg("frame_index") = 0,
           "Insert a wall in the map frame directly; returns its id.")
       .def("reset", &GlobalMapper::reset, "Forget the map (ids restart at 1).");
+
+  py::class_<PostProcessor>(m, "PostProcessor",
+                            "The output stages over a tracked map: reflections, clutter, hidden stretches, "
+                            "Manhattan, rooms. Keeps room ids stable from one run to the next.")
+      .def(py::init<const PostProcessConfig&>(), py::arg("config") = PostProcessConfig{})
+      .def_property_readonly("config", [](const PostProcessor& p) { return p.config(); }, "A copy of the config.")
+      .def(
+          "run",
+          [](PostProcessor& p, const StructuralMap& tracked, const GlobalMapper* mapper) {
+            const MapEvidence ev = mapper ? mapper->evidence() : MapEvidence{};
+            py::gil_scoped_release nogil;
+            return p.run(tracked, ev);
+          },
+          py::arg("tracked"), py::arg("mapper") = nullptr,
+          "The output map from `tracked` (GlobalMapper.tracked_map(); copied once). With `mapper`, its observer "
+          "places and visibility range feed the hidden-stretch trimmer (without, that stage keeps every stretch).")
+      .def("reset", &PostProcessor::reset, "Forget the room ids handed out (they restart at 1).");
 
   py::class_<WallMatchScore>(m, "WallMatchScore", "Parts of a wall matching score.")
       .def_readonly("perpendicular_m", &WallMatchScore::perpendicular_m)
@@ -540,7 +570,7 @@ void define_map(py::module_& m) {
 
 #define BS_RW(Cls, field, doc) .def_readwrite(#field, &Cls::field, doc)
   py::class_<WallRefineConfig>(m, "WallRefineConfig",
-                               "Refinement of map walls against accumulated points (see map/wall_refine.hpp).")
+                               "Refinement of map walls against accumulated points (see offline/wall_refine.hpp).")
       .def(py::init<>())
       BS_RW(WallRefineConfig, fit_band_m, "points this close to a wall's line are gathered [m]")
       BS_RW(WallRefineConfig, extend_m, "... up to this far past its ends [m]")

@@ -112,6 +112,7 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("occluder_gap_m", &HeightEvidenceConfig::occluder_gap_m,
                      "> 0: cap a cell's visible top where something this much nearer returned above it in its "
                      "azimuth (occlusion-aware); 0 = off [m]")
+      .def_readwrite("memory", &HeightEvidenceConfig::memory, "HeightMemoryConfig: the map-frame height memory")
       .def("validate", &HeightEvidenceConfig::validate);
 
   py::class_<PipelineConfig>(m, "PipelineConfig", "Every parameter of every stage (metres, radians).")
@@ -136,6 +137,7 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("local", &PipelineConfig::local)
       .def_readwrite("global_", &PipelineConfig::global, "GlobalMapConfig (named global_ in Python)")
       .def_readwrite("height", &PipelineConfig::height)
+      .def_readwrite("post", &PipelineConfig::post, "PostProcessConfig: the output stages")
       .def_readwrite("level_with_pose", &PipelineConfig::level_with_pose)
       .def("validate", &PipelineConfig::validate);
 
@@ -200,14 +202,14 @@ void define_pipeline(py::module_& m) {
           "points: (N, 2) 2D scan, or (N, 3+) x y z [...] in the sensor frame (float32 (N, 2)/(N, 3) read in "
           "place; float64 / strided / wider arrays copied once). pose: None (static sensor), SE2, (x, y, yaw) or "
           "a 4x4 / 3x4 T_map_sensor (SE(3): roll and pitch level the cloud). Returns a FrameResult (a copy).")
-      .def("map", py::overload_cast<bool>(&Pipeline::map, py::const_), py::arg("include_candidates") = false,
+      .def("map", py::overload_cast<bool>(&Pipeline::map), py::arg("include_candidates") = false,
            "The StructuralMap so far (confirmed elements unless include_candidates).")
       .def(
-          "map_json", [](const Pipeline& p, bool cand, int indent) { return map_to_json_string(p.map(cand), indent); },
+          "map_json", [](Pipeline& p, bool cand, int indent) { return map_to_json_string(p.map(cand), indent); },
           py::arg("include_candidates") = false, py::arg("indent") = 1, "map.json text (CONTRACTS.md schema).")
       .def(
           "save_map",
-          [](const Pipeline& p, const std::string& json_path, const std::string& svg_path, const std::string& png_path,
+          [](Pipeline& p, const std::string& json_path, const std::string& svg_path, const std::string& png_path,
              bool cand) {
             const StructuralMap m = p.map(cand);
             if (!json_path.empty()) write_map_json(m, json_path);

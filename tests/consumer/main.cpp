@@ -6,6 +6,7 @@
 #include <bevstruct/detect/hough.hpp>
 #include <bevstruct/fusion/local_fusion.hpp>
 #include <bevstruct/map/global_map.hpp>
+#include <bevstruct/postprocess/postprocess.hpp>
 #include <bevstruct/version.hpp>
 
 #include <cstdio>
@@ -29,7 +30,8 @@ int main() {
   bevstruct::Rasterizer rasterize;      // 2 cm/px, 1024 x 1024, sensor at the centre
   bevstruct::HoughDetector detect;      // probabilistic Hough on the BEV image
   bevstruct::LocalFusion fuse;          // DBSCAN on D = max(dd/td, dθ/tθ, do/to)
-  bevstruct::GlobalMapper mapper;       // association, life cycle, Kalman, Manhattan, rooms
+  bevstruct::GlobalMapper mapper;       // association, life cycle, Kalman (tracking)
+  bevstruct::PostProcessor post;        // reflections, clutter, hidden stretches, Manhattan, rooms
 
   std::vector<bevstruct::Vec2f> points;  // reused every frame
   cv::Mat bev;
@@ -43,7 +45,7 @@ int main() {
     mapper.run(local, bevstruct::SE2d(), frame);  // static sensor: map frame = sensor frame
   }
 
-  const bevstruct::StructuralMap map = mapper.map();
+  const bevstruct::StructuralMap map = post.run(mapper.tracked_map(), mapper.evidence());
   std::printf("bevstruct %s: %zu flattened points, %zu walls, %zu rooms\n", bevstruct::version(), points.size(),
               map.walls.size(), map.rooms.size());
   for (const auto& w : map.walls)

@@ -7,6 +7,7 @@
 
 #include "bevstruct/map/global_map.hpp"
 #include "map_sim.hpp"
+#include "output_map.hpp"
 
 using namespace bevstruct;
 
@@ -170,14 +171,12 @@ TEST_CASE("the angular depth buffer sees exactly what brute-force ray casting se
 TEST_CASE("local walls are transformed into the map frame and re-polarised with rho >= 0", "[map][frames]") {
   GlobalMapConfig cfg;
   cfg.confirm_hits = 1;
-  cfg.extract_rooms = false;
-  cfg.manhattan.enabled = false;
   GlobalMapper m(cfg);
   // In the sensor frame the wall is x = 2 (ρ = 2, α = 0); the sensor sits at (5, 1) facing +y.
   LocalFusionResult f;
   f.walls = {local_wall(2, -1, 2, 1)};
   m.run(f, SE2d(5, 1, kPi<double> / 2), 0);
-  const StructuralMap sm = m.map();
+  const StructuralMap sm = m.tracked_map();
   REQUIRE(sm.walls.size() == 1);
   const MapWall& w = sm.walls[0];
   // In the map the wall is y = 3 from x = 4 to 6.
@@ -190,7 +189,7 @@ TEST_CASE("local walls are transformed into the map frame and re-polarised with 
   // A wall the pose moves onto the other side of the map origin flips its normal, keeping ρ ≥ 0.
   GlobalMapper m2(cfg);
   m2.run(f, SE2d(-7, 0, 0), 0);  // x = 2 in the sensor = x = −5 in the map
-  const StructuralMap s2 = m2.map();
+  const StructuralMap s2 = m2.tracked_map();
   REQUIRE(s2.walls.size() == 1);
   CHECK(s2.walls[0].line.rho == Approx(5.0));
   CHECK(std::abs(s2.walls[0].line.alpha) == Approx(kPi<double>));
@@ -200,8 +199,6 @@ TEST_CASE("a static noisy sequence converges and its variance falls", "[map][kal
   for (auto model : {WallFilterModel::kLine2, WallFilterModel::kJoint4}) {
     GlobalMapConfig cfg;
     cfg.wall_filter = model;
-    cfg.extract_rooms = false;
-    cfg.manhattan.enabled = false;
     cfg.process_noise_rho_m = 0;
     cfg.process_noise_alpha_rad = 0;
     cfg.process_noise_extent_m = 0;
@@ -214,7 +211,7 @@ TEST_CASE("a static noisy sequence converges and its variance falls", "[map][kal
     std::vector<double> var_rho, var_alpha;
     for (int k = 0; k < 200; ++k) {
       m.run(mapsim::observe(world, SE2d(), spec, nz, rng), SE2d(), k);
-      const StructuralMap sm = m.map(true);
+      const StructuralMap sm = m.tracked_map(true);
       REQUIRE(sm.walls.size() == 1);
       var_rho.push_back(sm.walls[0].cov(0, 0));
       var_alpha.push_back(sm.walls[0].cov(1, 1));
@@ -225,7 +222,7 @@ TEST_CASE("a static noisy sequence converges and its variance falls", "[map][kal
     }
     CHECK(var_rho.back() < var_rho.front() / 50);
     CHECK(var_alpha.back() < var_alpha.front() / 50);
-    const MapWall w = m.map().walls.at(0);
+    const MapWall w = m.tracked_map().walls.at(0);
     CHECK(w.status == ElementStatus::kConfirmed);
     CHECK(w.hits == 200);
     CHECK(w.misses == 0);
@@ -240,8 +237,6 @@ TEST_CASE("a wall seen only partly later does not shrink, and grows when more is
   for (auto model : {WallFilterModel::kLine2, WallFilterModel::kJoint4}) {
     GlobalMapConfig cfg;
     cfg.wall_filter = model;
-    cfg.extract_rooms = false;
-    cfg.manhattan.enabled = false;
     GlobalMapper m(cfg);
     LocalFusionResult full, part, longer;
     full.walls = {local_wall(3, -2, 3, 2)};
@@ -250,11 +245,11 @@ TEST_CASE("a wall seen only partly later does not shrink, and grows when more is
     int k = 0;
     for (; k < 10; ++k) m.run(full, SE2d(), k);
     for (; k < 40; ++k) m.run(part, SE2d(), k);
-    StructuralMap sm = m.map();
+    StructuralMap sm = m.tracked_map();
     REQUIRE(sm.walls.size() == 1);
     CHECK(sm.walls[0].length_m() == Approx(4.0).margin(0.02));
     for (; k < 45; ++k) m.run(longer, SE2d(), k);
-    sm = m.map();
+    sm = m.tracked_map();
     REQUIRE(sm.walls.size() == 1);
     CHECK(std::min(sm.walls[0].segment.p1.y(), sm.walls[0].segment.p2.y()) == Approx(-2.0).margin(0.02));
     CHECK(std::max(sm.walls[0].segment.p1.y(), sm.walls[0].segment.p2.y()) == Approx(5.0).margin(0.05));
@@ -272,7 +267,6 @@ TEST_CASE("simulated walk: every real wall keeps one id from start to end and no
       cfg.wall_filter = model;
       cfg.association.policy = policy;
       cfg.visibility.max_range_m = 15;
-      cfg.extract_rooms = false;
       GlobalMapper m(cfg);
       const mapsim::World world = mapsim::building();
       const auto poses = mapsim::building_walk();
@@ -287,7 +281,7 @@ TEST_CASE("simulated walk: every real wall keeps one id from start to end and no
       INFO("filter " << to_string(model) << ", policy " << to_string(policy));
       for (int k = 0; k < int(poses.size()); ++k) {
         m.run(mapsim::observe(world, poses[k], spec, nz, rng), mapsim::noisy_pose(poses[k], nz, rng), k);
-        const StructuralMap sm = m.raw_map();
+        const StructuralMap sm = m.tracked_map();
         std::set<int> now;
         for (const auto& w : sm.walls) {
           INFO("frame " << k << ", id " << w.id);
@@ -307,7 +301,7 @@ TEST_CASE("simulated walk: every real wall keeps one id from start to end and no
           if (!now.count(id)) gone.insert(id);
         prev = now;
       }
-      const StructuralMap final_map = m.map();
+      const StructuralMap final_map = test::output_map(m, test::without_rooms());
       for (int g = 0; g < int(world.walls.size()); ++g) {
         INFO("truth wall " << g);
         REQUIRE(first_id.count(g));
@@ -331,7 +325,6 @@ TEST_CASE("simulated walk: every real wall keeps one id from start to end and no
 
 TEST_CASE("pedestrians walking through the scene leave no wall and no column", "[map][dynamic]") {
   GlobalMapConfig cfg;
-  cfg.extract_rooms = false;
   GlobalMapper m(cfg);
   mapsim::World room;
   room.walls = {{0, 0, 10, 0}, {10, 0, 10, 8}, {10, 8, 0, 8}, {0, 8, 0, 0}};
@@ -368,7 +361,7 @@ TEST_CASE("pedestrians walking through the scene leave no wall and no column", "
     spec.min_piece_m = 0.3;
     auto local = mapsim::observe(world, T, spec, nz, rng);
     m.run(local, T, k);
-    const StructuralMap sm = m.map();
+    const StructuralMap sm = test::output_map(m, test::without_rooms());
     bool dynamic = !sm.columns.empty();
     for (const auto& w : sm.walls) {
       bool real = false;
@@ -377,7 +370,7 @@ TEST_CASE("pedestrians walking through the scene leave no wall and no column", "
     }
     confirmed_dynamic_frames += dynamic;
   }
-  const StructuralMap sm = m.map();
+  const StructuralMap sm = test::output_map(m, test::without_rooms());
   CHECK(sm.columns.empty());
   REQUIRE(sm.walls.size() == 4);
   for (const auto& w : sm.walls) {
@@ -396,7 +389,6 @@ TEST_CASE("an occluded wall is not pruned, a visible wall that is not detected i
   mapsim::Noise nz;
   for (bool occluded : {true, false}) {
     GlobalMapConfig cfg;
-    cfg.extract_rooms = false;
     GlobalMapper m(cfg);
     std::mt19937 rng(2);
     mapsim::World world;
@@ -404,7 +396,7 @@ TEST_CASE("an occluded wall is not pruned, a visible wall that is not detected i
     int k = 0;
     const SE2d near(3, 7, 0), far(3, 0, 0);
     for (; k < 3; ++k) m.run(mapsim::observe(world, near, spec, nz, rng), near, k);
-    StructuralMap sm = m.map(true);
+    StructuralMap sm = test::output_map(m, test::without_rooms(), true);
     int id_b = 0;
     for (const auto& w : sm.walls)
       if (mapsim::matches_truth(w.segment, B)) id_b = w.id;
@@ -416,13 +408,13 @@ TEST_CASE("an occluded wall is not pruned, a visible wall that is not detected i
       if (!occluded) local.walls.clear();
       m.run(local, far, k);
     }
-    sm = m.map(true);
+    sm = test::output_map(m, test::without_rooms(), true);
     const MapWall* b = sm.find_wall(id_b);
     if (occluded) {
       REQUIRE(b != nullptr);
       CHECK(b->misses == 0);
       for (; k < 63; ++k) m.run(mapsim::observe(world, near, spec, nz, rng), near, k);
-      const StructuralMap after = m.map();
+      const StructuralMap after = test::output_map(m, test::without_rooms());
       const MapWall* b2 = after.find_wall(id_b);
       REQUIRE(b2 != nullptr);
       CHECK(b2->status == ElementStatus::kConfirmed);
@@ -434,22 +426,21 @@ TEST_CASE("an occluded wall is not pruned, a visible wall that is not detected i
 
 TEST_CASE("a confirmed wall survives short contradictions and is removed after long ones", "[map][lifecycle]") {
   GlobalMapConfig cfg;
-  cfg.extract_rooms = false;
   cfg.confirmed_max_consecutive_misses = 20;
   GlobalMapper m(cfg);
   LocalFusionResult seen, empty;
   seen.walls = {local_wall(4, -2, 4, 2)};
   int k = 0;
   for (; k < 30; ++k) m.run(seen, SE2d(), k);  // 30 hits: the limit is confirmed_max_consecutive_misses
-  REQUIRE(m.map().walls.size() == 1);
+  REQUIRE(test::output_map(m, test::without_rooms()).walls.size() == 1);
   for (; k < 45; ++k) m.run(empty, SE2d(), k);  // 15 misses
-  REQUIRE(m.map().walls.size() == 1);
-  CHECK(m.map().walls[0].misses == 15);
+  REQUIRE(test::output_map(m, test::without_rooms()).walls.size() == 1);
+  CHECK(test::output_map(m, test::without_rooms()).walls[0].misses == 15);
   m.run(seen, SE2d(), k++);  // the streak resets
   for (int i = 0; i < 19; ++i) m.run(empty, SE2d(), k++);
-  REQUIRE(m.map().walls.size() == 1);
+  REQUIRE(test::output_map(m, test::without_rooms()).walls.size() == 1);
   m.run(empty, SE2d(), k++);
-  CHECK(m.map().walls.empty());
+  CHECK(test::output_map(m, test::without_rooms()).walls.empty());
   CHECK(m.last_wall_id() == 1);
 }
 
@@ -457,7 +448,6 @@ TEST_CASE("the spatial index and the depth buffer give the same map as brute for
   GlobalMapConfig fast, slow;
   slow.use_spatial_index = false;
   slow.use_angular_buffer = false;
-  fast.extract_rooms = slow.extract_rooms = false;
   GlobalMapper a(fast), b(slow);
   const mapsim::World world = mapsim::building();
   const auto poses = mapsim::building_walk(0.3);
@@ -472,7 +462,7 @@ TEST_CASE("the spatial index and the depth buffer give the same map as brute for
     REQUIRE(sa.walls_missed == sb.walls_missed);
     REQUIRE(sa.association_pairs <= sb.association_pairs);
   }
-  const StructuralMap ma = a.raw_map(true), mb = b.raw_map(true);
+  const StructuralMap ma = a.tracked_map(true), mb = b.tracked_map(true);
   REQUIRE(ma.walls.size() == mb.walls.size());
   for (std::size_t i = 0; i < ma.walls.size(); ++i) {
     CHECK(ma.walls[i].id == mb.walls[i].id);
@@ -507,7 +497,7 @@ TEST_CASE("global fusion rejects bad input and bad configs with named errors", "
   GlobalMapper e;
   const auto st = e.run(LocalFusionResult{});
   CHECK(st.walls_in == 0);
-  CHECK(e.map().walls.empty());
+  CHECK(test::output_map(e).walls.empty());
 }
 
 TEST_CASE("a wall first seen as a tilted stub survives being seen along its whole length", "[map][dynamic]") {
@@ -518,7 +508,6 @@ TEST_CASE("a wall first seen as a tilted stub survives being seen along its whol
   // wall was removed as a pedestrian.
   for (double tilt_deg : {-3.0, 3.0}) {
     GlobalMapConfig cfg;
-    cfg.extract_rooms = false;
     GlobalMapper m(cfg);
     const double tilt = deg2rad(tilt_deg);
     int k = 0;
@@ -531,7 +520,7 @@ TEST_CASE("a wall first seen as a tilted stub survives being seen along its whol
     const SE2d T0(0.5, 1.5, 0.0);
     observe_map(Segment2d(0, 0, 0.5 * std::cos(tilt), 0.5 * std::sin(tilt)), T0);
     for (double x = 0.0; x + 4.0 <= 12.0; x += 0.5) observe_map(Segment2d(x, 0, x + 4.0, 0), SE2d(x + 2.0, 1.5, 0.0));
-    const StructuralMap sm = m.map();
+    const StructuralMap sm = test::output_map(m, test::without_rooms());
     REQUIRE(sm.walls.size() == 1);
     CHECK(sm.walls[0].segment.length() > 11.5);
     CHECK(mapsim::matches_truth(sm.walls[0].segment, Segment2d(0, 0, 12, 0)));
@@ -546,7 +535,6 @@ TEST_CASE("drift: a walker seen along a wall's line is still removed", "[map][dy
   // is the drift test's doing.
   for (bool drift_test : {true, false}) {
     GlobalMapConfig cfg;
-    cfg.extract_rooms = false;
     cfg.min_confirm_length_m = 0.3;  // as configs/apartment.yaml: a 0.6 m body could be confirmed
     if (!drift_test) cfg.max_drift_m = 100.0;
     GlobalMapper m(cfg);
@@ -556,6 +544,6 @@ TEST_CASE("drift: a walker seen along a wall's line is still removed", "[map][dy
       local.walls.push_back(local_wall(3.0 + 0.03 * k, -0.3, 3.0 + 0.03 * k, 0.3));  // walking away, body across
       m.run(local, T, k);
     }
-    CHECK(m.map().walls.empty() == drift_test);
+    CHECK(test::output_map(m, test::without_rooms()).walls.empty() == drift_test);
   }
 }

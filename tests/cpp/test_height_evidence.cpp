@@ -17,6 +17,7 @@
 #include "bevstruct/map/global_map.hpp"
 #include "bevstruct/map/height_evidence.hpp"
 #include "bevstruct/pipeline/pipeline.hpp"
+#include "output_map.hpp"
 
 using namespace bevstruct;
 
@@ -211,7 +212,7 @@ TEST_CASE("pipeline: a low box seen from far is withheld as clutter, the wall be
       CHECK_FALSE(box);
       REQUIRE(m.clutter_ids.size() >= 1);
       // The withheld wall is listed with its evidence in the candidates-included raw map.
-      const StructuralMap raw = pipe.global_mapper().raw_map(false);
+      const StructuralMap raw = pipe.global_mapper().tracked_map(false);
       const MapWall* c = raw.find_wall(m.clutter_ids[0]);
       REQUIRE(c != nullptr);
       CHECK(std::abs(c->segment.midpoint().x() - 8.0) < 0.1);
@@ -235,24 +236,21 @@ TEST_CASE("global mapper: height evidence sums over frames, 2D scans add none", 
   HeightEvidenceConfig hc;
   hc.every_n_frames = 1;  // no run(): the frame index stays 0
   for (int f = 0; f < 3; ++f) gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
-  StructuralMap raw = gm.raw_map(false);
+  StructuralMap raw = gm.tracked_map(false);
   REQUIRE(raw.find_wall(id) != nullptr);
   CHECK(raw.find_wall(id)->low_m == Approx(6.0).margin(0.35));
-  const StructuralMap m = gm.map();
+  const StructuralMap m = test::output_map(gm);
   CHECK(m.find_wall(id) == nullptr);
   REQUIRE(m.clutter_ids.size() == 1);
   CHECK(m.clutter_ids[0] == id);
   // With the clutter test off the same evidence withholds nothing.
-  GlobalMapConfig off;
+  PostProcessConfig off;
   off.clutter.enabled = false;
-  GlobalMapper gm_off(off);
-  const int id_off = gm_off.insert_wall(PolarSegmentd::from_segment(Segment2d(8.0, -1.0, 8.0, 1.0)), 10, 0);
-  for (int f = 0; f < 3; ++f) gm_off.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
-  CHECK(gm_off.map().find_wall(id_off) != nullptr);
-  CHECK(gm_off.map().clutter_ids.empty());
+  CHECK(test::output_map(gm, off).find_wall(id) != nullptr);
+  CHECK(test::output_map(gm, off).clutter_ids.empty());
   // Out of range (the sensor 100 m away): nothing added.
   gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(100.0, 0.0, 0.0), hc);
-  CHECK(gm.raw_map(false).find_wall(id)->low_m == Approx(raw.find_wall(id)->low_m));
+  CHECK(gm.tracked_map(false).find_wall(id)->low_m == Approx(raw.find_wall(id)->low_m));
   CHECK_THROWS_WITH(gm.add_height_evidence(std::span<const HeightCell>(cells), 0.0, SE2d(), hc),
                     bvt::Contains("cell_m must be > 0"));
   // The pipeline's 2D path measures nothing.
@@ -366,8 +364,8 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
   const auto cells = cells_of(pts, 1.6, fl);
   HeightEvidenceConfig hc;
   hc.every_n_frames = 1;
-  const auto build = [&](const GlobalMapConfig& cfg, std::map<char, int>& ids) {
-    auto gm = std::make_unique<GlobalMapper>(cfg);
+  const auto build = [&](std::map<char, int>& ids) {
+    auto gm = std::make_unique<GlobalMapper>();
     const auto ins = [&](Segment2d s) { return gm->insert_wall(PolarSegmentd::from_segment(s), 10, 0); };
     ids['F'] = ins(Segment2d(8.0, -1.0, 8.0, 1.0));
     ids['E'] = ins(Segment2d(8.15, -1.1, 10.05, -1.1));
@@ -381,13 +379,13 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
   const auto kept = [](const StructuralMap& m, int id) { return m.find_wall(id) != nullptr; };
   {
     std::map<char, int> ids;
-    const auto gm = build(GlobalMapConfig{}, ids);
-    const StructuralMap raw = gm->raw_map(false);
+    const auto gm = build(ids);
+    const StructuralMap raw = gm->tracked_map(false);
     REQUIRE(raw.find_wall(ids['F']) != nullptr);
     CHECK(raw.find_wall(ids['F'])->low_m > 1.5);  // firm: above corner_min_low_m
     CHECK(raw.find_wall(ids['E'])->tall_m > 0.0);
     CHECK(raw.find_wall(ids['A'])->tall_m == 0.0);
-    const StructuralMap m = gm->map();
+    const StructuralMap m = test::output_map(*gm);
     CHECK_FALSE(kept(m, ids['F']));
     CHECK_FALSE(kept(m, ids['A']));
     CHECK(kept(m, ids['B']));
@@ -398,12 +396,12 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
   }
   {  // corner_gap_m = 0: the rule is off; a source below corner_min_low_m does not spread.
     for (int variant = 0; variant < 2; ++variant) {
-      GlobalMapConfig cfg;
+      PostProcessConfig cfg;
       if (variant == 0) cfg.clutter.corner_gap_m = 0.0;
       else cfg.clutter.corner_min_low_m = 100.0;
       std::map<char, int> ids;
-      const auto gm = build(cfg, ids);
-      const StructuralMap m = gm->map();
+      const auto gm = build(ids);
+      const StructuralMap m = test::output_map(*gm, cfg);
       CHECK_FALSE(kept(m, ids['F']));
       CHECK(kept(m, ids['A']));
       CHECK(m.clutter_ids == std::vector<int>{ids['F']});

@@ -16,6 +16,7 @@
 
 #include "bevstruct/map/global_map.hpp"
 #include "bevstruct/map/height_evidence.hpp"
+#include "output_map.hpp"
 
 using namespace bevstruct;
 
@@ -217,15 +218,16 @@ TEST_CASE("height memory: degenerate input, the cell cap and config errors", "[h
   bad([](HeightMemoryConfig& c) { c.min_frames = 0; }, "min_frames");
   bad([](HeightMemoryConfig& c) { c.max_cells = 0; }, "max_cells");
   bad([](HeightMemoryConfig& c) { c.every_n_frames = 0; }, "every_n_frames");
-  GlobalMapConfig g;
+  PostProcessConfig g;
   g.clutter.memory_min_fraction = 1.5;
   CHECK_THROWS_WITH(g.validate(), bvt::Contains("memory_min_fraction"));
-  g.clutter.memory_min_fraction = 0.5;
-  g.clutter.memory.min_frames = 0;
-  CHECK_THROWS_WITH(GlobalMapper(g), bvt::Contains("min_frames"));
+  CHECK_THROWS_WITH(ClutterFilter(g.clutter), bvt::Contains("memory_min_fraction"));
+  HeightEvidenceConfig h;
+  h.memory.min_frames = 0;
+  CHECK_THROWS_WITH(h.validate(), bvt::Contains("min_frames"));
 }
 
-TEST_CASE("global mapper: a wall mapped from close over a place seen low from far is withheld", "[height][memory]") {
+TEST_CASE("clutter filter: a wall mapped from close over a place seen low from far is withheld", "[height][memory]") {
   // Two far frames see a low face at x = 8 (no wall there yet: the reach-top filter
   // dropped it); then a wall is created there from close up. With the memory it is
   // withheld; without it, or when the low part is a small share of a longer wall, it is kept.
@@ -233,37 +235,36 @@ TEST_CASE("global mapper: a wall mapped from close over a place seen low from fa
   HeightEvidenceConfig hc;
   hc.every_n_frames = 1;
   for (int variant = 0; variant < 3; ++variant) {
-    GlobalMapConfig cfg;
-    cfg.clutter.height_memory = variant != 1;
-    cfg.clutter.memory.every_n_frames = 1;  // both far frames recorded
-    GlobalMapper gm(cfg);
+    GlobalMapper gm;
+    HeightMemory memory(HeightMemoryConfig{});
     for (int f = 0; f < 2; ++f) {
       gm.run(LocalFusionResult{}, SE2d(), f);
       gm.add_height_evidence(std::span<const HeightCell>(far), 0.05, SE2d(), hc);
+      memory.add(std::span<const HeightCell>(far), 0.05, SE2d(), f);
     }
     const Segment2d seg = variant == 2 ? Segment2d(Vec2d(8.0, -1.0), Vec2d(8.0, 4.0))  // 2 of 5 m low
                                        : Segment2d(Vec2d(8.0, -1.0), Vec2d(8.0, 1.0));
     const int id = gm.insert_wall(PolarSegmentd::from_segment(seg), 10, 2);
-    const StructuralMap m = gm.map();
+    const StructuralMap m = test::output_map(gm, {}, false, variant != 1 ? &memory : nullptr);
     if (variant == 0) {
       CHECK(m.find_wall(id) == nullptr);
-      // Recording every 2nd frame keeps only frame 0: one dense view is not enough.
-      GlobalMapConfig sparse = cfg;
-      sparse.clutter.memory.every_n_frames = 2;
-      GlobalMapper gs(sparse);
-      for (int f = 0; f < 2; ++f) {
-        gs.run(LocalFusionResult{}, SE2d(), f);
-        gs.add_height_evidence(std::span<const HeightCell>(far), 0.05, SE2d(), hc);
-      }
-      const int id2 = gs.insert_wall(PolarSegmentd::from_segment(seg), 10, 2);
-      CHECK(gs.map().find_wall(id2) != nullptr);
       REQUIRE(m.clutter_ids.size() == 1);
       CHECK(m.clutter_ids[0] == id);
-      const StructuralMap raw = gm.raw_map(false);  // keep the map alive: find_wall points into it
-      const MapWall* w = raw.find_wall(id);
+      // One dense view is not enough (min_frames = 2).
+      HeightMemory once(HeightMemoryConfig{});
+      once.add(std::span<const HeightCell>(far), 0.05, SE2d(), 0);
+      CHECK(test::output_map(gm, {}, false, &once).find_wall(id) != nullptr);
+      // The remembered length is added to the wall's low length: read it with a filter that keeps every wall.
+      ClutterConfig keep;
+      keep.min_low_m = 1e9;
+      MapEvidence ev = gm.evidence();
+      ev.height_memory = &memory;
+      const StructuralMap kept = ClutterFilter(keep).run(gm.tracked_map(false), ev);
+      const MapWall* w = kept.find_wall(id);
       REQUIRE(w != nullptr);
       CHECK(w->low_m == Approx(2.0).margin(0.11));  // from the memory alone: the wall never saw a far frame
       CHECK(w->tall_m == 0.0);
+      CHECK(gm.tracked_map(false).find_wall(id)->low_m == 0.0);  // the tracked map is untouched
     } else {
       CHECK(m.find_wall(id) != nullptr);
       CHECK(m.clutter_ids.empty());

@@ -4,7 +4,7 @@
 #include <random>
 
 #include "bevstruct/geometry/angles.hpp"
-#include "bevstruct/map/kalman.hpp"
+#include "bevstruct/estimation/kalman.hpp"
 
 using namespace bevstruct;
 

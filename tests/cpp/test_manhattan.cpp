@@ -4,7 +4,7 @@
 #include <Eigen/Geometry>
 #include <random>
 
-#include "bevstruct/map/manhattan.hpp"
+#include "bevstruct/postprocess/manhattan.hpp"
 
 using namespace bevstruct;
 
@@ -161,4 +161,38 @@ TEST_CASE("the Manhattan step can be switched off", "[manhattan]") {
   ManhattanConfig bad;
   bad.snap_tolerance_rad = 1.0;
   CHECK_THROWS_WITH(ManhattanOptimizer(bad), bvt::Contains("snap_tolerance_rad"));
+}
+
+namespace {
+// A user's element: only the line (ManhattanElement); no id, hits or frames.
+struct BareWall {
+  PolarSegmentd line;
+};
+}  // namespace
+
+TEST_CASE("the optimiser runs on any element with a line, as it does on map walls", "[manhattan]") {
+  std::mt19937 rng(5);
+  for (double th : {0.0, 0.3, -0.7}) {
+    std::vector<MapWall> walls = rotated_box(th, 6.0, 4.0, rng, deg2rad(1.5));
+    for (auto& w : walls) w.hits = 1;  // a bare element weighs max(1, hits) = 1
+    walls.push_back(wall(9, 0.2, -0.02, 3.0, 0.01, 1));  // collinear with a box side after rotation 0 only
+    std::vector<BareWall> bare;
+    for (const auto& w : walls) bare.push_back(BareWall{w.line});
+    ManhattanOptimizer a, b;
+    const ManhattanResult ra = a.run(walls), rb = b.run(bare);
+    CHECK(rb.dominant_angle_rad == Approx(ra.dominant_angle_rad).margin(1e-12));
+    CHECK(rb.snapped == ra.snapped);
+    CHECK(rb.corners_closed == ra.corners_closed);
+    CHECK(rb.merged.size() == ra.merged.size());
+    REQUIRE(bare.size() == walls.size());
+    for (std::size_t i = 0; i < walls.size(); ++i) {
+      CHECK(bare[i].line.rho == Approx(walls[i].line.rho).margin(1e-9));
+      CHECK(bare[i].line.alpha == Approx(walls[i].line.alpha).margin(1e-12));
+      CHECK(bare[i].line.d1 == Approx(walls[i].line.d1).margin(1e-9));
+      CHECK(bare[i].line.d2 == Approx(walls[i].line.d2).margin(1e-9));
+      CHECK(walls[i].segment.p1.isApprox(walls[i].line.to_segment().p1));  // map walls keep segment in step
+    }
+  }
+  std::vector<BareWall> none;
+  CHECK(std::isnan(ManhattanOptimizer().run(none).dominant_angle_rad));
 }

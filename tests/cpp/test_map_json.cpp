@@ -6,6 +6,7 @@
 
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "output_map.hpp"
 
 using namespace bevstruct;
 
@@ -23,7 +24,7 @@ StructuralMap sample_map() {
   }
   f.columns = {LocalColumn{Vec2d(2, 2), 0.25}};
   m.run(f, SE2d(0.3, 0.2, 0.0), 0);
-  return m.map();
+  return test::output_map(m);
 }
 std::filesystem::path tmp_dir() {
   auto d = std::filesystem::temp_directory_path() / "bevstruct_test_map_json";

@@ -1,4 +1,4 @@
-// Mirror phantoms behind glass: the reflection test (map/reflections.hpp) against a
+// Mirror phantoms behind glass: the reflection test (postprocess/reflection_filter.hpp) against a
 // brute-force oracle, and its use in GlobalMapper::map().
 #include "catch.hpp"
 #include <random>
@@ -6,6 +6,7 @@
 
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "output_map.hpp"
 
 using namespace bevstruct;
 
@@ -190,16 +191,16 @@ TEST_CASE("global fusion withholds mirror phantoms from the map and lists their 
   };
   for (int variant : {0, 1, 2}) {  // reflections on; off; off with hidden-stretch trimming on
     const bool enabled = variant == 0;
-    GlobalMapConfig cfg;
+    PostProcessConfig cfg;
     cfg.reflections.enabled = enabled;
     cfg.hidden.enabled = variant != 1;  // on by default; variant 1 keeps every wall
     cfg.manhattan.enabled = false;
-    GlobalMapper m(cfg);
+    GlobalMapper m;
     for (int k = 0; k < 10; ++k) {
       const double xs = -2.0 + 0.4 * k;
       m.run(frame(xs), SE2d(xs, 0.0, 0.0), k);
     }
-    const StructuralMap sm = m.map();
+    const StructuralMap sm = test::output_map(m, cfg);
     std::set<double> ys;
     for (const auto& w : sm.walls) {
       ys.insert(std::round(w.segment.midpoint().y() * 10) / 10);
@@ -241,9 +242,10 @@ TEST_CASE("reflection config errors name the field", "[map][reflections][errors]
   c = {};
   c.glass_margin_m = std::numeric_limits<double>::quiet_NaN();
   CHECK_THROWS_WITH(c.validate(), bvt::Contains("glass_margin_m"));
-  GlobalMapConfig g;
+  PostProcessConfig g;
   g.reflections.index_cell_m = 0;
   CHECK_THROWS_WITH(g.validate(), bvt::Contains("index_cell_m"));
+  CHECK_THROWS_WITH(PostProcessor(g), bvt::Contains("index_cell_m"));
   ReflectionFilter f;
   CHECK_THROWS_WITH(f.run({seg(0, 0, 1, 0)}, {}), bvt::Contains("observers"));
   CHECK(f.run({}, {}).empty());

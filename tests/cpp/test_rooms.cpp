@@ -3,7 +3,8 @@
 #include <random>
 
 #include "bevstruct/map/global_map.hpp"
-#include "bevstruct/map/rooms.hpp"
+#include "bevstruct/postprocess/postprocess.hpp"
+#include "bevstruct/postprocess/rooms.hpp"
 #include "map_sim.hpp"
 
 using namespace bevstruct;
@@ -133,13 +134,14 @@ TEST_CASE("global fusion of a simulated closed room yields the room with the rig
     const SE2d T(2.5 + 0.05 * k, 2.0 + 0.02 * k, 0.1 * k);
     m.run(mapsim::observe(world, T, spec, nz, rng), T, k);
   }
-  const StructuralMap sm = m.map();
+  PostProcessor post;  // one for the run: it keeps room ids stable between outputs
+  const StructuralMap sm = post.run(m.tracked_map(), m.evidence());
   REQUIRE(sm.walls.size() == 4);
   REQUIRE(sm.rooms.size() == 1);
   CHECK(sm.rooms[0].area_m2 == Approx(35.0).epsilon(0.02));
   CHECK(sm.rooms[0].wall_ids.size() == 4);
   for (const auto& w : sm.walls) CHECK(w.room_ids == std::vector<int>{sm.rooms[0].id});
-  CHECK(m.map().rooms.at(0).id == sm.rooms[0].id);
+  CHECK(post.run(m.tracked_map(), m.evidence()).rooms.at(0).id == sm.rooms[0].id);
 }
 
 TEST_CASE("a tangle of crossing walls builds a consistent graph", "[rooms]") {

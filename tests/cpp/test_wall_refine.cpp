@@ -1,4 +1,4 @@
-// Wall refinement against accumulated points (map/wall_refine.hpp): the
+// Wall refinement against accumulated points (offline/wall_refine.hpp): the
 // refit of an offset wall, trimming and splitting at door gaps, the kept and
 // dropped cases, degenerate input (empty, vertical, through the origin,
 // negative coordinates), bad input, and the grid index against a brute-force
@@ -8,7 +8,7 @@
 #include <random>
 #include <vector>
 
-#include "bevstruct/map/wall_refine.hpp"
+#include "bevstruct/offline/wall_refine.hpp"
 
 using namespace bevstruct;
 

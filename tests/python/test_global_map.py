@@ -27,6 +27,11 @@ def observe(walls_map, pose, rng, sigma=0.01):
     return np.hstack([a, b])
 
 
+def output_map(mapper):
+    """The tracked map through the default output stages (Manhattan, rooms, filters)."""
+    return bs.PostProcessor().run(mapper.tracked_map(), mapper)
+
+
 def run_room(n=30, cfg=None, seed=0):
     rng = np.random.default_rng(seed)
     mapper = bs.GlobalMapper(cfg or bs.GlobalMapConfig())
@@ -41,7 +46,7 @@ def run_room(n=30, cfg=None, seed=0):
 
 def test_room_is_mapped_with_stable_ids_and_one_room():
     mapper = run_room()
-    m = mapper.map()
+    m = output_map(mapper)
     assert len(m.walls) == 4 and len(m.columns) == 1
     arr = m.wall_array()
     assert arr.shape == (4, 9)
@@ -67,7 +72,7 @@ def test_variance_falls_with_observations():
     var = []
     for k in range(40):
         mapper.update(observe(ROOM[:1], (4, 3, 0), rng, sigma=0.03), pose=(4, 3, 0))
-        var.append(mapper.map(include_candidates=True).walls[0].cov[0, 0])
+        var.append(mapper.tracked_map(include_candidates=True).walls[0].cov[0, 0])
     assert all(b <= a * (1 + 1e-9) for a, b in zip(var, var[1:]))
     assert var[-1] < var[0] / 10
 
@@ -79,11 +84,11 @@ def test_candidates_are_hidden_until_confirmed():
     w = np.array([[3.0, -1.0, 3.0, 1.0]])
     for k in range(3):
         mapper.update(w)
-        assert len(mapper.map().walls) == 0
-        assert len(mapper.map(include_candidates=True).walls) == 1
+        assert len(output_map(mapper).walls) == 0
+        assert len(mapper.tracked_map(include_candidates=True).walls) == 1
     mapper.update(w)
-    assert len(mapper.map().walls) == 1
-    assert mapper.map().walls[0].status == bs.ElementStatus.kConfirmed
+    assert len(output_map(mapper).walls) == 1
+    assert output_map(mapper).walls[0].status == bs.ElementStatus.kConfirmed
 
 
 def test_poses_in_every_form_agree():
@@ -128,7 +133,7 @@ def test_bad_input_is_a_clear_error():
 
 
 def test_map_json_round_trip_and_schema(tmp_path):
-    m = run_room().map()
+    m = output_map(run_room())
     d = json.loads(m.to_json())
     assert d["frame"] == "map" and d["units"] == "m"
     for k in ("id", "p1", "p2", "rho", "alpha", "hits", "cov"):

@@ -66,15 +66,15 @@ def test_map_json_lists_clutter_and_the_evidence():
     ("height.step_m", 0.0, "HeightEvidenceConfig.step_m"),
     ("height.z_top_m", float("nan"), "z_top_m: must be finite"),
     ("height.min_returns", -1, "min_returns"),
-    ("global_.clutter.max_tall_fraction", 2.0, "max_tall_fraction"),
-    ("global_.clutter.min_low_m", -1.0, "ClutterConfig.min_low_m"),
-    ("global_.clutter.memory_min_fraction", 1.5, "memory_min_fraction"),
-    ("global_.clutter.memory.cell_m", 0.0, "HeightMemoryConfig.cell_m"),
-    ("global_.clutter.memory.min_frames", 0, "HeightMemoryConfig.min_frames"),
-    ("global_.clutter.memory.min_below_m", -0.1, "HeightMemoryConfig.min_below_m"),
-    ("global_.clutter.memory.every_n_frames", 0, "HeightMemoryConfig.every_n_frames"),
-    ("global_.hidden.step_m", 0.0, "HiddenStretchConfig.step_m"),
-    ("global_.hidden.min_walls_crossed", 0, "HiddenStretchConfig.min_walls_crossed"),
+    ("post.clutter.max_tall_fraction", 2.0, "max_tall_fraction"),
+    ("post.clutter.min_low_m", -1.0, "ClutterConfig.min_low_m"),
+    ("post.clutter.memory_min_fraction", 1.5, "memory_min_fraction"),
+    ("height.memory.cell_m", 0.0, "HeightMemoryConfig.cell_m"),
+    ("height.memory.min_frames", 0, "HeightMemoryConfig.min_frames"),
+    ("height.memory.min_below_m", -0.1, "HeightMemoryConfig.min_below_m"),
+    ("height.memory.every_n_frames", 0, "HeightMemoryConfig.every_n_frames"),
+    ("post.hidden.step_m", 0.0, "HiddenStretchConfig.step_m"),
+    ("post.hidden.min_walls_crossed", 0, "HiddenStretchConfig.min_walls_crossed"),
 ])
 def test_bad_values_are_named(key, value, message):
     with pytest.raises((bcfg.ConfigError, ValueError), match=message):
@@ -84,14 +84,14 @@ def test_bad_values_are_named(key, value, message):
 def test_defaults_are_off_and_documented():
     c = _core.PipelineConfig()
     assert c.height.enabled is False
-    assert c.global_.clutter.enabled is True
+    assert c.post.clutter.enabled is True
     assert "height band" in _core.HeightEvidenceConfig.z_top_m.__doc__
     # The height memory is on whenever the height test runs; its config round-trips through YAML.
-    assert c.global_.clutter.height_memory is True
-    assert c.global_.clutter.memory.cell_m == pytest.approx(0.10)
-    cfg = bcfg.load_config(None, overrides={"global_.clutter.memory.min_frames": 3,
-                                            "global_.clutter.height_memory": False})
-    assert cfg.global_.clutter.memory.min_frames == 3 and cfg.global_.clutter.height_memory is False
+    assert c.height.memory.enabled is True
+    assert c.height.memory.cell_m == pytest.approx(0.10)
+    cfg = bcfg.load_config(None, overrides={"height.memory.min_frames": 3,
+                                            "height.memory.enabled": False})
+    assert cfg.height.memory.min_frames == 3 and cfg.height.memory.enabled is False
     assert "min_frames: 3" in bcfg.to_yaml(cfg)
 
 
@@ -101,7 +101,7 @@ def far_then_close(memory):
     cfg = bcfg.load_config(None, overrides={
         "height.enabled": True, "height.every_n_frames": 1, "flatten.reach_top_filter": True,
         "flatten.sensor_fov_up_rad": PHI_UP, "global_.confirm_hits": 2,
-        "global_.clutter.height_memory": memory, "global_.clutter.memory.every_n_frames": 1})
+        "height.memory.enabled": memory, "height.memory.every_n_frames": 1})
     pipe = runner.make_pipeline(cfg)
     far = scene()
     wall, box = face(6.0, 3.0, 3.0), face(2.0, 1.0, 0.5)

@@ -54,15 +54,14 @@
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/fusion/local_types.hpp"
 #include "bevstruct/geometry/angles.hpp"
+#include "bevstruct/geometry/collinear.hpp"
 #include "bevstruct/geometry/se2.hpp"
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/map/association.hpp"
 #include "bevstruct/map/detail/segment_grid.hpp"
+#include "bevstruct/map/evidence.hpp"
+#include "bevstruct/estimation/kalman.hpp"
 #include "bevstruct/map/height_evidence.hpp"
-#include "bevstruct/map/kalman.hpp"
-#include "bevstruct/map/manhattan.hpp"
-#include "bevstruct/map/reflections.hpp"
-#include "bevstruct/map/rooms.hpp"
 #include "bevstruct/map/structural_map.hpp"
 #include "bevstruct/map/visibility.hpp"
 
@@ -76,94 +75,12 @@ enum class WallFilterModel {
 /// "line2" / "joint4".
 inline const char* to_string(WallFilterModel m) { return m == WallFilterModel::kLine2 ? "line2" : "joint4"; }
 
-/// Withholds low clutter (parked cars, benches, desks) from the output map
-/// using the walls' summed height evidence (map/height_evidence.hpp): a wall
-/// whose low length is ≥ min_low_m and whose tall length is < max_tall_fraction
-/// of tall + low goes to StructuralMap::clutter_ids. Without height evidence
-/// (PipelineConfig::height off, 2D scans) nothing is withheld. With
-/// height_memory, a wall's low length also counts the length of it that lies
-/// over places the height memory (HeightMemory in map/height_evidence.hpp)
-/// holds as low, when that is at least memory_min_fraction of the wall: a parked car seen from far while the reach-top
-/// filter dropped it, then mapped as a wall from close up.
-struct ClutterConfig {
-  bool enabled = true;              ///< false = keep every wall whatever its height evidence
-  double min_low_m = 0.75;          ///< summed low length (over the frames measured) needed to withhold [m]
-  double max_tall_fraction = 0.25;  ///< a wall with this share of tall evidence or more is kept
-  bool height_memory = true;        ///< keep a map-frame height memory (HeightMemory; needs height evidence)
-  HeightMemoryConfig memory{};      ///< its grid and thresholds
-  double memory_min_fraction = 0.5; ///< the remembered low length counts only when it covers this share of
-                                    ///< the wall (a car face, not a wall with a bench against part of it)
-  /// Spreads the verdict over an object's outline: a wall with no tall
-  /// evidence (tall_m == 0), at most corner_max_length_m long, that meets a
-  /// wall withheld with a firm verdict (low_m ≥ corner_min_low_m) corner to
-  /// corner (an end of each within corner_gap_m) at more than
-  /// corner_min_angle_rad is withheld too. It catches the flank of a car
-  /// parked in a row: seen only from close into the gap between two cars,
-  /// where no view tells a car from a wall, while the car's front, seen from
-  /// the aisle, is low. corner_gap_m = 0 turns it off.
-  double corner_gap_m = 0.30;          ///< end-to-end distance of a corner [m], ≥ 0 (0 = off)
-  double corner_min_low_m = 1.5;       ///< low length a withheld wall needs to spread its verdict [m], ≥ 0
-  double corner_max_length_m = 5.0;    ///< longer walls are never withheld this way [m], ≥ 0
-  double corner_min_angle_rad = 0.7854;  ///< smallest angle between the two walls at the corner [rad], in [0, π/2]
-  void validate() const {
-    check_non_negative(corner_gap_m, "ClutterConfig.corner_gap_m");
-    check_non_negative(corner_max_length_m, "ClutterConfig.corner_max_length_m");
-    check_non_negative(corner_min_low_m, "ClutterConfig.corner_min_low_m");
-    BEVSTRUCT_CHECK(std::isfinite(corner_min_angle_rad) && corner_min_angle_rad >= 0 && corner_min_angle_rad <= 1.5707963267948966,
-                    "ClutterConfig.corner_min_angle_rad must be in [0, pi/2], got " << corner_min_angle_rad);
-    check_non_negative(min_low_m, "ClutterConfig.min_low_m");
-    BEVSTRUCT_CHECK(std::isfinite(max_tall_fraction) && max_tall_fraction >= 0 && max_tall_fraction <= 1,
-                    "ClutterConfig.max_tall_fraction must be in [0, 1], got " << max_tall_fraction);
-    memory.validate();
-    BEVSTRUCT_CHECK(std::isfinite(memory_min_fraction) && memory_min_fraction >= 0 && memory_min_fraction <= 1,
-                    "ClutterConfig.memory_min_fraction must be in [0, 1], got " << memory_min_fraction);
-  }
-};
 
-/// Trims from the output map the stretches of a wall that could only have been
-/// seen through several other mapped walls (a mirror image in a glass pane that
-/// continues a real wall beyond the building's outer wall, collinear with it,
-/// so the whole-wall glass-mirror test cannot take it apart). The mapper keeps
-/// the places the sensor has been (one per observer_cell_m cell). From a wall's
-/// end inwards, every step_m, a stretch is hidden when the sight line from
-/// every kept place within the visibility range crosses ≥ min_walls_crossed
-/// other mapped walls (one may be the glass itself: a room seen through glass
-/// crosses one). A crossing closer than end_margin_m to an end of the crossed
-/// wall (a corner) or than near_margin_m to the stretch does not count. Only
-/// the ends are trimmed (a wall is never split); a wall left shorter than
-/// min_length_m is withheld with the mirror images (StructuralMap::reflection_ids).
-/// Cost per map(): per wall end, samples × kept places × walls until a
-/// sample is seen (usually the first).
-struct HiddenStretchConfig {
-  bool enabled = true;          ///< false = keep every stretch
-  int min_walls_crossed = 2;    ///< mapped walls a sight line must cross to hide a stretch, ≥ 1
-  double step_m = 0.10;         ///< sampling step from each end [m], > 0
-  double end_margin_m = 0.10;   ///< crossings this close to the crossed wall's ends do not count [m], ≥ 0
-  double near_margin_m = 0.20;  ///< crossings this close to the stretch do not count [m], ≥ 0
-  double min_length_m = 0.30;   ///< a wall trimmed below this is withheld [m], ≥ 0
-  double observer_cell_m = 0.50;  ///< one sensor place is kept per cell of this size [m], > 0
-  std::size_t max_observers = 1u << 16;  ///< places kept at most (later places are not added), ≥ 1
-  void validate() const {
-    BEVSTRUCT_CHECK(min_walls_crossed >= 1 && min_walls_crossed <= 100,
-                    "HiddenStretchConfig.min_walls_crossed must be in [1, 100], got " << min_walls_crossed);
-    check_positive(step_m, "HiddenStretchConfig.step_m");
-    check_non_negative(end_margin_m, "HiddenStretchConfig.end_margin_m");
-    check_non_negative(near_margin_m, "HiddenStretchConfig.near_margin_m");
-    check_non_negative(min_length_m, "HiddenStretchConfig.min_length_m");
-    check_positive(observer_cell_m, "HiddenStretchConfig.observer_cell_m");
-    BEVSTRUCT_CHECK(max_observers >= 1, "HiddenStretchConfig.max_observers must be >= 1");
-  }
-};
 
 /// Parameters of global fusion.
 struct GlobalMapConfig {
   AssociationConfig association{};  ///< gates and policy of wall/column association
   VisibilityConfig visibility{};    ///< sensor range, field of view and occlusion test for misses
-  ManhattanConfig manhattan{};      ///< applied to the output map (not to the filter state)
-  RoomConfig rooms{};               ///< rooms and relations of the output map
-  ReflectionConfig reflections{};   ///< withholds mirror phantoms behind glass from the output map (map/reflections.hpp)
-  ClutterConfig clutter{};          ///< withholds low clutter by its height evidence from the output map
-  HiddenStretchConfig hidden{};     ///< trims stretches seen only through several mapped walls from the output map
 
   // --- life cycle
   int confirm_hits = 5;                      ///< N: hits that confirm a candidate
@@ -203,19 +120,19 @@ struct GlobalMapConfig {
   bool use_spatial_index = true;             ///< false = compare every measurement with every wall (baseline)
   bool use_angular_buffer = true;            ///< false = cast every visibility ray against every element (baseline)
 
+  // --- evidence for the output stages (map/evidence.hpp)
+  double observer_cell_m = 0.50;             ///< one sensor place is kept per cell of this size [m], > 0
+  std::size_t max_observers = 1u << 16;      ///< places kept at most (later places are not added), ≥ 1
+
   // --- output
-  bool include_candidates = false;           ///< map() also lists candidates
-  bool extract_rooms = true;                 ///< map() extracts rooms and relations
+  bool include_candidates = false;           ///< tracked_map() also lists candidates
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
     association.validate();
     visibility.validate();
-    manhattan.validate();
-    rooms.validate();
-    reflections.validate();
-    clutter.validate();
-    hidden.validate();
+    check_positive(observer_cell_m, "GlobalMapConfig.observer_cell_m");
+    BEVSTRUCT_CHECK(max_observers >= 1, "GlobalMapConfig.max_observers must be >= 1");
     BEVSTRUCT_CHECK(confirm_hits >= 1, "GlobalMapConfig.confirm_hits must be >= 1, got " << confirm_hits);
     BEVSTRUCT_CHECK(candidate_max_misses >= 1, "GlobalMapConfig.candidate_max_misses must be >= 1, got " << candidate_max_misses);
     BEVSTRUCT_CHECK(candidate_max_idle_frames >= 1,
@@ -267,8 +184,9 @@ struct GlobalUpdateStats {
   int map_columns = 0;         ///< columns in the state after the update
 };
 
-/// The global fusion stage. Not thread-safe: map() updates the room-id
-/// registry (a mutable member), so use one mapper per thread.
+/// The global fusion stage: tracking only. Its output is the tracked map and
+/// its evidence; the output stages (postprocess/) make the map a user sees.
+/// Not thread-safe: one mapper per thread.
 class GlobalMapper {
  public:
   GlobalMapper() { reset(); }
@@ -291,13 +209,8 @@ class GlobalMapper {
     last_frame_ = -1;
     grid_.reset(cfg_.index_cell_m);
     depth_.configure(cfg_.visibility);
-    manhattan_ = ManhattanOptimizer(cfg_.manhattan);
-    reflection_filter_ = ReflectionFilter(cfg_.reflections);
-    height_memory_ = HeightMemory(cfg_.clutter.memory);
     observers_.clear();
     observer_cells_.clear();
-    rooms_ = RoomExtractor(cfg_.rooms);
-    room_tracker_.reset();
   }
 
   /// Integrates one frame. `local` is in the sensor frame, `T_map_sensor` maps
@@ -317,8 +230,8 @@ class GlobalMapper {
     GlobalUpdateStats st;
     st.frame_index = frame_index;
     sensor_xy_ = Vec2d(T_map_sensor.x_m, T_map_sensor.y_m);
-    if (cfg_.hidden.enabled && observers_.size() < cfg_.hidden.max_observers) {  // the places the sensor has been
-      const double inv = 1.0 / cfg_.hidden.observer_cell_m;
+    if (observers_.size() < cfg_.max_observers) {  // the places the sensor has been
+      const double inv = 1.0 / cfg_.observer_cell_m;
       if (observer_cells_.insert(Flattener<float>::key_of(sensor_xy_.x(), sensor_xy_.y(), inv)).second)
         observers_.push_back(sensor_xy_);
     }
@@ -339,7 +252,7 @@ class GlobalMapper {
   /// tall / low lengths are added to the wall's sums. With every_n_frames = n
   /// a wall is measured when (id + frame index) % n == 0, so each wall every
   /// n-th frame and 1/n of the walls per frame. Call after run() for the same
-  /// frame; ClutterConfig decides in map() what is withheld.
+  /// frame; the clutter filter (postprocess/clutter_filter.hpp) decides what is withheld.
   void add_height_evidence(const HeightCells& cells, double cell_m, const SE2d& T_map_sensor,
                            const HeightEvidenceConfig& hcfg) {
     BEVSTRUCT_CHECK(std::isfinite(cell_m) && cell_m > 0, "GlobalMapper.add_height_evidence: cell_m must be > 0");
@@ -347,10 +260,6 @@ class GlobalMapper {
     const SE2d T_sm = T_map_sensor.inverse();
     const Vec2d s(T_map_sensor.x_m, T_map_sensor.y_m);
     const int every = hcfg.every_n_frames;
-    // The height memory records every n-th frame (static places are seen in many).
-    if (cfg_.clutter.enabled && cfg_.clutter.height_memory &&
-        std::max(last_frame_, 0) % cfg_.clutter.memory.every_n_frames == 0)
-      height_memory_.add(cells, cell_m, T_map_sensor, std::max(last_frame_, 0));
     // The walls within range: run() for this pose already listed them (count_misses),
     // otherwise (no run() yet, another pose) every live wall is tested here.
     const bool listed = last_frame_ >= 0 && s == sensor_xy_;
@@ -383,157 +292,11 @@ class GlobalMapper {
     return run(local, T_map_sensor, frame_index);
   }
 
-  /// The map: confirmed elements (and candidates when `include_candidates`),
-  /// sorted by id, after the Manhattan step, with rooms and relations.
-  StructuralMap map() const { return map(cfg_.include_candidates); }
-  /// The map, choosing whether candidates are listed.
-  StructuralMap map(bool include_candidates) const {
-    StructuralMap m = raw_map(include_candidates);
-    withhold_reflections(m);  // first: it needs the glass walls, whatever their height evidence
-    withhold_clutter(m);
-    trim_hidden(m);
-    const ManhattanResult mr = manhattan_.run(m.walls);
-    m.dominant_angle_rad = mr.dominant_angle_rad;
-    if (cfg_.extract_rooms && cfg_.rooms.enabled) {
-      RoomsResult rr = rooms_.run(m.walls, m.columns);
-      room_tracker_.assign(rr.rooms, cfg_.rooms.room_match_jaccard);
-      m.rooms = std::move(rr.rooms);
-      m.relations = std::move(rr.relations);
-      m.column_relations = std::move(rr.column_relations);
-      link_walls_to_rooms(m.walls, m.rooms);
-    }
-    return m;
-  }
-  /// Trims the hidden end stretches of m.walls (HiddenStretchConfig); a wall
-  /// left too short moves to m.reflection_ids.
-  void trim_hidden(StructuralMap& m) const {
-    const HiddenStretchConfig& h = cfg_.hidden;
-    if (!h.enabled || observers_.empty() || int(m.walls.size()) < h.min_walls_crossed + 1) return;
-    // Walls the sight line from o to p crosses, not counting crossings near an end of the crossed
-    // wall or near p, nor wall `self`.
-    auto crossings = [&](const Vec2d& o, const Vec2d& p, std::size_t self) {
-      const Vec2d r = p - o;
-      const double rl = r.norm();
-      int n = 0;
-      for (std::size_t j = 0; j < m.walls.size() && n < h.min_walls_crossed; ++j) {
-        if (j == self) continue;
-        const Segment2d& v = m.walls[j].segment;
-        const Vec2d s = v.p2 - v.p1;
-        const double sl = s.norm(), den = r.x() * s.y() - r.y() * s.x();
-        if (!(sl > 2 * h.end_margin_m) || std::abs(den) < 1e-12 * rl * sl) continue;  // short or parallel
-        const Vec2d q = v.p1 - o;
-        const double t = (q.x() * s.y() - q.y() * s.x()) / den;  // along the sight line, 0 … 1
-        const double u = (q.x() * r.y() - q.y() * r.x()) / den;  // along v, 0 … 1
-        if (t > 0 && t * rl < rl - h.near_margin_m && u * sl >= h.end_margin_m && u * sl <= sl - h.end_margin_m) ++n;
-      }
-      return n;
-    };
-    const double range2 = cfg_.visibility.max_range_m * cfg_.visibility.max_range_m;
-    auto hidden = [&](const Vec2d& p, std::size_t self) {  // no kept place in range sees p through fewer walls
-      bool any = false;  // at least one place within range
-      for (const Vec2d& o : observers_) {
-        if ((o - p).squaredNorm() > range2) continue;
-        any = true;
-        if (crossings(o, p, self) < h.min_walls_crossed) return false;
-      }
-      return any;
-    };
-    // First every wall's kept extent against the untrimmed map, then the edits.
-    hidden_extent_.assign(m.walls.size(), Vec2d(0, -1));  // (lo, hi) along p1 → p2; hi < 0 = untouched
-    for (std::size_t i = 0; i < m.walls.size(); ++i) {
-      const MapWall& w = m.walls[i];
-      const double len = w.segment.length();
-      if (!(len > 0) || !std::isfinite(len)) continue;
-      const int n = int(std::min(std::floor(len / h.step_m), 1e6));
-      const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / len;
-      double lo = 0, hi = len;
-      for (int s = 0; s <= n && hidden(a + d * (s * h.step_m), i); ++s) lo = std::min(len, (s + 1) * h.step_m);
-      for (int s = 0; s <= n && hi > lo && hidden(a + d * (len - s * h.step_m), i); ++s)
-        hi = std::max(lo, len - (s + 1) * h.step_m);
-      if (lo > 0 || hi < len) hidden_extent_[i] = Vec2d(lo, hi);
-    }
-    withhold_walls(m.walls, m.reflection_ids, [&](std::size_t i, MapWall& w) {
-      const Vec2d e = hidden_extent_[i];
-      if (e.y() < 0) return false;
-      if (e.y() - e.x() < std::max(h.min_length_m, 1e-9)) return true;
-      const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / w.segment.length();
-      const double d1 = w.line.project(a + d * e.x()), d2 = w.line.project(a + d * e.y());
-      w.line.d1 = std::min(d1, d2);
-      w.line.d2 = std::max(d1, d2);
-      w.segment = w.line.to_segment();
-      return false;
-    });
-    std::sort(m.reflection_ids.begin(), m.reflection_ids.end());
-  }
-  /// Compacts `walls` in order, moving out those for which drop(index, wall)
-  /// is true (it may also edit the wall it keeps) and appending their ids to `ids`.
-  template <class Drop>
-  static void withhold_walls(std::vector<MapWall>& walls, std::vector<int>& ids, Drop&& drop) {
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < walls.size(); ++i) {
-      if (drop(i, walls[i])) {
-        ids.push_back(walls[i].id);
-      } else {
-        if (k != i) walls[k] = std::move(walls[i]);
-        ++k;
-      }
-    }
-    walls.resize(k);
-  }
-  /// Moves the walls whose height evidence says low clutter out of m.walls;
-  /// their ids go to m.clutter_ids (ClutterConfig).
-  void withhold_clutter(StructuralMap& m) const {
-    if (!cfg_.clutter.enabled) return;
-    const ClutterConfig& c = cfg_.clutter;
-    clutter_segs_.clear();
-    withhold_walls(m.walls, m.clutter_ids, [&](std::size_t, const MapWall& w) {
-      const bool low = w.low_m > 0 && w.low_m >= c.min_low_m && w.tall_m < c.max_tall_fraction * (w.tall_m + w.low_m);
-      if (low && w.low_m >= c.corner_min_low_m) clutter_segs_.push_back(w.segment);
-      return low;
-    });
-    if (!(c.corner_gap_m > 0) || clutter_segs_.empty()) return;
-    // Corner spreading, one pass from the firmly low walls (the walls it
-    // withholds do not spread further: O(walls × firm sources)).
-    const double gap2 = c.corner_gap_m * c.corner_gap_m, min_sin = std::sin(c.corner_min_angle_rad);
-    const auto corner = [&](const Segment2d& a, const Segment2d& b) {
-      const double la = a.length(), lb = b.length();
-      if (!(la > 0) || !(lb > 0)) return false;
-      const Vec2d ta = (a.p2 - a.p1) / la, tb = (b.p2 - b.p1) / lb;
-      if (std::abs(ta.x() * tb.y() - ta.y() * tb.x()) < min_sin) return false;
-      const std::array<Vec2d, 2> ea{a.p1, a.p2}, eb{b.p1, b.p2};
-      for (const Vec2d& p : ea)
-        for (const Vec2d& q : eb)
-          if ((p - q).squaredNorm() <= gap2) return true;
-      return false;
-    };
-    withhold_walls(m.walls, m.clutter_ids, [&](std::size_t, const MapWall& w) {
-      if (w.tall_m > 0 || w.segment.length() > c.corner_max_length_m) return false;
-      for (const Segment2d& s : clutter_segs_)
-        if (corner(w.segment, s)) return true;
-      return false;
-    });
-    std::sort(m.clutter_ids.begin(), m.clutter_ids.end());
-  }
-  /// Moves the walls that mirror another wall in a glass pane out of m.walls;
-  /// their ids go to m.reflection_ids (map/reflections.hpp).
-  void withhold_reflections(StructuralMap& m) const {
-    if (!cfg_.reflections.enabled || m.walls.size() < 3) return;
-    refl_lines_.clear();
-    refl_observers_.clear();
-    refl_nearest_.clear();
-    for (const auto& w : m.walls) {
-      refl_lines_.push_back(w.line);
-      refl_observers_.push_back(w.observer_m);
-      refl_nearest_.push_back(w.nearest_observer_m);
-    }
-    const auto found = reflection_filter_.run(refl_lines_, refl_observers_, refl_nearest_);
-    if (found.empty()) return;
-    refl_drop_.assign(m.walls.size(), 0);
-    for (const auto& r : found) refl_drop_[r.phantom] = 1;
-    withhold_walls(m.walls, m.reflection_ids, [&](std::size_t i, const MapWall&) { return refl_drop_[i] != 0; });
-  }
-  /// The map state as it is: no Manhattan step, no rooms.
-  StructuralMap raw_map(bool include_candidates = false) const {
+  /// The tracked map: confirmed elements (and candidates when
+  /// `include_candidates`), sorted by id, before the output stages
+  /// (postprocess/postprocess.hpp): no filter, no Manhattan step, no rooms.
+  StructuralMap tracked_map() const { return tracked_map(cfg_.include_candidates); }
+  StructuralMap tracked_map(bool include_candidates) const {
     StructuralMap m;
     m.frame_index = last_frame_;
     m.walls.reserve(walls_.size());
@@ -553,10 +316,6 @@ class GlobalMapper {
       o.thickness_m = w.thickness_m;
       o.tall_m = w.tall_m;
       o.low_m = w.low_m;
-      if (cfg_.clutter.enabled && cfg_.clutter.height_memory) {
-        const double mem = height_memory_.low_length(o.segment);
-        if (mem > 0 && mem >= cfg_.clutter.memory_min_fraction * o.segment.length()) o.low_m += mem;
-      }
       if (w.observer_n > 0) {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
@@ -582,6 +341,18 @@ class GlobalMapper {
     std::sort(m.columns.begin(), m.columns.end(), [](const MapColumn& a, const MapColumn& b) { return a.id < b.id; });
     return m;
   }
+
+  /// What the output stages read besides the tracked map: the places the
+  /// sensor has been and the visibility range (no height memory: that is
+  /// the height stage's). Points into this mapper: valid until its next run().
+  MapEvidence evidence() const {
+    MapEvidence ev;
+    ev.observers = std::span<const Vec2d>(observers_);
+    ev.visibility_range_m = cfg_.visibility.max_range_m;
+    return ev;
+  }
+  /// The places the sensor has been, one per observer_cell_m cell (map frame) [m].
+  const std::vector<Vec2d>& observers() const { return observers_; }
 
   /// Number of live walls in the state (all statuses).
   int wall_count() const {
@@ -1286,15 +1057,7 @@ class GlobalMapper {
   AngularDepthBuffer depth_;
   Assigner assigner_;
   CostMatrix cost_;
-  mutable ManhattanOptimizer manhattan_;
-  mutable ReflectionFilter reflection_filter_;
-  mutable std::vector<PolarSegmentd> refl_lines_;
-  mutable std::vector<Vec2d> refl_observers_, refl_nearest_;
-  mutable std::vector<char> refl_drop_;
-  mutable std::vector<Segment2d> clutter_segs_;  // withhold_clutter's scratch
   Vec2d sensor_xy_ = Vec2d::Zero();  // sensor position of the frame being integrated [m]
-  mutable RoomExtractor rooms_;
-  mutable RoomTracker room_tracker_;
 
   // Per-frame buffers (kept to avoid reallocation).
   std::vector<Meas> meas_;
@@ -1312,10 +1075,8 @@ class GlobalMapper {
   std::vector<AngularDepthBuffer::PreparedSegment> seg_prep_;  // and prepared for depth_
   std::vector<detail::RelativeCircle> circ_prep_;              // near_cols_ prepared for depth_
   std::vector<Vec2f> hwork_;
-  mutable std::vector<Vec2d> hidden_extent_;  // trim_hidden's scratch (map() is const)
-  std::vector<Vec2d> observers_;               // places the sensor has been (HiddenStretchConfig)
+  std::vector<Vec2d> observers_;  // places the sensor has been (GlobalMapConfig::observer_cell_m)
   std::unordered_set<std::uint64_t> observer_cells_;
-  HeightMemory height_memory_;
   std::vector<std::uint32_t> hcounts_;
   std::vector<Circle2d> occ_circ_;
 };

@@ -29,17 +29,18 @@
 /// GlobalMapper::add_height_evidence sums the tall and low lengths over the
 /// frames (MapWall::tall_m, low_m), whether or not the frame's detector found
 /// the wall: a car that the reach-top filter removed from a far frame's BEV is
-/// still measured in that frame. map() withholds a wall whose low length
-/// outweighs its tall length (GlobalMapConfig::clutter, StructuralMap::clutter_ids).
+/// still measured in that frame. The clutter filter (postprocess/clutter_filter.hpp)
+/// withholds a wall whose low length outweighs its tall length (StructuralMap::clutter_ids).
 ///
 /// A wall first mapped from close up has no far view after it was created,
 /// although the sensor may have seen that object from far before: the
 /// reach-top filter dropped it from those frames, so no wall existed there to
 /// measure. HeightMemory keeps those views: a map-frame grid (10 cm) of the
 /// highest return ever seen per place and the highest visible top of its
-/// dense views. map() adds the length of a wall that lies over low places
+/// dense views; the pipeline records it (HeightEvidenceConfig::memory). The
+/// clutter filter adds the length of a wall that lies over low places
 /// (the first well under the second) to its low length when that covers
-/// enough of the wall (GlobalMapper, ClutterConfig::height_memory).
+/// enough of the wall (ClutterConfig::memory_min_fraction).
 ///
 /// The test needs rings dense enough that the highest ring reaching a wall is
 /// within the tolerance of the visible top: true of the simulated OS2-64
@@ -65,6 +66,34 @@
 
 namespace bevstruct {
 
+/// Parameters of HeightMemory (HeightEvidenceConfig::memory).
+struct HeightMemoryConfig {
+  bool enabled = true;            ///< keep the memory while height evidence is measured (the clutter filter reads it)
+  double cell_m = 0.10;           ///< map-frame cell [m], > 0
+  int min_cell_returns = 5;       ///< a frame's height cell with this many returns is a dense view, ≥ 1
+  double min_visible_m = 0.30;    ///< height cells whose visible top is lower are not recorded [m]: close views
+                                  ///< (r·tan φ_up below it) cannot make a place low (0.3 m: r ≥ 1.5 m for the OS2;
+                                  ///< a place can then be low once seen from ≥ 3 m; 0.6 kept the laboratory's
+                                  ///< island and bench faces, seen from 3–4 m, laboratory RANSAC F1 0.871 → 0.898, seed 0)
+  double min_below_m = 0.30;      ///< a place is low when its highest return ever is this far under the highest
+                                  ///< visible top of its dense views [m], ≥ 0 (and that top is ≥ min_visible_m + this)
+  int min_frames = 2;             ///< dense views a place needs before it can be low, ≥ 1
+  int every_n_frames = 4;         ///< frames recorded: every n-th (static places are seen in many), ≥ 1
+  std::size_t max_cells = 1u << 21;  ///< cells kept at most, in 64² tiles (2M ≈ 2·10⁴ m² at 0.1 m, 32 MB);
+                                     ///< a cell in a new tile beyond it is not recorded
+  void validate() const {
+    check_positive(cell_m, "HeightMemoryConfig.cell_m");
+    BEVSTRUCT_CHECK(min_cell_returns >= 1, "HeightMemoryConfig.min_cell_returns must be >= 1, got " << min_cell_returns);
+    check_finite(min_visible_m, "HeightMemoryConfig.min_visible_m");
+    check_non_negative(min_below_m, "HeightMemoryConfig.min_below_m");
+    BEVSTRUCT_CHECK(min_frames >= 1 && min_frames <= 65535,
+                    "HeightMemoryConfig.min_frames must be in [1, 65535], got " << min_frames);
+    BEVSTRUCT_CHECK(every_n_frames >= 1 && every_n_frames <= 1000,
+                    "HeightMemoryConfig.every_n_frames must be in [1, 1000], got " << every_n_frames);
+    BEVSTRUCT_CHECK(max_cells >= 1, "HeightMemoryConfig.max_cells must be >= 1");
+  }
+};
+
 /// Parameters of the height-evidence measurement.
 struct HeightEvidenceConfig {
   bool enabled = false;     ///< measure LocalWall::tall_m / low_m (costs a per-cell sort in flatten)
@@ -82,9 +111,11 @@ struct HeightEvidenceConfig {
   /// much nearer returned above the cell's top (a door lintel in front of a
   /// wall seen through the door). 0 = off: v = min(z_top, r·tan φ_up) [m], ≥ 0
   double occluder_gap_m = 0.2;
+  HeightMemoryConfig memory{};  ///< the map-frame height memory (HeightMemory) kept beside the per-wall sums
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
+    memory.validate();
     check_finite(z_top_m, "HeightEvidenceConfig.z_top_m");
     check_non_negative(tolerance_m, "HeightEvidenceConfig.tolerance_m");
     check_non_negative(margin_m, "HeightEvidenceConfig.margin_m");
@@ -173,32 +204,6 @@ inline HeightEvidence measure_height_evidence(const HeightCells& grid, double ce
   return e;
 }
 
-/// Parameters of HeightMemory (part of ClutterConfig).
-struct HeightMemoryConfig {
-  double cell_m = 0.10;           ///< map-frame cell [m], > 0
-  int min_cell_returns = 5;       ///< a frame's height cell with this many returns is a dense view, ≥ 1
-  double min_visible_m = 0.30;    ///< height cells whose visible top is lower are not recorded [m]: close views
-                                  ///< (r·tan φ_up below it) cannot make a place low (0.3 m: r ≥ 1.5 m for the OS2;
-                                  ///< a place can then be low once seen from ≥ 3 m; 0.6 kept the laboratory's
-                                  ///< island and bench faces, seen from 3–4 m, laboratory RANSAC F1 0.871 → 0.898, seed 0)
-  double min_below_m = 0.30;      ///< a place is low when its highest return ever is this far under the highest
-                                  ///< visible top of its dense views [m], ≥ 0 (and that top is ≥ min_visible_m + this)
-  int min_frames = 2;             ///< dense views a place needs before it can be low, ≥ 1
-  int every_n_frames = 4;         ///< frames recorded: every n-th (static places are seen in many), ≥ 1
-  std::size_t max_cells = 1u << 21;  ///< cells kept at most, in 64² tiles (2M ≈ 2·10⁴ m² at 0.1 m, 32 MB);
-                                     ///< a cell in a new tile beyond it is not recorded
-  void validate() const {
-    check_positive(cell_m, "HeightMemoryConfig.cell_m");
-    BEVSTRUCT_CHECK(min_cell_returns >= 1, "HeightMemoryConfig.min_cell_returns must be >= 1, got " << min_cell_returns);
-    check_finite(min_visible_m, "HeightMemoryConfig.min_visible_m");
-    check_non_negative(min_below_m, "HeightMemoryConfig.min_below_m");
-    BEVSTRUCT_CHECK(min_frames >= 1 && min_frames <= 65535,
-                    "HeightMemoryConfig.min_frames must be in [1, 65535], got " << min_frames);
-    BEVSTRUCT_CHECK(every_n_frames >= 1 && every_n_frames <= 1000,
-                    "HeightMemoryConfig.every_n_frames must be in [1, 1000], got " << every_n_frames);
-    BEVSTRUCT_CHECK(max_cells >= 1, "HeightMemoryConfig.max_cells must be >= 1");
-  }
-};
 
 /// Map-frame height memory (see the file comment): per place, the highest
 /// return ever recorded there and the highest visible top of its dense views.

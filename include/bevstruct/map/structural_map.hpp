@@ -46,7 +46,7 @@ struct MapWall {
   double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
   double tall_m = 0.0;  ///< summed height evidence: length seen reaching the height band's top [m] (map/height_evidence.hpp)
   double low_m = 0.0;   ///< summed height evidence: length seen stopping short of the visible top [m], plus
-                        ///< the length over places the height memory holds as low (ClutterConfig::height_memory)
+                        ///< the length over places the height memory holds as low (added by the clutter filter when a height memory is kept)
   std::vector<int> room_ids;                               ///< rooms this wall bounds (filled by rooms extraction)
   Vec2d observer_m = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());  ///< mean sensor position of the frames
                                                                                ///< that saw it [m]; NaN = unknown

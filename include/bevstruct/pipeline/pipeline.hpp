@@ -1,7 +1,9 @@
 #pragma once
 /// @file The whole method, composed: flatten → rasterise → detect → local
-/// fusion → global fusion. The pipeline owns one instance of each stage and
-/// only composes them; every stage stays usable on its own.
+/// fusion → global fusion (tracking), with the height evidence beside it, and
+/// on request the output stages (postprocess/) over the tracked map. The
+/// pipeline owns one instance of each stage and only composes them; every
+/// stage stays usable on its own.
 ///
 /// Thread safety: a Pipeline is a value with internal buffers; one instance
 /// must not be used from two threads at once. Distinct instances share
@@ -23,6 +25,8 @@
 #include "bevstruct/detect/yolo_obb.hpp"
 #include "bevstruct/fusion/local_fusion.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "bevstruct/map/height_evidence.hpp"
+#include "bevstruct/postprocess/postprocess.hpp"
 
 namespace bevstruct {
 
@@ -60,8 +64,9 @@ struct PipelineConfig {
   RansacConfig ransac{};          ///< parameters of the DBSCAN-aided RANSAC detector
   YoloObbConfig yolo{};           ///< parameters of the YOLO-OBB detector (model path, input size, thresholds)
   LocalFusionConfig local{};      ///< stage 4: per-frame clustering and fusion
-  GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman, Manhattan, rooms
+  GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman (tracking)
   HeightEvidenceConfig height{};  ///< height evidence of the map's walls (off by default; map/height_evidence.hpp)
+  PostProcessConfig post{};       ///< stage 6: reflections, clutter, hidden stretches, Manhattan, rooms
   bool level_with_pose = true;    ///< with an SE(3) pose, remove roll and pitch before the z band
 
   /// The pipeline's flatten: FlattenConfig's z band [−0.3, 1.2] m in the
@@ -99,6 +104,7 @@ struct PipelineConfig {
     local.validate();
     global.validate();
     height.validate();
+    post.validate();
     if (height.enabled)
       BEVSTRUCT_CHECK(height.z_top_m > flatten.z_min_m, "PipelineConfig.height.z_top_m (" << height.z_top_m
                                                             << ") must be > flatten.z_min_m (" << flatten.z_min_m << ")");
@@ -170,7 +176,9 @@ class Pipeline {
         raster_(cfg_.bev),
         detector_(detail::make_detector(cfg_)),
         local_(cfg_.local),
-        global_(cfg_.global) {
+        global_(cfg_.global),
+        height_memory_(cfg_.height.memory),
+        post_(cfg_.post) {
     if (cfg_.height.enabled) flatten_.collect_height_cells(cfg_.height.z_top_m, cfg_.height.occluder_gap_m);
   }
 
@@ -233,10 +241,16 @@ class Pipeline {
     return res_;
   }
 
-  /// The structural map so far (confirmed elements, Manhattan-optimised, rooms).
-  StructuralMap map() const { return global_.map(); }
-  /// The map including candidates.
-  StructuralMap map(bool include_candidates) const { return global_.map(include_candidates); }
+  /// The structural map so far: the tracked map through the output stages
+  /// (PostProcessConfig; confirmed elements, Manhattan-optimised, rooms).
+  /// Not const: the room tracker keeps room ids stable from one call to the next.
+  StructuralMap map() { return map(cfg_.global.include_candidates); }
+  /// The map, choosing whether candidates are listed.
+  StructuralMap map(bool include_candidates) {
+    MapEvidence ev = global_.evidence();
+    if (keeps_height_memory()) ev.height_memory = &height_memory_;
+    return post_.run(global_.tracked_map(include_candidates), ev);
+  }
   /// The last frame's result.
   const FrameResult& last() const { return res_; }
   /// The last frame's BEV image (CV_8UC1, 255 = occupied).
@@ -245,17 +259,26 @@ class Pipeline {
   const std::vector<Vec2f>& points_2d() const { return points_; }
   /// The global mapper (read-only access to its state and config).
   const GlobalMapper& global_mapper() const { return global_; }
+  /// The map-frame height memory (empty unless height evidence runs with memory.enabled).
+  const HeightMemory& height_memory() const { return height_memory_; }
   /// Number of frames processed.
   int frames() const { return frame_counter_; }
 
   /// Forgets the map and the frame counter; keeps the config and buffers.
   void reset() {
     global_.reset();
+    height_memory_ = HeightMemory(cfg_.height.memory);
+    post_.reset();
     frame_counter_ = 0;
     res_ = FrameResult{};
   }
 
  private:
+  // The memory serves only the clutter filter.
+  bool keeps_height_memory() const {
+    return cfg_.height.enabled && cfg_.height.memory.enabled && cfg_.post.clutter.enabled;
+  }
+
   void begin_frame(std::size_t n) {
     res_.frame_index = frame_counter_;
     res_.points_in = n;
@@ -273,9 +296,13 @@ class Pipeline {
     local_.run(res_.detections, res_.local);
     res_.timings.local_fusion_ms = sw.lap_ms();
     res_.global = global_.run(res_.local, res_.T_map_sensor, frame_counter_);
-    if (cfg_.height.enabled && height)
-      global_.add_height_evidence(flatten_.height_view(), cfg_.flatten.vertical_cell_m,
-                                  res_.T_map_sensor, cfg_.height);
+    if (cfg_.height.enabled && height) {
+      const HeightCells cells = flatten_.height_view();
+      // The memory records every n-th frame (static places are seen in many).
+      if (keeps_height_memory() && !cells.empty() && frame_counter_ % cfg_.height.memory.every_n_frames == 0)
+        height_memory_.add(cells, cfg_.flatten.vertical_cell_m, res_.T_map_sensor, frame_counter_);
+      global_.add_height_evidence(cells, cfg_.flatten.vertical_cell_m, res_.T_map_sensor, cfg_.height);
+    }
     res_.timings.global_fusion_ms = sw.lap_ms();
     ++frame_counter_;
   }
@@ -286,6 +313,8 @@ class Pipeline {
   detail::DetectorVariant detector_;
   LocalFusion local_;
   GlobalMapper global_;
+  HeightMemory height_memory_;
+  PostProcessor post_;
   std::vector<Vec3f> levelled_;
   std::vector<Vec2f> points_;
   cv::Mat bev_;

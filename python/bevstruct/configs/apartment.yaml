@@ -8,6 +8,7 @@
 # Use: bevstruct run SEQ --config configs/apartment.yaml --detector hough
 global_:
   min_confirm_length_m: 0.3   # default 0.8
+post:
   clutter:
     # Only acts with the height test on (height.enabled, dense rings). The
     # corner rule spreads a "low clutter" verdict to walls with no tall

@@ -6,7 +6,7 @@
 #   garage      0.73 / 0.74 / 0.72  ->  0.82 / 0.85 / 0.87
 #   laboratory  0.74 / 0.75 / 0.75  ->  0.83 / 0.85 / 0.84
 #   corridor, classroom hallway      within +-0.01
-# and with the height memory (global_.clutter.height_memory, on by default
+# and with the height memory (height.memory.enabled, on by default
 # whenever the height test runs):
 #   garage      0.82 / 0.85 / 0.87  ->  0.86 / 0.89 / 0.90
 #   laboratory  0.83 / 0.85 / 0.84  ->  0.85 / 0.87 / 0.87

@@ -1,7 +1,10 @@
 #pragma once
 /// @file Manhattan optimiser: dominant direction, snapping, corner closure
-/// and the merge of collinear overlapping walls. Works on the map's output
-/// (a vector of MapWall) and can be switched off.
+/// and the merge of collinear overlapping walls. Works on the map's output, or
+/// on any vector of elements with a `PolarSegmentd line` (ManhattanElement):
+/// the optional members hits, misses, first_frame, last_frame, status, id and
+/// segment are used and kept up to date when the element has them. Can be
+/// switched off.
 ///
 /// 1. Dominant direction θ₀ ∈ [0, π/2): histogram of α mod π/2 weighted by
 ///    wᵢ = lengthᵢ · hitsᵢ (smoothed [1 2 1], circular), then refined by the
@@ -18,6 +21,7 @@
 ///    an endpoint within g_c of the other wall's interior is moved onto it (T).
 
 #include <algorithm>
+#include <concepts>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -27,6 +31,7 @@
 
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/geometry/angles.hpp"
+#include "bevstruct/geometry/collinear.hpp"
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/map/detail/segment_grid.hpp"
 #include "bevstruct/map/structural_map.hpp"
@@ -140,50 +145,63 @@ inline bool snap_to_axes(PolarSegmentd& line, double theta0_rad, double tol_rad)
   return true;
 }
 
-/// True when b can be merged into a: Δθ ≤ angle, every endpoint within `dist`
-/// of the other line, and the extents along a overlap or leave a gap ≤ `gap`.
-inline bool collinear_mergeable(const PolarSegmentd& a, const PolarSegmentd& b, double angle_rad, double dist_m,
-                                double gap_m) {
-  if (line_angle_diff(a.alpha, b.alpha) > angle_rad) return false;
-  const Segment2d ea = a.to_segment(), eb = b.to_segment();
-  if (point_line_distance(eb.p1, a) > dist_m || point_line_distance(eb.p2, a) > dist_m) return false;
-  if (point_line_distance(ea.p1, b) > dist_m || point_line_distance(ea.p2, b) > dist_m) return false;
-  double lo = a.project(eb.p1), hi = a.project(eb.p2);
-  if (lo > hi) std::swap(lo, hi);
-  const double gap = std::max(lo - a.d2, a.d1 - hi);  // < 0 when they overlap
-  return gap <= gap_m;
-}
+/// An element the optimiser can work on: a wall with its map-frame line.
+template <class W>
+concept ManhattanElement = std::movable<W> && requires(W w) {
+  { w.line } -> std::convertible_to<PolarSegmentd>;
+};
 
-/// The line through two collinear segments, weighted by w_a and w_b (> 0):
-/// normal = normalised weighted sum of the aligned normals, offset = weighted
-/// mean of the midpoints' offsets, extent = hull of all four endpoints.
-inline PolarSegmentd merge_collinear_lines(const PolarSegmentd& a, double w_a, const PolarSegmentd& b, double w_b) {
-  const SignedLine<double> lb = polar_align(b, a.alpha);
-  const double wa = std::max(w_a, 1e-12), wb = std::max(w_b, 1e-12);
-  const double alpha = a.alpha + wb / (wa + wb) * angle_diff(lb.alpha, a.alpha);
-  const Vec2d n(std::cos(alpha), std::sin(alpha)), t(-std::sin(alpha), std::cos(alpha));
-  const Segment2d ea = a.to_segment(), eb = b.to_segment();
-  const double rho = (wa * n.dot(ea.midpoint()) + wb * n.dot(eb.midpoint())) / (wa + wb);
-  const double p[4] = {t.dot(ea.p1), t.dot(ea.p2), t.dot(eb.p1), t.dot(eb.p2)};
-  return PolarSegmentd::canonical(alpha, rho, *std::min_element(p, p + 4), *std::max_element(p, p + 4));
+namespace detail {
+// The optional members of a ManhattanElement, with what an element without them means.
+template <class W>
+int manhattan_hits(const W& w) {
+  if constexpr (requires { w.hits; }) return std::max(1, int(w.hits));
+  else return 1;
 }
+// The older of two elements survives a merge: smaller first_frame, then smaller id (else index).
+template <class W>
+bool manhattan_older(const W& a, int ia, const W& b, int ib) {
+  if constexpr (requires { a.first_frame; })
+    if (a.first_frame != b.first_frame) return a.first_frame < b.first_frame;
+  if constexpr (requires { a.id; }) return a.id < b.id;
+  else return ia < ib;
+}
+template <class W>
+int manhattan_id(const W& w, int index) {
+  if constexpr (requires { w.id; }) return int(w.id);
+  else return index;
+}
+// Folds b's bookkeeping into a (the line is merged by the caller).
+template <class W>
+void manhattan_absorb(W& a, const W& b) {
+  if constexpr (requires { a.hits; }) a.hits += b.hits;
+  if constexpr (requires { a.misses; }) a.misses = std::min(a.misses, b.misses);
+  if constexpr (requires { a.first_frame; }) a.first_frame = std::min(a.first_frame, b.first_frame);
+  if constexpr (requires { a.last_frame; }) a.last_frame = std::max(a.last_frame, b.last_frame);
+  if constexpr (requires { a.status; })
+    if (b.status == ElementStatus::kConfirmed) a.status = ElementStatus::kConfirmed;
+}
+}  // namespace detail
 
 /// The Manhattan optimiser stage.
 class ManhattanOptimizer {
  public:
+  using Config = ManhattanConfig;
   ManhattanOptimizer() = default;
   explicit ManhattanOptimizer(const ManhattanConfig& cfg) : cfg_(cfg) { cfg_.validate(); }
   const ManhattanConfig& config() const { return cfg_; }
 
-  /// Optimises `walls` in place (map frame). Keeps `segment` = `line.to_segment()`.
-  /// With `enabled == false` only θ₀ is computed.
-  ManhattanResult run(std::vector<MapWall>& walls) {
+  /// Optimises `walls` in place (map frame). Keeps `segment` = `line.to_segment()`
+  /// where the element has one. With `enabled == false` only θ₀ is computed.
+  /// A wall's weight is its length × max(1, hits) (hits = 1 without that member).
+  template <ManhattanElement W>
+  ManhattanResult run(std::vector<W>& walls) {
     ManhattanResult res;
     alpha_.clear();
     weight_.clear();
     for (const auto& w : walls) {
       alpha_.push_back(w.line.alpha);
-      weight_.push_back(w.line.length() * std::max(1, w.hits));
+      weight_.push_back(w.line.length() * detail::manhattan_hits(w));
     }
     res.dominant_angle_rad = dominant_direction(alpha_, weight_, cfg_.histogram_bins, cfg_.refine_window_rad);
     if (!cfg_.enabled || walls.empty()) return res;
@@ -191,16 +209,14 @@ class ManhattanOptimizer {
       if (snap_to_axes(w.line, res.dominant_angle_rad, cfg_.snap_tolerance_rad)) ++res.snapped;
     if (cfg_.merge_collinear) merge(walls, res);
     if (cfg_.close_corners) close_corners(walls, res);
-    for (auto& w : walls) w.segment = w.line.to_segment();
+    if constexpr (requires(W w) { w.segment = w.line.to_segment(); })
+      for (auto& w : walls) w.segment = w.line.to_segment();
     return res;
   }
 
  private:
-  static bool older(const MapWall& a, const MapWall& b) {
-    return a.first_frame != b.first_frame ? a.first_frame < b.first_frame : a.id < b.id;
-  }
-
-  void merge(std::vector<MapWall>& walls, ManhattanResult& res) {
+  template <class W>
+  void merge(std::vector<W>& walls, ManhattanResult& res) {
     const int n = int(walls.size());
     grid_.reset(2.0);
     for (int i = 0; i < n; ++i) grid_.set(i, walls[i].line.to_segment());
@@ -208,7 +224,8 @@ class ManhattanOptimizer {
     // Oldest first, so the survivor of a chain of merges is the oldest wall.
     order_.resize(n);
     std::iota(order_.begin(), order_.end(), 0);
-    std::sort(order_.begin(), order_.end(), [&](int a, int b) { return older(walls[a], walls[b]); });
+    std::sort(order_.begin(), order_.end(),
+              [&](int a, int b) { return detail::manhattan_older(walls[a], a, walls[b], b); });
     const double margin = cfg_.merge_distance_m + cfg_.merge_max_gap_m;
     for (int i : order_) {
       if (!alive_[i]) continue;
@@ -222,19 +239,15 @@ class ManhattanOptimizer {
           if (!collinear_mergeable(walls[i].line, walls[j].line, cfg_.merge_angle_rad, cfg_.merge_distance_m,
                                    cfg_.merge_max_gap_m))
             continue;
-          MapWall& a = walls[i];
-          const MapWall& b = walls[j];
-          a.line = merge_collinear_lines(a.line, a.length_m() * std::max(1, a.hits), b.line,
-                                         b.length_m() * std::max(1, b.hits));
-          a.hits += b.hits;
-          a.misses = std::min(a.misses, b.misses);
-          a.first_frame = std::min(a.first_frame, b.first_frame);
-          a.last_frame = std::max(a.last_frame, b.last_frame);
-          if (b.status == ElementStatus::kConfirmed) a.status = ElementStatus::kConfirmed;
+          W& a = walls[i];
+          const W& b = walls[j];
+          a.line = merge_collinear_lines(a.line, a.line.length() * detail::manhattan_hits(a), b.line,
+                                         b.line.length() * detail::manhattan_hits(b));
+          detail::manhattan_absorb(a, b);
           alive_[j] = 0;
           grid_.erase(j);
           grid_.set(i, a.line.to_segment());
-          res.merged.emplace_back(a.id, b.id);
+          res.merged.emplace_back(detail::manhattan_id(a, i), detail::manhattan_id(b, j));
           changed = true;
         }
       }
@@ -253,7 +266,8 @@ class ManhattanOptimizer {
     return true;
   }
 
-  void close_corners(std::vector<MapWall>& walls, ManhattanResult& res) {
+  template <class W>
+  void close_corners(std::vector<W>& walls, ManhattanResult& res) {
     const int n = int(walls.size());
     const double g = cfg_.corner_max_gap_m;
     const double perp_tol = cfg_.corner_angle_tolerance_rad;

@@ -1,6 +1,6 @@
 #pragma once
 /// @file Mirror phantoms behind glass: finds the map walls that are reflections
-/// of other map walls in a glass pane, so global fusion can withhold them.
+/// of other map walls in a glass pane, so the output map can withhold them.
 ///
 /// A LiDAR ray that a glass pane G mirrors specularly and that then hits a real
 /// wall W returns at the full path length along the *original* direction: the
@@ -48,6 +48,8 @@
 #include "bevstruct/geometry/angles.hpp"
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/map/detail/segment_grid.hpp"
+#include "bevstruct/map/structural_map.hpp"
+#include "bevstruct/postprocess/detail/withhold.hpp"
 
 namespace bevstruct {
 
@@ -88,6 +90,7 @@ struct ReflectionMatch {
 /// object; not thread-safe, one per thread.
 class ReflectionFilter {
  public:
+  using Config = ReflectionConfig;
   explicit ReflectionFilter(const ReflectionConfig& cfg = {}) : cfg_(cfg) { cfg_.validate(); }
   const ReflectionConfig& config() const { return cfg_; }
 
@@ -117,6 +120,26 @@ class ReflectionFilter {
       out.push_back(r);
     }
     return out;
+  }
+
+  /// The map stage: moves the walls of `m` that mirror another wall in a glass
+  /// pane (seen from their mean and nearest observers) to m.reflection_ids.
+  StructuralMap run(StructuralMap m) {
+    if (!cfg_.enabled || m.walls.size() < 3) return m;
+    lines_.clear();
+    observers_.clear();
+    nearest_.clear();
+    for (const auto& w : m.walls) {
+      lines_.push_back(w.line);
+      observers_.push_back(w.observer_m);
+      nearest_.push_back(w.nearest_observer_m);
+    }
+    const auto found = run(lines_, observers_, nearest_);
+    if (found.empty()) return m;
+    drop_.assign(m.walls.size(), 0);
+    for (const auto& r : found) drop_[r.phantom] = 1;
+    detail::withhold_walls(m.walls, m.reflection_ids, [&](std::size_t i, const MapWall&) { return drop_[i] != 0; });
+    return m;
   }
 
   /// Conditions 1–3 for wall p seen from o: the match, or phantom = −1.
@@ -155,6 +178,9 @@ class ReflectionFilter {
   static Vec2d mirror(const PolarSegmentd& g, const Vec2d& q) { return q - 2.0 * g.signed_distance(q) * g.normal(); }
 
  private:
+  std::vector<PolarSegmentd> lines_;  // run(StructuralMap)'s inputs (reused)
+  std::vector<Vec2d> observers_, nearest_;
+  std::vector<char> drop_;
   static double observer_side(const PolarSegmentd& g, const Vec2d& o) { return g.signed_distance(o); }
 
   // Index of the wall W that P mirrors in G, or −1 (conditions 2–4 of the file comment);

@@ -1,0 +1,90 @@
+#pragma once
+/// @file Post-processing of the tracked map into the output map.
+///
+/// Global fusion (map/global_map.hpp) tracks walls and columns. What a user
+/// sees is that tracked map after five stages, each `{Config, run(map, …) → map}`:
+///  1. ReflectionFilter   (reflection_filter.hpp): mirror phantoms behind glass → reflection_ids;
+///     first, because it needs the glass walls whatever their height evidence;
+///  2. ClutterFilter      (clutter_filter.hpp): furniture and vehicles by height evidence → clutter_ids;
+///  3. HiddenStretchTrimmer (hidden_stretch.hpp): end stretches no observer saw directly;
+///  4. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, merge, corners;
+///  5. RoomExtractor + RoomTracker (rooms.hpp): rooms with ids kept stable across outputs.
+/// PostProcessor composes them. It is not const: the room tracker remembers
+/// the rooms it handed out, so that a room keeps its id from one output to
+/// the next.
+
+#include <utility>
+
+#include "bevstruct/map/structural_map.hpp"
+#include "bevstruct/postprocess/clutter_filter.hpp"
+#include "bevstruct/map/evidence.hpp"
+#include "bevstruct/postprocess/hidden_stretch.hpp"
+#include "bevstruct/postprocess/manhattan.hpp"
+#include "bevstruct/postprocess/reflection_filter.hpp"
+#include "bevstruct/postprocess/rooms.hpp"
+
+namespace bevstruct {
+
+/// The output stages' configs, in the order they run.
+struct PostProcessConfig {
+  ReflectionConfig reflections{};  ///< withholds mirror phantoms behind glass
+  ClutterConfig clutter{};         ///< withholds low clutter by its height evidence
+  HiddenStretchConfig hidden{};    ///< trims stretches seen only through several mapped walls
+  ManhattanConfig manhattan{};     ///< dominant direction, snapping, merge, corner closure
+  RoomConfig rooms{};              ///< rooms and relations (rooms.enabled = false: none)
+  /// Throws bevstruct::Error naming the first bad field.
+  void validate() const {
+    reflections.validate();
+    clutter.validate();
+    hidden.validate();
+    manhattan.validate();
+    rooms.validate();
+  }
+};
+
+/// The composed output stages.
+class PostProcessor {
+ public:
+  using Config = PostProcessConfig;
+  PostProcessor() = default;
+  /// Validates and keeps the config.
+  explicit PostProcessor(const PostProcessConfig& cfg)
+      : cfg_((cfg.validate(), cfg)),
+        reflections_(cfg_.reflections),
+        clutter_(cfg_.clutter),
+        hidden_(cfg_.hidden),
+        manhattan_(cfg_.manhattan),
+        rooms_(cfg_.rooms) {}
+  const PostProcessConfig& config() const { return cfg_; }
+
+  /// The output map from the tracked map and its evidence.
+  StructuralMap run(StructuralMap tracked, const MapEvidence& ev = {}) {
+    StructuralMap m = reflections_.run(std::move(tracked));
+    m = clutter_.run(std::move(m), ev);
+    m = hidden_.run(std::move(m), ev);
+    m.dominant_angle_rad = manhattan_.run(m.walls).dominant_angle_rad;
+    if (cfg_.rooms.enabled) {
+      RoomsResult rr = rooms_.run(m.walls, m.columns);
+      room_tracker_.assign(rr.rooms, cfg_.rooms.room_match_jaccard);
+      m.rooms = std::move(rr.rooms);
+      m.relations = std::move(rr.relations);
+      m.column_relations = std::move(rr.column_relations);
+      link_walls_to_rooms(m.walls, m.rooms);
+    }
+    return m;
+  }
+
+  /// Forgets the room ids handed out (they restart at 1).
+  void reset() { room_tracker_.reset(); }
+
+ private:
+  PostProcessConfig cfg_{};
+  ReflectionFilter reflections_{};
+  ClutterFilter clutter_{};
+  HiddenStretchTrimmer hidden_{};
+  ManhattanOptimizer manhattan_{};
+  RoomExtractor rooms_{};
+  RoomTracker room_tracker_{};
+};
+
+}  // namespace bevstruct
