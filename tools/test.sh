@@ -5,7 +5,8 @@
 #   2. ruff and mypy on python/;
 #   3. an sdist (PyPI `build`), a wheel built from it, installed with every
 #      extra into a fresh environment;
-#   4. the C++ tests (Release), under ASan+UBSan, the find_package consumer;
+#   4. the C++ tests (Release), the C++ examples, the tests under ASan+UBSan,
+#      the find_package consumer;
 #   5. the libFuzzer smoke;
 #   6. pytest against the installed wheel.
 # Exit code is non-zero if anything fails.
@@ -48,6 +49,16 @@ stage "C++ tests (Release)"
 cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DBEVSTRUCT_WERROR=$WERROR
 cmake --build build/release -j "$JOBS"
 ctest --test-dir build/release --output-on-failure -j "$JOBS"
+
+stage "C++ examples (Release)"
+# kitti_pipeline maps the demo's simulated garage (build/demo/sequence, a
+# KITTI-style folder) and must reject a path that is not one with exit code 2;
+# custom_dbscan exits 1 if a query policy's labels differ from brute force.
+build/release/examples/example_kitti_pipeline build/demo/sequence build/release/examples/map.json
+test -s build/release/examples/map.json
+rc=0; build/release/examples/example_kitti_pipeline build/demo/no-such-sequence || rc=$?
+[ "$rc" = 2 ] || { echo "example_kitti_pipeline: a missing folder gave exit code $rc, not 2"; exit 1; }
+build/release/examples/example_custom_dbscan
 
 stage "C++ tests (ASan + UBSan)"
 # -O1 -g1 (line tables): the sanitizer-recommended level, and about half the
