@@ -11,7 +11,7 @@ gt.json with bevstruct.eval at both tolerances, and write
   OUT/accuracy_<scenario>.png  map over GT (seed 0), one panel per detector
   OUT/maps/<scenario>_<detector>_s<seed>.json  every final map
 
-    .venv/bin/python benchmarks/accuracy_table.py --seeds 0 1 2 --jobs 2 --out build/accuracy
+    .venv/bin/python benchmarks/accuracy_table.py --seeds 0 1 2 --jobs 2 --out results/accuracy
 
 (--frames N spreads N frames over each trajectory; the default 0 takes every
 frame of the scenario's own trajectory.)
@@ -301,7 +301,7 @@ def main(argv: List[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=0,
                     help="frames per sequence, spread over the whole trajectory (0: the scenario's own count)")
     ap.add_argument("--jobs", type=int, default=2, help="parallel processes (one thread each)")
-    ap.add_argument("--out", type=Path, default=ac.ROOT / "build" / "accuracy")
+    ap.add_argument("--out", type=Path, default=ac.ROOT / "results" / "accuracy")
     ap.add_argument("--no-pictures", action="store_true")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="config overrides (dotted keys, after the benchmark's own), e.g. global_.clutter.corner_gap_m=0")

@@ -11,7 +11,7 @@ Each (detector, threads) runs in its own process, pinned to `threads` cores
 (sched_setaffinity) with the thread pools capped, so RSS and CPU are its own.
 The first --warmup frames are not counted.
 
-    .venv/bin/python benchmarks/latency_breakdown.py --frames 60 --out build/latency
+    .venv/bin/python benchmarks/latency_breakdown.py --frames 60 --out results/latency
 
 Writes OUT/latency.csv, OUT/latency.md and OUT/latency_breakdown.png (stacked
 bars of the stage medians against the 100 ms line of 10 Hz).
@@ -157,7 +157,7 @@ def main(argv: List[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--scenario", default="garage", choices=ac.SCENARIOS)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=ac.ROOT / "build" / "latency")
+    ap.add_argument("--out", type=Path, default=ac.ROOT / "results" / "latency")
     ap.add_argument("--threads-key", action="store_true",
                     help="also pass {'threads': N} as a pipeline config override")
     ap.add_argument("--set", nargs="*", default=[], help="config overrides KEY=VALUE for every run")

@@ -10,10 +10,10 @@ all the frames' band points accumulated in the map frame (5 cm raster, no
 fusion). Then score every map against the sequence's gt.json.
 
     .venv/bin/python benchmarks/robustness.py --half tune --jobs 2
-    .venv/bin/python benchmarks/robustness.py --half held_out --jobs 2 --out build/robustness
+    .venv/bin/python benchmarks/robustness.py --half held_out --jobs 2 --out results/robustness
     .venv/bin/python benchmarks/robustness.py --half tune --label no_reach_top --set flatten.reach_top_filter=false
-    .venv/bin/python benchmarks/robustness.py --compare build/robustness/default build/robustness/no_reach_top
-    .venv/bin/python benchmarks/robustness.py --ablations build/robustness/default build/robustness/no_*
+    .venv/bin/python benchmarks/robustness.py --compare results/robustness/default results/robustness/no_reach_top
+    .venv/bin/python benchmarks/robustness.py --ablations results/robustness/default results/robustness/no_*
 
 Writes OUT/LABEL/runs.csv (one row per sequence × detector) and
 OUT/LABEL/matrix.md (strict F1 per family × sensor cell). ``--dask`` runs
@@ -301,7 +301,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--auto", action="append", default=[], metavar="NAME=VALUE",
                     help="set a constant of bevstruct.autoconfig (tuning runs), e.g. BAND_ABOVE_FLOOR_M=[0.8,2.3]")
     ap.add_argument("--label", default="default", help="name of this run's folder under --out")
-    ap.add_argument("--out", default="build/robustness")
+    ap.add_argument("--out", default="results/robustness")
     ap.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2)))
     ap.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --jobs processes")
     ap.add_argument("--compare", nargs=2, metavar=("A", "B"), help="print B - A of two finished runs and exit")

@@ -3,7 +3,7 @@
 N cells whose best detector scores lowest, that detector's map over the
 ground truth and the plan (boxes: furniture tan, vehicles orange), first seed.
 
-    .venv/bin/python benchmarks/robustness_pictures.py build/robustness/default --half held_out --worst 3 \\
+    .venv/bin/python benchmarks/robustness_pictures.py results/robustness/default --half held_out --worst 3 \\
         --out docs/robustness
 """
 from __future__ import annotations
@@ -26,7 +26,8 @@ def main() -> int:
     ap.add_argument("run", help="a finished run folder (OUT/LABEL with runs.csv)")
     ap.add_argument("--half", default="held_out")
     ap.add_argument("--worst", type=int, default=3)
-    ap.add_argument("--out", default="docs/robustness")
+    ap.add_argument("--out", default="results/robustness_pictures",
+                    help="output folder (default results/robustness_pictures; docs/robustness holds the committed ones)")
     a = ap.parse_args()
     run = Path(a.run)
     rows = [r for r in rb.read_rows(run) if r["half"] == a.half and r["detector"] != rb.BASELINE]

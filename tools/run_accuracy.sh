@@ -4,12 +4,12 @@
 # not importable, then runs
 #   benchmarks/accuracy_table.py    -> OUT/accuracy/{accuracy_table.md,.csv,runs.csv,accuracy_*.png}
 #   benchmarks/latency_breakdown.py -> OUT/latency/{latency.md,.csv,latency_breakdown.png}
-# Usage: tools/run_accuracy.sh [OUT_DIR]   (default build/issue8)
+# Usage: tools/run_accuracy.sh [OUT_DIR]   (default results/, as each script alone)
 # Env: FRAMES (accuracy frames per sequence; 0 = every frame of each trajectory, the default), SEEDS ("0 1 2"), JOBS (2),
 #      LAT_FRAMES (latency frames, 60), SKIP_LATENCY=1, SKIP_ACCURACY=1.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-OUT="${1:-$ROOT/build/issue8}"
+OUT="${1:-$ROOT/results}"
 PY="${PYTHON:-.venv/bin/python}"
 FRAMES="${FRAMES:-0}"
 SEEDS="${SEEDS:-0 1 2}"
@@ -18,9 +18,13 @@ LAT_FRAMES="${LAT_FRAMES:-60}"
 
 if ! "$PY" -c "import bevstruct._core" >/dev/null 2>&1; then
   BUILD="$ROOT/build/py-accuracy"
+  PY_ABS="$(command -v "$PY" || true)"
+  [ -n "$PY_ABS" ] || { echo "run_accuracy.sh: no Python at '$PY' (set PYTHON=...)" >&2; exit 2; }
+  [[ "$PY_ABS" = /* ]] || PY_ABS="$PWD/$PY_ABS"  # CMake wants it absolute
   PKG="$BUILD/pkg"
   cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DBEVSTRUCT_BUILD_TESTS=OFF \
-    -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF -DPYTHON_EXECUTABLE="$PY" \
+    -DBEVSTRUCT_BUILD_EXAMPLES=OFF -DBEVSTRUCT_BUILD_BENCHMARKS=OFF \
+    -DBEVSTRUCT_BUILD_PYTHON=ON -DPython_EXECUTABLE="$PY_ABS" \
     -DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF -DBEVSTRUCT_PYTHON_OUTPUT_DIR="$PKG/bevstruct" >/dev/null
   cmake --build "$BUILD" --target _core -j"${JOBS}"
   # The pure-Python package next to the freshly built extension (never into python/bevstruct/).
