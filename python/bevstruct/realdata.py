@@ -512,22 +512,6 @@ def score_map(map_data: Any, points: Any, scan_ids: Any, explained_tol_m: float 
                      static_points=len(st), points=len(p))
 
 
-class _PythonWriters:
-    """A pipeline seen without its C++ map writers (``save_map``), so
-    runner.export_map writes map.json from ``map_json()`` and the pictures
-    with matplotlib. Pipeline.save_map has crashed (SIGSEGV) on some CARMEN
-    recordings (aces, freiburg-101 with YOLO); the cause is not traced."""
-
-    def __init__(self, pipe: Any):
-        self._pipe = pipe
-
-    def process(self, *a: Any) -> Any:
-        return self._pipe.process(*a)
-
-    def map_json(self, *a: Any) -> str:
-        return self._pipe.map_json(*a)
-
-
 class _Every:
     """Every k-th frame of a dataset, as a dataset."""
 
@@ -542,21 +526,17 @@ class _Every:
 
 
 def run_and_measure(dataset: Any, cfg: Any, out_dir: PathLike, every: int = 1, title: str = "",
-                    cpp_writers: bool = False, **score_kw: Any) -> Dict[str, Any]:
+                    **score_kw: Any) -> Dict[str, Any]:
     """Runs the pipeline on every `every`-th frame (runner.run_dataset writes
     map.json and pictures to out_dir), scores the map against the same frames'
     endpoints, writes realdata.json and realdata.png (map over all endpoints,
-    static ones dark) and returns the score dict (plus seconds and frames).
-    cpp_writers: write map.json/svg/png with Pipeline.save_map (else from
-    Python, see _PythonWriters)."""
+    static ones dark) and returns the score dict (plus seconds and frames)."""
     from . import runner
     from .plot import _plt, plot_map
 
     out = Path(out_dir)
     t0 = time.perf_counter()
-    pipe = runner.make_pipeline(cfg)
-    res = runner.run_dataset(_Every(dataset, every), cfg, out, progress=False,
-                             pipeline=pipe if cpp_writers else _PythonWriters(pipe))
+    res = runner.run_dataset(_Every(dataset, every), cfg, out, progress=False)
     secs = time.perf_counter() - t0
     pts, ids = carmen_endpoints(dataset, every)
     sc = score_map(res.map, pts, ids, **score_kw)

@@ -150,6 +150,31 @@ def test_map_json_round_trip_and_schema(tmp_path):
         bs.StructuralMap.from_json('{"frame": "map", "units": "ft", "walls": [], "columns": [], "rooms": []}')
 
 
+def test_rooms_of_a_tangle_of_walls_and_the_cpp_writers(tmp_path):
+    """Room extraction on many crossing walls, then the C++ map writers (the
+    path of Pipeline.save_map). Every crossing adds a graph node while the
+    neighbours of the current wall are walked; a buffer shared by the two once
+    made this a use-after-free that crashed save_map on real logs (this tangle
+    segfaults the unfixed code). The rooms must tile at most the 8 x 8 m box."""
+    cfg = bs.GlobalMapConfig()
+    cfg.manhattan.enabled = False  # keep the walls as inserted (no snapping or merging)
+    cfg.merge_duplicates = False
+    mapper = bs.GlobalMapper(cfg)
+    rng = np.random.default_rng(11)
+    for _ in range(150):
+        a, b = rng.uniform(0, 8, 2), rng.uniform(0, 8, 2)
+        if np.hypot(*(b - a)) >= 0.5:
+            mapper.insert_wall(a, b, hits=10)
+    m = mapper.map()
+    assert len(m.walls) == 149 and len(m.relations) > 100
+    assert m.rooms, "the tangle encloses faces"
+    for room in m.rooms:
+        assert room.area_m2 > 0 and len(room.polygon) >= 3
+    assert sum(room.area_m2 for room in m.rooms) <= 64.0 * 1.05
+    paths = bmap.save_map(m, tmp_path / "tangle")
+    assert [r.wall_ids for r in bmap.load_map(paths["json"]).rooms] == [r.wall_ids for r in m.rooms]
+
+
 def test_greedy_and_hungarian_differ_on_a_stolen_partner():
     # A fits wall 0 best and wall 1 too; B fits only wall 0 (see test_global_map.cpp).
     cost = np.array([[0.1, 0.2], [0.15, np.inf]])
