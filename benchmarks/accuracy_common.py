@@ -2,9 +2,9 @@
 the scenario/detector lists, the paper's published F1, simulating a scenario
 into a cached KITTI-style sequence, and running the whole pipeline on it.
 
-Everything that touches another stage's API lives in the small adapter
-functions below (``simulate_sequence``, ``make_pipeline``, ``frame_timings``,
-``map_structure``), so the benchmark scripts themselves only see plain data.
+Everything that touches the library lives in the small functions below
+(``simulate_sequence``, ``make_pipeline``, ``frame_timings``,
+``run_pipeline``), so the benchmark scripts themselves only see plain data.
 """
 from __future__ import annotations
 
@@ -83,6 +83,7 @@ def parse_value(text: str):
 def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> Any:
     """The whole pipeline with `detector`, the project's default config, the reach-top filter and the height-evidence test on."""
     from bevstruct import config as bcfg
+    from bevstruct.runner import make_pipeline as make_core_pipeline
 
     # The simulated OS2-64 has dense rings: the reach-top height filter and the
     # map's height-evidence test (both off by default because they need dense
@@ -91,79 +92,14 @@ def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> 
     if detector == "yolo":  # the shipped model, wherever the benchmark is started from
         ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "python" / "bevstruct" / "models" / "yolo_obb.onnx"))
     ov.update(overrides or {})
-    try:
-        cfg = bcfg.load_config(None, overrides=ov)
-    except bcfg.ConfigError:
-        if "yolo.model_path" not in ov:
-            raise
-        ov.pop("yolo.model_path")  # a build whose config has no yolo section yet
-        cfg = bcfg.load_config(None, overrides=ov)
-    try:  # the runner's constructor (config Section -> _core.Pipeline)
-        from bevstruct.runner import make_pipeline as _make
-    except ImportError:
-        _make = None
-    if _make is not None:
-        return _make(cfg)
-    import bevstruct as bs
-
-    return bs.Pipeline(cfg)
-
-
-def _stage_key(name: str) -> Optional[str]:
-    n = name.lower().replace("-", "_").replace(" ", "_")
-    if n.endswith("_ms"):
-        n = n[:-3]
-    if n.startswith("flatten") or n in ("level", "z_band"):
-        return "flatten"
-    if n in ("bev", "rasterize", "raster", "rasterise"):
-        return "bev"
-    if n.startswith("detect"):
-        return "detector"
-    if n.startswith("local"):
-        return "local_fusion"
-    if n.startswith("global") or n == "map":
-        return "global_fusion"
-    return None
+    return make_core_pipeline(bcfg.load_config(None, overrides=ov))
 
 
 def frame_timings(result: Any) -> Dict[str, float]:
     """Per-stage milliseconds of one FrameResult, keyed by STAGES (+ 'total')."""
-    t = getattr(result, "timings_ms", None)
-    if t is None:
-        t = getattr(result, "timings", None)
-    if t is None:
-        raise AttributeError("FrameResult has no timings")
-    if not isinstance(t, dict):
-        t = {k: getattr(t, k) for k in dir(t) if not k.startswith("_") and isinstance(getattr(t, k), (int, float))}
-    out = {s: 0.0 for s in STAGES}
-    total = None
-    for k, v in t.items():
-        if k.lower().startswith("total"):
-            total = float(v)
-            continue
-        key = _stage_key(k)
-        if key is not None:
-            out[key] += float(v)
-    out["total"] = total if total is not None else sum(out[s] for s in STAGES)
-    return out
-
-
-def map_structure(pipeline: Any) -> Any:
-    """The pipeline's final map in a form bevstruct.eval.load_structure reads."""
-    if callable(getattr(pipeline, "map_json", None)):  # _core.Pipeline: map.json text
-        return pipeline.map_json()
-    m = pipeline.map
-    for attr in ("to_dict", "to_json"):
-        if hasattr(m, attr):
-            return m
-    if hasattr(m, "save_json"):
-        import tempfile
-
-        with tempfile.TemporaryDirectory() as d:
-            p = Path(d) / "map.json"
-            m.save_json(str(p))
-            return p.read_text()
-    raise AttributeError("pipeline.map cannot be exported to map.json")
+    t = result.timings
+    return {"flatten": t.flatten_ms, "bev": t.bev_ms, "detector": t.detect_ms, "local_fusion": t.local_fusion_ms,
+            "global_fusion": t.global_fusion_ms, "total": t.total_ms}
 
 
 # ----------------------------------------------------------------------------- running
@@ -183,9 +119,8 @@ def run_pipeline(seq_dir: Path, detector: str, max_frames: Optional[int] = None,
                  overrides: Optional[Dict[str, Any]] = None) -> RunOutput:
     """Runs every frame (with its pose) through a fresh pipeline; returns the
     final map as a map.json dict and the per-frame stage timings."""
-    import json
-
     from bevstruct.datasets import open_dataset
+    from bevstruct.runner import pipeline_map
 
     ds = open_dataset(seq_dir)
     n = len(ds) if max_frames is None else min(len(ds), max_frames)
@@ -199,14 +134,7 @@ def run_pipeline(seq_dir: Path, detector: str, max_frames: Optional[int] = None,
     out.wall_s = time.perf_counter() - t0
     out.cpu_s = time.process_time() - c0
     out.frames = n
-    m = map_structure(pipe)
-    if isinstance(m, str):
-        out.map_doc = json.loads(m)
-    elif hasattr(m, "to_dict"):
-        out.map_doc = m.to_dict()
-    else:
-        text = m.to_json()
-        out.map_doc = json.loads(text) if isinstance(text, str) else dict(text)
+    out.map_doc = pipeline_map(pipe)
     return out
 
 

@@ -142,8 +142,7 @@ def probe_dataset(dataset: Any, frames: int = PROBE_FRAMES, window: int = PROBE_
         if pts.ndim == 2 and pts.shape[1] == 2:
             pts = np.hstack([pts, np.zeros((len(pts), 1), np.float32)])
         clouds.append(np.ascontiguousarray(pts[:, :3]))
-        pose = getattr(f, "pose", None)
-        poses.append(None if pose is None or np.asarray(pose).shape != (4, 4) else np.asarray(pose, np.float64))
+        poses.append(None if f.pose is None else np.asarray(f.pose, np.float64))
     return _core.SceneProbe().run(clouds, poses)
 
 

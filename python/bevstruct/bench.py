@@ -1,9 +1,9 @@
 """`bevstruct bench`: per-stage timings on real frames or a synthetic room.
 
-With the C++ Pipeline bound it times ``Pipeline.process`` per frame and reports
-the per-stage timings of its FrameResult; it always times the flatten and
-rasterise stages through the bindings next to the NumPy code a user would
-write instead, and prints the ratio. Warm-up first; median and mean ± std over
+It times ``Pipeline.process`` per frame and reports the per-stage timings of
+its FrameResult; it also times the flatten and rasterise stages through the
+bindings next to the NumPy code a user would write instead, and prints the
+ratio. Warm-up first; median and mean ± std over
 frames × repeats.
 """
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from . import _core
+from .runner import make_pipeline, pose_arg, timings_of
 
 
 def synthetic_room(n_per_wall: int = 20000, seed: int = 0) -> np.ndarray:
@@ -94,23 +95,20 @@ def bench(input: Optional[str] = None, frames: int = 5, repeat: int = 5, cfg: An
         rows.append(_stats("flatten+rasterize NumPy", t_np,
                            f"NumPy / C++ time = {np.median(t_np) / cpp:.2f}; the C++ figure includes copying the "
                            "image out to numpy, which the pipeline does not do"))
-    if hasattr(_core, "Pipeline"):
-        from .runner import make_pipeline, pose_arg, timings_of
-
-        per_stage: Dict[str, List[float]] = {}
-        total: List[float] = []
-        for r in range(repeat + 1):
-            pipe = make_pipeline(cfg)
-            for c, pose in clouds:
-                t0 = time.perf_counter()
-                res = pipe.process(c, pose_arg(c, pose))
-                dt = (time.perf_counter() - t0) * 1e3
-                if r == 0:
-                    continue  # warm-up pass
-                total.append(dt)
-                for k, v in timings_of(res).items():
-                    per_stage.setdefault(k, []).append(v)
-        for k, samples in per_stage.items():
-            rows.append(_stats(f"pipeline.{k}", samples))
-        rows.append(_stats("pipeline.process (Python call)", total))
+    per_stage: Dict[str, List[float]] = {}
+    total: List[float] = []
+    for r in range(repeat + 1):
+        pipe = make_pipeline(cfg)
+        for c, pose in clouds:
+            t0 = time.perf_counter()
+            res = pipe.process(c, pose_arg(c, pose))
+            dt = (time.perf_counter() - t0) * 1e3
+            if r == 0:
+                continue  # warm-up pass
+            total.append(dt)
+            for k, v in timings_of(res).items():
+                per_stage.setdefault(k, []).append(v)
+    for k, samples in per_stage.items():
+        rows.append(_stats(f"pipeline.{k}", samples))
+    rows.append(_stats("pipeline.process (Python call)", total))
     return rows

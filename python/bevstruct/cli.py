@@ -471,16 +471,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_OK
-    from .runner import FeatureUnavailable
-
     try:
         return args.func(args)
     except CliError as e:
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return e.code
-    except FeatureUnavailable as e:
-        print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
-        return EXIT_UNAVAILABLE
     except (FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return EXIT_INPUT

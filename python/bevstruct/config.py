@@ -3,9 +3,8 @@
 The Python config is built by introspecting the pybind11 config classes of
 ``bevstruct._core`` (each ``def_readwrite`` field becomes a dataclass field
 with the C++ default), so a field added in C++ appears here, in YAML/JSON and
-in ``bevstruct config --dump`` without touching this file. When the C++
-``PipelineConfig`` is bound it is the root; otherwise the root holds the
-stage configs that are bound (flatten, bev, detectors, local and global fusion).
+in ``bevstruct config --dump`` without touching this file. The root is the
+C++ ``PipelineConfig``.
 
 Field kinds: bool, int, float, str, enums (written in lower case without
 C++'s ``k`` prefix, e.g. ``preprocess: edges`` for ``kEdges``; the C++ name is
@@ -14,7 +13,7 @@ accepted too), lists, matrices (nested lists), ``BevGrid`` (a
 sensor_row_px) and nested configs (mappings).
 
     >>> cfg = load_config("my.yaml", overrides={"flatten.z_max_m": 1.5})
-    >>> core = cfg.to_core()            # _core.PipelineConfig (or a dict of stage configs)
+    >>> core = cfg.to_core()            # _core.PipelineConfig
 
 Section names are PipelineConfig's: flatten, bev, detector, hough, lsd,
 ransac, local, global_ (C++ ``global``, a Python keyword), level_with_pose.
@@ -39,19 +38,6 @@ from . import _core, resources
 PathLike = Union[str, Path]
 
 DETECTORS = ("hough", "lsd", "ransac", "yolo")
-
-#: Stage config classes mirrored when PipelineConfig is not bound: section → _core class name(s).
-#: The names are PipelineConfig's, so a config file reads the same either way.
-STAGE_CLASSES: Tuple[Tuple[str, Tuple[str, ...]], ...] = (
-    ("flatten", ("FlattenConfig",)),
-    ("bev", ("RasterizeConfig",)),
-    ("hough", ("HoughConfig",)),
-    ("lsd", ("LsdConfig",)),
-    ("ransac", ("RansacConfig",)),
-    ("yolo", ("YoloConfig",)),
-    ("local", ("LocalFusionConfig",)),
-    ("global_", ("GlobalMapConfig",)),
-)
 
 
 class ConfigError(ValueError):
@@ -226,25 +212,9 @@ def mirror(core_obj: Any) -> Section:
 def _root_class() -> Type[Section]:
     if "Config" in _DATACLASS_CACHE:
         return _DATACLASS_CACHE["Config"]
-    if hasattr(_core, "PipelineConfig"):
-        base = dataclass_for(_core.PipelineConfig)
-        extra = [] if any(f.name == "detector" for f in dataclasses.fields(base)) else [
-            ("detector", str, dataclasses.field(default="hough", metadata={"kind": "str", "choices": DETECTORS,
-                                                                            "doc": "hough, lsd, ransac or yolo"}))]
-        cls = cast(Type[Section], dataclasses.make_dataclass("Config", extra, bases=(base,),
-                                                             namespace={"__core_type__": _core.PipelineConfig}))
-    else:
-        fields: List[Any] = [("detector", str, dataclasses.field(
-            default="hough", metadata={"kind": "str", "choices": DETECTORS, "doc": "hough, lsd, ransac or yolo"}))]
-        for section, names in STAGE_CLASSES:
-            core_type = next((getattr(_core, n) for n in names if hasattr(_core, n)), None)
-            if core_type is None:
-                continue
-            sub = dataclass_for(core_type)
-            fields.append((section, sub, dataclasses.field(default_factory=sub,
-                                                           metadata={"kind": "section", "core_type": core_type})))
-        cls = cast(Type[Section], dataclasses.make_dataclass("Config", fields, bases=(Section,),
-                                                             namespace={"__core_type__": None}))
+    base = dataclass_for(_core.PipelineConfig)
+    cls = cast(Type[Section], dataclasses.make_dataclass("Config", [], bases=(base,),
+                                                         namespace={"__core_type__": _core.PipelineConfig}))
     cls.__doc__ = "The resolved bevstruct configuration (root)."
     _DATACLASS_CACHE["Config"] = cls
     return cls
@@ -255,15 +225,9 @@ def default_config() -> Section:
     ``yolo.model_path``, which names the model shipped in the package (the C++
     default is a path relative to the working directory)."""
     cls = _root_class()
-    if cls.__core_type__ is not None:
-        base = mirror(cls.__core_type__())
-        cfg = cls(**{f.name: getattr(base, f.name) for f in dataclasses.fields(base)})
-    else:
-        cfg = cls()
-    yolo = getattr(cfg, "yolo", None)
-    if yolo is not None:
-        cfg = dataclasses.replace(cfg, yolo=dataclasses.replace(yolo, model_path=str(resources.model_path())))
-    return cfg
+    base = mirror(_core.PipelineConfig())
+    cfg = cls(**{f.name: getattr(base, f.name) for f in dataclasses.fields(base)})
+    return dataclasses.replace(cfg, yolo=dataclasses.replace(cfg.yolo, model_path=str(resources.model_path())))
 
 
 def __getattr__(name: str):
@@ -287,16 +251,11 @@ def to_dict(cfg: Any) -> Dict[str, Any]:
 
 
 def to_core(cfg: Section) -> Any:
-    """Builds the C++ config object(s): the core type when the section has one;
-    for the fallback root (no PipelineConfig bound) a dict section → core object."""
+    """Builds the C++ config object of the section (its ``__core_type__``)."""
     core_type = type(cfg).__core_type__
-    if core_type is None:
-        return {f.name: to_core(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
-                if isinstance(getattr(cfg, f.name), Section)}
+    assert core_type is not None  # every Section is made by dataclass_for from a core type
     obj = core_type()
     for f in dataclasses.fields(cfg):
-        if "kind" not in f.metadata or not hasattr(obj, f.name):
-            continue  # Python-only fields (e.g. detector when the core has none)
         v = getattr(cfg, f.name)
         kind = f.metadata["kind"]
         try:
@@ -323,15 +282,12 @@ def validate(cfg: Section, where: str = "") -> None:
         v = getattr(cfg, f.name)
         if isinstance(v, Section):
             validate(v, f"{where}{f.name}.")
-    core_type = type(cfg).__core_type__
-    if core_type is None:
-        return
     obj = to_core(cfg)
-    if hasattr(obj, "validate"):
+    if hasattr(obj, "validate"):  # every config struct but ImageColumnConfig (checked by its detector's)
         try:
             obj.validate()
         except ValueError as e:
-            raise ConfigError(f"{where.rstrip('.') or core_type.__name__}: {e}") from e
+            raise ConfigError(f"{where.rstrip('.') or type(obj).__name__}: {e}") from e
 
 
 # ----------------------------------------------------------------------------- overlays

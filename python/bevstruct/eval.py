@@ -106,7 +106,7 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
     * a path to a gt.json or map.json (read by the C++ reader);
     * a parsed JSON dict with the same schema;
     * a :class:`Structure`;
-    * an object with ``to_dict()`` or ``to_json()`` giving that schema (a pipeline map);
+    * a ``_core.StructuralMap`` (``Pipeline.map()``, ``GlobalMapper.map()``);
     * a ``(walls, columns)`` pair of arrays, or a walls array alone;
     * ``None`` or ``[]`` (empty).
     """
@@ -118,11 +118,8 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
     if isinstance(obj, Mapping):
         d = _core.parse_structure_json(json.dumps(obj, default=_json_default), name)
         return Structure(d["walls"], d["columns"], d["frame"])
-    if hasattr(obj, "to_dict") and callable(obj.to_dict):
-        return load_structure(obj.to_dict(), name)
-    if hasattr(obj, "to_json") and callable(obj.to_json):
-        text = obj.to_json()
-        d = _core.parse_structure_json(text if isinstance(text, str) else json.dumps(text), name)
+    if isinstance(obj, _core.StructuralMap):
+        d = _core.parse_structure_json(obj.to_json(), name)
         return Structure(d["walls"], d["columns"], d["frame"])
     if obj is None:
         return Structure(np.zeros((0, 4)), np.zeros((0, 3)))

@@ -7,10 +7,11 @@
     OUT/config.yaml   the resolved config
     OUT/metrics.json  when the dataset has ground truth (SEQ/gt.json)
 
-The pipeline is ``bevstruct._core.Pipeline(config)`` with
-``process(points, pose) -> FrameResult``, ``map_json()`` and
-``save_map(json, svg, png)``; any object with that interface (or with a
-``.map`` giving the map.json dict) can be passed as `pipeline` (the tests use a stand-in).
+The pipeline is ``bevstruct._core.Pipeline(config)``: ``process(points,
+pose) -> FrameResult``, ``map_json(include_candidates)`` and
+``save_map(json, svg, png, include_candidates)``. An object with the same
+methods (and a result with ``timings_ms``, ``walls``, ``columns`` and
+``points_2d``) can be passed as `pipeline`; the tests pass a stand-in.
 """
 from __future__ import annotations
 
@@ -31,39 +32,15 @@ from .config import Section, save_config
 PathLike = Union[str, Path]
 
 
-class FeatureUnavailable(RuntimeError):
-    """A part of bevstruct this build or object does not offer (the message names it)."""
-
-
-def make_pipeline(cfg: Section) -> Any:
+def make_pipeline(cfg: Section) -> _core.Pipeline:
     """``_core.Pipeline`` built from the resolved config."""
     return _core.Pipeline(cfg.to_core())
 
 
-def timings_of(result: Any) -> Dict[str, float]:
-    """Per-stage timings [ms] of a FrameResult, as a flat dict."""
-    t = None
-    for name in ("timings_ms", "timings", "stage_ms", "timing"):
-        if hasattr(result, name):
-            t = getattr(result, name)
-            break
-        if isinstance(result, Mapping) and name in result:
-            t = result[name]
-            break
-    if t is None:
-        return {}
-    if isinstance(t, Mapping):
-        return {str(k): float(v) for k, v in t.items()}
-    if hasattr(t, "as_dict"):
-        return {str(k): float(v) for k, v in t.as_dict().items()}
-    out = {}
-    for k in dir(t):
-        if k.startswith("_"):
-            continue
-        v = getattr(t, k)
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            out[k] = float(v)
-    return out
+def timings_of(result: _core.FrameResult) -> Dict[str, float]:
+    """Per-stage timings [ms] of a FrameResult (``timings_ms``: flatten, bev,
+    detect, local_fusion, global_fusion, total)."""
+    return {str(k): float(v) for k, v in result.timings_ms.items()}
 
 
 def pose_arg(points: np.ndarray, pose: Optional[np.ndarray]) -> Any:
@@ -75,61 +52,20 @@ def pose_arg(points: np.ndarray, pose: Optional[np.ndarray]) -> Any:
     return np.array([pose[0, 3], pose[1, 3], np.arctan2(pose[1, 0], pose[0, 0])])
 
 
-def _count(result: Any, *names: str) -> Optional[int]:
-    for n in names:
-        v = result.get(n) if isinstance(result, Mapping) else getattr(result, n, None)
-        if v is not None:
-            try:
-                return len(v)
-            except TypeError:
-                return int(v)
-    return None
-
-
-def map_to_dict(m: Any) -> Dict[str, Any]:
-    """The map as the map.json dict, whatever the map object offers."""
-    if isinstance(m, Mapping):
-        return dict(m)
-    for name in ("to_json", "json", "dumps"):
-        if hasattr(m, name):
-            v = getattr(m, name)()
-            return json.loads(v) if isinstance(v, str) else dict(v)
-    if hasattr(m, "to_dict"):
-        return dict(m.to_dict())
-    for name in ("save_json", "write_json"):
-        if hasattr(m, name):
-            import tempfile
-
-            with tempfile.TemporaryDirectory() as d:
-                getattr(m, name)(str(Path(d) / "map.json"))
-                return json.loads((Path(d) / "map.json").read_text())
-    raise FeatureUnavailable(f"cannot export a {type(m).__name__} to map.json (no to_json/to_dict)")
-
-
-def pipeline_map(pipe: Any, include_candidates: bool = False) -> Dict[str, Any]:
+def pipeline_map(pipe: _core.Pipeline, include_candidates: bool = False) -> Dict[str, Any]:
     """The pipeline's current map as a map.json dict."""
-    if hasattr(pipe, "map_json"):
-        return json.loads(pipe.map_json(include_candidates) if include_candidates else pipe.map_json())
-    m = pipe.map
-    return map_to_dict(m() if callable(m) and not isinstance(m, Mapping) else m)
+    return json.loads(pipe.map_json(include_candidates))
 
 
-def export_map(pipe: Any, out: Path, points: Optional[np.ndarray] = None,
+def export_map(pipe: _core.Pipeline, out: Path, points: Optional[np.ndarray] = None,
                include_candidates: bool = False) -> Dict[str, Any]:
     """Writes map.json, map.svg and map.png with the C++ writers
-    (``Pipeline.save_map``) when the pipeline has them, else from Python; and,
-    when `points` are given, map_points.png: the map over the accumulated
-    flattened points (map frame)."""
+    (``Pipeline.save_map``); and, when `points` are given, map_points.png:
+    the map over the accumulated flattened points (map frame)."""
     from .plot import save_map_images
 
-    if hasattr(pipe, "save_map"):
-        paths = (str(out / "map.json"), str(out / "map.svg"), str(out / "map.png"))
-        pipe.save_map(*paths, include_candidates) if include_candidates else pipe.save_map(*paths)
-        data = json.loads((out / "map.json").read_text())
-    else:
-        data = pipeline_map(pipe, include_candidates)
-        (out / "map.json").write_text(json.dumps(data, indent=1))
-        save_map_images(data, out)
+    pipe.save_map(str(out / "map.json"), str(out / "map.svg"), str(out / "map.png"), include_candidates)
+    data = json.loads((out / "map.json").read_text())
     if points is not None and len(points):
         save_map_images(data, out, points=points, stem="map_points", formats=("png",))
     return data
@@ -240,7 +176,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     out.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out / "config.yaml", header=config_header)
     rows: List[Dict[str, Any]] = []
-    band = (getattr(cfg.flatten, "z_min_m", -np.inf), getattr(cfg.flatten, "z_max_m", np.inf)) if hasattr(cfg, "flatten") else None
+    band = (cfg.flatten.z_min_m, cfg.flatten.z_max_m)
     picture = _ThinnedPoints(2 * picture_points, np.float32)
     ref = _ThinnedPoints(refine_points, with_ids=True) if refine is not None else None  # frame index = scan id
     it: Any = range(n)
@@ -256,21 +192,19 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         wall_ms = (time.perf_counter() - t0) * 1e3
         st = timings_of(res)
         row: Dict[str, Any] = {"frame": i, "timestamp": frame.timestamp, "points": len(frame.points),
-                               "walls": _count(res, "walls", "num_walls"), "columns": _count(res, "columns", "num_columns")}
+                               "walls": len(res.walls), "columns": len(res.columns)}
         for k, v in st.items():
             row[k if k.endswith("_ms") else f"{k}_ms"] = v
         row.setdefault("total_ms", wall_ms)
         row["python_ms"] = wall_ms
-        p2 = getattr(res, "points_2d", None)
-        if p2 is not None:
-            row["points_2d"] = int(p2)
-            kept_2d += int(p2)
+        row["points_2d"] = int(res.points_2d)
+        kept_2d += int(res.points_2d)
         rows.append(row)
         if on_frame is not None:
             on_frame(i, res)
         # points for the picture: the flattened band, in the map frame, thinned
         pts = frame.points
-        if band is not None and pts.shape[1] == 3:
+        if pts.shape[1] == 3:
             pts = pts[(pts[:, 2] >= band[0]) & (pts[:, 2] <= band[1])]
         if len(pts):
             picture.add(pts, frame.pose, i)
@@ -279,11 +213,10 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     _write_timings(out / "timings.csv", rows)
     points = picture.points()
     if include_candidates is None:
-        confirm = getattr(getattr(cfg, "global_", None), "confirm_hits", None)
-        include_candidates = confirm is not None and n < confirm
+        include_candidates = n < cfg.global_.confirm_hits
     map_data = export_map(pipe, out, points=points, include_candidates=include_candidates)
     result = RunResult(out, n, map_data, rows)
-    if kept_2d == 0 and all("points_2d" in r for r in rows):
+    if kept_2d == 0:
         fl = cfg.flatten
         detail = (f" (the z band [{fl.z_min_m}, {fl.z_max_m}] m in the sensor frame and the range "
                   f"[{fl.min_range_m}, {fl.max_range_m}] m)")
@@ -296,7 +229,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
                                    "point out of range? (--z-band ZMIN ZMAX, --set flatten.max_range_m=...)")
     for w in result.warnings:
         warnings.warn(w, RuntimeWarning, stacklevel=2)
-    gt = getattr(dataset, "gt_path", None)
+    gt = getattr(dataset, "gt_path", None)  # optional in the Dataset protocol (datasets/_base.py)
     if gt is not None:
         result.metrics = eval_files(out / "map.json", gt)
         (out / "metrics.json").write_text(json.dumps(result.metrics, indent=1, default=_json_default))

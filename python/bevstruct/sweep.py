@@ -92,7 +92,7 @@ def _sample(rng: np.random.Generator, key: str, s: Any) -> Any:
 
 def points_of(spec: Any) -> List[Dict[str, Any]]:
     """Parameter points of a Grid, a RandomSearch, a dict (a grid) or a list of dicts."""
-    if hasattr(spec, "points"):
+    if isinstance(spec, (Grid, RandomSearch)):
         return spec.points()
     if isinstance(spec, Mapping):
         return Grid(spec).points()

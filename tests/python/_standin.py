@@ -1,8 +1,10 @@
-"""A stand-in with the Pipeline interface (process(points, pose) -> result with
-timings; .map exportable to a map.json dict), used by the CLI/runner/sweep tests
-when the C++ ``_core.Pipeline`` is not bound. It flattens with the C++
-Flattener and reports the bounding box of the map-frame points as four walls:
-enough to exercise the results folder, the timings and the scoring."""
+"""A stand-in with the methods of ``_core.Pipeline`` that the runner calls
+(process(points, pose) -> a result with timings_ms, walls, columns and
+points_2d; map_json(); save_map(), which writes map.json only), used by the
+sweep tests: it is fast and its map is known. It flattens with the C++ Flattener and reports the
+bounding box of the map-frame points as four walls: enough to exercise the
+results folder, the timings and the scoring."""
+import json
 import time
 
 import numpy as np
@@ -11,10 +13,11 @@ import bevstruct as bs
 
 
 class StandInResult:
-    def __init__(self, walls, timings):
+    def __init__(self, walls, timings, points_2d):
         self.walls = walls
         self.columns = []
         self.timings_ms = timings
+        self.points_2d = points_2d
 
 
 class StandInPipeline:
@@ -38,7 +41,7 @@ class StandInPipeline:
             self.hi = np.maximum(self.hi, np.percentile(pts, 99, axis=0))
         self.frames += 1
         t2 = time.perf_counter()
-        return StandInResult(self._walls(), {"flatten": (t1 - t0) * 1e3, "map": (t2 - t1) * 1e3})
+        return StandInResult(self._walls(), {"flatten": (t1 - t0) * 1e3, "map": (t2 - t1) * 1e3}, len(pts))
 
     def _walls(self):
         if not np.isfinite(self.lo).all():
@@ -47,17 +50,20 @@ class StandInPipeline:
         c = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
         return [(c[i], c[(i + 1) % 4]) for i in range(4)]
 
-    @property
-    def map(self):
+    def map_json(self, include_candidates=False):
         walls = [{"id": i, "p1": [float(a[0]), float(a[1])], "p2": [float(b[0]), float(b[1])], "hits": self.frames}
                  for i, (a, b) in enumerate(self._walls())]
-        return {"frame": "map", "units": "m", "walls": walls, "columns": [], "rooms": []}
+        return json.dumps({"frame": "map", "units": "m", "walls": walls, "columns": [], "rooms": []})
+
+    def save_map(self, json_path="", svg_path="", png_path="", include_candidates=False):
+        """Writes map.json only (the sweep tests read no picture)."""
+        if json_path:
+            with open(json_path, "w") as f:
+                f.write(self.map_json(include_candidates))
 
 
 def room_sequence(path, frames=3, seed=0, size=(8.0, 5.0)):
     """A KITTI folder of a rectangular room seen from a sensor moving along x, with gt.json."""
-    import json
-
     from bevstruct.datasets.kitti import write_kitti_sequence
 
     rng = np.random.default_rng(seed)

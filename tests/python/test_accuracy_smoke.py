@@ -18,16 +18,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 F1_BOUND = 0.60
 
 
-def _require_pipeline():
-    from bevstruct import _core
-
-    if not hasattr(_core, "Pipeline"):
-        pytest.skip("this build has no Pipeline binding yet")
-    pytest.importorskip("bevstruct.sim")
-
-
 def test_table_on_one_short_sequence(tmp_path):
-    _require_pipeline()
     import accuracy_table as at
 
     rows = at.run_group({"scenario": "laboratory", "seed": 0, "frames": 12, "detectors": ["hough"],
@@ -51,7 +42,6 @@ def test_table_on_one_short_sequence(tmp_path):
 def test_set_overrides_reach_the_pipeline(tmp_path):
     """--set KEY=VALUE goes into every run's config: an override that empties
     the map (no wall is ever confirmed) gives recall 0; a malformed one is an error."""
-    _require_pipeline()
     import accuracy_table as at
 
     rows = at.run_group({"scenario": "laboratory", "seed": 0, "frames": 6, "detectors": ["hough"],

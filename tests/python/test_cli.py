@@ -1,6 +1,5 @@
 """The CLI end to end: results folders, config dumps, eval, bench, info, and
-clear non-zero exits on bad input. `run` uses the C++ Pipeline when it is
-bound and the stand-in pipeline (tests/python/_standin.py) otherwise."""
+clear non-zero exits on bad input. `run` uses the C++ Pipeline."""
 import csv
 import json
 import subprocess
@@ -11,19 +10,9 @@ import pytest
 import yaml
 
 import bevstruct as bs
-from bevstruct import cli, runner
+from bevstruct import cli
 
-from _standin import StandInPipeline, room_sequence
-
-HAS_PIPELINE = hasattr(bs._core, "Pipeline")
-
-
-@pytest.fixture
-def pipeline(monkeypatch):
-    """The real pipeline when bound, else the stand-in (patched into the runner)."""
-    if not HAS_PIPELINE:
-        monkeypatch.setattr(runner, "make_pipeline", lambda cfg: StandInPipeline(cfg))
-    return HAS_PIPELINE
+from _standin import room_sequence
 
 
 def test_version_imports_the_extension(capsys):
@@ -38,7 +27,7 @@ def test_console_entry_point_runs():
     assert r.returncode == 0 and r.stdout.startswith("bevstruct ")
 
 
-def test_run_writes_the_results_folder(tmp_path, pipeline, capsys):
+def test_run_writes_the_results_folder(tmp_path, capsys):
     seq = room_sequence(tmp_path / "room", frames=8)  # global fusion confirms a wall after a few hits
     out = tmp_path / "out"
     cfg_file = tmp_path / "c.yaml"
@@ -61,14 +50,13 @@ def test_run_writes_the_results_folder(tmp_path, pipeline, capsys):
     assert all(float(r["total_ms"]) >= 0 for r in rows)
     metrics = json.loads((out / "metrics.json").read_text())
     assert 0.0 <= metrics["walls"]["f1"] <= 1.0
-    if HAS_PIPELINE:  # the real pipeline maps the four walls of the simple room
-        # 4 walls; with the column-from-blob and height-filter defaults one short
-        # extra piece can appear (F1 is still checked; measured 0.995).
-        assert metrics["walls"]["f1"] > 0.9 and 4 <= len(m["walls"]) <= 5
+    # the four walls of the simple room; with the column-from-blob and height-filter
+    # defaults one short extra piece can appear (F1 is still checked; measured 0.995).
+    assert metrics["walls"]["f1"] > 0.9 and 4 <= len(m["walls"]) <= 5
     assert "frames" in capsys.readouterr().out
 
 
-def test_run_on_a_2d_carmen_log(tmp_path, pipeline):
+def test_run_on_a_2d_carmen_log(tmp_path):
     r = np.full(180, 4.0)
     line = "FLASER 180 " + " ".join(map(str, r)) + " 0 0 0 0 0 0 1 h 1\n"
     (tmp_path / "s.log").write_text(line * 3)
@@ -87,7 +75,7 @@ def test_run_on_a_2d_carmen_log(tmp_path, pipeline):
     (["config", "--set", "bev.dilation_px=1.5"], 2, "expected an integer"),
     (["sweep", "{seq}"], 2, "either --grid"),
 ])
-def test_bad_input_exits_nonzero_naming_the_problem(tmp_path, pipeline, capsys, argv, code, words):
+def test_bad_input_exits_nonzero_naming_the_problem(tmp_path, capsys, argv, code, words):
     seq = room_sequence(tmp_path / "room", frames=1)
     (tmp_path / "junk.xyz").write_text("hello")
     (tmp_path / "junk.npy").write_bytes(b"nope")
@@ -154,10 +142,8 @@ def _room_ranges(n=361, half=(3.0, 2.0)):
     return np.minimum(tx, ty)
 
 
-def test_2d_scans_map_into_the_map_frame(tmp_path, pipeline):
+def test_2d_scans_map_into_the_map_frame(tmp_path):
     """A 2D log with a pose: the map's walls are the room's walls moved by that pose."""
-    if not HAS_PIPELINE:
-        pytest.skip("needs the C++ Pipeline (the stand-in draws an axis-aligned box)")
     x0, y0, yaw = 10.0, 5.0, 0.3
     r = _room_ranges()
     line = "FLASER 361 " + " ".join(f"{v:.3f}" for v in r) + f" {x0} {y0} {yaw} {x0} {y0} {yaw} 1 h 1\n"
@@ -173,7 +159,7 @@ def test_2d_scans_map_into_the_map_frame(tmp_path, pipeline):
             assert d < 0.3, (w, q)
 
 
-def test_a_single_scan_exports_its_candidate_walls(tmp_path, pipeline):
+def test_a_single_scan_exports_its_candidate_walls(tmp_path):
     """One frame cannot confirm a wall in global fusion; the run exports the candidates then."""
     from bevstruct.datasets import open_dataset
     from bevstruct.datasets.pcd import write_pcd
@@ -193,11 +179,9 @@ def test_loader_options(tmp_path, capsys):
     assert "colums" in capsys.readouterr().err
 
 
-def test_run_refine_writes_a_refined_map(tmp_path, pipeline, capsys):
+def test_run_refine_writes_a_refined_map(tmp_path, capsys):
     """--refine writes map_refined.json (and metrics_refined.json with a ground
     truth) next to the pipeline's own map.json, which stays as it was."""
-    if not HAS_PIPELINE:
-        pytest.skip("needs the C++ pipeline")
     seq = room_sequence(tmp_path / "room", frames=8)
     out = tmp_path / "out"
     assert cli.main(["run", str(seq), "--out", str(out), "--refine"]) == 0
@@ -217,11 +201,9 @@ def test_run_refine_writes_a_refined_map(tmp_path, pipeline, capsys):
     assert cli.main(["run", str(seq), "--out", str(out), "--quiet", "--refine-opt", "max_gap_m"]) == 2
 
 
-def test_run_complete_writes_a_completed_map(tmp_path, pipeline, capsys):
+def test_run_complete_writes_a_completed_map(tmp_path, capsys):
     """--complete (implies --refine) writes map_completed.json: the refined
     walls plus any added ones, each added wall marked added_by "complete"."""
-    if not HAS_PIPELINE:
-        pytest.skip("needs the C++ pipeline")
     seq = room_sequence(tmp_path / "room", frames=8)
     out = tmp_path / "out"
     assert cli.main(["run", str(seq), "--out", str(out), "--complete"]) == 0

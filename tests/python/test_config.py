@@ -11,29 +11,20 @@ import bevstruct as bs
 from bevstruct import config as C
 
 
-def _sections(cfg):
-    return [(f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if isinstance(getattr(cfg, f.name), C.Section)]
-
-
 def test_defaults_equal_the_cpp_defaults():
     cfg = C.default_config()
     assert cfg.flatten.z_min_m == bs.FlattenConfig().z_min_m
     assert cfg.flatten.max_range_m == bs.FlattenConfig().max_range_m
-    if hasattr(bs._core, "PipelineConfig"):
-        core = bs._core.PipelineConfig()
-        assert cfg.bev.grid.width_px == core.bev.grid.width_px and cfg.detector == core.detector
-        root = C.mirror(core)
-        # the one deliberate difference: the model path names the model shipped in the package
-        from bevstruct import resources
+    core = bs._core.PipelineConfig()
+    assert cfg.bev.grid.width_px == core.bev.grid.width_px and cfg.detector == core.detector
+    root = C.mirror(core)
+    # the one deliberate difference: the model path names the model shipped in the package
+    from bevstruct import resources
 
-        assert cfg.yolo.model_path == str(resources.model_path()) != root.yolo.model_path
-        root = dataclasses.replace(root, yolo=dataclasses.replace(root.yolo, model_path=cfg.yolo.model_path))
-        for f in dataclasses.fields(root):
-            assert getattr(cfg, f.name) == getattr(root, f.name), f.name
-    else:
-        assert cfg.bev.grid.width_px == bs.RasterizeConfig().grid.width_px
-        for name, sec in _sections(cfg):
-            assert C.mirror(type(sec).__core_type__()) == sec, name
+    assert cfg.yolo.model_path == str(resources.model_path()) != root.yolo.model_path
+    root = dataclasses.replace(root, yolo=dataclasses.replace(root.yolo, model_path=cfg.yolo.model_path))
+    for f in dataclasses.fields(root):
+        assert getattr(cfg, f.name) == getattr(root, f.name), f.name
 
 
 def test_every_field_reaches_cpp():
@@ -52,7 +43,7 @@ def test_every_field_reaches_cpp():
         changed = C.overlay(cfg, C._unflatten({key: new}))
         section, *rest = key.split(".")
         core = C.to_core(changed)
-        obj = core[section] if isinstance(core, dict) else getattr(core, section)
+        obj = getattr(core, section)
         for part in rest:
             obj = getattr(obj, part)
         assert obj == pytest.approx(new), key

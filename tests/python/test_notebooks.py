@@ -8,8 +8,6 @@ import pytest
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
-import bevstruct as bs  # noqa: E402
-
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.ipynb"))
 
 
@@ -28,9 +26,6 @@ def test_committed_without_outputs(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs(path, tmp_path):
-    missing = [n for n in ("Pipeline", "sim") if not hasattr(bs._core, n)]
-    if missing:
-        pytest.skip(f"this build of bevstruct._core lacks {', '.join(missing)}")
     nb = nbformat.read(path, as_version=4)
     env = dict(os.environ, OMP_NUM_THREADS="2")  # inline figures, as a user sees them
     client = nbclient.NotebookClient(nb, timeout=180, kernel_name="python3",

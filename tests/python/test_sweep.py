@@ -4,11 +4,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bevstruct import cli, runner
+from bevstruct import cli
 from bevstruct.config import ConfigError
 from bevstruct.sweep import Grid, RandomSearch, best, parse_grid_arg, parse_random_arg, points_of, sweep
 
-from _standin import StandInPipeline, room_sequence, standin_run
+from _standin import room_sequence, standin_run
 
 GRID = Grid({"flatten.z_max_m": [0.4, 1.5], "flatten.max_range_m": [3.0, 40.0]})
 
@@ -112,9 +112,7 @@ def test_cli_arg_parsing():
         parse_grid_arg(["nokey"])
 
 
-def test_cli_sweep(sequences, tmp_path, monkeypatch, capsys):
-    if not hasattr(runner._core, "Pipeline"):
-        monkeypatch.setattr(runner, "make_pipeline", lambda cfg: StandInPipeline(cfg))
+def test_cli_sweep(sequences, tmp_path, capsys):
     out = tmp_path / "sweep.csv"
     rc = cli.main(["sweep", *sequences, "--grid", "flatten.max_range_m=3,40", "--workers", "0", "--quiet",
                    "--out", str(out), "--plot", str(tmp_path / "p.png")])

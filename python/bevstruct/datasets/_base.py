@@ -68,7 +68,9 @@ class Frame:
 
 @runtime_checkable
 class Dataset(Protocol):
-    """What every loader provides."""
+    """What every loader provides. A loader may also have ``gt_path`` (the
+    recording's gt.json, or None): ``bevstruct run`` and the sweeps score
+    against it."""
 
     def __len__(self) -> int: ...
 
@@ -79,6 +81,8 @@ class SequenceBase:
     """Helper base: iteration, negative indices, a bounds check and a repr."""
 
     name = "dataset"
+    path: Path = Path()  #: the recording (each loader sets it)
+    gt_path: Optional[Path] = None  #: its ground truth (gt.json), when it has one
 
     def __len__(self) -> int:  # pragma: no cover - overridden
         raise NotImplementedError
@@ -100,8 +104,7 @@ class SequenceBase:
             yield self[i]
 
     def __repr__(self) -> str:
-        src = getattr(self, "path", "")
-        return f"{type(self).__name__}({str(src)!r}, frames={len(self)})"
+        return f"{type(self).__name__}({str(self.path)!r}, frames={len(self)})"
 
 
 # --------------------------------------------------------------------------- registry
