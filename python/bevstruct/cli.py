@@ -223,11 +223,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from .runner import _json_default, eval_files, summary_metrics
+    from .eval import eval_files, json_default
+    from .runner import summary_metrics
 
     m = eval_files(args.map, args.gt)
     if args.json:
-        Path(args.json).write_text(json.dumps(m, indent=1, default=_json_default))
+        Path(args.json).write_text(json.dumps(m, indent=1, default=json_default))
     if args.quiet:
         return EXIT_OK
     for k, v in summary_metrics(m).items():

@@ -116,7 +116,7 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
         d = _core.read_structure_json(str(obj))
         return Structure(d["walls"], d["columns"], d["frame"])
     if isinstance(obj, Mapping):
-        d = _core.parse_structure_json(json.dumps(obj, default=_json_default), name)
+        d = _core.parse_structure_json(json.dumps(obj, default=json_default), name)
         return Structure(d["walls"], d["columns"], d["frame"])
     if isinstance(obj, _core.StructuralMap):
         d = _core.parse_structure_json(obj.to_json(), name)
@@ -139,7 +139,9 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
     raise TypeError(f"{name}: cannot read walls and columns from {type(obj).__name__}")
 
 
-def _json_default(o: Any) -> Any:
+def json_default(o: Any) -> Any:
+    """``json.dumps(..., default=json_default)``: numpy arrays and scalars as
+    lists and numbers; anything else is a TypeError naming its type."""
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, np.generic):
@@ -279,9 +281,12 @@ def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: 
          "tolerance": {...}, "walls": {...}, "columns": {...},   # the method's (loose) tolerance
          "strict": {"tolerance", "walls", "columns"}, "loose": {...}}
 
-    RuntimeError names a file that cannot be read; ValueError a bad value,
-    or a map and a ground truth given the wrong way round (a map.json's walls
-    carry ids, a gt.json's do not)."""
+    FileNotFoundError names a missing file, RuntimeError one that cannot be
+    read; ValueError a bad value, or a map and a ground truth given the wrong
+    way round (a map.json's walls carry ids, a gt.json's do not)."""
+    for p, what in ((map_path, "map"), (gt_path, "ground truth")):
+        if not Path(p).is_file():
+            raise FileNotFoundError(f"{what} file does not exist: {p}")
     if _has_wall_ids(map_path) is False and _has_wall_ids(gt_path) is True:
         raise ValueError(f"the map and the ground truth look swapped: {map_path}'s walls have no ids (a gt.json), "
                          f"{gt_path}'s have (a map.json); the order is MAP GT")

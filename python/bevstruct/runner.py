@@ -28,6 +28,7 @@ import numpy as np
 
 from . import _core
 from .config import Section, save_config
+from .eval import eval_files, json_default
 
 PathLike = Union[str, Path]
 
@@ -232,7 +233,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     gt = getattr(dataset, "gt_path", None)  # optional in the Dataset protocol (datasets/_base.py)
     if gt is not None:
         result.metrics = eval_files(out / "map.json", gt)
-        (out / "metrics.json").write_text(json.dumps(result.metrics, indent=1, default=_json_default))
+        (out / "metrics.json").write_text(json.dumps(result.metrics, indent=1, default=json_default))
     if refine is not None:
         from .realdata import refine_map
 
@@ -241,33 +242,21 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         result.refined_map = refine_map(map_data, rp if rp is not None else np.zeros((0, 2)), scan_ids=ref.scan_ids(),
                                         **refine)
         result.refined_map["refine"]["thinned_every"] = ref.every
-        (out / "map_refined.json").write_text(json.dumps(result.refined_map, indent=1, default=_json_default))
+        (out / "map_refined.json").write_text(json.dumps(result.refined_map, indent=1, default=json_default))
         if gt is not None:
             result.refined_metrics = eval_files(out / "map_refined.json", gt)
-            (out / "metrics_refined.json").write_text(json.dumps(result.refined_metrics, indent=1, default=_json_default))
+            (out / "metrics_refined.json").write_text(json.dumps(result.refined_metrics, indent=1, default=json_default))
         if complete:
             from .realdata import complete_map
 
             result.completed_map = complete_map(result.refined_map, rp if rp is not None else np.zeros((0, 2)),
                                                 ref.scan_ids(), min_scans=int(refine.get("min_scans", 1)))
-            (out / "map_completed.json").write_text(json.dumps(result.completed_map, indent=1, default=_json_default))
+            (out / "map_completed.json").write_text(json.dumps(result.completed_map, indent=1, default=json_default))
             if gt is not None:
                 result.completed_metrics = eval_files(out / "map_completed.json", gt)
                 (out / "metrics_completed.json").write_text(
-                    json.dumps(result.completed_metrics, indent=1, default=_json_default))
+                    json.dumps(result.completed_metrics, indent=1, default=json_default))
     return result
-
-
-def eval_files(map_path: PathLike, gt_path: PathLike) -> Dict[str, Any]:
-    """Metrics of a map.json against a gt.json: ``bevstruct.eval.eval_files``
-    (a dict with "walls" and "columns" score dicts), after checking that both
-    files exist."""
-    for p, what in ((map_path, "map"), (gt_path, "ground truth")):
-        if not Path(p).is_file():
-            raise FileNotFoundError(f"{what} file does not exist: {p}")
-    from .eval import eval_files as _eval_files
-
-    return _eval_files(map_path, gt_path)
 
 
 def summary_metrics(m: Mapping[str, Any]) -> Dict[str, float]:
@@ -288,14 +277,6 @@ def summary_metrics(m: Mapping[str, Any]) -> Dict[str, float]:
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             out.setdefault(k, float(v))
     return out
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
 
 
 def _write_timings(path: Path, rows: List[Dict[str, Any]]) -> None:

@@ -116,7 +116,7 @@ def test_files_dicts_and_eval_files(tmp_path):
 
 
 def test_bad_input_names_the_problem(tmp_path):
-    with pytest.raises(RuntimeError, match="cannot open"):
+    with pytest.raises(FileNotFoundError, match="map file does not exist"):
         ev.eval_files(tmp_path / "missing.json", tmp_path / "gt.json")
     (tmp_path / "bad.json").write_text('{"walls": [{"p1": [0, 0], "p2": [1]}]}')
     with pytest.raises(RuntimeError, match=r"walls\[0\].p2"):
