@@ -8,6 +8,7 @@ from . import (
     cluster,  # noqa: E402,F401  (DBSCAN and local fusion)
     map,  # noqa: E402,F401  (global fusion)
     realdata,  # noqa: E402,F401  (floor-plan-free measures on real recordings)
+    refine,  # noqa: E402,F401  (offline refinement and completion of a finished map)
 )
 from ._core import (  # noqa: E402,F401  (re-exported API, detectors and YOLO-OBB included)
     OCCUPIED,

@@ -29,6 +29,7 @@ import numpy as np
 from . import _core
 from .config import Section, save_config
 from .eval import eval_files, json_default
+from .refine import complete_map, refine_map
 
 PathLike = Union[str, Path]
 
@@ -149,7 +150,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     confirmed (``global_.confirm_hits``), e.g. a single scan.
 
     refine: also refine the final map against the run's points
-    (``bevstruct.realdata.refine_map`` with these keyword arguments, e.g.
+    (``bevstruct.refine.refine_map`` with these keyword arguments, e.g.
     ``{"min_scans": 2}``; the points are each frame's z band in the map frame
     with the frame index as scan id, thinned evenly to at most
     ``refine_points``) and write ``map_refined.json`` (and
@@ -157,7 +158,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     pipeline's own map.
 
     complete: then also add walls where those points show straight structure
-    that no refined wall explains (``bevstruct.realdata.complete_map``, with
+    that no refined wall explains (``bevstruct.refine.complete_map``, with
     refine's ``min_scans``) and write ``map_completed.json`` (and
     ``metrics_completed.json``). Needs ``refine``.
 
@@ -235,8 +236,6 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         result.metrics = eval_files(out / "map.json", gt)
         (out / "metrics.json").write_text(json.dumps(result.metrics, indent=1, default=json_default))
     if refine is not None:
-        from .realdata import refine_map
-
         assert ref is not None  # made above whenever refine is given
         rp = ref.points()
         result.refined_map = refine_map(map_data, rp if rp is not None else np.zeros((0, 2)), scan_ids=ref.scan_ids(),
@@ -247,8 +246,6 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
             result.refined_metrics = eval_files(out / "map_refined.json", gt)
             (out / "metrics_refined.json").write_text(json.dumps(result.refined_metrics, indent=1, default=json_default))
         if complete:
-            from .realdata import complete_map
-
             result.completed_map = complete_map(result.refined_map, rp if rp is not None else np.zeros((0, 2)),
                                                 ref.scan_ids(), min_scans=int(refine.get("min_scans", 1)))
             (out / "map_completed.json").write_text(json.dumps(result.completed_map, indent=1, default=json_default))

@@ -348,3 +348,34 @@ def test_carmen_trace_nearest_wall_matches_brute_force():
     d2, in2 = nearest_wall(np.array([[1.0, 0.3], [2.5, 0.0], [-0.2, -0.1]]), np.array([[0.0, 0, 2, 0]]))
     np.testing.assert_allclose(d2, [0.3, 0.5, np.hypot(0.2, 0.1)])
     assert in2.tolist() == [True, False, False]
+
+
+def test_the_runner_does_not_depend_on_the_measures():
+    """bevstruct.runner and every bevstruct module it imports, directly or
+    not, never import bevstruct.realdata (realdata imports the runner)."""
+    import ast
+    from pathlib import Path
+
+    pkg = Path(rd.__file__).parent
+
+    def imports(name):
+        tree = ast.parse((pkg / f"{name}.py").read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                if node.module:
+                    yield node.module.split(".")[0]
+                else:
+                    yield from (a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("bevstruct."):
+                yield node.module.split(".")[1]
+
+    seen, todo = set(), ["runner"]
+    while todo:
+        name = todo.pop()
+        if name in seen or not (pkg / f"{name}.py").is_file():
+            continue
+        seen.add(name)
+        todo.extend(imports(name))
+    assert {"runner", "refine", "eval", "config"} <= seen
+    assert "realdata" not in seen
+    assert "runner" in set(imports("realdata"))
