@@ -8,9 +8,10 @@ plain-Python entry points:
   ``bevstruct simulate SCENARIO --out DIR`` calls.
 - :func:`simulate_plan` — any floor plan (external-plan JSON, see
   ``include/bevstruct/sim/floorplan.hpp``) along a trajectory → a sequence.
-- :func:`read_kitti_sequence` — a plain reader of any KITTI-style folder:
-  frames as (N, 4) float32 arrays, poses as (F, 4, 4) float64, gt.json as a
-  dict.
+- :func:`read_kitti_sequence` — any KITTI-style folder as plain arrays
+  (frames as (N, 4) float32, poses as (F, 4, 4) float64, gt.json as a dict),
+  read with the dataset reader ``bevstruct.datasets.kitti``, whose
+  :func:`write_kitti_sequence` is re-exported here.
 - :func:`write_yolo_dataset` — YOLO-OBB training data (re-exported from
   :mod:`bevstruct.yolo_data`).
 
@@ -40,6 +41,7 @@ from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
+from .datasets.kitti import KittiSequence, read_kitti_bin, write_kitti_sequence
 
 if TYPE_CHECKING:  # served lazily by __getattr__ below
     from .yolo_data import YoloDataConfig, render_yolo_sample, write_yolo_dataset
@@ -162,33 +164,6 @@ def _clear_frames(out: Path) -> None:
 # ---------------------------------------------------------------------------
 # Reading sequences
 # ---------------------------------------------------------------------------
-def read_velodyne_bin(path: PathLike) -> np.ndarray:
-    """One velodyne .bin → (N, 4) float32 x y z intensity (sensor frame).
-    Raises RuntimeError if the size is not a multiple of 16 bytes."""
-    size = Path(path).stat().st_size
-    if size % 16:
-        raise RuntimeError(f"{path}: {size} bytes is not a multiple of 16 (x y z intensity float32)")
-    return np.fromfile(str(path), dtype="<f4").astype(np.float32, copy=False).reshape(-1, 4)
-
-
-def read_poses_txt(path: PathLike) -> np.ndarray:
-    """poses.txt (12 numbers per line, 3x4 row-major) → (F, 4, 4) float64."""
-    rows = []
-    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        vals = line.split()
-        if len(vals) != 12:
-            raise RuntimeError(f"{path}:{n}: expected 12 numbers, got {len(vals)}")
-        rows.append([float(v) for v in vals])
-    T = np.tile(np.eye(4), (len(rows), 1, 1))
-    if rows:
-        T[:, :3, :] = np.asarray(rows, np.float64).reshape(-1, 3, 4)
-    if not np.isfinite(T).all():
-        raise RuntimeError(f"{path}: non-finite pose")
-    return T
-
-
 @dataclass
 class SequenceData:
     """What :func:`read_kitti_sequence` returns."""
@@ -204,7 +179,7 @@ class SequenceData:
 
     def points(self, i: int) -> np.ndarray:
         """Frame i (loaded on demand if frames were not loaded)."""
-        return self.frames[i] if self.frames else read_velodyne_bin(self.frame_paths[i])
+        return self.frames[i] if self.frames else read_kitti_bin(self.frame_paths[i])
 
     def pose(self, i: int) -> np.ndarray:
         """T_map_sensor of frame i (identity for a static sensor)."""
@@ -212,51 +187,18 @@ class SequenceData:
 
 
 def read_kitti_sequence(path: PathLike, load_points: bool = True) -> SequenceData:
-    """Reads a KITTI-style folder (velodyne/*.bin, optional poses.txt and
-    gt.json). Frames are ordered by their numeric file names. With
-    ``load_points=False`` only the file list is read (use ``.points(i)``).
-    Raises RuntimeError when velodyne/ is missing or poses.txt has another
-    count than the frames."""
-    p = Path(path)
-    vel = p / "velodyne"
-    if not vel.is_dir():
-        raise RuntimeError(f"{p}: no velodyne/ folder")
-    files = sorted((f for f in vel.iterdir() if f.suffix == ".bin"), key=lambda f: (len(f.stem), f.stem))
-    for f in files:
-        if not f.stem.isdigit():
-            raise RuntimeError(f"{f}: velodyne files must have numeric names")
-    files.sort(key=lambda f: int(f.stem))
-    poses = read_poses_txt(p / "poses.txt") if (p / "poses.txt").exists() else None
-    if poses is not None and len(poses) != len(files):
-        raise RuntimeError(f"{p}: poses.txt has {len(poses)} poses for {len(files)} frames")
-    gt = json.loads((p / "gt.json").read_text()) if (p / "gt.json").exists() else None
-    meta = json.loads((p / "sim.json").read_text()) if (p / "sim.json").exists() else {}
-    frames = [read_velodyne_bin(f) for f in files] if load_points else []
-    return SequenceData(p, files, frames, poses, gt, meta)
-
-
-def write_kitti_sequence(out_dir: PathLike, frames: Sequence[np.ndarray], poses: Optional[np.ndarray] = None,
-                         ground_truth: Optional[Dict[str, Any]] = None) -> Path:
-    """Writes frames ((N, 3 or 4) arrays, sensor frame), optional (F, 4, 4)
-    poses and a gt.json dict as a KITTI-style folder. Returns the folder."""
-    out = Path(out_dir)
-    (out / "velodyne").mkdir(parents=True, exist_ok=True)
-    _clear_frames(out)
-    for i, pts in enumerate(frames):
-        a = np.asarray(pts, dtype=np.float32)
-        if a.ndim != 2 or a.shape[1] not in (3, 4):
-            raise ValueError(f"frames[{i}]: expected shape (N, 3) or (N, 4), got {a.shape}")
-        if a.shape[1] == 3:
-            a = np.hstack([a, np.zeros((len(a), 1), np.float32)])
-        np.ascontiguousarray(a, dtype="<f4").tofile(str(out / "velodyne" / f"{i:06d}.bin"))
-    if poses is not None:
-        T = np.asarray(poses, dtype=np.float64)
-        if T.shape != (len(frames), 4, 4):
-            raise ValueError(f"poses: expected shape ({len(frames)}, 4, 4), got {T.shape}")
-        np.savetxt(str(out / "poses.txt"), T[:, :3, :].reshape(-1, 12), fmt="%.9g")
-    if ground_truth is not None:
-        (out / "gt.json").write_text(json.dumps(ground_truth, indent=1))
-    return out
+    """Reads a KITTI-style folder (velodyne/*.bin, optional poses.txt,
+    gt.json and sim.json) with the dataset reader
+    (``bevstruct.datasets.kitti.KittiSequence``: frames in the order of their
+    numbers). With ``load_points=False`` only the file list is read (use
+    ``.points(i)``). Raises DatasetError (a ValueError) naming the file when
+    velodyne/ is missing or empty, a scan is truncated, or poses.txt is
+    malformed or has another count than the frames."""
+    seq = KittiSequence(path)
+    gt = json.loads(seq.gt_path.read_text()) if seq.gt_path is not None else None
+    meta = json.loads((seq.path / "sim.json").read_text()) if (seq.path / "sim.json").is_file() else {}
+    frames = [read_kitti_bin(f) for f in seq.files] if load_points else []
+    return SequenceData(seq.path, list(seq.files), frames, seq.poses, gt, meta)
 
 
 def read_ground_truth(path: PathLike) -> Dict[str, Any]:
@@ -283,6 +225,6 @@ def __getattr__(name: str) -> Any:  # lazy: the YOLO generator pulls in more
 __all__ = [
     "SCENARIOS", "SENSORS", "Scene", "FloorPlan", "LidarConfig", "LidarSimulator", "VisibilityConfig", "Pedestrian",
     "PrimitiveKind", "HitSurface", "make_scenario", "generate_floor_plan", "trajectory_along", "lidar_config",
-    "simulate", "simulate_plan", "read_velodyne_bin", "read_poses_txt", "SequenceData", "read_kitti_sequence",
+    "simulate", "simulate_plan", "SequenceData", "read_kitti_sequence",
     "write_kitti_sequence", "read_ground_truth", "write_yolo_dataset", "render_yolo_sample", "YoloDataConfig",
 ]

@@ -9,6 +9,7 @@ import pytest
 import bevstruct as bs
 from bevstruct import sim
 from bevstruct import yolo_data
+from bevstruct.datasets import DatasetError
 
 
 def test_simulate_writes_a_sequence_that_reads_back(tmp_path):
@@ -70,14 +71,24 @@ def test_write_then_read_round_trip(tmp_path):
     assert back.ground_truth == gt
     lazy = sim.read_kitti_sequence(tmp_path / "s", load_points=False)
     assert lazy.frames == [] and np.array_equal(lazy.points(2), frames[2])
-    # Bad inputs are RuntimeErrors naming the file.
+    # Bad inputs are DatasetErrors naming the file (the dataset reader's).
     (tmp_path / "s" / "velodyne" / "000003.bin").write_bytes(b"abc")
-    with pytest.raises(RuntimeError, match="poses.txt has 3 poses for 4 frames"):
+    with pytest.raises(DatasetError, match="4 scans but 3 poses in poses.txt"):
         sim.read_kitti_sequence(tmp_path / "s")
-    with pytest.raises(RuntimeError, match="multiple of 16"):
-        sim.read_velodyne_bin(tmp_path / "s" / "velodyne" / "000003.bin")
-    with pytest.raises(RuntimeError, match="no velodyne"):
+    (tmp_path / "s" / "poses.txt").unlink()
+    with pytest.raises(DatasetError, match="000003.bin: 3 bytes is not a whole number"):
+        sim.read_kitti_sequence(tmp_path / "s")
+    assert len(sim.read_kitti_sequence(tmp_path / "s", load_points=False)) == 4
+    with pytest.raises(DatasetError, match="no velodyne"):
         sim.read_kitti_sequence(tmp_path / "nope")
+    # Frames are in the order of their numbers, also without zero padding.
+    d = tmp_path / "unpadded"
+    for i in (10, 9, 100):
+        (d / "velodyne").mkdir(parents=True, exist_ok=True)
+        np.full((1, 4), i, np.float32).tofile(d / "velodyne" / f"{i}.bin")
+    assert [int(f[0, 0]) for f in sim.read_kitti_sequence(d).frames] == [9, 10, 100]
+    # Writing a shorter sequence into the folder leaves none of the old scans.
+    assert len(sim.read_kitti_sequence(sim.write_kitti_sequence(tmp_path / "s", frames[:1]))) == 1
 
 
 def test_z_band_removes_floor_and_ceiling_through_the_flattener():

@@ -6,11 +6,16 @@
     SEQ/gt.json               optional ground truth
 
 A sequence without poses.txt is a static sensor (every pose is None).
+Scans are in the order of their numbers when every name is a number
+(000009.bin before 000010.bin, and 9.bin before 10.bin), else by name. This
+is the one Python reader of the format (``bevstruct.sim.read_kitti_sequence``
+reads through it); every problem is a :class:`DatasetError` naming the file.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -46,6 +51,8 @@ class KittiSequence(SequenceBase):
         if not vel.is_dir():
             raise DatasetError(f"{p}: not a KITTI-style sequence (no velodyne/ folder)")
         self.files = sorted(vel.glob("*.bin"))
+        if all(f.stem.isdigit() for f in self.files):
+            self.files.sort(key=lambda f: int(f.stem))
         if not self.files:
             raise DatasetError(f"{vel}: no .bin scans")
         self.poses: Optional[np.ndarray] = None
@@ -76,10 +83,15 @@ class KittiSequence(SequenceBase):
         )
 
 
-def write_kitti_sequence(path: PathLike, clouds: Sequence[np.ndarray], poses: Optional[np.ndarray] = None) -> Path:
-    """Writes clouds ((N, 3) or (N, 4) each) and optional (F, 4, 4) poses as a KITTI folder."""
+def write_kitti_sequence(path: PathLike, clouds: Sequence[np.ndarray], poses: Optional[np.ndarray] = None,
+                         ground_truth: Optional[Dict[str, Any]] = None) -> Path:
+    """Writes clouds ((N, 3) or (N, 4) each, sensor frame), optional (F, 4, 4)
+    T_map_sensor poses and an optional gt.json dict as a KITTI folder (scans
+    of an earlier sequence in the folder are removed first). Returns the folder."""
     p = Path(path)
     (p / "velodyne").mkdir(parents=True, exist_ok=True)
+    for f in (p / "velodyne").glob("*.bin"):
+        f.unlink()
     for i, c in enumerate(clouds):
         c = np.asarray(c, dtype=np.float32)
         if c.ndim != 2 or c.shape[1] not in (3, 4):
@@ -91,6 +103,8 @@ def write_kitti_sequence(path: PathLike, clouds: Sequence[np.ndarray], poses: Op
         if len(poses) != len(clouds):
             raise ValueError(f"poses: {len(poses)} poses for {len(clouds)} clouds")
         write_kitti_poses(p / "poses.txt", poses)
+    if ground_truth is not None:
+        (p / "gt.json").write_text(json.dumps(ground_truth, indent=1))
     return p
 
 
