@@ -106,7 +106,7 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
     * a path to a gt.json or map.json (read by the C++ reader);
     * a parsed JSON dict with the same schema;
     * a :class:`Structure`;
-    * an object with ``to_dict()`` or ``to_json()`` giving that schema (a pipeline map);
+    * a ``_core.StructuralMap`` (``Pipeline.map()``, ``GlobalMapper.map()``);
     * a ``(walls, columns)`` pair of arrays, or a walls array alone;
     * ``None`` or ``[]`` (empty).
     """
@@ -116,13 +116,10 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
         d = _core.read_structure_json(str(obj))
         return Structure(d["walls"], d["columns"], d["frame"])
     if isinstance(obj, Mapping):
-        d = _core.parse_structure_json(json.dumps(obj, default=_json_default), name)
+        d = _core.parse_structure_json(json.dumps(obj, default=json_default), name)
         return Structure(d["walls"], d["columns"], d["frame"])
-    if hasattr(obj, "to_dict") and callable(obj.to_dict):
-        return load_structure(obj.to_dict(), name)
-    if hasattr(obj, "to_json") and callable(obj.to_json):
-        text = obj.to_json()
-        d = _core.parse_structure_json(text if isinstance(text, str) else json.dumps(text), name)
+    if isinstance(obj, _core.StructuralMap):
+        d = _core.parse_structure_json(obj.to_json(), name)
         return Structure(d["walls"], d["columns"], d["frame"])
     if obj is None:
         return Structure(np.zeros((0, 4)), np.zeros((0, 3)))
@@ -142,7 +139,9 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
     raise TypeError(f"{name}: cannot read walls and columns from {type(obj).__name__}")
 
 
-def _json_default(o: Any) -> Any:
+def json_default(o: Any) -> Any:
+    """``json.dumps(..., default=json_default)``: numpy arrays and scalars as
+    lists and numbers; anything else is a TypeError naming its type."""
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, np.generic):
@@ -282,9 +281,12 @@ def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: 
          "tolerance": {...}, "walls": {...}, "columns": {...},   # the method's (loose) tolerance
          "strict": {"tolerance", "walls", "columns"}, "loose": {...}}
 
-    RuntimeError names a file that cannot be read; ValueError a bad value,
-    or a map and a ground truth given the wrong way round (a map.json's walls
-    carry ids, a gt.json's do not)."""
+    FileNotFoundError names a missing file, RuntimeError one that cannot be
+    read; ValueError a bad value, or a map and a ground truth given the wrong
+    way round (a map.json's walls carry ids, a gt.json's do not)."""
+    for p, what in ((map_path, "map"), (gt_path, "ground truth")):
+        if not Path(p).is_file():
+            raise FileNotFoundError(f"{what} file does not exist: {p}")
     if _has_wall_ids(map_path) is False and _has_wall_ids(gt_path) is True:
         raise ValueError(f"the map and the ground truth look swapped: {map_path}'s walls have no ids (a gt.json), "
                          f"{gt_path}'s have (a map.json); the order is MAP GT")
