@@ -64,26 +64,16 @@ def points_array(points: Any, name: str = "points") -> np.ndarray:
 
 
 def point_segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
-    """Exact distance [m] of points[i] to segs[i] (row-wise; (N, 2) and (N, 4)):
-    ``_core.PolarSegment.distance_to_segment`` (``geometry/segment.hpp``), one
-    call per row; a zero-length segment, which PolarSegment rejects, is its
-    point. (A vectorised binding would make this one call.)"""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    s = np.asarray(segs, dtype=np.float64).reshape(-1, 4)
-    if len(p) != len(s):
-        raise ValueError(f"point_segment_distance: {len(p)} points for {len(s)} segments")
-    out = np.hypot(p[:, 0] - s[:, 0], p[:, 1] - s[:, 1])  # the zero-length segments' answer
-    uniq, inv = np.unique(s, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    order = np.argsort(inv, kind="stable")
-    bounds = np.searchsorted(inv[order], np.arange(len(uniq) + 1))
-    for k, u in enumerate(uniq):
-        if (u[:2] == u[2:]).all():
-            continue
-        seg = _core.PolarSegment.from_endpoints(u[:2], u[2:])
-        rows = order[bounds[k]:bounds[k + 1]]
-        out[rows] = [seg.distance_to_segment(q) for q in p[rows]]
-    return out
+    """Exact distance [m] of points[i] to segs[i] (row-wise; (N, 2) and (N, 4)).
+
+    d = |p − (a + clamp(t, 0, 1)(b − a))| with t = (p − a)·(b − a)/|b − a|²
+    (a zero-length segment is its point)."""
+    a, b = segs[:, :2], segs[:, 2:]
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    t = np.einsum("ij,ij->i", points - a, ab) / np.where(den > 0, den, 1.0)
+    t = np.clip(np.where(den > 0, t, 0.0), 0.0, 1.0)
+    return np.hypot(*(points - (a + t[:, None] * ab)).T)
 
 
 def _wall_samples(walls: np.ndarray, step_m: float) -> Tuple[np.ndarray, np.ndarray]:
