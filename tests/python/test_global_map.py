@@ -162,15 +162,16 @@ def test_rooms_of_a_tangle_of_walls_and_the_cpp_writers(tmp_path):
     made this a use-after-free that crashed save_map on real logs (this tangle
     segfaults the unfixed code). The rooms must tile at most the 8 x 8 m box."""
     cfg = bs.GlobalMapConfig()
-    cfg.manhattan.enabled = False  # keep the walls as inserted (no snapping or merging)
     cfg.merge_duplicates = False
+    post = bs.PostProcessConfig()
+    post.manhattan.enabled = False  # keep the walls as inserted (no snapping or merging)
     mapper = bs.GlobalMapper(cfg)
     rng = np.random.default_rng(11)
     for _ in range(150):
         a, b = rng.uniform(0, 8, 2), rng.uniform(0, 8, 2)
         if np.hypot(*(b - a)) >= 0.5:
             mapper.insert_wall(a, b, hits=10)
-    m = mapper.map()
+    m = bs.PostProcessor(post).run(mapper.tracked_map(), mapper)
     assert len(m.walls) == 149 and len(m.relations) > 100
     assert m.rooms, "the tangle encloses faces"
     for room in m.rooms:
