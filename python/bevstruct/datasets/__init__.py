@@ -13,6 +13,7 @@ numpy      .npy, .npz, or a folder of .npy frames
 carmen     CARMEN 2D laser logs (.log / .log.gz / .clf): (N, 2) points
 ouster     Ouster .pcap + metadata .json (LEGACY, RNG19_RFL8_SIG16_NIR16, RNG15_RFL8_NIR8)
 3dtk       3DTK scanNNN.3d + scanNNN.pose folders (cm, left-handed → REP-103 m)
+rosbag     ROS 1 .bag, ROS 2 bag folder / .db3 / .mcap: PointCloud2 or LaserScan + tf/odometry poses (extra ros)
 bin        one raw float32 .bin scan (``columns=4``; ScanNet's x y z r g b: ``columns=6``)
 =========  ==================================================================
 
@@ -69,6 +70,7 @@ for _name, _module, _cls, _desc in (
     ("carmen", "carmen", "CarmenLog", "CARMEN 2D laser log .log/.log.gz"),
     ("ouster", "ouster", "OusterPcap", "Ouster .pcap + metadata .json"),
     ("3dtk", "tdtk", "TdtkScans", "3DTK scanNNN.3d + .pose"),
+    ("rosbag", "rosbag", "RosBag", "ROS 1 .bag / ROS 2 bag (sqlite3, MCAP), extra ros"),
 ):
     register_loader(_name, _lazy_guess(_module), _lazy(_module, _cls), _desc)
 register_loader("bin", _lazy_guess_fn("kitti", "guess_bin"), _lazy("kitti", "RawBinFile"),
@@ -82,6 +84,7 @@ def __getattr__(name: str):
         "CloudFolder": "clouds", "read_cloud": "clouds",
         "read_pcd": "pcd", "write_pcd": "pcd", "read_ply": "ply", "write_ply": "ply",
         "NumpyDataset": "numpy_files", "CarmenLog": "carmen", "OusterPcap": "ouster", "read_pcap_udp": "ouster",
+        "RosBag": "rosbag", "describe_bag": "rosbag",
         "TdtkScans": "tdtk", "read_3dtk_scan": "tdtk", "read_3dtk_pose": "tdtk",
         "read_poses": "poses", "read_kitti_poses": "poses", "read_tum_poses": "poses", "write_kitti_poses": "poses",
     }
@@ -93,5 +96,5 @@ def __getattr__(name: str):
 __all__ = [
     "Dataset", "DatasetError", "Frame", "LoaderEntry", "SequenceBase", "guess_loader", "loaders", "open_dataset",
     "register_loader", "unregister_loader", "KittiSequence", "CloudFolder", "NumpyDataset", "CarmenLog",
-    "OusterPcap", "TdtkScans", "read_pcd", "write_pcd", "read_ply", "write_ply", "read_poses",
+    "OusterPcap", "TdtkScans", "RosBag", "read_pcd", "write_pcd", "read_ply", "write_ply", "read_poses",
 ]
