@@ -8,7 +8,7 @@ Built-in loaders (``open_dataset(path, loader=NAME)`` forces one):
 
 =========  ==================================================================
 kitti      SEQ/velodyne/*.bin (+ poses.txt, times.txt)
-clouds     a .pcd/.ply file or a folder of them (+ KITTI or TUM poses)
+clouds     a .pcd/.ply/.las/.laz file or a folder of them (+ KITTI or TUM poses; LAS via extra las)
 numpy      .npy, .npz, or a folder of .npy frames
 carmen     CARMEN 2D laser logs (.log / .log.gz / .clf): (N, 2) points
 ouster     Ouster .pcap + metadata .json (LEGACY, RNG19_RFL8_SIG16_NIR16, RNG15_RFL8_NIR8)
@@ -65,7 +65,7 @@ def _lazy_guess_fn(module: str, fn: str):
 
 for _name, _module, _cls, _desc in (
     ("kitti", "kitti", "KittiSequence", "SEQ/velodyne/*.bin + poses.txt"),
-    ("clouds", "clouds", "CloudFolder", ".pcd/.ply file or folder + KITTI/TUM poses"),
+    ("clouds", "clouds", "CloudFolder", ".pcd/.ply/.las/.laz file or folder + KITTI/TUM poses"),
     ("numpy", "numpy_files", "NumpyDataset", ".npy/.npz or a folder of .npy"),
     ("carmen", "carmen", "CarmenLog", "CARMEN 2D laser log .log/.log.gz"),
     ("ouster", "ouster", "OusterPcap", "Ouster .pcap + metadata .json"),
@@ -82,7 +82,7 @@ def __getattr__(name: str):
     table = {
         "KittiSequence": "kitti", "read_kitti_bin": "kitti", "RawBinFile": "kitti", "write_kitti_sequence": "kitti",
         "CloudFolder": "clouds", "read_cloud": "clouds",
-        "read_pcd": "pcd", "write_pcd": "pcd", "read_ply": "ply", "write_ply": "ply",
+        "read_pcd": "pcd", "write_pcd": "pcd", "read_las": "las", "read_ply": "ply", "write_ply": "ply",
         "NumpyDataset": "numpy_files", "CarmenLog": "carmen", "OusterPcap": "ouster", "read_pcap_udp": "ouster",
         "RosBag": "rosbag", "describe_bag": "rosbag",
         "TdtkScans": "tdtk", "read_3dtk_scan": "tdtk", "read_3dtk_pose": "tdtk",

@@ -1,5 +1,5 @@
-"""Folders of PCD or PLY frames (one file per frame, sorted by name), or a
-single PCD/PLY file, with an optional poses file in KITTI or TUM format.
+"""Folders of PCD, PLY or LAS/LAZ frames (one file per frame, sorted by name),
+or a single such file, with an optional poses file in KITTI or TUM format.
 
 The poses file is `poses=` when given, else the first of poses.txt,
 poses_kitti.txt, poses.tum, trajectory.txt, groundtruth.txt found in the
@@ -15,12 +15,12 @@ import numpy as np
 from ._base import DatasetError, Frame, PathLike, SequenceBase
 from .poses import read_poses
 
-CLOUD_SUFFIXES = (".pcd", ".ply")
+CLOUD_SUFFIXES = (".pcd", ".ply", ".las", ".laz")
 POSE_NAMES = ("poses.txt", "poses_kitti.txt", "poses.tum", "trajectory.txt", "groundtruth.txt")
 
 
 def read_cloud(path: PathLike):
-    """(points (N, 3) float32, extras) from a .pcd or .ply file."""
+    """(points (N, 3) float32, extras) from a .pcd, .ply, .las or .laz file."""
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix == ".pcd":
@@ -31,11 +31,15 @@ def read_cloud(path: PathLike):
         from .ply import read_ply
 
         return read_ply(p)
-    raise DatasetError(f"{p}: not a .pcd or .ply file")
+    if suffix in (".las", ".laz"):
+        from .las import read_las
+
+        return read_las(p)
+    raise DatasetError(f"{p}: not a .pcd, .ply, .las or .laz file")
 
 
 class CloudFolder(SequenceBase):
-    """PCD/PLY frames in a folder (or one file) with optional KITTI/TUM poses."""
+    """PCD/PLY/LAS frames in a folder (or one file) with optional KITTI/TUM poses."""
 
     name = "clouds"
 
@@ -49,7 +53,7 @@ class CloudFolder(SequenceBase):
             self.files = sorted(f for f in p.iterdir() if f.suffix.lower() in CLOUD_SUFFIXES)
             folder = p
             if not self.files:
-                raise DatasetError(f"{p}: no .pcd or .ply files")
+                raise DatasetError(f"{p}: no .pcd, .ply, .las or .laz files")
         self.poses: Optional[np.ndarray] = None
         self.timestamps: Optional[np.ndarray] = None
         pose_path = Path(poses) if poses is not None else None
