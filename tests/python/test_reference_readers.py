@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from bevstruct.datasets import DatasetError, open_dataset
 from bevstruct.datasets.pcd import read_pcd, write_pcd
 
