@@ -127,10 +127,10 @@ def _resolve_config(args: argparse.Namespace, base: Any = None):
     return load_config(getattr(args, "config", None), overrides=overrides, base=base)
 
 
-def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] = None):
+def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] = None, topic: Optional[str] = None):
     import yaml
 
-    from .datasets import open_dataset
+    from .datasets import guess_loader, open_dataset
 
     kw: Dict[str, Any] = {}
     for it in options or []:
@@ -138,6 +138,10 @@ def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] 
             raise CliError(f"--loader-opt {it!r}: expected KEY=VALUE (e.g. --loader-opt columns=6)")
         k, v = it.split("=", 1)
         kw[k.strip()] = yaml.safe_load(v)
+    if topic is not None:
+        if (loader or guess_loader(path)) != "rosbag":
+            raise CliError(f"--topic: {path} is not a ROS bag (the option picks a bag's scan topic)")
+        kw["topic"] = topic
     try:
         return open_dataset(path, loader=loader, **kw)
     except TypeError as e:  # an option the loader does not take
@@ -149,7 +153,27 @@ def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] 
 def cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_dataset
 
-    ds = _open(args.input, args.loader, args.loader_opt)
+    ds = _open(args.input, args.loader, args.loader_opt, args.topic)
+    out = Path(args.out) if args.out else Path("results") / input_stem(args.input)
+    estimated = None
+    if len(ds):
+        from .odometry import EstimatedPoses, choose_pose_source, kiss_icp_poses
+
+        choice = choose_pose_source(ds[0], args.pose_source)
+        if not args.quiet:
+            print(f"poses: {choice.reason}")
+        for msg in choice.warnings:
+            _warn("run", msg)
+        if choice.source == "kiss-icp":
+            estimated, note = kiss_icp_poses(ds, max_frames=args.max_frames, progress=not args.quiet)
+            if not args.quiet:
+                print(f"  {note}")
+            ds = EstimatedPoses(ds, estimated, "kiss-icp")
+        elif choice.source == "identity" and ds[0].pose is not None:
+            import numpy as np
+
+            n = len(ds) if args.max_frames is None else min(len(ds), args.max_frames)
+            ds = EstimatedPoses(ds, np.tile(np.eye(4), (n, 1, 1)), "identity")
     header = ""
     base = None
     if not args.no_auto and len(ds):
@@ -165,7 +189,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         for msg in ac.warnings:
             _warn("run", msg)
     cfg = _resolve_config(args, base=base)
-    out = Path(args.out) if args.out else Path("results") / input_stem(args.input)
     from . import _core
     from .datasets import guess_loader
 
@@ -193,8 +216,14 @@ def cmd_run(args: argparse.Namespace) -> int:
                       complete=bool(args.complete), config_header=header)
     for w in res.warnings:
         _warn("run", w)
+    if estimated is not None:
+        from .odometry import write_poses
+
+        write_poses(out / "poses.txt", estimated)
     if args.quiet:
         return EXIT_OK
+    if estimated is not None:
+        print(f"estimated poses -> {out}/poses.txt (KITTI, T_map_sensor, map = the first scan's sensor frame)")
     summ = res.stage_summary()
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
           f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms)")
@@ -319,9 +348,15 @@ def cmd_info(args: argparse.Namespace) -> int:
         for e in loaders():
             print(f"{e.name:>8}: {e.description}")
         return EXIT_OK
-    ds = _open(args.input, args.loader, args.loader_opt)
+    ds = _open(args.input, args.loader, args.loader_opt, args.topic)
     loader = args.loader or guess_loader(args.input)
     print(f"{args.input}: loader {loader}, {len(ds)} frames")
+    if loader == "rosbag":
+        from .datasets.rosbag import describe_bag
+
+        for line in describe_bag(args.input):
+            print(f"  {line}")
+        print(f"  topic {ds.topic} ({ds.msgtype.split('/')[-1]}), poses: {ds.pose.source}")
     if len(ds):
         f = ds[0]
         w = _plausibility_warning(f.points, loader)
@@ -365,11 +400,13 @@ def build_parser(version: str) -> argparse.ArgumentParser:
         sp.add_argument("--loader-opt", action="append", metavar="KEY=VALUE",
                         help="a loader option (repeatable), e.g. metadata=sensor.json, poses=traj.txt, "
                              "max_range_m=50, columns=6")
+        sp.add_argument("--topic", help="a ROS bag's PointCloud2 or LaserScan topic (default: the PointCloud2 topic "
+                                        "with the most messages, else the LaserScan one)")
 
     sp = sub.add_parser("run", help="run the pipeline over a recording and write a results folder",
                         formatter_class=fmt)
     sp.add_argument("input", help="the recording: a KITTI folder, PCD/PLY file or folder, .npy/.npz, "
-                                  "CARMEN log, Ouster pcap, 3DTK folder")
+                                  "CARMEN log, Ouster pcap, 3DTK folder, ROS bag")
     sp.add_argument("--out", metavar="DIR", help="results folder (default: results/<input name without suffixes>)")
     loader_args(sp)
     sp.add_argument("--max-frames", type=pos, metavar="N", help="map only the first N frames (default: all)")
@@ -390,6 +427,10 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--no-auto", action="store_true",
                     help="do not choose settings from the data (the z band relative to the floor, the reach-top "
                          "filter with the sensor's ring step, a 2D scanner's field of view; bevstruct.autoconfig)")
+    sp.add_argument("--pose-source", choices=("auto", "input", "kiss-icp", "identity"), default="auto",
+                    help="auto: the input's poses, else KISS-ICP odometry for 3D frames (extra odometry; writes "
+                         "poses.txt); input: require the input's; kiss-icp: estimate even when the input has "
+                         "poses; identity: every frame at the identity pose")
     config_args(sp)
     sp.set_defaults(func=cmd_run)
 

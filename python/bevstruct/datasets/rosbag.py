@@ -343,7 +343,8 @@ class BagFile:
             reader = AnyReader([self.path], default_typestore=store)
             try:
                 reader.open()
-            except (AnyReaderError, OSError, ValueError, KeyError, AssertionError) as e:
+            except (AnyReaderError, Exception) as e:  # the storage layers' own errors; a cut MCAP file raises
+                # TypeError, a corrupt record length MemoryError (found by test_rosbag_fuzz)
                 raise DatasetError(f"cannot read the bag {self.path}: {e or type(e).__name__} (truncated or not a "
                                    "bag?)") from e
             self._reader = reader
