@@ -303,3 +303,31 @@ def test_cli_info_lists_topics(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     assert "tf_static base_link -> lidar: 1 transforms" in out
     assert "topic /points (PointCloud2), poses: none" in out
     assert main(["info", str(path), "--topic", "/missing"]) == 2
+
+
+def test_cli_run_bag_without_poses_uses_kiss_icp(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    pytest.importorskip("kiss_icp")
+    from bevstruct.cli import main
+    from bevstruct.datasets.poses import read_kitti_poses
+
+    rng = np.random.default_rng(0)
+    n = 3000
+    walls = np.vstack([np.c_[np.full(n, 5.0), rng.uniform(-3, 3, n), rng.uniform(-0.7, 1.5, n)],
+                       np.c_[np.full(n, -5.0), rng.uniform(-3, 3, n), rng.uniform(-0.7, 1.5, n)],
+                       np.c_[rng.uniform(-5, 5, n), np.full(n, 3.0), rng.uniform(-0.7, 1.5, n)],
+                       np.c_[rng.uniform(-5, 5, n), np.full(n, -3.0), rng.uniform(-0.7, 1.5, n)],
+                       np.c_[rng.uniform(-5, 5, n), rng.uniform(-3, 3, n), np.full(n, -0.7)]])
+    b = BagBuilder("mcap")
+    for i in range(6):   # the sensor moves +x 0.1 m a frame: the room moves -x in its frame
+        b.xyz_cloud("/ouster/points", T0 + i * S // 10, (walls - [0.1 * i, 0.0, 0.0]).astype(np.float32))
+    path = b.write(tmp_path)
+    out = tmp_path / "res"
+    assert main(["run", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "poses: 3D frames without poses: KISS-ICP odometry estimates them" in text
+    assert f"estimated poses -> {out}/poses.txt" in text
+    est = read_kitti_poses(out / "poses.txt")
+    assert est.shape == (6, 4, 4) and (out / "map.json").is_file()
+    np.testing.assert_allclose(est[:, 0, 3], 0.1 * np.arange(6), atol=0.02)
+    assert main(["run", str(path), "--out", str(tmp_path / "id"), "--pose-source", "identity", "--quiet"]) == 0
+    assert not (tmp_path / "id" / "poses.txt").exists()
