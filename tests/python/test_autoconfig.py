@@ -156,7 +156,8 @@ def test_run_warns_when_frames_without_poses_are_stacked(tmp_path, capsys):
     seq = tmp_path / "unposed"
     room = np.column_stack([rng.uniform(-4, 4, 3000), np.full(3000, 3.0), rng.uniform(-0.2, 1.0, 3000)])
     sim.write_kitti_sequence(seq, [room, room])
-    assert cli.main(["run", str(seq), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    # Stacked only when asked: without poses the default is KISS-ICP odometry where it is installed.
+    assert cli.main(["run", str(seq), "--out", str(tmp_path / "o"), "--quiet", "--pose-source", "identity"]) == 0
     err = capsys.readouterr().err
     assert "2 frames and no poses" in err
 

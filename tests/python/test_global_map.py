@@ -221,8 +221,9 @@ def test_build_map_helper_and_config_fields():
     cfg = bs.GlobalMapConfig()
     cfg.wall_filter = bs.WallFilterModel.kJoint4
     cfg.association.policy = bs.AssociationPolicy.kGreedy
-    cfg.manhattan.enabled = False
-    m, mapper = bmap.build_map(frames, poses=[(4, 3, 0)] * 10, config=cfg)
+    post = bs.PostProcessConfig()
+    post.manhattan.enabled = False
+    m, mapper = bmap.build_map(frames, poses=[(4, 3, 0)] * 10, config=cfg, post=post)
     assert len(m.walls) == 4
     assert mapper.config.wall_filter == bs.WallFilterModel.kJoint4
     assert mapper.config.association.policy == bs.AssociationPolicy.kGreedy
@@ -265,9 +266,12 @@ def test_find_reflections_bad_input(segs, obs, word):
         _core.find_reflections(segs, obs)
 
 
-def test_reflection_config_is_part_of_the_global_config():
-    cfg = _core.GlobalMapConfig()
+def test_reflection_config_is_part_of_the_output_stages():
+    cfg = _core.PostProcessConfig()
     assert cfg.reflections.enabled
     cfg.reflections.min_overlap = 2.0
     with pytest.raises(ValueError, match="min_overlap"):
         cfg.validate()
+    with pytest.raises(ValueError, match="min_overlap"):
+        _core.PostProcessor(cfg)
+    assert not hasattr(_core.GlobalMapConfig(), "reflections")  # tracking knows no output stage
