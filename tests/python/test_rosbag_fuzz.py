@@ -69,7 +69,7 @@ def _valid_bag(tmp: Path, kind: str) -> bytes:
 
 
 @pytest.mark.parametrize("kind", ["ros1", "mcap"])
-@settings(**SETTINGS)
+@settings(**{**SETTINGS, "max_examples": 60})  # each example opens a bag (tens of ms)
 @given(edits=EDITS)
 def test_mutated_bags(tmp_path: Path, kind: str, edits) -> None:
     data = _mutate(_valid_bag(tmp_path, kind), edits)
@@ -107,7 +107,7 @@ def test_pointcloud2_arbitrary_layouts(fields, h, w, step, pad, nbytes, big, dat
             assert len(extras[k]) == len(pts)
 
 
-@settings(**SETTINGS)
+@settings(**{**SETTINGS, "max_examples": 100})
 @given(edits=EDITS)
 def test_mutated_las(tmp_path: Path, edits) -> None:
     laspy = pytest.importorskip("laspy")

@@ -8,7 +8,9 @@ Georeferenced files hold coordinates (UTM, national grids) too large for
 float32 points (at 5e6 m float32 steps are 0.5 m): when a bound exceeds
 LARGE_COORD_M the cloud is shifted by ``origin`` = the centre of its header
 bounds rounded to the metre, given in ``extras["origin_m"]`` (add it back for
-world coordinates). Otherwise ``extras["origin_m"]`` is zero. ``intensity``,
+world coordinates). Otherwise ``extras["origin_m"]`` is zero. A file with
+fewer points than its header declares, or with points beyond MAX_LOCAL_M of
+that origin, is refused. ``intensity``,
 ``classification`` and ``return_number`` go to the extras.
 """
 from __future__ import annotations
@@ -22,6 +24,8 @@ from ._base import DatasetError, PathLike
 
 #: Coordinates beyond this [m] are shifted to a local origin (float32 keeps ~1 mm up to here).
 LARGE_COORD_M = 1.0e4
+#: Points farther than this from the (shifted) origin [m] are refused (the library's coordinate bound).
+MAX_LOCAL_M = 1.0e9
 
 
 def read_las(path: PathLike) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
@@ -39,8 +43,12 @@ def read_las(path: PathLike) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
         raise
     except laspy.errors.LaspyException as e:
         raise DatasetError(f"{p}: not a readable LAS/LAZ file ({e})") from e
-    except (OSError, ValueError, EOFError) as e:  # a cut payload surfaces as a short read or a reshape error
+    except Exception as e:  # laspy's parser: a cut payload or a corrupt header raises struct.error, ValueError,
+        # EOFError, OverflowError, ... (found by test_rosbag_fuzz)
         raise DatasetError(f"{p}: cannot read the LAS/LAZ points ({type(e).__name__}: {e}); truncated?") from e
+    declared = int(las.header.point_count)
+    if len(las.points) < declared:  # laspy logs this and returns the points it found
+        raise DatasetError(f"{p}: the header declares {declared} points, the file holds {len(las.points)} (truncated?)")
     xyz = np.stack([np.asarray(las.x, np.float64), np.asarray(las.y, np.float64), np.asarray(las.z, np.float64)],
                    axis=1)
     origin = np.zeros(3)
@@ -48,6 +56,10 @@ def read_las(path: PathLike) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
     if np.any(np.abs(np.r_[mins, maxs]) > LARGE_COORD_M):
         origin = np.round((mins + maxs) / 2.0)
     pts = xyz - origin
+    far = np.abs(pts[np.all(np.isfinite(pts), axis=1)])
+    if far.size and float(far.max()) > MAX_LOCAL_M:
+        raise DatasetError(f"{p}: points {float(far.max()):.3g} m from the origin {origin.tolist()} (beyond "
+                           f"{MAX_LOCAL_M:g} m; a corrupt scale or offset in the header?)")
     extras: Dict[str, np.ndarray] = {"origin_m": origin}
     for name in ("intensity", "classification", "return_number"):
         extras[name] = np.asarray(las[name])
