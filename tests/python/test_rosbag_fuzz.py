@@ -5,6 +5,7 @@ must give well-formed frames or raise DatasetError naming the file (or the
 topic and stamp); any other exception is a finding. Derandomised."""
 from __future__ import annotations
 
+import resource
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -18,6 +19,30 @@ from bevstruct.datasets import DatasetError, open_dataset  # noqa: E402
 from bevstruct.datasets.rosbag import pointcloud2_to_xyz  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
+
+#: Address space the fuzzed readers may add to the test process [bytes].
+FUZZ_MEMORY_BYTES = 4 << 30
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _bounded_memory():
+    """A corrupt length field makes a reader (rosbags' MCAP layer) allocate what
+    the field says. Bounded, that is a MemoryError the reader must name as a
+    DatasetError; unbounded, the kernel may grant tens of GB and the OOM killer
+    ends the whole test run. As libFuzzer's -rss_limit_mb, the bound is
+    set for this module only."""
+    with open("/proc/self/status") as f:
+        vm = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = vm + FUZZ_MEMORY_BYTES
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
 
 SETTINGS = dict(derandomize=True, deadline=None, max_examples=200,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
