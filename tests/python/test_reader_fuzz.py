@@ -11,34 +11,21 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
+from _fuzz import EDITS, mutate  # noqa: E402
+from bevstruct.datasets import (  # noqa: E402
+    DatasetError,  # noqa: E402
+    carmen,
+    ouster,
+    pcd,
+    ply,
+)
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-
-from bevstruct.datasets import DatasetError  # noqa: E402
-from bevstruct.datasets import carmen, ouster, pcd, ply  # noqa: E402
 
 SETTINGS = dict(derandomize=True, deadline=None, max_examples=500,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
-def _mutate(data: bytes, edits) -> bytes:
-    b = bytearray(data)
-    for kind, pos, val in edits:
-        if not b:
-            break
-        i = pos % len(b)
-        if kind == 0:
-            b[i] ^= 1 << (val % 8)  # bit flip
-        elif kind == 1:
-            del b[i:]  # truncation
-        elif kind == 2:
-            b[i:i] = bytes([val % 256]) * (1 + val % 7)  # insertion
-        else:
-            b[i] = val % 256  # byte overwrite
-    return bytes(b)
-
-
-EDITS = st.lists(st.tuples(st.integers(0, 3), st.integers(0, 1 << 20), st.integers(0, 255)), min_size=1, max_size=6)
 
 
 def _valid_pcd(tmp: Path, data: str) -> bytes:
@@ -74,7 +61,7 @@ def test_pcd_arbitrary_bytes(tmp_path, data):
 @given(edits=EDITS)
 def test_pcd_mutated_valid_files(tmp_path, mode, edits):
     f = tmp_path / "m.pcd"
-    f.write_bytes(_mutate(_valid_pcd(tmp_path, mode), edits))
+    f.write_bytes(mutate(_valid_pcd(tmp_path, mode), edits))
     try:
         pts, fields = pcd.read_pcd(f, keep_nan=True)
     except DatasetError as e:
@@ -102,7 +89,7 @@ def test_ply_mutated_valid_files(tmp_path, edits, binary):
     rng = np.random.default_rng(2)
     v = ply.write_ply(tmp_path / "v.ply", rng.uniform(-3, 3, (30, 3)).astype(np.float32), binary=binary)
     f = tmp_path / "m.ply"
-    f.write_bytes(_mutate(Path(v).read_bytes(), edits))
+    f.write_bytes(mutate(Path(v).read_bytes(), edits))
     try:
         pts, _ = ply.read_ply(f)
     except DatasetError as e:
@@ -125,7 +112,7 @@ CARMEN_LINES = [
        edits=st.lists(st.tuples(st.integers(0, 3), st.integers(0, 1 << 16), st.integers(32, 126)), max_size=4),
        gz=st.booleans())
 def test_carmen_mutated_logs(tmp_path, lines, edits, gz):
-    text = _mutate("\n".join(lines).encode("utf-8", "replace"), edits) if edits else "\n".join(lines).encode()
+    text = mutate("\n".join(lines).encode("utf-8", "replace"), edits) if edits else "\n".join(lines).encode()
     f = tmp_path / ("m.log.gz" if gz else "m.log")
     f.write_bytes(gzip.compress(text) if gz else text)
     try:
@@ -155,7 +142,7 @@ def _pcap(records) -> bytes:
     st.tuples(st.integers(0, 3), st.integers(0, 1 << 16), st.integers(0, 255)), max_size=5))
 def test_pcap_mutated_files(tmp_path, payloads, edits):
     f = tmp_path / "m.pcap"
-    f.write_bytes(_mutate(_pcap(payloads), edits) if edits else _pcap(payloads))
+    f.write_bytes(mutate(_pcap(payloads), edits) if edits else _pcap(payloads))
     try:
         for pkt in ouster.read_pcap_udp(f):
             assert isinstance(pkt.payload, (bytes, bytearray, memoryview))
@@ -239,4 +226,4 @@ def test_labels_arbitrary_bytes(tmp_path, data):
 @settings(**SETTINGS)
 @given(edits=EDITS)
 def test_labels_mutated_valid_files(tmp_path, edits):
-    _labels_ok_or_error(tmp_path / "m.txt", _mutate(VALID_LABELS.encode(), edits))
+    _labels_ok_or_error(tmp_path / "m.txt", mutate(VALID_LABELS.encode(), edits))

@@ -15,6 +15,7 @@ import pytest
 hypothesis = pytest.importorskip("hypothesis")
 pytest.importorskip("rosbags")
 from _bags import T0, BagBuilder, S  # noqa: E402
+from _fuzz import EDITS, mutate  # noqa: E402
 from bevstruct.datasets import DatasetError, open_dataset  # noqa: E402
 from bevstruct.datasets.rosbag import pointcloud2_to_xyz  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
@@ -46,24 +47,6 @@ def _bounded_memory():
 
 SETTINGS = dict(derandomize=True, deadline=None, max_examples=200,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-EDITS = st.lists(st.tuples(st.integers(0, 3), st.integers(0, 1 << 20), st.integers(0, 255)), min_size=1, max_size=6)
-
-
-def _mutate(data: bytes, edits) -> bytes:
-    b = bytearray(data)
-    for kind, pos, val in edits:
-        if not b:
-            break
-        i = pos % len(b)
-        if kind == 0:
-            b[i] ^= 1 << (val % 8)
-        elif kind == 1:
-            del b[i:]
-        elif kind == 2:
-            b[i:i] = bytes([val % 256]) * (1 + val % 7)
-        else:
-            b[i] = val % 256
-    return bytes(b)
 
 
 def _check_frames(ds) -> None:
@@ -97,7 +80,7 @@ def _valid_bag(tmp: Path, kind: str) -> bytes:
 @settings(**{**SETTINGS, "max_examples": 60})  # each example opens a bag (tens of ms)
 @given(edits=EDITS)
 def test_mutated_bags(tmp_path: Path, kind: str, edits) -> None:
-    data = _mutate(_valid_bag(tmp_path, kind), edits)
+    data = mutate(_valid_bag(tmp_path, kind), edits)
     f = tmp_path / ("m.bag" if kind == "ros1" else "m.mcap")
     f.write_bytes(data)
     try:
@@ -144,7 +127,7 @@ def test_mutated_las(tmp_path: Path, edits) -> None:
         las.x, las.y, las.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
         las.write(src)
     f = tmp_path / "m.las"
-    f.write_bytes(_mutate(src.read_bytes(), edits))
+    f.write_bytes(mutate(src.read_bytes(), edits))
     try:
         _check_frames(open_dataset(f))
     except DatasetError as e:
