@@ -25,6 +25,8 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from .errors import MissingDependency
+
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNAVAILABLE = 0, 1, 2, 3
 
 #: Suffixes that wrap another format (aces-corrected.log.gz is a .log).
@@ -111,9 +113,8 @@ def _parse_sets(items: Optional[List[str]]) -> Dict[str, Any]:
     return out
 
 
-def _resolve_config(args: argparse.Namespace, base: Any = None):
-    from .config import load_config
-
+def _cli_overrides(args: argparse.Namespace) -> Dict[str, Any]:
+    """The dotted overrides that --set, --detector and --z-band give."""
     overrides = _parse_sets(getattr(args, "set", None))
     if getattr(args, "detector", None):
         overrides["detector"] = args.detector
@@ -124,7 +125,13 @@ def _resolve_config(args: argparse.Namespace, base: Any = None):
             raise CliError(f"--z-band: ZMIN ({zmin}) must be < ZMAX ({zmax})")
         overrides["flatten.z_min_m"] = zmin
         overrides["flatten.z_max_m"] = zmax
-    return load_config(getattr(args, "config", None), overrides=overrides, base=base)
+    return overrides
+
+
+def _resolve_config(args: argparse.Namespace, base: Any = None):
+    from .config import load_config
+
+    return load_config(getattr(args, "config", None), overrides=_cli_overrides(args), base=base)
 
 
 def _open(path: str, loader: Optional[str] = None, options: Optional[List[str]] = None, topic: Optional[str] = None):
@@ -313,9 +320,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if bool(args.grid) == bool(args.random):
         raise CliError("sweep: give either --grid KEY=V1,V2,... or --random KEY=LO:HI (with --samples)")
     spec = Grid(parse_grid_arg(args.grid)) if args.grid else RandomSearch(parse_random_arg(args.random), n=args.samples, seed=args.seed)
-    base = _resolve_config(args)
-    df = sweep(spec, args.sequences, base_config=base, workers=args.workers, scheduler=args.scheduler,
-               progress=not args.quiet, out=args.out)
+    _resolve_config(args)  # a bad --config / --set fails here, before any worker starts
+    if not args.no_auto:
+        print("sweep: each sequence starts from the settings chosen from its own data (column 'auto'; "
+              "--no-auto for the library defaults), then --config and --set, then the point", file=sys.stderr)
+    df = sweep(spec, args.sequences, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
+               out=args.out, config=args.config, overrides=_cli_overrides(args), auto=not args.no_auto)
     print(f"{len(df)} runs -> {args.out}")
     failed = df[df["error"] != ""] if "error" in df else df.iloc[:0]
     if len(failed):
@@ -484,6 +494,8 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--out", default="sweep.csv", metavar="FILE", help="the result table, .csv or .parquet")
     sp.add_argument("--plot", metavar="FILE", help="also plot F1 against each parameter, PNG/SVG (default: none)")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--no-auto", action="store_true",
+                    help="start from the library defaults, not from the settings chosen from each sequence's data")
     config_args(sp)
     sp.set_defaults(func=cmd_sweep)
 
@@ -518,6 +530,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     except CliError as e:
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return e.code
+    except MissingDependency as e:  # an optional package (an extra) is not installed
+        print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
     except (FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
         print(f"bevstruct {args.command}: error: {e}", file=sys.stderr)
         return EXIT_INPUT

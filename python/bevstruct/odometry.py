@@ -29,6 +29,7 @@ from typing import Any, List, Optional, Tuple, Union
 import numpy as np
 
 from .datasets import Frame, SequenceBase
+from .errors import MissingDependency
 
 POSE_SOURCES = ("auto", "input", "kiss-icp", "identity")
 #: KISS-ICP's own default max_range [m] (kiss_icp.config.config.DataConfig).
@@ -44,7 +45,7 @@ class EstimatedPoses(SequenceBase):
 
     def __init__(self, base: Any, poses: np.ndarray, source: str):
         self.base, self.poses, self.source = base, np.asarray(poses, dtype=np.float64), source
-        self.path = getattr(base, "path", "")
+        self.path = Path(getattr(base, "path", ""))
         self.gt_path = getattr(base, "gt_path", None)  # runner.run_dataset scores against it
 
     def __len__(self) -> int:
@@ -123,14 +124,12 @@ def kiss_icp_poses(dataset: Any, max_frames: Optional[int] = None, max_range_m: 
     """KISS-ICP over the first `max_frames` frames: ((F, 4, 4) T_map_sensor,
     map = the first frame's sensor frame; a line saying how it was configured).
 
-    Raises FeatureUnavailable without kiss-icp, ValueError on 2D or empty frames."""
+    Raises MissingDependency without kiss-icp, ValueError on 2D or empty frames."""
     try:
         from kiss_icp.config import KISSConfig
         from kiss_icp.kiss_icp import KissICP
     except ImportError as e:
-        from .runner import FeatureUnavailable
-
-        raise FeatureUnavailable(f"KISS-ICP odometry needs the kiss-icp package: pip install 'bevstruct[odometry]' ({e})") from e
+        raise MissingDependency(f"KISS-ICP odometry needs the kiss-icp package: pip install 'bevstruct[odometry]' ({e})") from e
     n = len(dataset) if max_frames is None else min(len(dataset), max_frames)
     if n == 0:
         raise ValueError("the dataset has no frames")

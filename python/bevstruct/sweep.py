@@ -12,9 +12,16 @@ sequence's gt.json. Tasks run in local worker processes by default
 cluster with ``scheduler="tcp://HOST:PORT"`` (or a ``distributed.Client``).
 Rows come back sorted by task, so every backend gives the same table.
 
+With ``auto=True`` (``bevstruct sweep``'s default) each sequence starts from
+the settings chosen from its own data (``bevstruct.autoconfig``, as
+``bevstruct run`` does), then the user's ``config`` file and ``overrides``,
+then the point: a swept key always wins, and the ``auto`` column lists what
+was chosen for that sequence.
+
 Columns: ``task``, ``sequence``, ``param.<key>`` for each swept key, the
 metrics (``f1``, ``precision``, ``recall``, ...), ``frames``, ``seconds``,
-``error`` (empty unless the task failed; failures do not stop the sweep).
+``auto`` (with ``auto=True``), ``error`` (empty unless the task failed;
+failures do not stop the sweep).
 """
 from __future__ import annotations
 
@@ -123,17 +130,47 @@ def default_run_fn(cfg: Any, sequence: str) -> Dict[str, Any]:
     return out
 
 
-def _task(args: Tuple[int, Dict[str, Any], str, Dict[str, Any], Optional[RunFn]]) -> Dict[str, Any]:
+@dataclass(frozen=True)
+class Recipe:
+    """How a task's config is made (picklable): the defaults, or with `auto`
+    the settings chosen from the sequence's data, then `base` (a nested dict),
+    the `config` file or preset, the dotted `overrides`, and the point."""
+
+    base: Tuple[Tuple[str, Any], ...] = ()
+    config: Optional[str] = None
+    overrides: Tuple[Tuple[str, Any], ...] = ()
+    auto: bool = False
+
+    def build(self, params: Mapping[str, Any], sequence: Optional[str] = None) -> Tuple[Any, str]:
+        """(config, the automatic choices as "key=value; ..." or "")."""
+        from .config import load_config, overlay
+
+        start, chosen = _default(), ""
+        if self.auto:
+            if sequence is None:
+                raise ValueError("sweep: automatic settings need the sequence")
+            from .autoconfig import auto_config
+            from .datasets import open_dataset
+
+            ac = auto_config(open_dataset(sequence))
+            start = ac.base_config()
+            chosen = "; ".join(f"{k}={v}" for k, v in ac.overrides().items())
+        return load_config(self.config, overrides={**dict(self.overrides), **params},
+                           base=overlay(start, dict(self.base))), chosen
+
+
+def _task(args: Tuple[int, Dict[str, Any], str, Recipe, Optional[RunFn]]) -> Dict[str, Any]:
     """Worker entry point: picklable arguments only (plain dicts and paths)."""
-    index, params, sequence, base, run_fn = args
-    from .config import load_config, overlay
+    index, params, sequence, recipe, run_fn = args
 
     row: Dict[str, Any] = {"task": index, "sequence": Path(sequence).name}
     for k, v in params.items():
         row[f"param.{k}"] = v
     t0 = time.perf_counter()
     try:
-        cfg = load_config(base=overlay(_default(), base), overrides=params)
+        cfg, chosen = recipe.build(params, sequence)
+        if recipe.auto:
+            row["auto"] = chosen
         metrics = (run_fn or default_run_fn)(cfg, sequence)
         row.update(metrics)
         row["error"] = ""
@@ -154,13 +191,17 @@ def _default():
 # ----------------------------------------------------------------------------- the sweep
 
 def sweep(spec: Any, sequences: Sequence[PathLike], base_config: Any = None, run_fn: Optional[RunFn] = None,
-          workers: Optional[int] = None, scheduler: Any = None, progress: bool = True, out: Optional[PathLike] = None):
+          workers: Optional[int] = None, scheduler: Any = None, progress: bool = True, out: Optional[PathLike] = None,
+          config: Optional[PathLike] = None, overrides: Optional[Mapping[str, Any]] = None, auto: bool = False):
     """Runs every parameter point on every sequence; returns a pandas DataFrame.
 
     Args:
         spec: Grid, RandomSearch, a dict of value lists (a grid) or a list of dicts.
         sequences: dataset paths (anything ``open_dataset`` reads, with gt.json).
         base_config: a Config (or a nested dict) the points overlay; default: the defaults.
+            A whole Config fixes every field, so it cannot go with ``auto``.
+        config, overrides: a config file or shipped preset, and dotted overrides, over the base.
+        auto: start each sequence from the settings chosen from its data (see the module doc).
         run_fn: ``run_fn(cfg, sequence_path) -> dict of metrics``; picklable
             (a module-level function) for process and Dask backends.
         workers: local processes (default: CPU count, at most the task count);
@@ -179,9 +220,14 @@ def sweep(spec: Any, sequences: Sequence[PathLike], base_config: Any = None, run
     for s in seqs:
         if not Path(s).exists():
             raise FileNotFoundError(f"sweep: sequence does not exist: {s}")
+    if auto and isinstance(base_config, Section):
+        raise ValueError("sweep: auto=True starts from each sequence's own settings; a whole Config as base_config "
+                         "would override every one of them (pass only your own keys, as a dict or overrides)")
     base = to_dict(base_config) if isinstance(base_config, Section) else dict(base_config or {})
-    _check_keys(pts, base)
-    tasks = [(i, p, s, base, run_fn) for i, (p, s) in enumerate(itertools.product(pts, seqs))]
+    recipe = Recipe(base=tuple(base.items()), config=None if config is None else str(config),
+                    overrides=tuple((overrides or {}).items()), auto=bool(auto))
+    _check_keys(pts, recipe)
+    tasks = [(i, p, s, recipe, run_fn) for i, (p, s) in enumerate(itertools.product(pts, seqs))]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -207,13 +253,12 @@ def sweep(spec: Any, sequences: Sequence[PathLike], base_config: Any = None, run
     return df
 
 
-def _check_keys(points: List[Dict[str, Any]], base: Mapping[str, Any]) -> None:
-    """Fail fast (before any worker starts) on unknown keys or bad values."""
-    from .config import load_config, overlay
-
-    b = overlay(_default(), base)
+def _check_keys(points: List[Dict[str, Any]], recipe: Recipe) -> None:
+    """Fail fast (before any worker starts) on unknown keys or bad values (over
+    the defaults: the automatic settings only set known keys)."""
+    plain = Recipe(base=recipe.base, config=recipe.config, overrides=recipe.overrides, auto=False)
     for p in {tuple(sorted((k, repr(v)) for k, v in pt.items())): pt for pt in points}.values():
-        load_config(base=b, overrides=p)
+        plain.build(p)
 
 
 def _run_processes(tasks, workers, bar) -> List[Dict[str, Any]]:

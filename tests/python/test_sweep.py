@@ -120,3 +120,46 @@ def test_cli_sweep(sequences, tmp_path, capsys):
     df = pd.read_csv(out, keep_default_na=False)
     assert len(df) == 4 and (df["error"] == "").all() and "f1" in df
     assert (tmp_path / "p.png").is_file()
+
+
+def settings_run(cfg, sequence):
+    """A sweep run_fn that reports the config it was given (module level: it pickles)."""
+    return {"z_min": cfg.flatten.z_min_m, "z_max": cfg.flatten.z_max_m, "reach_top": cfg.flatten.reach_top_filter,
+            "max_range": cfg.flatten.max_range_m, "hits": cfg.global_.confirm_hits}
+
+
+def test_auto_settings_per_sequence_then_the_user_then_the_point(sequences):
+    from bevstruct.autoconfig import auto_config
+    from bevstruct.config import default_config
+    from bevstruct.datasets import open_dataset
+
+    chosen = [auto_config(open_dataset(s)).overrides() for s in sequences]
+    assert all("flatten.z_min_m" in c and "flatten.z_max_m" in c for c in chosen)  # the rooms show a floor
+    grid = {"flatten.z_max_m": [1.3]}
+    df = sweep(grid, sequences, run_fn=settings_run, workers=0, progress=False, auto=True,
+               overrides={"global_.confirm_hits": 2, "flatten.z_min_m": 0.05})
+    assert (df["error"] == "").all(), df["error"].tolist()
+    for row, c in zip(df.to_dict("records"), chosen):
+        assert row["auto"] == "; ".join(f"{k}={v}" for k, v in c.items())
+        assert row["z_max"] == 1.3                    # the point wins over the chosen band top
+        assert row["z_min"] == 0.05                   # the user's override wins over the chosen band bottom
+        assert row["reach_top"] == c["flatten.reach_top_filter"]  # chosen, and neither the user nor the point set it
+        assert row["hits"] == 2
+    plain = sweep(grid, sequences, run_fn=settings_run, workers=0, progress=False)
+    d = default_config()
+    assert "auto" not in plain and (plain["z_min"] == d.flatten.z_min_m).all()
+    assert (plain["reach_top"] == d.flatten.reach_top_filter).all()
+    with pytest.raises(ValueError, match="auto"):
+        sweep(grid, sequences, base_config=d, run_fn=settings_run, workers=0, progress=False, auto=True)
+
+
+def test_cli_sweep_starts_from_each_sequences_settings(sequences, tmp_path, capsys):
+    out = tmp_path / "auto.csv"
+    assert cli.main(["sweep", sequences[0], "--grid", "flatten.max_range_m=40", "--workers", "0", "--quiet",
+                     "--out", str(out)]) == 0
+    assert "chosen from its own data" in capsys.readouterr().err
+    df = pd.read_csv(out, keep_default_na=False)
+    assert df["auto"].iloc[0].startswith("flatten.z_min_m=")
+    assert cli.main(["sweep", sequences[0], "--grid", "flatten.max_range_m=40", "--workers", "0", "--quiet",
+                     "--out", str(out), "--no-auto"]) == 0
+    assert "auto" not in pd.read_csv(out, keep_default_na=False)

@@ -20,6 +20,7 @@ from typing import Dict, Tuple
 
 import numpy as np
 
+from ..errors import MissingDependency
 from ._base import DatasetError, PathLike
 
 #: Coordinates beyond this [m] are shifted to a local origin (float32 keeps ~1 mm up to here).
@@ -34,9 +35,7 @@ def read_las(path: PathLike) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
     try:
         import laspy
     except ImportError as e:
-        from ..runner import FeatureUnavailable
-
-        raise FeatureUnavailable(f"reading LAS/LAZ needs the laspy package: pip install 'bevstruct[las]' ({e})") from e
+        raise MissingDependency(f"reading LAS/LAZ needs the laspy package: pip install 'bevstruct[las]' ({e})") from e
     try:
         las = laspy.read(p)
     except FileNotFoundError:

@@ -47,6 +47,7 @@ from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..errors import MissingDependency
 from ._base import DatasetError, Frame, PathLike, SequenceBase
 
 POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
@@ -70,9 +71,7 @@ def _need_rosbags() -> Any:
         import rosbags.highlevel  # noqa: F401
         import rosbags.typesys  # noqa: F401
     except ImportError as e:
-        from ..runner import FeatureUnavailable
-
-        raise FeatureUnavailable(f"reading ROS bags needs the rosbags package: pip install 'bevstruct[ros]' ({e})") from e
+        raise MissingDependency(f"reading ROS bags needs the rosbags package: pip install 'bevstruct[ros]' ({e})") from e
     return rosbags
 
 
