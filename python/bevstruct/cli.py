@@ -13,7 +13,7 @@
 Exit codes, one rule for every command: 0 ok; 2 the input was rejected (an
 argument, a file, a model or a config key that the message names: missing,
 malformed, corrupt or out of range); 1 a run that failed on accepted input
-(e.g. the output folder cannot be written); 3 a feature this build lacks.
+(e.g. the output folder cannot be written); 3 a feature this build lacks (the extension, or an optional package: the message names the extra).
 Errors are one line on stderr, never a traceback, except for a bug (an
 exception that no input check raised), whose traceback is printed with exit 1.
 """

@@ -148,3 +148,18 @@ def test_presets_and_the_yolo_model_work_by_name_from_any_directory(tmp_path, mo
     assert "yolo_obb_xs.onnx" in capsys.readouterr().out
     assert cli.main(["run", str(seq), "--config", "no_such_preset", "--quiet"]) == 2
     assert "presets: apartment, carmen, dense_lidar, yolo_320" in capsys.readouterr().err
+
+
+def test_a_missing_optional_package_exits_3_naming_the_extra(tmp_path, monkeypatch, capsys):
+    """Without rosbags a bag is named as needing the 'ros' extra (exit 3), not a traceback."""
+    import sys
+
+    from bevstruct import cli
+
+    bag = tmp_path / "x.bag"
+    bag.write_bytes(b"#ROSBAG V2.0\n" + bytes(64))
+    for name in ("rosbags", "rosbags.highlevel", "rosbags.typesys"):
+        monkeypatch.setitem(sys.modules, name, None)  # import fails as if not installed
+    assert cli.main(["info", str(bag)]) == 3
+    err = capsys.readouterr().err
+    assert "bevstruct[ros]" in err and "Traceback" not in err
