@@ -133,44 +133,50 @@ def default_run_fn(cfg: Any, sequence: str) -> Dict[str, Any]:
 @dataclass(frozen=True)
 class Recipe:
     """How a task's config is made (picklable): the defaults, or with `auto`
-    the settings chosen from the sequence's data, then `base` (a nested dict),
-    the `config` file or preset, the dotted `overrides`, and the point."""
+    the settings chosen from the sequence's data (probed once per sequence,
+    by :func:`sweep`), then `base` (a nested dict), the `config` file or
+    preset, the dotted `overrides`, and the point."""
 
     base: Tuple[Tuple[str, Any], ...] = ()
     config: Optional[str] = None
     overrides: Tuple[Tuple[str, Any], ...] = ()
     auto: bool = False
 
-    def build(self, params: Mapping[str, Any], sequence: Optional[str] = None) -> Tuple[Any, str]:
-        """(config, the automatic choices as "key=value; ..." or "")."""
+    def build(self, params: Mapping[str, Any], chosen: Optional[Mapping[str, Any]] = None) -> Any:
+        """The config of one task; `chosen` = the sequence's automatic choices (dotted)."""
         from .config import load_config, overlay
 
-        start, chosen = _default(), ""
-        if self.auto:
-            if sequence is None:
-                raise ValueError("sweep: automatic settings need the sequence")
-            from .autoconfig import auto_config
-            from .datasets import open_dataset
-
-            ac = auto_config(open_dataset(sequence))
-            start = ac.base_config()
-            chosen = "; ".join(f"{k}={v}" for k, v in ac.overrides().items())
+        start = load_config(None, overrides=dict(chosen)) if chosen else _default()
         return load_config(self.config, overrides={**dict(self.overrides), **params},
-                           base=overlay(start, dict(self.base))), chosen
+                           base=overlay(start, dict(self.base)))
 
 
-def _task(args: Tuple[int, Dict[str, Any], str, Recipe, Optional[RunFn]]) -> Dict[str, Any]:
+def _chosen(sequence: str) -> Dict[str, Any]:
+    """The automatic choices for `sequence` (dotted key -> value)."""
+    from .autoconfig import auto_config
+    from .datasets import open_dataset
+
+    return auto_config(open_dataset(sequence)).overrides()
+
+
+#: A task: (index, point, sequence, recipe, the sequence's choices or the error that probing it raised, run_fn).
+Task = Tuple[int, Dict[str, Any], str, Recipe, Union[Dict[str, Any], str], Optional[RunFn]]
+
+
+def _task(args: Task) -> Dict[str, Any]:
     """Worker entry point: picklable arguments only (plain dicts and paths)."""
-    index, params, sequence, recipe, run_fn = args
+    index, params, sequence, recipe, chosen, run_fn = args
 
     row: Dict[str, Any] = {"task": index, "sequence": Path(sequence).name}
     for k, v in params.items():
         row[f"param.{k}"] = v
     t0 = time.perf_counter()
     try:
-        cfg, chosen = recipe.build(params, sequence)
+        if isinstance(chosen, str):  # probing the sequence failed: every task of it is a failed row
+            raise ValueError(chosen)
         if recipe.auto:
-            row["auto"] = chosen
+            row["auto"] = "; ".join(f"{k}={v}" for k, v in chosen.items())
+        cfg = recipe.build(params, chosen)
         metrics = (run_fn or default_run_fn)(cfg, sequence)
         row.update(metrics)
         row["error"] = ""
@@ -227,7 +233,14 @@ def sweep(spec: Any, sequences: Sequence[PathLike], base_config: Any = None, run
     recipe = Recipe(base=tuple(base.items()), config=None if config is None else str(config),
                     overrides=tuple((overrides or {}).items()), auto=bool(auto))
     _check_keys(pts, recipe)
-    tasks = [(i, p, s, recipe, run_fn) for i, (p, s) in enumerate(itertools.product(pts, seqs))]
+    chosen: Dict[str, Union[Dict[str, Any], str]] = {}
+    for s in seqs if auto else ():  # once per sequence, not once per task
+        try:
+            chosen[s] = _chosen(s)
+        except Exception as e:  # reported in that sequence's rows, as any failed task
+            chosen[s] = f"{s}: automatic settings: {type(e).__name__}: {e}"
+    tasks: List[Task] = [(i, p, s, recipe, chosen.get(s, {}), run_fn)
+                         for i, (p, s) in enumerate(itertools.product(pts, seqs))]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -256,9 +269,8 @@ def sweep(spec: Any, sequences: Sequence[PathLike], base_config: Any = None, run
 def _check_keys(points: List[Dict[str, Any]], recipe: Recipe) -> None:
     """Fail fast (before any worker starts) on unknown keys or bad values (over
     the defaults: the automatic settings only set known keys)."""
-    plain = Recipe(base=recipe.base, config=recipe.config, overrides=recipe.overrides, auto=False)
     for p in {tuple(sorted((k, repr(v)) for k, v in pt.items())): pt for pt in points}.values():
-        plain.build(p)
+        recipe.build(p)
 
 
 def _run_processes(tasks, workers, bar) -> List[Dict[str, Any]]:

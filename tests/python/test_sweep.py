@@ -128,18 +128,24 @@ def settings_run(cfg, sequence):
             "max_range": cfg.flatten.max_range_m, "hits": cfg.global_.confirm_hits}
 
 
-def test_auto_settings_per_sequence_then_the_user_then_the_point(sequences):
+def test_auto_settings_per_sequence_then_the_user_then_the_point(sequences, monkeypatch):
+    from bevstruct import sweep as sweep_mod
     from bevstruct.autoconfig import auto_config
     from bevstruct.config import default_config
     from bevstruct.datasets import open_dataset
 
     chosen = [auto_config(open_dataset(s)).overrides() for s in sequences]
     assert all("flatten.z_min_m" in c and "flatten.z_max_m" in c for c in chosen)  # the rooms show a floor
-    grid = {"flatten.z_max_m": [1.3]}
+    probed = []
+    real = sweep_mod._chosen
+    monkeypatch.setattr(sweep_mod, "_chosen", lambda s: probed.append(s) or real(s))
+    grid = {"flatten.z_max_m": [1.3, 1.3]}  # two points: each sequence is still probed once
     df = sweep(grid, sequences, run_fn=settings_run, workers=0, progress=False, auto=True,
                overrides={"global_.confirm_hits": 2, "flatten.z_min_m": 0.05})
+    assert sorted(probed) == sorted(sequences)
     assert (df["error"] == "").all(), df["error"].tolist()
-    for row, c in zip(df.to_dict("records"), chosen):
+    assert len(df) == 4
+    for row, c in zip(df.to_dict("records"), chosen + chosen):
         assert row["auto"] == "; ".join(f"{k}={v}" for k, v in c.items())
         assert row["z_max"] == 1.3                    # the point wins over the chosen band top
         assert row["z_min"] == 0.05                   # the user's override wins over the chosen band bottom
