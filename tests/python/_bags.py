@@ -4,7 +4,7 @@ type stores."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -105,18 +105,12 @@ class BagBuilder:
             header=self.header(ns, parent), pose=self.T("geometry_msgs/msg/Pose")(position=P, orientation=Q)))
 
     def write(self, folder: Path, name: str = "rec") -> Path:
-        msgs = sorted(self.msgs, key=lambda m: m[2])
         if self.kind == "ros1":
             from rosbags.rosbag1 import Writer as W1
 
             path = folder / f"{name}.bag"
             with W1(path) as w:
-                conns = {}
-                for topic, ty, _, _ in msgs:
-                    if topic not in conns:
-                        conns[topic] = w.add_connection(topic, ty, typestore=self.ts)
-                for topic, ty, ns, m in msgs:
-                    w.write(conns[topic], ns, self.ts.serialize_ros1(m, ty))
+                self._write_all(w, self.ts.serialize_ros1)
             return path
         from rosbags.rosbag2 import StoragePlugin
         from rosbags.rosbag2 import Writer as W2
@@ -124,10 +118,15 @@ class BagBuilder:
         path = folder / name
         plugin = StoragePlugin.MCAP if self.kind == "mcap" else StoragePlugin.SQLITE3
         with W2(path, version=9, storage_plugin=plugin) as w:
-            conns = {}
-            for topic, ty, _, _ in msgs:
-                if topic not in conns:
-                    conns[topic] = w.add_connection(topic, ty, typestore=self.ts)
-            for topic, ty, ns, m in msgs:
-                w.write(conns[topic], ns, self.ts.serialize_cdr(m, ty))
+            self._write_all(w, self.ts.serialize_cdr)
         return path
+
+    def _write_all(self, w: Any, serialize: Any) -> None:
+        """One connection per topic, then every message in stamp order (both writers' API)."""
+        msgs = sorted(self.msgs, key=lambda m: m[2])
+        conns: Dict[str, Any] = {}
+        for topic, ty, _, _ in msgs:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, ty, typestore=self.ts)
+        for topic, ty, ns, m in msgs:
+            w.write(conns[topic], ns, serialize(m, ty))
