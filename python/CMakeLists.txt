@@ -21,6 +21,14 @@ file(GLOB BEVSTRUCT_BIND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/s
 pybind11_add_module(_core MODULE ${BEVSTRUCT_BIND_SOURCES})
 target_link_libraries(_core PRIVATE bevstruct::bevstruct bevstruct_dev_flags)
 target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# The binding files are compiled as two unity batches over one precompiled
+# header of pybind11, Eigen and OpenCV: each file used to parse those headers
+# and instantiate the library's templates again (a third of the build).
+target_precompile_headers(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/pch.hpp)
+set_target_properties(_core PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 6)
+# bind_sim.cpp uses namespace bevstruct::sim, whose names (VisibilityConfig, …)
+# clash with bevstruct's in a shared batch: it is compiled on its own.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/bind_sim.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 if(SKBUILD)
   install(TARGETS _core LIBRARY DESTINATION bevstruct)
 elseif(DEFINED BEVSTRUCT_PYTHON_OUTPUT_DIR)

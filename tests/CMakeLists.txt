@@ -25,6 +25,11 @@ set_target_properties(bevstruct_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATC
 if(BEVSTRUCT_CATCH_MAIN)
   # Catch2 2's implementation is compiled in this file alone (CATCH_CONFIG_MAIN).
   set_source_files_properties(${BEVSTRUCT_CATCH_MAIN} PROPERTIES SKIP_PRECOMPILE_HEADERS ON SKIP_UNITY_BUILD_INCLUSION ON)
+  if(BEVSTRUCT_SANITIZE)
+    # The test framework is not ours to check, and instrumenting it cost the
+    # sanitizer build 90 s of compile time; our code is still instrumented.
+    set_source_files_properties(${BEVSTRUCT_CATCH_MAIN} PROPERTIES COMPILE_OPTIONS "-fno-sanitize=all")
+  endif()
 endif()
 target_compile_definitions(bevstruct_tests PRIVATE
   BEVSTRUCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -8,6 +8,8 @@
 #
 #   BEVSTRUCT_VENV    the environment's folder (default .venv)
 #   BEVSTRUCT_PYTHON  the interpreter to make it from (default python3)
+#   BEVSTRUCT_PACKAGE what pip installs (default: this checkout, `.`); a wheel's
+#                     path installs that wheel instead, with the same extras
 # The C++ build folder is build/py/ (kept: a second install recompiles only
 # what changed). The full pip log goes to $BEVSTRUCT_VENV/pip-install.log.
 set -euo pipefail
@@ -20,8 +22,9 @@ if [ ! -x "$VENV/bin/python" ]; then
   echo "[setup_venv] creating $VENV from $(command -v "$PY") ($("$PY" --version 2>&1))"
   "$PY" -m venv "$VENV"
 fi
-spec=.
-[ -n "$EXTRAS" ] && spec=".[$EXTRAS]"
+PKG=${BEVSTRUCT_PACKAGE:-.}
+spec=$PKG
+[ -n "$EXTRAS" ] && spec="$PKG[$EXTRAS]"
 # PyPI's default torch wheel for x86_64 is a multi-GB CUDA build; the
 # constraints file pins the CPU build that this project's machines keep.
 args=(install -v -c tools/constraints.txt "$spec")

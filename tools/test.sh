@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Every test, from nothing (Debian 12 or 13, as root): installs its own
 # dependencies, then
-#   1. the demo command (tools/demo.sh) in a fresh virtual environment;
-#   2. ruff and mypy on python/;
-#   3. an sdist (PyPI `build`), a wheel built from it, installed with every
+#   1. an sdist (PyPI `build`), a wheel built from it, installed with every
 #      extra into a fresh environment;
+#   2. the demo command (tools/demo.sh) in a second fresh environment, which
+#      installs that wheel with the core dependencies only;
+#   3. ruff and mypy on python/;
 #   4. the C++ tests (Release), the C++ examples, the tests under ASan+UBSan,
 #      the find_package consumer;
 #   5. the libFuzzer smoke;
@@ -20,11 +21,6 @@ stage() { echo; echo "== $* ($(( $(date +%s) - T0 )) s)"; }
 stage "dependencies (apt)"
 bash tools/install_deps.sh
 
-stage "the demo command, in a fresh environment"
-rm -rf build/demo-venv build/demo
-BEVSTRUCT_VENV=build/demo-venv bash tools/demo.sh build/demo
-test -s build/demo/map.json && test -s build/demo/metrics.json
-
 stage "sdist -> wheel, installed with every extra into a fresh environment"
 VENV=build/test-venv
 rm -rf "$VENV" build/dist
@@ -34,6 +30,14 @@ python3 -m venv "$VENV"
 whl=$(ls build/dist/bevstruct-*.whl)
 "$VENV/bin/python" -m pip install -c tools/constraints.txt "${whl}[dev,train,sweep,ort,ros,odometry,las,refs]" 2>&1 \
   | grep --line-buffered -E '^Successfully installed|^ERROR' | sed -u 's/^/[pip]   /'
+
+stage "the demo command, in a fresh environment"
+# tools/demo.sh as the README runs it, except that its environment installs
+# the wheel just built from the sdist instead of compiling the same extension
+# from this checkout a second time (BEVSTRUCT_PACKAGE, tools/setup_venv.sh).
+rm -rf build/demo-venv build/demo
+BEVSTRUCT_VENV=build/demo-venv BEVSTRUCT_PACKAGE="$whl" bash tools/demo.sh build/demo
+test -s build/demo/map.json && test -s build/demo/metrics.json
 
 stage "ruff and mypy on python/"
 "$VENV/bin/ruff" check python
