@@ -15,8 +15,13 @@ percentile of the first frame's ranges, rounded up to the metre, within
 [MIN_RANGE_M, KISS_DEFAULT_MAX_RANGE_M]. Per-point times (a bag's ``t`` field)
 deskew the scans; without them deskewing is off.
 
-2D scans ((N, 2) points) are not registered here: KISS-ICP's point-to-point
-ICP is 3D, and planar points leave z, roll and pitch unconstrained.
+2D scans ((N, 2) points) without poses are registered by the library's own
+scan matcher (``_core.ScanMatcher2D``, include/bevstruct/odometry/
+scan_matcher_2d.hpp: scan-to-map point-to-line ICP), ``--pose-source
+scan-matcher`` or the default for such input. KISS-ICP's point-to-point ICP
+is 3D, planar points leave z, roll and pitch unconstrained, and it did not
+register the project's simulated 2D scans; no maintained PyPI scan matcher
+for 2D scans was found that did.
 """
 from __future__ import annotations
 
@@ -28,10 +33,11 @@ from typing import Any, List, Optional, Tuple, Union
 
 import numpy as np
 
+from . import _core
 from .datasets import Frame, SequenceBase
 from .errors import MissingDependency
 
-POSE_SOURCES = ("auto", "input", "kiss-icp", "identity")
+POSE_SOURCES = ("auto", "input", "kiss-icp", "scan-matcher", "identity")
 #: KISS-ICP's own default max_range [m] (kiss_icp.config.config.DataConfig).
 KISS_DEFAULT_MAX_RANGE_M = 100.0
 #: The smallest max_range chosen from the data [m] (a 5 cm voxel).
@@ -60,7 +66,7 @@ class EstimatedPoses(SequenceBase):
 class PoseChoice:
     """What ``choose_pose_source`` decided."""
 
-    source: str                      #: "input", "kiss-icp" or "identity"
+    source: str                      #: "input", "kiss-icp", "scan-matcher" or "identity"
     reason: str                      #: why, for printing
     warnings: List[str] = field(default_factory=list)
 
@@ -79,16 +85,23 @@ def choose_pose_source(first: Frame, requested: str = "auto") -> PoseChoice:
         return PoseChoice("input", "the input's own poses (--pose-source input)")
     if requested == "identity":
         return PoseChoice("identity", "every frame at the identity pose (--pose-source identity)")
+    if requested == "scan-matcher":
+        if not first.is_2d:
+            raise ValueError("--pose-source scan-matcher: the input is 3D frames; the scan matcher registers 2D "
+                             "scans (--pose-source kiss-icp for 3D)")
+        return PoseChoice("scan-matcher", "the 2D scan matcher (--pose-source scan-matcher)"
+                          + ("; the input's own poses are ignored" if has else ""))
     if requested == "kiss-icp":
         if first.is_2d:
-            raise ValueError("--pose-source kiss-icp: the input is 2D scans; KISS-ICP registers 3D clouds")
+            raise ValueError("--pose-source kiss-icp: the input is 2D scans; KISS-ICP registers 3D clouds "
+                             "(--pose-source scan-matcher for 2D)")
         return PoseChoice("kiss-icp", "KISS-ICP odometry (--pose-source kiss-icp)"
                           + ("; the input's own poses are ignored" if has else ""))
     if has:
         return PoseChoice("input", "the input's own poses")
     if first.is_2d:
-        return PoseChoice("identity", "2D scans without poses: no scan matcher for them (see bevstruct.odometry); "
-                          "every frame at the identity pose")
+        return PoseChoice("scan-matcher", "2D scans without poses: the 2D scan matcher estimates them "
+                          "(--pose-source identity turns this off)")
     try:
         import kiss_icp  # noqa: F401
     except ImportError:
@@ -160,6 +173,47 @@ def kiss_icp_poses(dataset: Any, max_frames: Optional[int] = None, max_range_m: 
     return poses, note
 
 
+def scan_matcher_poses(dataset: Any, max_frames: Optional[int] = None, config: Any = None,
+                       progress: bool = True) -> Tuple[np.ndarray, str]:
+    """The 2D scan matcher over the first `max_frames` frames: ((F, 4, 4)
+    T_map_sensor, map = the first scan's sensor frame; a line saying how many
+    scans kept their constant-velocity prediction or needed the rotation search).
+
+    ``config`` is a ``_core.ScanMatcher2DConfig`` (default: its defaults).
+    Raises ValueError on 3D or empty frames, a non-finite point, or a first
+    scan too sparse to start a map (the message names the frame)."""
+    n = len(dataset) if max_frames is None else min(len(dataset), max_frames)
+    if n == 0:
+        raise ValueError("the dataset has no frames")
+    sm = _core.ScanMatcher2D(config if config is not None else _core.ScanMatcher2DConfig())
+    it: Any = range(n)
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="scan matcher", unit="scan")
+    poses = np.tile(np.eye(4), (n, 1, 1))
+    unmatched: List[int] = []
+    recovered = 0
+    for i in it:
+        f = dataset[i]
+        if not f.is_2d:
+            raise ValueError(f"frame {i} is a 3D frame; the scan matcher registers 2D scans")
+        try:
+            r = sm.run(np.ascontiguousarray(f.points[:, :2], dtype=np.float32))
+        except ValueError as e:
+            raise ValueError(f"frame {i}: {e}") from e
+        x, y, yaw = r["pose"]
+        c, s = math.cos(yaw), math.sin(yaw)
+        poses[i, :2, :2] = [[c, -s], [s, c]]
+        poses[i, 0, 3], poses[i, 1, 3] = x, y
+        if not r["matched"]:
+            unmatched.append(i)
+        recovered += bool(r["recovered"])
+    note = (f"scan matcher: {n} scans, {recovered} turned by the rotation search, {len(unmatched)} with too few "
+            f"correspondences kept their prediction" + (f" (first: frame {unmatched[0]})" if unmatched else ""))
+    return poses, note
+
+
 def trajectory_errors(est: np.ndarray, true: np.ndarray) -> dict:
     """Translation errors [m] of `est` against `true` ((F, 4, 4) each), both
     anchored at their first pose (est expressed as true[0] @ inv(est[0]) @ est):
@@ -189,4 +243,4 @@ def write_poses(path: Union[str, Path], poses: np.ndarray) -> Path:
 
 
 __all__ = ["EstimatedPoses", "PoseChoice", "choose_pose_source", "kiss_icp_poses", "kiss_max_range",
-           "trajectory_errors", "write_poses", "POSE_SOURCES"]
+           "scan_matcher_poses", "trajectory_errors", "write_poses", "POSE_SOURCES"]

@@ -1,6 +1,7 @@
 """Poses for input without them (bevstruct.odometry): the choice of the pose
-source, KISS-ICP on a synthetic moving sensor against the true motion, the
-trajectory error measure, and the KITTI pose file."""
+source, KISS-ICP on a synthetic moving sensor and the 2D scan matcher on a
+synthetic planar laser against the true motion, the trajectory error
+measure, and the KITTI pose file."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,6 +15,7 @@ from bevstruct.odometry import (
     choose_pose_source,
     kiss_icp_poses,
     kiss_max_range,
+    scan_matcher_poses,
     trajectory_errors,
     write_poses,
 )
@@ -69,7 +71,6 @@ def test_choose_pose_source() -> None:
     assert c.source == "kiss-icp" and "without poses" in c.reason
     assert choose_pose_source(_frame(), "identity").source == "identity"
     assert choose_pose_source(_frame(np.eye(4)), "kiss-icp").source == "kiss-icp"
-    assert choose_pose_source(_frame(two_d=True)).source == "identity"
     with pytest.raises(ValueError, match="--pose-source input: the input's frames carry no pose"):
         choose_pose_source(_frame(), "input")
     with pytest.raises(ValueError, match="2D scans"):
@@ -117,3 +118,102 @@ def test_kiss_max_range() -> None:
     assert kiss_max_range(pts) == 50.0
     assert kiss_max_range(pts * 0.01) == 5.0      # floor
     assert kiss_max_range(pts * 10) == 100.0      # KISS-ICP's own default as the ceiling
+
+
+# ----------------------------------------------------------------------------- 2D scans
+
+_ROOM_2D = np.array([[-5, -3, 5, -3], [5, -3, 5, 3], [5, 3, -5, 3], [-5, 3, -5, -3],  # a 10 x 6 m room
+                     [1, 0.5, 2.5, 0.5], [2.5, 0.5, 2.5, 1.5], [-3, -1, -2, -1.8]], dtype=float)  # an L and a slab
+
+
+def _scan_2d(T: np.ndarray, rng: np.random.Generator, beams: int = 720) -> np.ndarray:
+    """A planar laser at T (4x4 T_map_sensor) ray-cast against _ROOM_2D: (N, 2) sensor-frame points, 1 cm noise."""
+    a = np.linspace(-np.pi, np.pi, beams, endpoint=False) + np.arctan2(T[1, 0], T[0, 0])
+    d = np.c_[np.cos(a), np.sin(a)]
+    o = T[:2, 3]
+    p, q = _ROOM_2D[:, :2], _ROOM_2D[:, 2:]
+    e = q - p
+    den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+    w = p[None, :, :] - o
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / den
+        s = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / den
+    t = np.where((np.abs(den) > 1e-12) & (t > 0) & (s >= 0) & (s <= 1), t, np.inf).min(axis=1)
+    hit = np.isfinite(t)
+    world = o + d[hit] * (t[hit, None] + rng.normal(0, 0.01, (int(hit.sum()), 1)))
+    return ((world - o) @ T[:2, :2]).astype(np.float32)  # R^T (world - o), row-wise
+
+
+def _walk_2d(frames: int) -> np.ndarray:
+    true = np.tile(np.eye(4), (frames, 1, 1))
+    for i in range(frames):
+        yaw = np.radians(2.0 * i)
+        true[i, :2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+        true[i, :2, 3] = [-3.5 + 0.15 * i, -1.5 + 0.05 * i]
+    return true
+
+
+class MovingScanner2D(SequenceBase):
+    """A planar laser moving 0.16 m and turning 2 deg per scan in _ROOM_2D; no poses."""
+
+    def __init__(self, frames: int = 30):
+        self.true = _walk_2d(frames)
+
+    def __len__(self) -> int:
+        return len(self.true)
+
+    def _get(self, i: int) -> Frame:
+        return Frame(points=_scan_2d(self.true[i], np.random.default_rng(i)), index=i)
+
+
+def test_pose_source_for_2d_scans() -> None:
+    c = choose_pose_source(_frame(two_d=True))
+    assert c.source == "scan-matcher" and "2D scans without poses" in c.reason
+    assert choose_pose_source(_frame(np.eye(4), two_d=True), "scan-matcher").source == "scan-matcher"
+    assert choose_pose_source(_frame(two_d=True), "identity").source == "identity"
+    with pytest.raises(ValueError, match="registers 2D scans"):
+        choose_pose_source(_frame(), "scan-matcher")
+
+
+def test_scan_matcher_follows_a_moving_2d_scanner() -> None:
+    ds = MovingScanner2D(30)
+    est, note = scan_matcher_poses(ds, progress=False)
+    assert "30 scans" in note and "0 with too few correspondences" in note
+    np.testing.assert_allclose(est[0], np.eye(4), atol=1e-12)
+    err = trajectory_errors(est, ds.true)
+    assert err["length_m"] == pytest.approx(29 * np.hypot(0.15, 0.05))
+    assert err["ate_max_m"] < 0.03, err
+    yaw_est = np.degrees(np.arctan2(est[-1, 1, 0], est[-1, 0, 0]))
+    assert yaw_est == pytest.approx(58.0, abs=0.3)
+    # Stacked at the identity instead, the last scan would be off by its whole motion.
+    assert trajectory_errors(np.tile(np.eye(4), (30, 1, 1)), ds.true)["ate_max_m"] > 4.0
+
+
+def test_scan_matcher_errors_name_the_frame() -> None:
+    class Bad(MovingScanner2D):
+        def _get(self, i: int) -> Frame:
+            f = super()._get(i)
+            if i == 2:
+                f.points[3] = np.nan
+            return f
+
+    with pytest.raises(ValueError, match="frame 2: .*scan point 3 is not finite"):
+        scan_matcher_poses(Bad(4), progress=False)
+    with pytest.raises(ValueError, match="frame 0 is a 3D frame"):
+        scan_matcher_poses(MovingSensor(2), progress=False)
+
+
+def test_cli_run_2d_scans_without_poses_uses_the_scan_matcher(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from bevstruct.cli import main
+
+    ds = MovingScanner2D(12)
+    path = tmp_path / "scans.npz"
+    np.savez(path, **{f"frame_{i}": ds[i].points for i in range(len(ds))})
+    out = tmp_path / "res"
+    assert main(["run", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "poses: 2D scans without poses: the 2D scan matcher estimates them" in text
+    assert "scan matcher: 12 scans" in text
+    est = read_kitti_poses(out / "poses.txt")
+    assert est.shape == (12, 4, 4) and (out / "map.json").is_file()
+    assert trajectory_errors(est, ds.true)["ate_max_m"] < 0.03
