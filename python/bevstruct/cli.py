@@ -164,7 +164,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / input_stem(args.input)
     estimated = None
     if len(ds):
-        from .odometry import EstimatedPoses, choose_pose_source, kiss_icp_poses
+        from .odometry import EstimatedPoses, choose_pose_source, kiss_icp_poses, scan_matcher_poses
 
         choice = choose_pose_source(ds[0], args.pose_source)
         if not args.quiet:
@@ -176,6 +176,11 @@ def cmd_run(args: argparse.Namespace) -> int:
             if not args.quiet:
                 print(f"  {note}")
             ds = EstimatedPoses(ds, estimated, "kiss-icp")
+        elif choice.source == "scan-matcher":
+            estimated, note = scan_matcher_poses(ds, max_frames=args.max_frames, progress=not args.quiet)
+            if not args.quiet:
+                print(f"  {note}")
+            ds = EstimatedPoses(ds, estimated, "scan-matcher")
         elif choice.source == "identity" and ds[0].pose is not None:
             import numpy as np
 
@@ -206,18 +211,21 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     refine = None
     if args.refine or args.refine_opt or args.complete:
+        from .config import set_fields
+
         refine = {"min_scans": 2}
         for kv in args.refine_opt or []:
             if "=" not in kv:
                 raise CliError(f"--refine-opt {kv!r}: expected KEY=VALUE (e.g. --refine-opt max_gap_m=1.0)")
             k, v = kv.split("=", 1)
-            if not hasattr(_core.WallRefineConfig(), k):
-                fields = [f for f in dir(_core.WallRefineConfig()) if not f.startswith("_") and f != "validate"]
-                raise CliError(f"--refine-opt {k}: WallRefineConfig has no such field; fields: {', '.join(fields)}")
             try:
                 refine[k] = json.loads(v)
             except ValueError:
                 raise CliError(f"--refine-opt {k}: {v!r} is not a number") from None
+            try:
+                set_fields(_core.WallRefineConfig(), {k: refine[k]}, "--refine-opt")
+            except (ValueError, TypeError) as e:
+                raise CliError(str(e)) from None
     res = run_dataset(ds, cfg, out, progress=not args.quiet, max_frames=args.max_frames,
                       include_candidates=True if args.candidates else None, refine=refine,
                       complete=bool(args.complete), config_header=header)
@@ -438,10 +446,11 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--no-auto", action="store_true",
                     help="do not choose settings from the data (the z band relative to the floor, the reach-top "
                          "filter with the sensor's ring step, a 2D scanner's field of view; bevstruct.autoconfig)")
-    sp.add_argument("--pose-source", choices=("auto", "input", "kiss-icp", "identity"), default="auto",
-                    help="auto: the input's poses, else KISS-ICP odometry for 3D frames (extra odometry; writes "
-                         "poses.txt); input: require the input's; kiss-icp: estimate even when the input has "
-                         "poses; identity: every frame at the identity pose")
+    sp.add_argument("--pose-source", choices=("auto", "input", "kiss-icp", "scan-matcher", "identity"), default="auto",
+                    help="auto: the input's poses, else KISS-ICP odometry for 3D frames (extra odometry) or the "
+                         "2D scan matcher for 2D scans (both write poses.txt); input: require the input's; "
+                         "kiss-icp / scan-matcher: estimate even when the input has poses; identity: every frame "
+                         "at the identity pose")
     config_args(sp)
     sp.set_defaults(func=cmd_run)
 

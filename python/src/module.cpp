@@ -15,6 +15,8 @@ void define_cluster(py::module_& m);
 void define_map(py::module_& m);
 void define_pipeline(py::module_& m);
 void define_yolo(py::module_& m);
+void define_odometry(py::module_& m);
+void define_offline(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "bevstruct C++ core: LiDAR → BEV → structural map (private; use the bevstruct package).";
@@ -29,4 +31,6 @@ PYBIND11_MODULE(_core, m) {
   define_map(m);
   define_pipeline(m);
   define_yolo(m);
+  define_odometry(m);
+  define_offline(m);
 }
