@@ -18,7 +18,7 @@ import numpy as np
 
 SCENARIOS = ("garage", "corridor", "laboratory", "hallway")
 DETECTORS = ("hough", "lsd", "ransac", "yolo")
-STAGES = ("flatten", "bev", "detector", "local_fusion", "global_fusion")
+STAGES = ("flatten", "bev", "detector", "local_fusion", "global_fusion", "height")
 
 #: The paper's published F1 (Li et al., Table of the four scenarios), per detector:
 #: Garage, Corridor, Laboratory, Classroom hallway.
@@ -87,7 +87,7 @@ def make_pipeline(detector: str, overrides: Optional[Dict[str, Any]] = None) -> 
 
     # The simulated OS2-64 has dense rings: the reach-top height filter and the
     # map's height-evidence test (both off by default because they need dense
-    # rings, pipeline.hpp, map/height_evidence.hpp) are on here.
+    # rings, pipeline.hpp, height/height_evidence.hpp) are on here.
     ov: Dict[str, Any] = {"detector": detector, "flatten.reach_top_filter": True, "height.enabled": True}
     if detector == "yolo":  # the shipped model, wherever the benchmark is started from
         ov["yolo.model_path"] = os.environ.get("BEVSTRUCT_YOLO_MODEL", str(ROOT / "python" / "bevstruct" / "models" / "yolo_obb.onnx"))
@@ -99,7 +99,7 @@ def frame_timings(result: Any) -> Dict[str, float]:
     """Per-stage milliseconds of one FrameResult, keyed by STAGES (+ 'total')."""
     t = result.timings
     return {"flatten": t.flatten_ms, "bev": t.bev_ms, "detector": t.detect_ms, "local_fusion": t.local_fusion_ms,
-            "global_fusion": t.global_fusion_ms, "total": t.total_ms}
+            "global_fusion": t.global_fusion_ms, "height": t.height_ms, "total": t.total_ms}
 
 
 # ----------------------------------------------------------------------------- running

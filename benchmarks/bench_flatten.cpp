@@ -56,11 +56,9 @@ int main() {
   std::printf("target: median <= 2 ms -> %s\n", s_both.median_ms <= 2.0 ? "MET" : "NOT MET");
   // The height test's cells (pipeline height.enabled): the plain visible top,
   // and the occlusion-aware one (height.occluder_gap_m, default 0.2 m).
-  Flattener<float> fl_h, fl_o;
-  fl_h.collect_height_cells(2.5, 0.0);
-  fl_o.collect_height_cells(2.5, 0.2);
-  fl_h.run_range_image(lut, rs, rows, cols, 1.0, pts);
-  std::printf("height cells: %zu\n", fl_h.height_cells().size());
+  Flattener<float> fl_h(FlattenConfig{}, HeightCellsConfig{true, 2.5, 0.0});
+  Flattener<float> fl_o(FlattenConfig{}, HeightCellsConfig{true, 2.5, 0.2});
+  std::printf("height cells: %zu\n", fl_h.run_range_image(lut, rs, rows, cols, 1.0, pts).cells.cells.size());
   const auto s_h = bench::run([&] { fl_h.run_range_image(lut, rs, rows, cols, 1.0, pts); }, 200, 10);
   const auto s_o = bench::run([&] { fl_o.run_range_image(lut, rs, rows, cols, 1.0, pts); }, 200, 10);
   bench::print("flatten + height cells, plain visible top", s_h);

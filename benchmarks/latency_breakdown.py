@@ -59,7 +59,7 @@ def worker(a: argparse.Namespace) -> int:
         vals = [f[s] for f in t]
         rec[f"{s}_median_ms"] = ac.percentile(vals, 50)
         rec[f"{s}_p95_ms"] = ac.percentile(vals, 95)
-    fusion = [f["local_fusion"] + f["global_fusion"] for f in t]
+    fusion = [f["local_fusion"] + f["global_fusion"] + f["height"] for f in t]
     totals = [f["total"] for f in t]
     # Median based, so that a frame pre-empted by another process on a shared
     # machine does not decide the ratio.
@@ -84,7 +84,7 @@ def plot(recs: List[Dict[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     colours = {"flatten": "#4c72b0", "bev": "#55a868", "detector": "#c44e52", "local_fusion": "#8172b2",
-               "global_fusion": "#ccb974"}
+               "global_fusion": "#ccb974", "height": "#64b5cd"}
     labels = [f"{r['detector']}\n{r['threads']} thr" for r in recs]
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(recs)), 4.5))
     bottom = [0.0] * len(recs)

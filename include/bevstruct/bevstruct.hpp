@@ -23,10 +23,15 @@
 // 5. global fusion (tracking), with the generic Kalman filter it uses
 #include "bevstruct/estimation/kalman.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "bevstruct/height/height_stage.hpp"
 // 6. the output stages: reflections, clutter, hidden stretches, Manhattan, rooms
 #include "bevstruct/postprocess/postprocess.hpp"
-// offline: refinement against accumulated points
+// offline: steps on a finished map against accumulated points, and between two maps
 #include "bevstruct/offline/wall_refine.hpp"
+#include "bevstruct/offline/static_points.hpp"
+#include "bevstruct/offline/wall_distance.hpp"
+#include "bevstruct/offline/map_complete.hpp"
+#include "bevstruct/offline/map_align.hpp"
 // 7. output
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/io/gt_json.hpp"

@@ -72,7 +72,6 @@ class BevGrid:
 class ClutterConfig:
     """Withholds low clutter by its height evidence (see postprocess/clutter_filter.hpp)."""
     def __init__(self) -> None: ...
-    enabled: bool
     min_low_m: float
     max_tall_fraction: float
     memory_min_fraction: float
@@ -562,6 +561,21 @@ class MapColumn:
     @property
     def last_frame(self) -> int: ...
 
+class MapCompleteConfig:
+    """Completion of a finished map from accumulated endpoints (see offline/map_complete.hpp)."""
+    def __init__(self) -> None: ...
+    tol_m: float
+    resolution_m: float
+    min_length_m: float
+    votes_m: float
+    static_points: StaticPointsConfig
+    refine: WallRefineConfig
+    hough: Optional[HoughConfig]
+    def hough_config(self) -> HoughConfig:
+        """The HoughConfig the completion runs with."""
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+
 class MapWall:
     """A map wall (map frame). Vectors are float64 numpy copies."""
     @property
@@ -809,6 +823,49 @@ class SE2:
     def apply(self, points: Any) -> numpy.ndarray:
         """Transform an (N, 2) array of points (one float64 copy in, one out)."""
 
+class ScanMatcher2DConfig:
+    """Parameters of the 2D scan matcher (see odometry/scan_matcher_2d.hpp)."""
+    def __init__(self) -> None: ...
+    voxel_m: float
+    min_range_m: float
+    max_range_m: float
+    max_correspondence_m: float
+    normal_radius_m: float
+    max_planarity: float
+    huber_m: float
+    max_iterations: int
+    convergence_m: float
+    convergence_rad: float
+    min_correspondences: int
+    recover_rms_m: float
+    recover_step_rad: float
+    recover_max_rad: float
+    keyframe_distance_m: float
+    keyframe_angle_rad: float
+    map_radius_m: float
+    def validate(self) -> None: ...
+
+class ScanMatcher2D:
+    """Scan-to-map point-to-line ICP for 2D scans; the first scan is the map frame's origin."""
+    def __init__(self, config: ScanMatcher2DConfig = ...) -> None: ...
+    @property
+    def config(self) -> ScanMatcher2DConfig: ...
+    @property
+    def scans(self) -> int:
+        """scans registered since the last reset"""
+    @property
+    def map_size(self) -> int:
+        """points in the local map"""
+    def reset(self) -> None:
+        """Forgets the map and the motion."""
+    def run(self, points: Any) -> dict:
+        """Registers one scan, (N, 2) float points [m] in the sensor frame. Returns a dict: pose (x, y, yaw)
+        in the map frame, matched (False: too few correspondences, the pose is the constant-velocity
+        prediction), keyframe, recovered (the pose came from the rotation search), iterations,
+        correspondences, inliers, rms_m. Raises ValueError on a non-finite point or a first scan too
+        sparse to start a map.
+        """
+
 class SceneProbe:
     """Measures the sensor and the building from a few frames."""
     def __init__(self, config: SceneProbeConfig = ...) -> None: ...
@@ -930,8 +987,20 @@ class StageTimings:
     @property
     def global_fusion_ms(self) -> float: ...
     @property
+    def height_ms(self) -> float:
+        """the height stage (0 unless height.enabled)"""
+    @property
     def total_ms(self) -> float: ...
     def as_dict(self) -> dict: ...
+
+class StaticPointsConfig:
+    """The static rule for accumulated endpoints (see offline/static_points.hpp)."""
+    def __init__(self) -> None: ...
+    cell_m: float
+    min_scans: int
+    min_span: int
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
 
 class StructuralMap:
     """The structural map (map frame). Lists hold copies; arrays are new float64 copies."""
@@ -993,6 +1062,16 @@ class VisibilityConfig:
     occlusion_tolerance_m: float
     max_incidence_rad: float
     def validate(self) -> None: ...
+
+class WallAlignConfig:
+    """SE(2) between two maps from their walls (see offline/map_align.hpp)."""
+    def __init__(self) -> None: ...
+    tol_m: float
+    angle_tol_rad: float
+    histogram_bins: int
+    refine_window_rad: float
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
 
 class WallFilterModel:
     """Wall state: (rho, alpha) + extent filters, or joint 4-state."""
@@ -1076,10 +1155,11 @@ class YoloObbDetector:
     def config(self) -> YoloObbConfig: ...
     @property
     def name(self) -> str: ...
-    def run(self, bev: Any, grid: BevGrid) -> dict:
-        """bev (H, W) uint8 of grid's size -> dict: walls (K, 2, 2) endpoints [m, sensor frame],
-        wall_thickness_m (K,), wall_scores (K,), column_centers (M, 2), column_radii (M,), column_scores
-        (M,), crop (x0, y0, side, side) in BEV px. All arrays are new copies.
+    def run(self, points: Any = None, image: Any = None, grid: Any = None) -> dict:
+        """Run on one BEV image (H, W) uint8 of grid's size (points are not used). Returns the same dict
+        as the classic detectors: walls (K, 4) x1 y1 x2 y2 [m, sensor frame], wall_scores,
+        wall_thickness_m, wall_support, columns (M, 3) cx cy r [m], column_scores, pixel_segments,
+        point_labels, crop (x0, y0, side, side) in BEV px. All arrays are new copies.
         """
     def preprocess(self, bev: Any, grid: BevGrid) -> numpy.ndarray:
         """BEV -> model input (S, S) float32 in [0, 1] (a copy)."""
@@ -1333,6 +1413,12 @@ def assign(cost: Any, no_match_cost: float = 1.0, policy: AssociationPolicy = ..
     """Assign rows to columns of a (R, C) cost matrix (inf = gated; copied once). Returns (row_to_col with
     -1 = no match, total cost = sum matched + no_match_cost * unmatched rows).
     """
+def complete_walls(walls: Any, points: Any, scan_ids: Any, config: MapCompleteConfig = ...) -> dict:
+    """Walls to add to a map with (M, 4) walls x1 y1 x2 y2, from (N, 2) accumulated endpoints (map frame)
+    and their (N,) int scan_ids: static endpoints no wall explains -> raster -> Hough -> refined lines.
+    Returns a dict: walls (K, 4) float64 (the added segments), candidates (Hough lines kept before
+    refinement), hough_threshold.
+    """
 def dbscan_points(points: Any, eps: float, min_samples: int = 5, query: Any = 'grid') -> dict:
     """DBSCAN of (N, 2) points under the Euclidean distance, sklearn semantics (self counts toward
     min_samples, d <= eps, noise = -1, clusters numbered by first core point). query: 'grid' (default),
@@ -1350,6 +1436,15 @@ def dbscan_segments(segments: Any, metric: SegmentMetric = ..., eps: float = 1.0
 def decode_obb_output(output: numpy.ndarray, num_classes: int = 2, conf: float = 0.25, max_candidates: int = 2000) -> numpy.ndarray:
     """(1, 4 + nc + 1, N) or (C, N) output -> (K, 7) boxes [cx, cy, w, h, angle_rad, score, class] above
     conf.
+    """
+def distance_to_walls(points: Any, walls: Any, max_m: float) -> numpy.ndarray:
+    """(N,) float64: exact distance of each of (N, 2) points to the nearest of (M, 4) walls x1 y1 x2 y2,
+    inf beyond max_m (a segment grid of the walls, see offline/wall_distance.hpp).
+    """
+def dominant_direction(alpha_rad: Any, weight: Any, bins: int = 90, refine_window_rad: float = 0.08726646259971647) -> float:
+    """Dominant Manhattan direction in [0, pi/2) of (N,) angles [rad] weighted by (N,) weights (histogram
+    of alpha mod pi/2, then the circular mean of 4 alpha near its peak; postprocess/manhattan.hpp, the
+    map's Manhattan optimiser). NaN when the weights sum to 0.
     """
 def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None, gt_columns: Any = None, config: EvalConfig = ...) -> dict:
     """Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth
@@ -1377,6 +1472,10 @@ def occupied_bounds(image: numpy.ndarray, margin_px: int = 0) -> tuple:
     """Bounding box (x, y, w, h) of the occupied pixels; (0,0,0,0) if none."""
 def parse_structure_json(text: str, source: str = 'json') -> dict:
     """Same as read_structure_json, from a JSON string."""
+def point_segment_distance(points: Any, segments: Any) -> numpy.ndarray:
+    """(N,) float64: exact distance of points[i] ((N, 2)) to segments[i] ((N, 4) x1 y1 x2 y2; a zero-length
+    segment is its point).
+    """
 def polar_to_segments(polar: Any) -> numpy.ndarray:
     """(N, 4) [rho, alpha, d1, d2] -> (N, 4) [x1, y1, x2, y2] (float64)."""
 def read_structure_json(path: str) -> dict:
@@ -1393,9 +1492,19 @@ def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.
     """Class-wise rotated NMS on (K, 7) boxes (copied in and out)."""
 def segments_to_polar(segments: Any) -> numpy.ndarray:
     """(N, 4) [x1, y1, x2, y2] -> (N, 4) [rho, alpha, d1, d2] (float64)."""
+def static_mask(points: Any, scan_ids: Any, config: StaticPointsConfig = ...) -> numpy.ndarray:
+    """(N,) bool: which of (N, 2) points (map frame) are static, given (N,) int scan_ids: the 3 x 3 cell
+    block around the point was hit by >= config.min_scans distinct scans whose ids span >=
+    config.min_span.
+    """
 def unproject_range_image(lut: BeamLut, range: numpy.ndarray, range_scale: float = 1.0) -> numpy.ndarray:
     """Range image -> (N, 3) float32 points."""
 def wall_match_score(measured: PolarSegment, map_wall: PolarSegment, config: AssociationConfig = ...) -> WallMatchScore:
     """Gated score of a measured PolarSegment against a map wall."""
+def wall_offset(walls1: Any, walls2: Any, config: WallAlignConfig = ...) -> Tuple[float, float, float, float]:
+    """(x, y, yaw, score): SE(2) of map 2 in map 1's frame from (N, 4) and (M, 4) walls x1 y1 x2 y2 alone
+    (a point p of map 2 is R(yaw) p + (x, y) in map 1); score = matched length share of map 2.
+    ValueError when a map has no walls.
+    """
 def wrap_to_pi(angle_rad: float) -> float:
     """Wrap an angle to (-pi, pi]."""

@@ -56,23 +56,43 @@ def _readwrite_fields(core_type: type) -> List[str]:
     return names
 
 
+def set_fields(cfg: Any, fields: Mapping[str, Any], where: str) -> Any:
+    """Sets each of ``fields`` on the ``_core`` config object ``cfg`` and
+    returns it. A name that is not one of its read-write fields is a
+    ValueError naming ``where``, the config type and the closest field names."""
+    known = _readwrite_fields(type(cfg))
+    for k, v in fields.items():
+        if k not in known:
+            close = difflib.get_close_matches(k, known, n=3)
+            hint = f" (did you mean {', '.join(close)}?)" if close else f"; fields: {', '.join(known)}"
+            raise ValueError(f"{where}: {type(cfg).__name__} has no field {k!r}{hint}")
+        setattr(cfg, k, v)
+    return cfg
+
+
 def _is_enum(v: Any) -> bool:
     return hasattr(type(v), "__members__") and hasattr(v, "name") and hasattr(v, "value")
 
 
 def _is_grid(v: Any) -> bool:
-    return type(v).__name__ == "BevGrid"
+    return isinstance(v, _core.BevGrid)
+
+
+_DEFAULT_GRID = _core.BevGrid()
 
 
 @dataclasses.dataclass
 class GridSpec:
-    """A BevGrid as data: resolution [m/px], size [px], sensor pixel (col, row)."""
+    """A BevGrid as data: resolution [m/px], size [px], sensor pixel (col, row).
 
-    resolution_m_per_px: float = 0.02
-    width_px: int = 512
-    height_px: int = 512
-    sensor_col_px: float = 256.0
-    sensor_row_px: float = 256.0
+    The defaults are the C++ ``BevGrid()``'s (2 cm/px, 2048 x 2048 px, sensor at the centre).
+    """
+
+    resolution_m_per_px: float = _DEFAULT_GRID.resolution_m_per_px
+    width_px: int = _DEFAULT_GRID.width_px
+    height_px: int = _DEFAULT_GRID.height_px
+    sensor_col_px: float = _DEFAULT_GRID.sensor_col_px
+    sensor_row_px: float = _DEFAULT_GRID.sensor_row_px
 
     @staticmethod
     def from_core(g: Any) -> "GridSpec":
@@ -485,6 +505,6 @@ def flat_keys(cfg: Any, prefix: str = "") -> List[str]:
     return keys
 
 
-__all__ = ["ConfigError", "GridSpec", "Section", "default_config", "load_config", "overlay", "to_dict", "to_core",
+__all__ = ["ConfigError", "GridSpec", "Section", "default_config", "load_config", "overlay", "set_fields", "to_dict", "to_core",
            "to_yaml", "to_json", "save_config", "validate", "get_value", "flat_keys", "mirror", "dataclass_for",
            "DETECTORS"]

@@ -1,8 +1,9 @@
-"""The classic detectors (Hough, LSD, DBSCAN-aided RANSAC) as thin Python wrappers.
+"""The four detectors (Hough, LSD, DBSCAN-aided RANSAC, YOLO-OBB) as thin Python wrappers.
 
 The C++ detectors live in ``bevstruct._core`` (``HoughDetector``,
-``LsdDetector``, ``RansacDetector`` with ``HoughConfig``, ``LsdConfig``,
-``RansacConfig``). This module adds a :class:`Detections` dataclass of numpy
+``LsdDetector``, ``RansacDetector``, ``YoloObbDetector`` with ``HoughConfig``,
+``LsdConfig``, ``RansacConfig``, ``YoloObbConfig``); all four take the same
+``run(points=, image=, grid=)`` and return the same dict. This module adds a :class:`Detections` dataclass of numpy
 arrays, a registry by name, and :func:`detect`, which runs a detector on one
 frame::
 
@@ -23,12 +24,14 @@ from typing import Any, Dict, Optional, Tuple
 import numpy as np
 
 from . import _core
+from .config import set_fields
 
 #: Detector name → (_core detector class, _core config class).
 REGISTRY: Dict[str, Tuple[type, type]] = {
     "hough": (_core.HoughDetector, _core.HoughConfig),
     "lsd": (_core.LsdDetector, _core.LsdConfig),
     "ransac": (_core.RansacDetector, _core.RansacConfig),
+    "yolo": (_core.YoloObbDetector, _core.YoloObbConfig),
 }
 
 
@@ -74,7 +77,7 @@ class Detections:
 
 
 def make_detector(name: str, config: Any = None, **fields: Any) -> Any:
-    """Builds the ``_core`` detector ``name`` ('hough', 'lsd' or 'ransac').
+    """Builds the ``_core`` detector ``name`` ('hough', 'lsd', 'ransac' or 'yolo').
 
     ``config`` is a ``_core`` config object (default: the C++ defaults);
     ``fields`` set its attributes first (``make_detector('ransac', seed=3)``).
@@ -83,11 +86,7 @@ def make_detector(name: str, config: Any = None, **fields: Any) -> Any:
     if name not in REGISTRY:
         raise ValueError(f"unknown detector {name!r}; expected one of {sorted(REGISTRY)}")
     det_cls, cfg_cls = REGISTRY[name]
-    cfg = config if config is not None else cfg_cls()
-    for k, v in fields.items():
-        if not hasattr(cfg, k):
-            raise ValueError(f"{cfg_cls.__name__} has no field {k!r}")
-        setattr(cfg, k, v)
+    cfg = set_fields(config if config is not None else cfg_cls(), fields, f"make_detector({name!r})")
     return det_cls(cfg)
 
 

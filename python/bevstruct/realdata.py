@@ -8,8 +8,9 @@ several distinct scans, so not a person walking by):
 * **explained points** (:func:`explained_share`): the share of static
   endpoints whose exact Euclidean distance to the nearest mapped wall segment
   is ≤ ``tol_m`` (0.10 m).
-* **offset between two maps** (:func:`wall_offset`): dominant directions, then
-  a vote over wall offsets per normal (used for the two pcl_room scans).
+* **offset between two maps** (:func:`wall_offset`, C++
+  ``include/bevstruct/offline/map_align.hpp``): dominant directions, then a
+  vote over wall offsets per normal (used for the two pcl_room scans).
 * **supported length** (:func:`supported_share`): each mapped wall is cut
   into samples of ``bin_m`` (0.05 m) along its length (the last one shorter);
   a sample is supported when at least one static endpoint lies within
@@ -21,8 +22,10 @@ several distinct scans, so not a person walking by):
   sample length / total wall length (over all walls of the map, so long walls
   weigh more).
 
-Both use a k-d tree (scipy ``cKDTree``) for the candidate search, then an
-exact point-segment test, so they are O((N + S) log) rather than O(N·M).
+The explained share takes its distances from :func:`distance_to_walls` (C++,
+a segment grid of the walls), the supported length its candidates from a
+k-d tree of the points (scipy ``cKDTree``); both then test exactly, so
+neither is O(N·M).
 
 The offline steps on a finished map, :func:`refine_map` and
 :func:`complete_map`, live in ``bevstruct.refine`` (the runner calls them
@@ -43,6 +46,7 @@ from typing import Any, Dict, Tuple, Union
 
 import numpy as np
 
+from . import _core
 from .refine import (  # noqa: F401  (complete_map, refine_map, point_segment_distance: re-exported)
     complete_map,
     distance_to_walls,
@@ -146,65 +150,24 @@ def carmen_endpoints(dataset: Any, every: int = 1) -> Tuple[np.ndarray, np.ndarr
     return np.concatenate(pts), np.concatenate(ids)
 
 
-def dominant_angle(walls: Any) -> float:
-    """Length-weighted dominant wall direction mod π/2 [rad], in (−π/4, π/4]:
-    arg(Σ L·e^{4iθ}) / 4 (the angle is taken ×4 so that θ, θ + π/2, θ + π and
-    θ + 3π/2 vote alike)."""
-    walls = walls_array(walls)
-    d = walls[:, 2:] - walls[:, :2]
-    L = np.hypot(d[:, 0], d[:, 1])
-    a = np.arctan2(d[:, 1], d[:, 0])
-    z = (L * np.exp(4j * a)).sum()
-    return float(np.angle(z) / 4)
-
-
 def wall_offset(w1: Any, w2: Any, tol_m: float = 0.05, angle_tol_rad: float = float(np.radians(5))) -> Tuple[float, float, float, float]:
     """SE(2) (x, y, yaw) of scan 2 in scan 1's frame from walls alone: a point
-    p of scan 2 is R(yaw) p + (x, y) in scan 1.
+    p of scan 2 is R(yaw) p + (x, y) in scan 1 (``_core.wall_offset``,
+    ``include/bevstruct/offline/map_align.hpp``).
 
-    Yaw: difference of the dominant directions (mod π/2; the smallest of the
-    four candidates, then all four tried). Translation: for each of the two
-    dominant normals n, every pair (wall i of map 1, wall j of map 2, both
-    ⟂ n) proposes the shift δ = n·m1_i − n·m2_j (m = wall midpoint); the δ
-    with the most matched wall length (|δ' − δ| ≤ tol_m) wins; along a normal
-    without perpendicular walls in both maps the shift stays 0 (unobservable).
-    Returns (x, y, yaw, score), score = matched length share of map 2; the
-    yaw candidate with the best score wins. O(K²) in the walls K per normal."""
-    w1, w2 = walls_array(w1), walls_array(w2)
-    if len(w1) == 0 or len(w2) == 0:
-        raise ValueError("wall_offset: both maps need walls")
-    best = None
-    base = dominant_angle(w1) - dominant_angle(w2)
-    for k in range(4):
-        yaw = float(np.angle(np.exp(1j * (base + k * np.pi / 2))))
-        c, s = np.cos(yaw), np.sin(yaw)
-        R = np.array([[c, -s], [s, c]])
-        r2 = np.hstack([w2[:, :2] @ R.T, w2[:, 2:] @ R.T])
-        t = np.zeros(2)
-        score = 0.0
-        th = dominant_angle(w1)
-        for nrm in (np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])):
-            def perp(w, n):
-                d = w[:, 2:] - w[:, :2]
-                L = np.hypot(d[:, 0], d[:, 1])
-                cosang = np.abs(d @ n) / np.maximum(L, 1e-9)
-                sel = cosang < np.sin(angle_tol_rad)  # wall direction ⟂ n
-                return ((w[:, :2] + w[:, 2:]) / 2)[sel] @ n, L[sel]
-            o1, l1 = perp(w1, nrm)
-            o2, l2 = perp(r2, nrm)
-            if not len(o1) or not len(o2):
-                continue
-            cand = (o1[:, None] - o2[None, :]).ravel()
-            sc = [(l2 * (np.abs((o2[:, None] + dlt) - o1[None, :]).min(axis=1) <= tol_m)).sum() for dlt in cand]
-            j = int(np.argmax(sc))
-            t += cand[j] * nrm
-            score += sc[j]
-        total = np.hypot(*(w2[:, 2:] - w2[:, :2]).T).sum()
-        res = (float(t[0]), float(t[1]), yaw, float(score / total))
-        if best is None or res[3] > best[3]:
-            best = res
-    assert best is not None  # set by the first of the four yaw candidates
-    return best
+    Yaw: difference of the dominant directions (``_core.dominant_direction``,
+    the Manhattan optimiser's; known mod π/2, so all four quarter-turn
+    candidates are tried). Translation: for each of the two dominant normals
+    n, every pair (wall i of map 1, wall j of map 2, both ⟂ n) proposes the
+    shift δ = n·m1_i − n·m2_j (m = wall midpoint); the δ with the most matched
+    wall length (|δ' − δ| ≤ tol_m) wins; along a normal without perpendicular
+    walls in both maps the shift stays 0 (unobservable). Returns (x, y, yaw,
+    score), score = matched length share of map 2; the yaw candidate with the
+    best score wins. ValueError when a map has no walls."""
+    cfg = _core.WallAlignConfig()
+    cfg.tol_m, cfg.angle_tol_rad = tol_m, angle_tol_rad
+    x, y, yaw, score = _core.wall_offset(walls_array(w1), walls_array(w2), cfg)
+    return float(x), float(y), float(yaw), float(score)
 
 
 @dataclass

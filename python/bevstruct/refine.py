@@ -15,9 +15,10 @@ with another, or the measures are partly true by construction.
 
 The helpers they share with the measures live here too:
 
-* **static endpoints** (:func:`static_mask`): an endpoint is static when the
-  ``cell_m`` grid cell that holds it, or one of its 8 neighbours, was hit by
-  at least ``min_scans`` distinct scans whose indices span at least
+* **static endpoints** (:func:`static_mask`, C++ ``_core.static_mask``,
+  ``include/bevstruct/offline/static_points.hpp``): an endpoint is static when
+  the ``cell_m`` grid cell that holds it, or one of its 8 neighbours, was hit
+  by at least ``min_scans`` distinct scans whose indices span at least
   ``min_span`` scans of the log (in the original line order); defaults 10 cm,
   3 scans, span 2. The corrected CARMEN logs keep only the SLAM key scans
   (about 0.3-1 m of travel apart), so a walking person is in the same
@@ -27,17 +28,23 @@ The helpers they share with the measures live here too:
   fewer than 10 key scans, and a quarter of the endpoints of belgioioso,
   mostly walls, were called dynamic. (So "static" means static while it was
   in view: furniture that stays put is static too.)
-* :func:`distance_to_walls`: the exact distance of each point to the nearest
-  wall segment within a radius, candidates from a k-d tree (scipy
-  ``cKDTree``) of samples along the walls, so O((N + S) log) rather than O(N·M).
+* :func:`distance_to_walls` (C++ ``_core.distance_to_walls``,
+  ``include/bevstruct/offline/wall_distance.hpp``): the exact distance of
+  each point to the nearest wall segment within a radius, candidates from a
+  segment grid of the walls, so not O(N·M).
+
+The completion itself is C++ too (``_core.complete_walls``,
+``include/bevstruct/offline/map_complete.hpp``); this module turns its
+segments into map.json walls.
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Mapping, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Sequence, Union
 
 import numpy as np
 
 from . import _core
+from .config import set_fields
 
 
 def walls_array(map_data: Union[Mapping[str, Any], np.ndarray, Sequence]) -> np.ndarray:
@@ -63,61 +70,20 @@ def points_array(points: Any, name: str = "points") -> np.ndarray:
     return p
 
 
-def point_segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
+def point_segment_distance(points: Any, segs: Any) -> np.ndarray:
     """Exact distance [m] of points[i] to segs[i] (row-wise; (N, 2) and (N, 4)).
 
     d = |p − (a + clamp(t, 0, 1)(b − a))| with t = (p − a)·(b − a)/|b − a|²
-    (a zero-length segment is its point)."""
-    a, b = segs[:, :2], segs[:, 2:]
-    ab = b - a
-    den = np.einsum("ij,ij->i", ab, ab)
-    t = np.einsum("ij,ij->i", points - a, ab) / np.where(den > 0, den, 1.0)
-    t = np.clip(np.where(den > 0, t, 0.0), 0.0, 1.0)
-    return np.hypot(*(points - (a + t[:, None] * ab)).T)
-
-
-def _wall_samples(walls: np.ndarray, step_m: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Points every ≤ step_m along each wall, endpoints included, and their wall index."""
-    pts, idx = [], []
-    for k, (x1, y1, x2, y2) in enumerate(walls):
-        n = max(1, int(np.ceil(np.hypot(x2 - x1, y2 - y1) / step_m)))
-        t = np.linspace(0.0, 1.0, n + 1)
-        pts.append(np.column_stack([x1 + t * (x2 - x1), y1 + t * (y2 - y1)]))
-        idx.append(np.full(n + 1, k))
-    return np.concatenate(pts), np.concatenate(idx)
+    (a zero-length segment is its point); ``_core.point_segment_distance``."""
+    return _core.point_segment_distance(np.asarray(points, dtype=np.float64), np.asarray(segs, dtype=np.float64))
 
 
 def distance_to_walls(points: Any, walls: Any, max_m: float) -> np.ndarray:
     """Exact distance [m] of each point to the nearest wall segment, or +inf
-    when it is farther than max_m.
-
-    Candidates: every wall with a sample (spacing h = max_m/2, endpoints
-    included) within r = sqrt(max_m² + (h/2)²) of the point; a wall within
-    max_m has its nearest point within h/2 of a sample, so within r of it."""
+    when it is farther than max_m (``_core.distance_to_walls``)."""
     p = points_array(points)
     w = walls_array(walls)
-    out = np.full(len(p), np.inf)
-    if len(p) == 0 or len(w) == 0:
-        return out
-    from scipy.spatial import cKDTree
-
-    h = max_m / 2.0
-    samples, owner = _wall_samples(w, h)
-    tree = cKDTree(samples)
-    r = float(np.hypot(max_m, h / 2)) + 1e-9
-    pairs = tree.query_ball_point(p, r)
-    lens = np.fromiter((len(x) for x in pairs), dtype=np.int64, count=len(p))
-    if lens.sum() == 0:
-        return out
-    pi = np.repeat(np.arange(len(p)), lens)
-    si = np.fromiter((s for x in pairs for s in x), dtype=np.int64, count=int(lens.sum()))
-    wi = owner[si]
-    key = np.unique(pi * len(w) + wi)  # (point, wall) pairs once each
-    pi, wi = key // len(w), key % len(w)
-    d = point_segment_distance(p[pi], w[wi])
-    np.minimum.at(out, pi, d)
-    out[out > max_m] = np.inf
-    return out
+    return _core.distance_to_walls(p, w, float(max_m))
 
 
 def static_mask(points: Any, scan_ids: Any, cell_m: float = 0.10, min_scans: int = 3,
@@ -130,28 +96,16 @@ def static_mask(points: Any, scan_ids: Any, cell_m: float = 0.10, min_scans: int
         raise ValueError(f"scan_ids: {len(sid)} ids for {len(p)} points")
     if cell_m <= 0 or min_scans < 1 or min_span < 0:
         raise ValueError(f"cell_m > 0, min_scans >= 1, min_span >= 0 required, got {cell_m}, {min_scans}, {min_span}")
-    if len(p) == 0:
-        return np.zeros(0, dtype=bool)
-    c = np.floor(p / cell_m).astype(np.int64)
-    c -= c.min(axis=0) - 1  # room for the neighbours
-    W = int(c[:, 0].max()) + 2
-    cell = c[:, 1] * W + c[:, 0]
-    pair = np.unique(np.column_stack([cell, sid]), axis=0)  # (cell, scan) once each
-    # each (cell, scan) pair votes for the 3x3 block around it; distinct
-    # (block centre, scan) pairs give the exact distinct-scan count per block
-    offs = np.array([dy * W + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
-    blk = (pair[:, 0][:, None] + offs[None, :]).reshape(-1)
-    bsid = np.repeat(pair[:, 1], len(offs))
-    bp = np.unique(np.column_stack([blk, bsid]), axis=0)
-    bcell, binv = np.unique(bp[:, 0], return_inverse=True)
-    bcnt = np.bincount(binv)
-    blo = np.full(len(bcell), np.iinfo(np.int64).max)
-    bhi = np.full(len(bcell), np.iinfo(np.int64).min)
-    np.minimum.at(blo, binv, bp[:, 1])
-    np.maximum.at(bhi, binv, bp[:, 1])
-    good = (bcnt >= min_scans) & (bhi - blo >= min_span)
-    j = np.searchsorted(bcell, cell)  # every occupied cell is a block centre
-    return good[j]
+    cfg = _core.StaticPointsConfig()
+    cfg.cell_m, cfg.min_scans, cfg.min_span = cell_m, min_scans, min_span
+    return _core.static_mask(p, sid, cfg)
+
+
+def _refine_config(config: Any, overrides: Mapping[str, Any]) -> Any:
+    """``config`` (default: a new ``_core.WallRefineConfig``) with the keyword overrides set, validated."""
+    cfg = set_fields(config if config is not None else _core.WallRefineConfig(), overrides, "refine_map")
+    cfg.validate()
+    return cfg
 
 
 def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, scan_ids: Any = None,
@@ -173,12 +127,7 @@ def refine_map(map_data: Mapping[str, Any], points: Any, config: Any = None, sca
     records the config and the counts."""
     if not isinstance(map_data, Mapping):
         raise TypeError(f"map_data: expected a map.json dict, got {type(map_data).__name__}")
-    cfg = config if config is not None else _core.WallRefineConfig()
-    for k, v in overrides.items():
-        if not hasattr(cfg, k):
-            raise ValueError(f"refine_map: WallRefineConfig has no field {k!r}")
-        setattr(cfg, k, v)
-    cfg.validate()
+    cfg = _refine_config(config, overrides)
     walls = list(map_data.get("walls", []) or [])
     w = walls_array(map_data)
     p = points_array(points)
@@ -228,7 +177,7 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
     occupied pixels along a line (0.8 m: the frame detector's 40 votes at
     2 cm/px, so 16 at 5 cm), or ``detector_config`` as given. Each line of
     at least ``min_length_m`` is then refined against the same points with
-    :func:`refine_map` (``min_scans`` distinct scans per support bin,
+    the refiner of :func:`refine_map` (``min_scans`` distinct scans per support bin,
     ``refine_overrides`` for the rest of ``WallRefineConfig``): a line that
     the refiner cannot refit (too few points) is dropped, the rest are cut to
     their supported stretches. Added walls are ``status`` "confirmed",
@@ -239,7 +188,11 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
     which the per-frame pipeline does not. Add walls with one set of scans and
     measure with another (``benchmarks/real_carmen.py --complete``), or the
     explained share is partly true by construction. ``map_data["complete"]``
-    records the settings and counts."""
+    records the settings and counts.
+
+    The steps run in C++ (``_core.complete_walls``,
+    ``include/bevstruct/offline/map_complete.hpp``); this function checks the
+    arguments and turns the added segments into map.json walls."""
     if not isinstance(map_data, Mapping):
         raise TypeError(f"map_data: expected a map.json dict, got {type(map_data).__name__}")
     for name, v in (("tol_m", tol_m), ("resolution_m", resolution_m), ("min_length_m", min_length_m),
@@ -255,48 +208,25 @@ def complete_map(map_data: Mapping[str, Any], points: Any, scan_ids: Any, tol_m:
     if sid.shape != (len(p),):
         raise ValueError(f"complete_map: scan_ids shape {sid.shape}, expected ({len(p)},)")
     walls = list(map_data.get("walls", []) or [])
-    W = walls_array(map_data)
-    if detector_config is None:
-        detector_config = _core.HoughConfig()
-        detector_config.threshold = max(2, int(round(votes_m / resolution_m)))
+    cfg = _core.MapCompleteConfig()
+    cfg.tol_m, cfg.resolution_m, cfg.min_length_m, cfg.votes_m = tol_m, resolution_m, min_length_m, votes_m
+    cfg.refine = _refine_config(None, {"min_scans": min_scans, **refine_overrides})
+    if detector_config is not None:
+        cfg.hough = detector_config
+    res = _core.complete_walls(walls_array(map_data), p, sid, cfg)
     info: Dict[str, Any] = {"tol_m": tol_m, "resolution_m": resolution_m, "min_length_m": min_length_m,
-                            "min_scans": min_scans, "hough_threshold": int(detector_config.threshold),
-                            "candidates": 0, "added": 0}
+                            "min_scans": min_scans, "hough_threshold": int(res["hough_threshold"]),
+                            "candidates": int(res["candidates"]), "added": 0}
     out = dict(map_data)
     out["complete"] = info
-    if len(p) == 0:
+    if info["candidates"] == 0:
         return out
-    st = static_mask(p, sid)
-    P, S = p[st], sid[st]
-    far = distance_to_walls(P, W, 2 * tol_m) > tol_m if len(W) else np.ones(len(P), bool)
-    U = P[far]
-    if len(U) < 2:
-        return out
-    c = 0.5 * (U.min(axis=0) + U.max(axis=0))
-    half = float(np.abs(U - c).max()) + 4 * resolution_m
-    if half / resolution_m > 8192:
-        raise ValueError(f"complete_map: the points span {2 * half:.0f} m, over 16384 px at {resolution_m} m/px")
-    grid = _core.BevGrid.centered(resolution_m, half)
-    px = np.floor(np.asarray(grid.metric_to_pixel(U - c))).astype(np.int64)
-    ok = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < grid.width_px) & (px[:, 1] < grid.height_px)
-    img = np.zeros((grid.height_px, grid.width_px), np.uint8)
-    img[px[ok, 1], px[ok, 0]] = 255
-    det = _core.HoughDetector(detector_config)
-    lines = np.asarray(det.run(image=img, grid=grid)["walls"], dtype=np.float64).reshape(-1, 4)
-    lines = lines[np.hypot(lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]) >= min_length_m] + np.r_[c, c]
-    info["candidates"] = int(len(lines))
-    if len(lines) == 0:
-        return out
-    cand = {"walls": [{"id": i, "p1": [float(ln[0]), float(ln[1])], "p2": [float(ln[2]), float(ln[3])]}
-                      for i, ln in enumerate(lines)]}
-    ref = refine_map(cand, P, scan_ids=S, min_scans=min_scans, **refine_overrides)
     next_id = _next_id(map_data)
-    added = []
-    for w in ref["walls"]:
-        if not w.get("refit"):
-            continue  # too few points to refit: not evidence of a wall
-        ps = _core.PolarSegment.from_endpoints(np.array(w["p1"]), np.array(w["p2"]))
-        added.append({"id": next_id, "category": "wall", "status": "confirmed", "p1": w["p1"], "p2": w["p2"],
+    added: List[Dict[str, Any]] = []
+    for x1, y1, x2, y2 in res["walls"]:
+        p1, p2 = [float(x1), float(y1)], [float(x2), float(y2)]
+        ps = _core.PolarSegment.from_endpoints(np.array(p1), np.array(p2))
+        added.append({"id": next_id, "category": "wall", "status": "confirmed", "p1": p1, "p2": p2,
                       "rho": float(ps.rho), "alpha": float(ps.alpha), "d1": float(ps.d1), "d2": float(ps.d2),
                       "hits": 0, "misses": 0, "rooms": [], "added_by": "complete"})
         next_id += 1

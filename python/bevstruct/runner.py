@@ -41,7 +41,7 @@ def make_pipeline(cfg: Section) -> _core.Pipeline:
 
 def timings_of(result: _core.FrameResult) -> Dict[str, float]:
     """Per-stage timings [ms] of a FrameResult (``timings_ms``: flatten, bev,
-    detect, local_fusion, global_fusion, total)."""
+    detect, local_fusion, global_fusion, height, total)."""
     return {str(k): float(v) for k, v in result.timings_ms.items()}
 
 

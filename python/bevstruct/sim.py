@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
+from .config import set_fields
 from .datasets.kitti import KittiSequence, read_kitti_bin, write_kitti_sequence
 
 if TYPE_CHECKING:  # served lazily by __getattr__ below
@@ -78,10 +79,7 @@ def lidar_config(sensor: str = "os2-64", **overrides: Any) -> "_sim.LidarConfig"
         cfg.model = _core.SensorModel.from_ouster_json(str(sensor))
     else:
         cfg = _sim.LidarConfig.preset(str(sensor))
-    for k, v in overrides.items():
-        if not hasattr(cfg, k):
-            raise ValueError(f"lidar_config: LidarConfig has no field {k!r}")
-        setattr(cfg, k, v)
+    set_fields(cfg, overrides, "lidar_config")
     cfg.validate()
     return cfg
 

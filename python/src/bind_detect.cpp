@@ -65,37 +65,12 @@ py::dict detections_to_dict(const Detections& d) {
 
 namespace {
 
-using py_detail::detections_to_dict;
-
-/// Builds a Frame from optional numpy inputs and runs `det` with the GIL released.
-template <class D>
-py::dict run_on(D& det, py::object points, py::object image, py::object grid) {
-  py::array_t<float, py::array::c_style> pts_keep;
-  py::array_t<std::uint8_t, py::array::c_style> img_keep;
-  Frame f;
-  if (!points.is_none()) {
-    pts_keep = py_detail::float_matrix<float>(points, "points", 2, 2);  // float32 C-contiguous: zero copy
-    f.points_m = py_detail::as_points<float, 2>(pts_keep);
-  }
-  if (!image.is_none()) {
-    f.bev = py_detail::array_to_mat(image, "image", img_keep);  // uint8 C-contiguous: zero copy
-    if (grid.is_none()) throw py::value_error("grid: a BevGrid is required with image");
-  }
-  if (!grid.is_none()) f.grid = grid.cast<BevGrid>();
-  Detections d;
-  {
-    py::gil_scoped_release nogil;
-    d = det.run(f);
-  }
-  return detections_to_dict(d);
-}
-
 template <class D, class Cls>
 void def_detector_methods(Cls& cls) {
   cls.def_property_readonly("config", &D::config)
       .def_property_readonly_static("name", [](py::object) { return D::name(); })
       .def(
-          "run", [](D& d, py::object points, py::object image, py::object grid) { return run_on(d, points, image, grid); },
+          "run", [](D& d, py::object points, py::object image, py::object grid) { return py_detail::run_detector(d, points, image, grid); },
           py::arg("points") = py::none(), py::arg("image") = py::none(), py::arg("grid") = py::none(),
           "Run on one frame. points: (N, 2) float metres, sensor frame (float32 C-contiguous is used in place; "
           "float64 is converted once). image: (H, W) uint8 BEV (255 = occupied; used in place when C-contiguous), "

@@ -212,7 +212,7 @@ void define_map(py::module_& m) {
       "Mirror phantoms behind glass (postprocess/reflection_filter.hpp). segments (N, 4) x1 y1 x2 y2 [m], observers (N, 2) "
       "sensor positions (NaN = unknown), optional second_observers (N, 2). Returns a new (M, 3) int64 array of "
       "(phantom, glass, source) row indices. The inputs are read (copied when not float64 C-contiguous).");
-  py::class_<HeightMemoryConfig>(m, "HeightMemoryConfig", "Map-frame height memory (see map/height_evidence.hpp).")
+  py::class_<HeightMemoryConfig>(m, "HeightMemoryConfig", "Map-frame height memory (see height/height_memory.hpp).")
       .def(py::init<>())
       BS_RW(HeightMemoryConfig, enabled, "keep the memory while height evidence is measured (the clutter filter reads it)")
       BS_RW(HeightMemoryConfig, cell_m, "map-frame cell [m], > 0")
@@ -225,7 +225,6 @@ void define_map(py::module_& m) {
       .def("validate", &HeightMemoryConfig::validate);
   py::class_<ClutterConfig>(m, "ClutterConfig", "Withholds low clutter by its height evidence (see postprocess/clutter_filter.hpp).")
       .def(py::init<>())
-      BS_RW(ClutterConfig, enabled, "False = keep every wall whatever its height evidence")
       BS_RW(ClutterConfig, min_low_m, "summed low length (over frames) needed to withhold [m]")
       BS_RW(ClutterConfig, max_tall_fraction, "a wall with this share of tall evidence or more is kept")
       BS_RW(ClutterConfig, memory_min_fraction, "the remembered low length counts only when it covers this share of the wall")

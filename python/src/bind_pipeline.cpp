@@ -82,6 +82,7 @@ py::dict timings_dict(const StageTimings& t) {
   d["detect"] = t.detect_ms;
   d["local_fusion"] = t.local_fusion_ms;
   d["global_fusion"] = t.global_fusion_ms;
+  d["height"] = t.height_ms;
   d["total"] = t.total_ms();
   return d;
 }
@@ -96,7 +97,7 @@ void define_pipeline(py::module_& m) {
       .value("YOLO", DetectorKind::kYolo);
 
   py::class_<HeightEvidenceConfig>(m, "HeightEvidenceConfig",
-                                   "Height evidence of the map's walls (see map/height_evidence.hpp).")
+                                   "Height evidence of the map's walls (see height/height_evidence.hpp).")
       .def(py::init<>())
       .def_readwrite("enabled", &HeightEvidenceConfig::enabled, "measure each wall's tall / low length (off by default)")
       .def_readwrite("z_top_m", &HeightEvidenceConfig::z_top_m, "top of the height band, sensor frame [m]")
@@ -147,6 +148,7 @@ void define_pipeline(py::module_& m) {
       .def_readonly("detect_ms", &StageTimings::detect_ms)
       .def_readonly("local_fusion_ms", &StageTimings::local_fusion_ms)
       .def_readonly("global_fusion_ms", &StageTimings::global_fusion_ms)
+      .def_readonly("height_ms", &StageTimings::height_ms, "the height stage (0 unless height.enabled)")
       .def_property_readonly("total_ms", &StageTimings::total_ms)
       .def("as_dict", &timings_dict);
 

@@ -1,6 +1,6 @@
-// YOLO-OBB detector (OpenCV DNN backend). Results are returned as dicts of
-// new numpy arrays (copies of the C++ vectors), so this file registers no
-// shared detection types.
+// YOLO-OBB detector (OpenCV DNN backend). Its run() takes and returns what
+// the classic detectors' run() does (bind_detect.cpp): a dict of new numpy
+// arrays.
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
@@ -11,37 +11,6 @@ namespace py = pybind11;
 using namespace bevstruct;
 
 namespace {
-
-py::dict detections_to_dict(const Detections& d) {
-  const auto nw = py::ssize_t(d.walls.size()), nc = py::ssize_t(d.columns.size());
-  py::array_t<double> seg({nw, py::ssize_t(2), py::ssize_t(2)}), th(nw), ws(nw);
-  py::array_t<double> cc({nc, py::ssize_t(2)}), cr(nc), cs(nc);
-  for (py::ssize_t i = 0; i < nw; ++i) {
-    const auto& w = d.walls[std::size_t(i)];
-    seg.mutable_at(i, 0, 0) = w.segment.p1.x();
-    seg.mutable_at(i, 0, 1) = w.segment.p1.y();
-    seg.mutable_at(i, 1, 0) = w.segment.p2.x();
-    seg.mutable_at(i, 1, 1) = w.segment.p2.y();
-    th.mutable_at(i) = w.thickness_m;
-    ws.mutable_at(i) = w.score;
-  }
-  for (py::ssize_t i = 0; i < nc; ++i) {
-    const auto& c = d.columns[std::size_t(i)];
-    cc.mutable_at(i, 0) = c.center_m.x();
-    cc.mutable_at(i, 1) = c.center_m.y();
-    cr.mutable_at(i) = c.radius_m;
-    cs.mutable_at(i) = c.score;
-  }
-  py::dict out;
-  out["walls"] = seg;
-  out["wall_thickness_m"] = th;
-  out["wall_scores"] = ws;
-  out["column_centers"] = cc;
-  out["column_radii"] = cr;
-  out["column_scores"] = cs;
-  out["crop"] = py::make_tuple(d.raw.crop.x, d.raw.crop.y, d.raw.crop.width, d.raw.crop.height);
-  return out;
-}
 
 py::array_t<float> boxes_to_array(const std::vector<ObbBox>& v) {
   py::array_t<float> a({py::ssize_t(v.size()), py::ssize_t(7)});
@@ -103,22 +72,15 @@ void define_yolo(py::module_& m) {
       .def_property_readonly_static("name", [](py::object) { return YoloObbDetectorCv::name(); })
       .def(
           "run",
-          [](YoloObbDetectorCv& d, py::handle bev, const BevGrid& grid) {
-            py::array_t<std::uint8_t, py::array::c_style> keep;
-            Frame f;
-            f.bev = py_detail::array_to_mat(bev, "bev", keep);  // zero copy when C-contiguous
-            f.grid = grid;
-            Detections det;
-            {
-              py::gil_scoped_release rel;
-              d.run(f, det);
-            }
-            return detections_to_dict(det);
+          [](YoloObbDetectorCv& d, py::object points, py::object image, py::object grid) {
+            if (image.is_none()) throw py::value_error("image: the YOLO-OBB detector runs on a BEV image (with its grid)");
+            return py_detail::run_detector(d, points, image, grid);
           },
-          py::arg("bev"), py::arg("grid"),
-          "bev (H, W) uint8 of grid's size -> dict: walls (K, 2, 2) endpoints [m, sensor frame], "
-          "wall_thickness_m (K,), wall_scores (K,), column_centers (M, 2), column_radii (M,), column_scores (M,), "
-          "crop (x0, y0, side, side) in BEV px. All arrays are new copies.")
+          py::arg("points") = py::none(), py::arg("image") = py::none(), py::arg("grid") = py::none(),
+          "Run on one BEV image (H, W) uint8 of grid's size (points are not used). Returns the same dict "
+          "as the classic detectors: walls (K, 4) x1 y1 x2 y2 [m, sensor frame], wall_scores, "
+          "wall_thickness_m, wall_support, columns (M, 3) cx cy r [m], column_scores, pixel_segments, "
+          "point_labels, crop (x0, y0, side, side) in BEV px. All arrays are new copies.")
       .def(
           "preprocess",
           [](YoloObbDetectorCv& d, py::handle bev, const BevGrid& grid) {

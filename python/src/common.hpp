@@ -17,6 +17,7 @@
 #include <string>
 
 #include "bevstruct/core/error.hpp"
+#include "bevstruct/detect/detections.hpp"
 #include "bevstruct/geometry/types.hpp"
 
 namespace bevstruct::py_detail {
@@ -68,9 +69,6 @@ inline py::array_t<Scalar> to_array(const std::vector<Eigen::Matrix<Scalar, D, 1
 }
 
 }  // namespace bevstruct::py_detail
-namespace bevstruct {
-struct Detections;
-}
 namespace bevstruct::py_detail {
 /// Detections → dict of new numpy arrays (defined in bind_detect.cpp; keys
 /// walls, wall_scores, wall_thickness_m, wall_support, columns, column_scores,
@@ -89,6 +87,31 @@ inline cv::Mat array_to_mat(py::handle obj, const char* name, py::array_t<std::u
   keep = py::array_t<std::uint8_t, py::array::c_style>::ensure(arr);
   if (!keep) throw py::error_already_set();
   return cv::Mat(int(keep.shape(0)), int(keep.shape(1)), CV_8UC1, const_cast<std::uint8_t*>(keep.data()));
+}
+
+/// Builds a Frame from the optional numpy inputs of a detector's run(points,
+/// image, grid), runs `det.run(frame)` with the GIL released and returns
+/// detections_to_dict of its result. D is any detector with that run().
+template <class D>
+py::dict run_detector(D& det, py::object points, py::object image, py::object grid) {
+  py::array_t<float, py::array::c_style> pts_keep;
+  py::array_t<std::uint8_t, py::array::c_style> img_keep;
+  Frame f;
+  if (!points.is_none()) {
+    pts_keep = float_matrix<float>(points, "points", 2, 2);  // float32 C-contiguous: zero copy
+    f.points_m = as_points<float, 2>(pts_keep);
+  }
+  if (!image.is_none()) {
+    f.bev = array_to_mat(image, "image", img_keep);  // uint8 C-contiguous: zero copy
+    if (grid.is_none()) throw py::value_error("grid: a BevGrid is required with image");
+  }
+  if (!grid.is_none()) f.grid = grid.cast<BevGrid>();
+  Detections d;
+  {
+    py::gil_scoped_release nogil;
+    d = det.run(f);
+  }
+  return detections_to_dict(d);
 }
 
 }  // namespace bevstruct::py_detail

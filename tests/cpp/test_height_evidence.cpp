@@ -1,4 +1,4 @@
-// Height evidence (map/height_evidence.hpp): the flatten stage's height cells
+// Height evidence (height/height_evidence.hpp, height/height_stage.hpp): the flatten stage's height cells
 // against a brute-force oracle, the tall / low / undecided classification on
 // hand-built faces, degenerate segments, and the map-side clutter test in
 // global fusion and the pipeline (a low box seen from far is withheld, the wall
@@ -15,7 +15,7 @@
 
 #include "bevstruct/io/map_json.hpp"
 #include "bevstruct/map/global_map.hpp"
-#include "bevstruct/map/height_evidence.hpp"
+#include "bevstruct/height/height_stage.hpp"
 #include "bevstruct/pipeline/pipeline.hpp"
 #include "output_map.hpp"
 
@@ -37,11 +37,15 @@ void add_face(std::vector<Vec3f>& pts, double x0, double y0, double half_w, doub
     }
 }
 
-std::vector<HeightCell> cells_of(const std::vector<Vec3f>& cloud, double z_top, Flattener<float>& fl) {
-  fl.collect_height_cells(z_top);
+HeightCellsConfig collect(double z_top, double occluder_gap_m = 0.0) { return {true, z_top, occluder_gap_m}; }
+
+std::vector<HeightCell> copy_cells(const HeightCells& v) { return {v.cells.begin(), v.cells.end()}; }
+
+// The height cells of `cloud` from a flatten stage that collects them up to z_top.
+std::vector<HeightCell> cells_of(const std::vector<Vec3f>& cloud, double z_top, const FlattenConfig& fc) {
+  Flattener<float> fl(fc, collect(z_top));
   std::vector<Vec2f> out;
-  fl.run(std::span<const Vec3f>(cloud), out);
-  return fl.height_cells();
+  return copy_cells(fl.run(std::span<const Vec3f>(cloud), out).cells);
 }
 
 }  // namespace
@@ -54,11 +58,12 @@ TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D ou
   cloud.emplace_back(4.f, 0.f, 0.8f);  // the highest elevation: tan φ = 0.2
   FlattenConfig cfg;
   cfg.sensor_fov_up_rad = std::atan(0.2);
-  Flattener<float> plain(cfg), collecting(cfg);
+  Flattener<float> plain(cfg), collecting(cfg, collect(1.6));
   std::vector<Vec2f> a, b;
-  plain.run(std::span<const Vec3f>(cloud), a);
-  collecting.collect_height_cells(1.6);
-  collecting.run(std::span<const Vec3f>(cloud), b);
+  CHECK(plain.run(std::span<const Vec3f>(cloud), a).cells.empty());
+  const FlattenOutput<float> got = collecting.run(std::span<const Vec3f>(cloud), b);
+  CHECK(got.points.data() == b.data());
+  CHECK(got.points.size() == b.size());
   // Same 2D points (the order may differ: the collecting path groups them by cell).
   auto key = [](const Vec2f& p) { return std::make_pair(p.x(), p.y()); };
   std::multiset<std::pair<float, float>> sa, sb;
@@ -74,7 +79,7 @@ TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D ou
     o.first = std::max(o.first, p.z());
     ++o.second;
   }
-  const auto& cells = collecting.height_cells();
+  const std::span<const HeightCell> cells = got.cells.cells;
   REQUIRE(cells.size() == oracle.size());
   for (std::size_t i = 1; i < cells.size(); ++i) REQUIRE(cells[i - 1].key < cells[i].key);
   for (const auto& c : cells) {
@@ -83,23 +88,22 @@ TEST_CASE("height cells match a brute-force per-cell maximum and leave the 2D ou
     CHECK(int(c.count) == o.second);
     CHECK(c.visible_top_m <= 1.6f + 1e-6f);
   }
-  CHECK(collecting.last_tan_up() == Approx(0.2));
+  CHECK(got.tan_up == Approx(0.2));
   // Cells spanning more than 2^32 (points 1e6 m apart): the std::sort path, same contract.
   FlattenConfig wide = cfg;
   wide.max_range_m = 1e7;
-  Flattener<float> wf(wide);
-  wf.collect_height_cells(1.6);
+  Flattener<float> wf(wide, collect(1.6));
   std::vector<Vec3f> far = cloud;
   far.emplace_back(1e6f, -1e6f, 0.5f);
   far.emplace_back(-1e6f, 1e6f, 0.5f);
   std::vector<Vec2f> c2;
-  wf.run(std::span<const Vec3f>(far), c2);
+  const std::vector<HeightCell> wide_cells = copy_cells(wf.run(std::span<const Vec3f>(far), c2).cells);
   CHECK(c2.size() == b.size() + 2);
-  REQUIRE(wf.height_cells().size() == cells.size() + 2);
-  for (std::size_t i = 1; i < wf.height_cells().size(); ++i) REQUIRE(wf.height_cells()[i - 1].key < wf.height_cells()[i].key);
+  REQUIRE(wide_cells.size() == cells.size() + 2);
+  for (std::size_t i = 1; i < wide_cells.size(); ++i) REQUIRE(wide_cells[i - 1].key < wide_cells[i].key);
   // Bad top: named error.
-  CHECK_THROWS_WITH(collecting.collect_height_cells(std::nan("")), bvt::Contains("height-cell top"));
-  CHECK_THROWS_WITH(collecting.collect_height_cells(-1.0), bvt::Contains("must be finite and > z_min_m"));
+  CHECK_THROWS_WITH(Flattener<float>(cfg, collect(std::nan(""))), bvt::Contains("HeightCellsConfig.z_top_m"));
+  CHECK_THROWS_WITH(Flattener<float>(cfg, collect(-1.0)), bvt::Contains("must be finite and > z_min_m"));
 }
 
 TEST_CASE("height evidence: a far low face is low, a wall reaching the band top is tall, close up is undecided",
@@ -114,8 +118,7 @@ TEST_CASE("height evidence: a far low face is low, a wall reaching the band top 
     std::vector<Vec3f> pts, kept;
     add_face(pts, x0, 0.0, 1.0, top);
     for (std::size_t i = 0; i < pts.size(); i += keep_every) kept.push_back(pts[i]);
-    Flattener<float> fl(fc);
-    const auto cells = cells_of(kept, hc.z_top_m, fl);
+    const auto cells = cells_of(kept, hc.z_top_m, fc);
     return measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m,
                                    Segment2d(x0, -1.0, x0, 1.0), hc);
   };
@@ -140,8 +143,7 @@ TEST_CASE("height evidence: a far low face is low, a wall reaching the band top 
   SECTION("degenerate segments and an empty frame give no evidence") {
     std::vector<Vec3f> pts;
     add_face(pts, 8.0, 0.0, 1.0, 0.8);
-    Flattener<float> fl(fc);
-    const auto cells = cells_of(pts, hc.z_top_m, fl);
+    const auto cells = cells_of(pts, hc.z_top_m, fc);
     const std::span<const HeightCell> cs(cells);
     const HeightEvidence zero = measure_height_evidence(cs, 0.05, Segment2d(8.0, 0.0, 8.0, 0.0), hc);
     CHECK((zero.tall_m == 0.0 && zero.low_m == 0.0));
@@ -211,12 +213,13 @@ TEST_CASE("pipeline: a low box seen from far is withheld as clutter, the wall be
     } else {
       CHECK_FALSE(box);
       REQUIRE(m.clutter_ids.size() >= 1);
-      // The withheld wall is listed with its evidence in the candidates-included raw map.
+      // The withheld wall is in the tracked map, and its evidence in the height stage.
       const StructuralMap raw = pipe.global_mapper().tracked_map(false);
       const MapWall* c = raw.find_wall(m.clutter_ids[0]);
       REQUIRE(c != nullptr);
       CHECK(std::abs(c->segment.midpoint().x() - 8.0) < 0.1);
-      CHECK(c->low_m > c->tall_m);
+      const HeightTally t = pipe.height_stage().tally(c->id);
+      CHECK(t.low_m > t.tall_m);
       // map.json keeps the ids and the evidence.
       const StructuralMap back = map_from_json(map_to_json(m));
       CHECK(back.clutter_ids == m.clutter_ids);
@@ -224,35 +227,70 @@ TEST_CASE("pipeline: a low box seen from far is withheld as clutter, the wall be
   }
 }
 
-TEST_CASE("global mapper: height evidence sums over frames, 2D scans add none", "[height]") {
+TEST_CASE("height stage: evidence sums over frames by wall id, follows merges and removals, 2D scans add none",
+          "[height]") {
   GlobalMapper gm;
   const int id = gm.insert_wall(PolarSegmentd::from_segment(Segment2d(8.0, -1.0, 8.0, 1.0)), 10, 0);
   std::vector<Vec3f> pts;
   add_face(pts, 8.0, 0.0, 1.0, 0.8);
   FlattenConfig fc;
   fc.sensor_fov_up_rad = kPhiUp;
-  Flattener<float> fl(fc);
-  const auto cells = cells_of(pts, 1.6, fl);
+  const auto cells = cells_of(pts, 1.6, fc);
   HeightEvidenceConfig hc;
-  hc.every_n_frames = 1;  // no run(): the frame index stays 0
-  for (int f = 0; f < 3; ++f) gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
+  hc.every_n_frames = 1;  // no run(): the mapper tests every wall for range
+  HeightStage hs(hc, 0.05, true);
+  for (int f = 0; f < 3; ++f) hs.run(std::span<const HeightCell>(cells), SE2d(), f, gm);
   StructuralMap raw = gm.tracked_map(false);
   REQUIRE(raw.find_wall(id) != nullptr);
+  CHECK(raw.find_wall(id)->low_m == 0.0);  // the tracker holds no heights
+  hs.annotate(raw);
   CHECK(raw.find_wall(id)->low_m == Approx(6.0).margin(0.35));
-  const StructuralMap m = test::output_map(gm);
+  CHECK(hs.tally(id).low_m == raw.find_wall(id)->low_m);
+  const StructuralMap m = test::output_map(gm, hs);
   CHECK(m.find_wall(id) == nullptr);
   REQUIRE(m.clutter_ids.size() == 1);
   CHECK(m.clutter_ids[0] == id);
-  // With the clutter test off the same evidence withholds nothing.
-  PostProcessConfig off;
-  off.clutter.enabled = false;
-  CHECK(test::output_map(gm, off).find_wall(id) != nullptr);
-  CHECK(test::output_map(gm, off).clutter_ids.empty());
+  // Without the height stage's sums the same map withholds nothing.
+  CHECK(test::output_map(gm).find_wall(id) != nullptr);
+  CHECK(test::output_map(gm).clutter_ids.empty());
   // Out of range (the sensor 100 m away): nothing added.
-  gm.add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(100.0, 0.0, 0.0), hc);
-  CHECK(gm.tracked_map(false).find_wall(id)->low_m == Approx(raw.find_wall(id)->low_m));
-  CHECK_THROWS_WITH(gm.add_height_evidence(std::span<const HeightCell>(cells), 0.0, SE2d(), hc),
-                    bvt::Contains("cell_m must be > 0"));
+  hs.run(std::span<const HeightCell>(cells), SE2d(100.0, 0.0, 0.0), 3, gm);
+  CHECK(hs.tally(id).low_m == Approx(raw.find_wall(id)->low_m));
+  CHECK_THROWS_WITH(HeightStage(hc, 0.0, true), bvt::Contains("cell_m must be > 0"));
+  // Staggered: with every_n_frames = 2 a wall is measured when (id + frame) is even.
+  {
+    HeightEvidenceConfig h2 = hc;
+    h2.every_n_frames = 2;
+    HeightStage st(h2, 0.05, false);
+    for (int f = 0; f < 4; ++f) st.run(std::span<const HeightCell>(cells), SE2d(), f, gm);
+    CHECK(st.tally(id).low_m == Approx(2.0 * hs.tally(id).low_m / 3.0));  // 2 of 4 frames against 3 of 3
+    CHECK(st.memory().size() == 0);  // no memory kept
+  }
+  // A duplicate merge moves the removed wall's sums to the kept one.
+  {
+    std::vector<Vec3f> long_face;
+    add_face(long_face, 8.0, 0.75, 1.75, 0.8);  // y from -1 to 2.5
+    const auto long_cells = cells_of(long_face, 1.6, fc);
+    GlobalMapper g2;
+    const int a = g2.insert_wall(PolarSegmentd::from_segment(Segment2d(8.0, -1.0, 8.0, 1.0)), 10, 0);
+    const int b = g2.insert_wall(PolarSegmentd::from_segment(Segment2d(8.0, 1.05, 8.0, 2.5)), 10, 0);
+    HeightStage st(hc, 0.05, false);
+    st.run(std::span<const HeightCell>(long_cells), SE2d(), 0, g2);
+    const double low_a = st.tally(a).low_m, low_b = st.tally(b).low_m;
+    REQUIRE(low_a > 1.0);
+    REQUIRE(low_b > 0.5);
+    // Frame 1 observes a again: the duplicate test then merges b (collinear, 5 cm gap) into it.
+    LocalFusionResult obs;
+    LocalWall w;
+    w.line = PolarSegmentd::from_segment(Segment2d(8.0, -1.0, 8.0, 1.0));
+    obs.walls.push_back(w);
+    g2.run(obs, SE2d(), 1);
+    REQUIRE(g2.last_merges().size() == 1);
+    CHECK(g2.last_merges()[0] == std::make_pair(a, b));
+    st.run(HeightCells{}, SE2d(), 1, g2);  // no cells: the bookkeeping only
+    CHECK(st.tally(a).low_m == Approx(low_a + low_b));
+    CHECK(st.tally(b).low_m == 0.0);
+  }
   // The pipeline's 2D path measures nothing.
   PipelineConfig pc;
   pc.height.enabled = true;
@@ -276,8 +314,10 @@ TEST_CASE("height evidence equals a brute-force scan of the 3 cells across the l
     FlattenConfig fc;
     fc.sensor_fov_up_rad = 0.3;
     fc.min_range_m = 0.0;
-    Flattener<float> fl(fc);
-    const auto cells = cells_of(cloud, 1.6, fl);
+    Flattener<float> fl(fc, collect(1.6));
+    std::vector<Vec2f> flat;
+    const HeightCells indexed = fl.run(std::span<const Vec3f>(cloud), flat).cells;  // with its column index
+    const std::vector<HeightCell> cells = copy_cells(indexed);
     const double cm = fc.vertical_cell_m;
     // Brute force: every cell whose (cx, cy) is within one of the sample's.
     auto brute = [&](const Segment2d& seg) {
@@ -325,7 +365,7 @@ TEST_CASE("height evidence equals a brute-force scan of the 3 cells across the l
       if (s % 5 == 1) seg = Segment2d(-2.0, 0.0, 2.0, 0.0);               // through the origin, on cy = 0
       if (s % 5 == 2) seg = Segment2d(2.0, -0.01, -2.0, 0.01);            // crosses y = 0 (cy −1 / 0)
       const HeightEvidence a = measure_height_evidence(std::span<const HeightCell>(cells), cm, seg, hc);  // search all
-      const HeightEvidence ai = measure_height_evidence(fl.height_view(), cm, seg, hc);  // column index
+      const HeightEvidence ai = measure_height_evidence(indexed, cm, seg, hc);  // column index
       const HeightEvidence b = brute(seg);
       REQUIRE(a.tall_m == Approx(b.tall_m).margin(1e-9));
       REQUIRE(a.low_m == Approx(b.low_m).margin(1e-9));
@@ -360,16 +400,17 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
   add_face_y(pts, -1.1, 9.1, 0.95, 3.0);  // E's face, 3 m tall
   FlattenConfig fc;
   fc.sensor_fov_up_rad = kPhiUp;
-  Flattener<float> fl(fc);
-  const auto cells = cells_of(pts, 1.6, fl);
+  const auto cells = cells_of(pts, 1.6, fc);
   HeightEvidenceConfig hc;
   hc.every_n_frames = 1;
+  HeightStage hs(hc, 0.05, false);
   const auto build = [&](std::map<char, int>& ids) {
     auto gm = std::make_unique<GlobalMapper>();
+    hs.reset();
     const auto ins = [&](Segment2d s) { return gm->insert_wall(PolarSegmentd::from_segment(s), 10, 0); };
     ids['F'] = ins(Segment2d(8.0, -1.0, 8.0, 1.0));
     ids['E'] = ins(Segment2d(8.15, -1.1, 10.05, -1.1));
-    for (int f = 0; f < 3; ++f) gm->add_height_evidence(std::span<const HeightCell>(cells), 0.05, SE2d(), hc);
+    for (int f = 0; f < 3; ++f) hs.run(std::span<const HeightCell>(cells), SE2d(), f, *gm);
     ids['A'] = ins(Segment2d(8.1, 1.05, 10.5, 1.05));
     ids['B'] = ins(Segment2d(8.0, 1.2, 8.0, 3.0));
     ids['C'] = ins(Segment2d(7.9, -1.05, 2.0, -1.05));
@@ -380,12 +421,13 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
   {
     std::map<char, int> ids;
     const auto gm = build(ids);
-    const StructuralMap raw = gm->tracked_map(false);
+    StructuralMap raw = gm->tracked_map(false);
+    hs.annotate(raw);
     REQUIRE(raw.find_wall(ids['F']) != nullptr);
     CHECK(raw.find_wall(ids['F'])->low_m > 1.5);  // firm: above corner_min_low_m
     CHECK(raw.find_wall(ids['E'])->tall_m > 0.0);
     CHECK(raw.find_wall(ids['A'])->tall_m == 0.0);
-    const StructuralMap m = test::output_map(*gm);
+    const StructuralMap m = test::output_map(*gm, hs);
     CHECK_FALSE(kept(m, ids['F']));
     CHECK_FALSE(kept(m, ids['A']));
     CHECK(kept(m, ids['B']));
@@ -401,7 +443,7 @@ TEST_CASE("clutter corner rule: a no-evidence face meeting a firmly low face at 
       else cfg.clutter.corner_min_low_m = 100.0;
       std::map<char, int> ids;
       const auto gm = build(ids);
-      const StructuralMap m = test::output_map(*gm, cfg);
+      const StructuralMap m = test::output_map(*gm, hs, cfg);
       CHECK_FALSE(kept(m, ids['F']));
       CHECK(kept(m, ids['A']));
       CHECK(m.clutter_ids == std::vector<int>{ids['F']});
@@ -447,11 +489,9 @@ TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlu
   HeightEvidenceConfig hc;
   const Segment2d wall(xw, -0.3, xw, 0.3);
   auto evidence = [&](const std::vector<Vec3f>& cloud, double gap) {
-    Flattener<float> fl(fc);
-    fl.collect_height_cells(hc.z_top_m, gap);
+    Flattener<float> fl(fc, collect(hc.z_top_m, gap));
     std::vector<Vec2f> out;
-    fl.run(std::span<const Vec3f>(cloud), out);
-    std::vector<HeightCell> cells = fl.height_cells();
+    const std::vector<HeightCell> cells = copy_cells(fl.run(std::span<const Vec3f>(cloud), out).cells);
     return measure_height_evidence(std::span<const HeightCell>(cells), fc.vertical_cell_m, wall, hc);
   };
   const HeightEvidence plain = evidence(door, 0.0), aware = evidence(door, 0.2);
@@ -460,20 +500,19 @@ TEST_CASE("height evidence: a wall seen under a lintel is not low with the occlu
   CHECK(aware.tall_m == 0.0);  // undecided: the sensor did not see its top
   CHECK(evidence(car, 0.2).low_m == Approx(evidence(car, 0.0).low_m));
   CHECK(evidence(car, 0.2).low_m > 0.4);
-  Flattener<float> fl(fc);
-  CHECK_THROWS_WITH(fl.collect_height_cells(1.6, -0.1), bvt::Contains("occluder_gap_m"));
+  CHECK_THROWS_WITH(Flattener<float>(fc, collect(1.6, -0.1)), bvt::Contains("occluder_gap_m"));
   // Elevations far outside the grid (fuzz_pipeline: tan φ ~ 1e21) are clamped, not cast out of range.
   {
     FlattenConfig wide = fc;
     wide.min_range_m = 0.0;
     wide.max_range_m = 1e7;
     wide.z_min_m = -1e30;
-    Flattener<float> steep(wide);
-    steep.collect_height_cells(1e30, 0.2);
+    Flattener<float> steep(wide, collect(1e30, 0.2));
     std::vector<Vec3f> odd = {{1e-5f, 0.f, 1e16f}, {1e-5f, 1e-5f, -1e16f}, {3.f, 0.f, 0.5f}};
     std::vector<Vec2f> out;
-    CHECK_NOTHROW(steep.run(std::span<const Vec3f>(odd), out));
-    CHECK(steep.height_cells().size() == 2);  // the two steep points share the cell at the origin
+    std::size_t n_cells = 0;
+    CHECK_NOTHROW(n_cells = steep.run(std::span<const Vec3f>(odd), out).cells.cells.size());
+    CHECK(n_cells == 2);  // the two steep points share the cell at the origin
   }
   HeightEvidenceConfig bad;
   bad.occluder_gap_m = std::nan("");
@@ -511,8 +550,7 @@ TEST_CASE("cell sort (radix above 4096 band points, std::sort below): points com
     for (int i = 0; i < n / 10; ++i) cloud.push_back(cloud[std::size_t(rng() % std::uint32_t(n))]);  // shared cells, ties
     FlattenConfig fc;
     fc.min_range_m = 0.0;
-    Flattener<float> fl(fc);
-    fl.collect_height_cells(1.6);
+    Flattener<float> fl(fc, collect(1.6));
     std::vector<Vec2f> out;
     fl.run(std::span<const Vec3f>(cloud), out);
     // Oracle: the 2D-band points, stable-sorted by cell key (every cell with a 2D-band return is kept here).

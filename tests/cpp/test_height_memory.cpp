@@ -1,4 +1,4 @@
-// Height memory (map/height_evidence.hpp, HeightMemory): the map-frame record
+// Height memory (height/height_memory.hpp, HeightMemory): the map-frame record
 // of the highest return and the highest dense visible top per place, against
 // a brute-force oracle over random frames and poses (tiles, negative
 // coordinates, once-per-frame counting), the low / not-low decision on
@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "bevstruct/map/global_map.hpp"
-#include "bevstruct/map/height_evidence.hpp"
+#include "bevstruct/height/height_memory.hpp"
 #include "output_map.hpp"
 
 using namespace bevstruct;
@@ -24,7 +24,7 @@ namespace {
 
 HeightCell make_cell(std::int32_t cx, std::int32_t cy, float top, float vis, std::uint32_t count) {
   HeightCell c;
-  c.key = Flattener<float>::pack(cx, cy);
+  c.key = grid_cell_pack(cx, cy);
   c.top_m = top;
   c.visible_top_m = vis;
   c.count = count;
@@ -34,8 +34,8 @@ HeightCell make_cell(std::int32_t cx, std::int32_t cy, float top, float vis, std
 /// Cells (0.05 m) of a face on the line x = x0 (sensor frame), |y| ≤ half_w.
 std::vector<HeightCell> face(double x0, double half_w, float top, float vis, std::uint32_t count) {
   std::vector<HeightCell> v;
-  const std::int32_t cx = Flattener<float>::cell_of(x0, 20.0);
-  for (std::int32_t cy = Flattener<float>::cell_of(-half_w, 20.0); cy <= Flattener<float>::cell_of(half_w, 20.0); ++cy)
+  const std::int32_t cx = grid_cell_of(x0, 20.0);
+  for (std::int32_t cy = grid_cell_of(-half_w, 20.0); cy <= grid_cell_of(half_w, 20.0); ++cy)
     v.push_back(make_cell(cx, cy, top, vis, count));
   std::sort(v.begin(), v.end(), [](const HeightCell& a, const HeightCell& b) { return a.key < b.key; });
   return v;
@@ -58,7 +58,7 @@ double oracle_low_length(const std::vector<Record>& recs, const HeightMemoryConf
   double out = 0;
   for (int k = 0; k < n; ++k) {
     const Vec2d p = seg.p1 + d * ((k + 0.5) / n);
-    const std::int64_t cx = Flattener<float>::cell_of(p.x(), inv), cy = Flattener<float>::cell_of(p.y(), inv);
+    const std::int64_t cx = grid_cell_of(p.x(), inv), cy = grid_cell_of(p.y(), inv);
     float top = -std::numeric_limits<float>::infinity(), vis = top;
     int frames = 0;
     for (int j = -1; j <= 1; ++j) {
@@ -109,7 +109,7 @@ TEST_CASE("height memory: low length equals a brute-force record of every frame 
         const double x = (double(std::int64_t(c.key >> 32) - 2147483648LL) + 0.5) * 0.05;
         const double y = (double(std::int64_t(c.key & 0xffffffffu) - 2147483648LL) + 0.5) * 0.05;
         const Vec2d q = T.rotation() * Vec2d(x, y) + T.translation();
-        recs.push_back({f, Flattener<float>::cell_of(q.x(), 1.0 / cfg.cell_m), Flattener<float>::cell_of(q.y(), 1.0 / cfg.cell_m), c});
+        recs.push_back({f, grid_cell_of(q.x(), 1.0 / cfg.cell_m), grid_cell_of(q.y(), 1.0 / cfg.cell_m), c});
       }
     }
     for (int s = 0; s < 30; ++s) {
@@ -239,7 +239,6 @@ TEST_CASE("clutter filter: a wall mapped from close over a place seen low from f
     HeightMemory memory(HeightMemoryConfig{});
     for (int f = 0; f < 2; ++f) {
       gm.run(LocalFusionResult{}, SE2d(), f);
-      gm.add_height_evidence(std::span<const HeightCell>(far), 0.05, SE2d(), hc);
       memory.add(std::span<const HeightCell>(far), 0.05, SE2d(), f);
     }
     const Segment2d seg = variant == 2 ? Segment2d(Vec2d(8.0, -1.0), Vec2d(8.0, 4.0))  // 2 of 5 m low

@@ -167,7 +167,7 @@ def test_the_shipped_config_files_load_and_their_yolo_model_runs(tmp_path, monke
             for k in ("model_path", "input_px", "crop_half_extent_m"):
                 setattr(y, k, C.get_value(cfg, f"yolo.{k}"))
             det = _core.YoloObbDetector(y)  # the model exists and has the configured input size
-            out = det.run(np.zeros((512, 512), np.uint8), _core.BevGrid(0.02, 512, 512))
+            out = det.run(image=np.zeros((512, 512), np.uint8), grid=_core.BevGrid(0.02, 512, 512))
             assert len(out["walls"]) == 0  # an empty BEV has no walls
     # the default config names the shipped model, which loads from here
     y = _core.YoloObbConfig()
@@ -182,3 +182,14 @@ def test_an_unknown_preset_names_the_known_ones(tmp_path, monkeypatch):
         C.load_config("no_such_preset")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         C.load_config("some/dir/missing.yaml")
+
+
+def test_set_fields_names_an_unknown_field_and_the_closest() -> None:
+    cfg = C.set_fields(bs._core.WallRefineConfig(), {"max_gap_m": 2.0}, "here")
+    assert cfg.max_gap_m == 2.0
+    with pytest.raises(ValueError, match=r"here: WallRefineConfig has no field 'max_gapp_m' \(did you mean max_gap_m"):
+        C.set_fields(bs._core.WallRefineConfig(), {"max_gapp_m": 2.0}, "here")
+    with pytest.raises(ValueError, match="has no field 'validate'"):  # a method is not a field
+        C.set_fields(bs._core.WallRefineConfig(), {"validate": 1}, "here")
+    with pytest.raises(ValueError, match=r"make_detector\('ransac'\): RansacConfig has no field 'sed'"):
+        bs.make_detector("ransac", sed=3)

@@ -1,11 +1,16 @@
 """The classic detectors through the bindings: synthetic rooms with known walls."""
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import bevstruct as bs
+from bevstruct import _core, resources
 from bevstruct.detect import Detections, detect, make_detector
+
+YOLO_FIX = Path(__file__).resolve().parents[1] / "fixtures" / "yolo"
 
 X0, X1, Y0, Y1 = -2.6, 3.4, -1.7, 2.3  # the 6 x 4 m room, sensor at the origin
 ROOM = np.array([[X0, Y0, X1, Y0], [X1, Y0, X1, Y1], [X1, Y1, X0, Y1], [X0, Y1, X0, Y0]])
@@ -180,3 +185,21 @@ def test_options_from_python():
     out = detect(bs.HoughDetector(cfg), image=img, grid=grid)
     assert out.num_walls >= 4
     assert bs.HoughDetector(cfg).config.merge.max_thickness_m == pytest.approx(0.25)
+
+
+def test_yolo_runs_through_detect_like_the_classic_detectors():
+    j = sorted(YOLO_FIX.glob("frame_*.json"))[0]
+    d = json.loads(j.read_text())
+    from PIL import Image
+
+    bev = np.asarray(Image.open(YOLO_FIX / d["image"]).convert("L"))
+    g = _core.BevGrid(d["resolution_m_per_px"], bev.shape[1], bev.shape[0], d["sensor_col_px"], d["sensor_row_px"])
+    det = make_detector("yolo", model_path=str(resources.model_path()))
+    out = detect(det, image=bev, grid=g)
+    raw = det.run(image=bev, grid=g)
+    assert out.num_walls > 0 and out.walls.shape == (out.num_walls, 4)
+    np.testing.assert_array_equal(out.walls, raw["walls"])
+    assert out.wall_scores.shape == out.wall_thickness_m.shape == (out.num_walls,)
+    assert out.columns.shape[1] == 3
+    with pytest.raises(ValueError, match="image"):
+        det.run(points=np.zeros((3, 2), np.float32))

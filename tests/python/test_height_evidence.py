@@ -84,7 +84,7 @@ def test_bad_values_are_named(key, value, message):
 def test_defaults_are_off_and_documented():
     c = _core.PipelineConfig()
     assert c.height.enabled is False
-    assert c.post.clutter.enabled is True
+    assert not hasattr(c.post.clutter, "enabled")  # the height stage's switch is the clutter filter's
     assert "height band" in _core.HeightEvidenceConfig.z_top_m.__doc__
     # The height memory is on whenever the height test runs; its config round-trips through YAML.
     assert c.height.memory.enabled is True

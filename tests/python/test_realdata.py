@@ -169,14 +169,6 @@ def _transform_walls(w, x, y, yaw):
     return np.hstack([w[:, :2] @ R.T + [x, y], w[:, 2:] @ R.T + [x, y]])
 
 
-def test_dominant_angle_mod_quarter_turn():
-    w = np.array([[0, 0, 3, 0], [0, 0, 0, 2], [1, 1, 1, -1]], float)
-    assert rd.dominant_angle(w) == pytest.approx(0.0, abs=1e-12)
-    for a in (0.2, -0.5, 1.3, 3.0):
-        got = rd.dominant_angle(_transform_walls(w, 0, 0, a))
-        assert np.angle(np.exp(4j * (got - a))) == pytest.approx(0.0, abs=1e-9)
-
-
 def test_wall_offset_recovers_known_motion():
     # an L-shaped flat (asymmetric, so the quarter-turn candidates differ)
     room = np.array([[0, 0, 6, 0], [6, 0, 6, 3], [6, 3, 2.5, 3], [2.5, 3, 2.5, 5], [2.5, 5, 0, 5], [0, 5, 0, 0],

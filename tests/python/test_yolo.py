@@ -159,9 +159,9 @@ def test_committed_model_wrong_input_size_and_bad_frames():
     det = _core.YoloObbDetector(cfg)
     g = _core.BevGrid(0.02, 64, 64)
     with pytest.raises(ValueError, match="frame.bev"):
-        det.run(np.zeros((32, 64), np.uint8), g)
+        det.run(image=np.zeros((32, 64), np.uint8), grid=g)
     with pytest.raises(TypeError):
-        det.run(np.zeros((64, 64), np.float32), g)
+        det.run(image=np.zeros((64, 64), np.float32), grid=g)
 
 
 def test_preprocess_matches_the_training_transform():
@@ -187,9 +187,9 @@ def _f1(det):
 
         bev = np.asarray(Image.open(FIX / d["image"]).convert("L"))
         g = _core.BevGrid(d["resolution_m_per_px"], bev.shape[1], bev.shape[0], d["sensor_col_px"], d["sensor_row_px"])
-        out = det.run(bev, g)
+        out = det.run(image=bev, grid=g)
         used = [False] * len(d["walls"])
-        for seg in out["walls"]:
+        for seg in out["walls"].reshape(-1, 2, 2):
             hit = next((k for k, w in enumerate(d["walls"]) if not used[k] and M.segments_match(
                 seg[0], seg[1], np.array(w["p1"]), np.array(w["p2"]), w["band_m"])), -1)
             if hit >= 0:

@@ -31,8 +31,9 @@ inline constexpr int kMaxBevSize = 16384;
 /// Geometry of a BEV image: resolution, size and the sensor's pixel.
 class BevGrid {
  public:
-  /// Default grid: 2 cm/px, 1024×1024 px (±10.24 m), sensor at the centre.
-  BevGrid() : BevGrid(0.02, 1024, 1024) {}
+  /// Default grid: 2 cm/px, 2048×2048 px (±20.48 m), sensor at the centre.
+  /// It is the pipeline's default BEV, and the only default grid size.
+  BevGrid() : BevGrid(0.02, 2048, 2048) {}
 
   /// A grid of width_px × height_px at `resolution_m_per_px`, sensor at the
   /// image centre. Throws bevstruct::Error on a non-positive resolution or a

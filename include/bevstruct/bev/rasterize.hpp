@@ -14,7 +14,7 @@ namespace bevstruct {
 
 /// Configuration of the rasteriser.
 struct RasterizeConfig {
-  BevGrid grid{};              ///< image geometry (default 2 cm/px, 1024²)
+  BevGrid grid{};              ///< image geometry (default BevGrid(): 2 cm/px, 2048²)
   int dilation_px = 0;         ///< radius of an optional square dilation [px], 0 = off, ≤ 32
   void validate() const {
     BEVSTRUCT_CHECK(dilation_px >= 0 && dilation_px <= 32,

@@ -26,8 +26,8 @@
 ///         object's top) the test cannot tell clutter from walls and keeps both;
 ///         global fusion sees such clutter again from farther away;
 ///  4. project to (x, y).
-/// Height cells (collect_height_cells, used by the pipeline's height-evidence
-/// test, map/height_evidence.hpp): the same XY grid, over a taller band
+/// Height cells (HeightCellsConfig, cloud/height_cells.hpp; read by the height
+/// stage, height/height_stage.hpp): the same XY grid, over a taller band
 /// [z_min_m, max(z_max_m, z_top)], records per cell its highest return and the
 /// visible top min(z_top, r·tan φ_up), lowered where something nearer returned
 /// above the cell in its direction (occluder_gap_m > 0); it changes nothing in
@@ -41,6 +41,7 @@
 #include <span>
 #include <vector>
 
+#include "bevstruct/cloud/height_cells.hpp"
 #include "bevstruct/cloud/sensor_model.hpp"
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/geometry/types.hpp"
@@ -85,38 +86,6 @@ struct FlattenConfig {
   bool cell_filter() const { return vertical_filter || reach_top_filter; }
 };
 
-/// One XY cell of the flatten grid with its height record (sensor frame).
-struct HeightCell {
-  std::uint64_t key = 0;  ///< packed (cx, cy), ordered by cx then cy (Flattener::key_of)
-  float top_m = 0.f;     ///< highest return in the cell within the height band [m]
-  float visible_top_m = 0.f;  ///< min(z_top, r·tan φ_up) at the cell's first return, capped by nearer occluders
-                              ///< when collect_height_cells(z_top, occluder_gap_m > 0) [m]
-  std::uint32_t count = 0;    ///< returns in the cell within the height band
-};
-
-/// A read-only view of a frame's height cells: sorted by key, with an optional
-/// column index (col_start[cx − x0] … col_start[cx − x0 + 1] are the cells of
-/// column cx) that makes a lookup a short search within one column. An empty
-/// col_start means "search all cells" (any sorted span converts to a view).
-struct HeightCells {
-  std::span<const HeightCell> cells;
-  std::int32_t x0 = 0;
-  std::span<const std::uint32_t> col_start;
-  HeightCells() = default;
-  HeightCells(std::span<const HeightCell> c) : cells(c) {}  // NOLINT: implicit on purpose
-  HeightCells(const std::vector<HeightCell>& c) : cells(c) {}  // NOLINT
-  HeightCells(std::span<const HeightCell> c, std::int32_t x, std::span<const std::uint32_t> cs)
-      : cells(c), x0(x), col_start(cs) {}
-  bool empty() const { return cells.empty(); }
-  /// The cells of column cx, as [first, last) into `cells`.
-  std::pair<std::size_t, std::size_t> column(std::int64_t cx) const {
-    if (col_start.empty()) return {0, cells.size()};
-    const std::int64_t i = cx - x0;
-    if (i < 0 || i + 1 >= std::int64_t(col_start.size())) return {0, 0};
-    return {col_start[std::size_t(i)], col_start[std::size_t(i + 1)]};
-  }
-};
-
 /// The first index e in [e0, e1] with bins[e] < near, or -1. blocks[b] is the
 /// minimum of bins[b·block, (b+1)·block): a block whose minimum is not below
 /// `near` is skipped whole (the occlusion grid's upward scan).
@@ -132,57 +101,45 @@ inline int first_below(const float* bins, const float* blocks, int block, int e0
   return -1;
 }
 
+/// What one flatten run yields: the 2D points (a view of the caller's `out`)
+/// and the frame's height cells (a view of the Flattener's buffers, empty
+/// unless it collects them). Both are valid until the next run.
+template <class T>
+struct FlattenOutput {
+  std::span<const Vec2<T>> points;
+  HeightCells cells;
+  double tan_up = 0.0;  ///< tan φ_up used (the reach-top / height test's highest beam); 0 when neither ran
+};
+
 /// The flatten stage. T is the point scalar (float for sensor data).
 template <class T = float>
 class Flattener {
  public:
   Flattener() = default;
-  explicit Flattener(const FlattenConfig& cfg) : cfg_(cfg) { cfg_.validate(); }
+  /// `cells`: what to record for the height stage (off by default). Its
+  /// z_top_m must be > cfg.z_min_m. With occluder_gap_m > 0 the visible top
+  /// is occlusion-aware: in the cell's azimuth (1024 bins), the lowest
+  /// elevation bin (tan φ in steps of 1/128) above the cell's highest return
+  /// that holds a return at least occluder_gap_m nearer caps it (r · tan of
+  /// that bin's lower edge): the sensor did not see higher there.
+  explicit Flattener(const FlattenConfig& cfg, const HeightCellsConfig& cells = {}) : cfg_(cfg), hc_(cells) {
+    cfg_.validate();
+    hc_.validate();
+    if (hc_.enabled)
+      BEVSTRUCT_CHECK(hc_.z_top_m > cfg_.z_min_m, "flatten: height-cell top " << hc_.z_top_m
+                                                     << " must be finite and > z_min_m (" << cfg_.z_min_m << ")");
+    collect_ = hc_.enabled;
+  }
   const FlattenConfig& config() const { return cfg_; }
+  const HeightCellsConfig& height_cells_config() const { return hc_; }
 
-  /// Also record height cells (height_cells()) over the band [z_min_m,
-  /// max(z_max_m, z_top_m)]; z_top_m must be finite and > z_min_m.
-  /// occluder_gap_m > 0 makes the visible top occlusion-aware: in the cell's
-  /// azimuth (1024 bins), the lowest elevation bin (tan φ in steps of 1/128)
-  /// above the cell's highest return that holds a return at least
-  /// occluder_gap_m nearer caps it (r · tan of that bin's lower edge): the
-  /// sensor did not see higher there. 0 = off.
-  void collect_height_cells(double z_top_m, double occluder_gap_m = 0.0) {
-    BEVSTRUCT_CHECK(std::isfinite(z_top_m) && z_top_m > cfg_.z_min_m,
-                    "flatten: height-cell top " << z_top_m << " must be finite and > z_min_m (" << cfg_.z_min_m << ")");
-    BEVSTRUCT_CHECK(std::isfinite(occluder_gap_m) && occluder_gap_m >= 0,
-                    "flatten: occluder_gap_m must be finite and >= 0, got " << occluder_gap_m);
-    height_top_m_ = z_top_m;
-    occluder_gap_m_ = occluder_gap_m;
-    collect_ = true;
-  }
-  /// The last frame's height cells, sorted by key (empty unless collecting).
-  const std::vector<HeightCell>& height_cells() const { return cells_; }
-  /// The last frame's height cells with their column index.
-  HeightCells height_view() const {
-    return HeightCells(std::span<const HeightCell>(cells_), col_x0_, std::span<const std::uint32_t>(col_start_));
-  }
-  /// tan φ_up used in the last frame (the reach-top / height test's highest beam).
-  double last_tan_up() const { return last_tan_up_; }
   /// Key of the cell that holds (x, y) [m] (the grid of vertical_cell_m).
-  std::uint64_t cell_key(double x, double y) const { return key_of(x, y, 1.0 / cfg_.vertical_cell_m); }
-  /// Cell index of a coordinate: floor(v·inv), clamped to the int32 range
-  /// before the cast (a float → int cast out of range is UB: points ~1e20 m
-  /// away with a huge max_range_m, found by tests/fuzz/fuzz_pipeline); beyond
-  /// ±2^31 cells all share the edge cell.
-  static std::int32_t cell_of(double v, double inv) {
-    return static_cast<std::int32_t>(std::clamp(std::floor(v * inv), -2147483648.0, 2147483647.0));
-  }
-  /// (cx, cy) packed so that keys sort by cx, then cy: (cx + 2^31) · 2^32 + (cy + 2^31).
-  static std::uint64_t pack(std::int32_t cx, std::int32_t cy) {
-    return (std::uint64_t(std::uint32_t(cx) ^ 0x80000000u) << 32) | std::uint64_t(std::uint32_t(cy) ^ 0x80000000u);
-  }
-  static std::uint64_t key_of(double x, double y, double inv) { return pack(cell_of(x, inv), cell_of(y, inv)); }
+  std::uint64_t cell_key(double x, double y) const { return grid_cell_key(x, y, 1.0 / cfg_.vertical_cell_m); }
 
-  /// 3D points (sensor frame) → 2D points in `out` (cleared first).
-  /// Throws bevstruct::Error on a non-finite point (it names the index).
-  /// An empty cloud gives an empty result.
-  void run(std::span<const Vec3<T>> points, std::vector<Vec2<T>>& out) {
+  /// 3D points (sensor frame) → 2D points in `out` (cleared first), and the
+  /// frame's height cells when collected. Throws bevstruct::Error on a
+  /// non-finite point (it names the index). An empty cloud gives an empty result.
+  FlattenOutput<T> run(std::span<const Vec3<T>> points, std::vector<Vec2<T>>& out) {
     out.clear();
     cells_.clear();
     col_start_.clear();
@@ -194,7 +151,8 @@ class Flattener {
                                                          << ", " << p.z() << ")");
         if (keep(p)) out.emplace_back(p.x(), p.y());
       }
-      return;
+      last_tan_up_ = 0.0;
+      return output(out);
     }
     band_.clear();
     const bool auto_up = (cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0;
@@ -212,14 +170,15 @@ class Flattener {
       }
     }
     vertical_filter(out, tan_up);
+    return output(out);
   }
 
   /// Range image (rows × cols, row-major, `range_scale` metres per unit; 0 or
   /// non-finite = no return) + LUT → 2D points. `Range` may be float, double,
   /// uint16_t or uint32_t.
   template <class Range>
-  void run_range_image(const BeamLut<T>& lut, std::span<const Range> range, int rows, int cols,
-                       double range_scale, std::vector<Vec2<T>>& out) {
+  FlattenOutput<T> run_range_image(const BeamLut<T>& lut, std::span<const Range> range, int rows, int cols,
+                                   double range_scale, std::vector<Vec2<T>>& out) {
     BEVSTRUCT_CHECK(rows == lut.rows(), "flatten: range image has " << rows << " rows but the beam table has "
                                                                      << lut.rows() << " beams");
     BEVSTRUCT_CHECK(cols == lut.cols(), "flatten: range image has " << cols << " columns but the sensor model has "
@@ -253,7 +212,10 @@ class Flattener {
       // auto: the table's highest beam (computed once, when the table is built)
       if ((cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0) tan_up = lut.max_tan_up();
       vertical_filter(out, tan_up);
+    } else {
+      last_tan_up_ = 0.0;
     }
+    return output(out);
   }
 
   /// Range image → 3D points (no band, no range limits), for inspection.
@@ -272,6 +234,11 @@ class Flattener {
   }
 
  private:
+  FlattenOutput<T> output(const std::vector<Vec2<T>>& out) const {
+    return {std::span<const Vec2<T>>(out),
+            HeightCells(std::span<const HeightCell>(cells_), col_x0_, std::span<const std::uint32_t>(col_start_)),
+            last_tan_up_};
+  }
   bool keep(const Vec3<T>& p) const { return keep(p, cfg_.z_max_m); }
   bool keep(const Vec3<T>& p, double zhi) const {
     const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
@@ -279,7 +246,7 @@ class Flattener {
            rr <= cfg_.max_range_m * cfg_.max_range_m;
   }
   // Top of the collected band: the 2D band, or the taller height band.
-  double band_top() const { return collect_ ? std::max(cfg_.z_max_m, height_top_m_) : cfg_.z_max_m; }
+  double band_top() const { return collect_ ? std::max(cfg_.z_max_m, hc_.z_top_m) : cfg_.z_max_m; }
 
   // Sort the band points by XY cell; keep the cells that pass the filters.
   // tan_up = tan φ_up of the reach-top test (≤ 0: no beam looks up, the
@@ -288,7 +255,7 @@ class Flattener {
     last_tan_up_ = tan_up;
     const double inv = 1.0 / cfg_.vertical_cell_m;
     sort_by_cell(inv);
-    const bool occl = collect_ && occluder_gap_m_ > 0.0;
+    const bool occl = collect_ && hc_.occluder_gap_m > 0.0;
     if (occl) fill_occluders();
     const T zmax = T(cfg_.z_max_m);
     for (std::size_t a = 0; a < keyed_.size();) {
@@ -307,7 +274,7 @@ class Flattener {
       const Vec3<T>& q = band_[keyed_[a].second];
       const double r = planar_range(q);
       if (collect_) {
-        double vis = std::min(height_top_m_, r * tan_up);
+        double vis = std::min(hc_.z_top_m, r * tan_up);
         if (occl && r > 1e-6) vis = std::min(vis, occluded_top(q, double(top), r, std::min(tan_up, vis / r)));
         cells_.push_back({keyed_[a].first, float(top), float(vis), std::uint32_t(b - a)});
       }
@@ -375,7 +342,7 @@ class Flattener {
     const std::size_t az = std::size_t(az_bin(q.x(), q.y()));
     const std::size_t row = az * kElBins, brow = az * kBlocks;
     const int e0 = std::max(0, el_bin(top / r) + 1), e1 = std::min(kElBins - 1, el_bin(tan_vis));
-    const int e = first_below(occ_.data() + row, occ_blk_.data() + brow, kBlock, e0, e1, float(r - occluder_gap_m_));
+    const int e = first_below(occ_.data() + row, occ_blk_.data() + brow, kBlock, e0, e1, float(r - hc_.occluder_gap_m));
     return e < 0 ? std::numeric_limits<double>::infinity() : r * (kTanLo + e * kTanStep);
   }
 
@@ -406,13 +373,13 @@ class Flattener {
     std::int32_t x0 = std::numeric_limits<std::int32_t>::max(), y0 = x0, x1 = std::numeric_limits<std::int32_t>::min(),
                  y1 = x1;
     for (std::size_t i = 0; i < n; ++i) {
-      const std::int32_t cx = cell_of(double(band_[i].x()), inv), cy = cell_of(double(band_[i].y()), inv);
+      const std::int32_t cx = grid_cell_of(double(band_[i].x()), inv), cy = grid_cell_of(double(band_[i].y()), inv);
       cxy_[i] = {cx, cy};
       x0 = std::min(x0, cx);
       x1 = std::max(x1, cx);
       y0 = std::min(y0, cy);
       y1 = std::max(y1, cy);
-      keyed_[i] = {pack(cx, cy), static_cast<std::uint32_t>(i)};
+      keyed_[i] = {grid_cell_pack(cx, cy), static_cast<std::uint32_t>(i)};
     }
     if (n == 0) return;
     const std::uint64_t W = std::uint64_t(std::int64_t(x1) - x0) + 1, H = std::uint64_t(std::int64_t(y1) - y0) + 1;
@@ -444,14 +411,13 @@ class Flattener {
     }
     for (std::size_t i = 0; i < n; ++i) {
       const std::uint32_t j = order_[i];
-      keyed_[i] = {pack(cxy_[j].first, cxy_[j].second), j};
+      keyed_[i] = {grid_cell_pack(cxy_[j].first, cxy_[j].second), j};
     }
   }
 
   FlattenConfig cfg_{};
+  HeightCellsConfig hc_{};
   bool collect_ = false;
-  double height_top_m_ = 0.0;
-  double occluder_gap_m_ = 0.0;
   std::vector<float> occ_;  // kAzBins × kElBins nearest ranges (fill_occluders)
   std::vector<float> occ_blk_;  // kAzBins × kBlocks: the minimum of each block of occ_
   double last_tan_up_ = 0.0;

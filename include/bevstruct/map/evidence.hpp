@@ -2,10 +2,11 @@
 /// @file What the output filters read besides the tracked map itself.
 ///
 /// Global fusion (map/global_map.hpp) yields the tracked map: its confirmed
-/// walls and columns, each wall with its summed height evidence (tall_m,
-/// low_m) and the sensor positions that saw it (observer_m,
-/// nearest_observer_m). The filters also read the places the sensor has
-/// been and, when the height stage keeps one, the map-frame height memory.
+/// walls and columns, each wall with the sensor positions that saw it
+/// (observer_m, nearest_observer_m); the height stage (height/height_stage.hpp)
+/// writes its summed height evidence (tall_m, low_m) into it. The filters also
+/// read the places the sensor has been and, when the height stage keeps one,
+/// the map-frame height memory.
 /// The evidence only points at data owned by its producers: keep them alive
 /// while a filter runs.
 
@@ -13,7 +14,7 @@
 #include <span>
 
 #include "bevstruct/geometry/segment.hpp"
-#include "bevstruct/map/height_evidence.hpp"
+#include "bevstruct/height/height_memory.hpp"
 
 namespace bevstruct {
 

@@ -55,13 +55,13 @@
 #include "bevstruct/fusion/local_types.hpp"
 #include "bevstruct/geometry/angles.hpp"
 #include "bevstruct/geometry/collinear.hpp"
+#include "bevstruct/geometry/grid_key.hpp"
 #include "bevstruct/geometry/se2.hpp"
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/map/association.hpp"
 #include "bevstruct/map/detail/segment_grid.hpp"
 #include "bevstruct/map/evidence.hpp"
 #include "bevstruct/estimation/kalman.hpp"
-#include "bevstruct/map/height_evidence.hpp"
 #include "bevstruct/map/structural_map.hpp"
 #include "bevstruct/map/visibility.hpp"
 
@@ -211,6 +211,8 @@ class GlobalMapper {
     depth_.configure(cfg_.visibility);
     observers_.clear();
     observer_cells_.clear();
+    merges_.clear();
+    removed_.clear();
   }
 
   /// Integrates one frame. `local` is in the sensor frame, `T_map_sensor` maps
@@ -229,10 +231,12 @@ class GlobalMapper {
     frame_counter_ = frame_index + 1;
     GlobalUpdateStats st;
     st.frame_index = frame_index;
+    merges_.clear();
+    removed_.clear();
     sensor_xy_ = Vec2d(T_map_sensor.x_m, T_map_sensor.y_m);
     if (observers_.size() < cfg_.max_observers) {  // the places the sensor has been
       const double inv = 1.0 / cfg_.observer_cell_m;
-      if (observer_cells_.insert(Flattener<float>::key_of(sensor_xy_.x(), sensor_xy_.y(), inv)).second)
+      if (observer_cells_.insert(grid_cell_key(sensor_xy_.x(), sensor_xy_.y(), inv)).second)
         observers_.push_back(sensor_xy_);
     }
     prepare_walls(local, T_map_sensor, st);
@@ -246,40 +250,25 @@ class GlobalMapper {
     for (const auto& c : columns_) st.map_columns += c.alive;
     return st;
   }
-  /// Height evidence of one frame (map/height_evidence.hpp): every live wall
-  /// within the visibility range of the sensor at T_map_sensor is sampled in
-  /// that frame's height cells (sensor frame, sorted, grid of `cell_m`) and its
-  /// tall / low lengths are added to the wall's sums. With every_n_frames = n
-  /// a wall is measured when (id + frame index) % n == 0, so each wall every
-  /// n-th frame and 1/n of the walls per frame. Call after run() for the same
-  /// frame; the clutter filter (postprocess/clutter_filter.hpp) decides what is withheld.
-  void add_height_evidence(const HeightCells& cells, double cell_m, const SE2d& T_map_sensor,
-                           const HeightEvidenceConfig& hcfg) {
-    BEVSTRUCT_CHECK(std::isfinite(cell_m) && cell_m > 0, "GlobalMapper.add_height_evidence: cell_m must be > 0");
-    if (cells.empty()) return;
-    const SE2d T_sm = T_map_sensor.inverse();
+  /// Calls f(id, line) for every live wall (candidates too) within the
+  /// visibility range of the sensor at T_map_sensor, in slot order. After
+  /// run() for the same pose it visits the walls that run() listed for its
+  /// miss count, less those merged away since; otherwise it tests every wall.
+  template <class F>
+  void for_each_wall_in_range(const SE2d& T_map_sensor, F&& f) const {
     const Vec2d s(T_map_sensor.x_m, T_map_sensor.y_m);
-    const int every = hcfg.every_n_frames;
-    // The walls within range: run() for this pose already listed them (count_misses),
-    // otherwise (no run() yet, another pose) every live wall is tested here.
-    const bool listed = last_frame_ >= 0 && s == sensor_xy_;
-    if (!listed) {
-      near_walls_.clear();
-      for (int k = 0; k < int(walls_.size()); ++k)
-        if (walls_[k].alive && point_segment_distance(s, walls_[k].line.to_segment()) <= cfg_.visibility.max_range_m)
-          near_walls_.push_back(k);
+    if (last_frame_ >= 0 && s == sensor_xy_) {
+      for (int k : near_walls_)
+        if (walls_[k].alive) f(walls_[k].id, walls_[k].line);
+      return;
     }
-    for (int k : near_walls_) {
-      WallTrack& w = walls_[k];
-      if (!w.alive) continue;  // merged away after the listing
-      if (every > 1 && (w.id + std::max(last_frame_, 0)) % every != 0) continue;  // staggered: each wall every n-th frame
-      const Segment2d seg = w.line.to_segment();
-      const HeightEvidence e =
-          measure_height_evidence(cells, cell_m, Segment2d(T_sm * seg.p1, T_sm * seg.p2), hcfg, hwork_, hcounts_);
-      w.tall_m += e.tall_m;
-      w.low_m += e.low_m;
-    }
+    for (const WallTrack& w : walls_)
+      if (w.alive && point_segment_distance(s, w.line.to_segment()) <= cfg_.visibility.max_range_m) f(w.id, w.line);
   }
+  /// The last run()'s duplicate merges, in order: (kept id, removed id).
+  std::span<const std::pair<int, int>> last_merges() const { return merges_; }
+  /// The walls the last run() removed for any reason other than a merge (ids).
+  std::span<const int> last_removed() const { return removed_; }
 
   /// Integrates one frame with the next frame index (0, 1, 2, …).
   GlobalUpdateStats run(const LocalFusionResult& local, const SE2d& T_map_sensor) {
@@ -314,8 +303,6 @@ class GlobalMapper {
       o.first_frame = w.first_frame;
       o.last_frame = w.last_frame;
       o.thickness_m = w.thickness_m;
-      o.tall_m = w.tall_m;
-      o.low_m = w.low_m;
       if (w.observer_n > 0) {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
@@ -399,7 +386,6 @@ class GlobalMapper {
     double drift_m = 0;        // max overlap_drift / settled_drift over the observations [m]
     int confirmed_frame = -1;
     double thickness_m = std::numeric_limits<double>::quiet_NaN();
-    double tall_m = 0, low_m = 0;  // summed height evidence of its observations [m]
     Vec2d observer_sum = Vec2d::Zero();  // summed sensor positions of the frames that created or matched it [m]
     int observer_n = 0;
     Vec2d nearest_observer = Vec2d::Zero();  // the sensor position of those closest to the wall [m]
@@ -944,6 +930,7 @@ class GlobalMapper {
         }
       }
       if (remove || expired(w)) {
+        removed_.push_back(w.id);
         kill_wall(s);
         ++st.walls_removed;
       }
@@ -988,6 +975,7 @@ class GlobalMapper {
         int keep = s, gone = j;
         if (older(walls_[j], walls_[s])) std::swap(keep, gone);
         fuse_into(walls_[keep], walls_[gone]);
+        merges_.emplace_back(walls_[keep].id, walls_[gone].id);
         kill_wall(gone);
         grid_.set(keep, walls_[keep].line.to_segment());
         ++st.walls_merged;
@@ -1026,8 +1014,6 @@ class GlobalMapper {
     a.line = PolarSegmentd::canonical(x4(1), x4(0), x4(2), x4(3));
     a.P = P4;
     a.hits += b.hits;
-    a.tall_m += b.tall_m;
-    a.low_m += b.low_m;
     a.observer_sum += b.observer_sum;
     a.observer_n += b.observer_n;
     if (b.nearest_observer_dist < a.nearest_observer_dist) {
@@ -1074,10 +1060,10 @@ class GlobalMapper {
   std::vector<Segment2d> occ_segs_;  // near_walls_' segments (count_misses)
   std::vector<AngularDepthBuffer::PreparedSegment> seg_prep_;  // and prepared for depth_
   std::vector<detail::RelativeCircle> circ_prep_;              // near_cols_ prepared for depth_
-  std::vector<Vec2f> hwork_;
   std::vector<Vec2d> observers_;  // places the sensor has been (GlobalMapConfig::observer_cell_m)
   std::unordered_set<std::uint64_t> observer_cells_;
-  std::vector<std::uint32_t> hcounts_;
+  std::vector<std::pair<int, int>> merges_;  // this frame's merges (kept id, removed id)
+  std::vector<int> removed_;                 // this frame's other removals (ids)
   std::vector<Circle2d> occ_circ_;
 };
 

@@ -44,7 +44,7 @@ struct MapWall {
   int first_frame = -1;                                    ///< first frame index in which it was seen
   int last_frame = -1;                                     ///< last frame index in which it was seen
   double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
-  double tall_m = 0.0;  ///< summed height evidence: length seen reaching the height band's top [m] (map/height_evidence.hpp)
+  double tall_m = 0.0;  ///< summed height evidence: length seen reaching the height band's top [m] (height/height_stage.hpp)
   double low_m = 0.0;   ///< summed height evidence: length seen stopping short of the visible top [m], plus
                         ///< the length over places the height memory holds as low (added by the clutter filter when a height memory is kept)
   std::vector<int> room_ids;                               ///< rooms this wall bounds (filled by rooms extraction)

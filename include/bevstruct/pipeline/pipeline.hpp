@@ -1,7 +1,8 @@
 #pragma once
 /// @file The whole method, composed: flatten → rasterise → detect → local
-/// fusion → global fusion (tracking), with the height evidence beside it, and
-/// on request the output stages (postprocess/) over the tracked map. The
+/// fusion → global fusion (tracking), with the height stage beside it (its
+/// height cells from flatten, its walls from tracking), and on request the
+/// output stages (postprocess/) over the tracked map. The
 /// pipeline owns one instance of each stage and only composes them; every
 /// stage stays usable on its own.
 ///
@@ -25,7 +26,7 @@
 #include "bevstruct/detect/yolo_obb.hpp"
 #include "bevstruct/fusion/local_fusion.hpp"
 #include "bevstruct/map/global_map.hpp"
-#include "bevstruct/map/height_evidence.hpp"
+#include "bevstruct/height/height_stage.hpp"
 #include "bevstruct/postprocess/postprocess.hpp"
 
 namespace bevstruct {
@@ -57,7 +58,7 @@ inline DetectorKind detector_kind_from_string(const std::string& s) {
 /// Every parameter of every stage.
 struct PipelineConfig {
   FlattenConfig flatten = default_flatten();  ///< stage 1: z band, range limits, cell filters (all off by default)
-  RasterizeConfig bev = default_bev();  ///< stage 2: BEV grid (default 2 cm/px, 2048² = ±20.48 m)
+  RasterizeConfig bev{};  ///< stage 2: BEV grid (default BevGrid(): 2 cm/px, 2048² = ±20.48 m)
   DetectorKind detector = DetectorKind::kHough;  ///< stage 3: which detector runs
   HoughConfig hough{};            ///< parameters of the Hough detector
   LsdConfig lsd{};                ///< parameters of the LSD detector
@@ -65,7 +66,7 @@ struct PipelineConfig {
   YoloObbConfig yolo{};           ///< parameters of the YOLO-OBB detector (model path, input size, thresholds)
   LocalFusionConfig local{};      ///< stage 4: per-frame clustering and fusion
   GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman (tracking)
-  HeightEvidenceConfig height{};  ///< height evidence of the map's walls (off by default; map/height_evidence.hpp)
+  HeightEvidenceConfig height{};  ///< the height stage: per-wall height evidence for the clutter filter (off by default; height/)
   PostProcessConfig post{};       ///< stage 6: reflections, clutter, hidden stretches, Manhattan, rooms
   bool level_with_pose = true;    ///< with an SE(3) pose, remove roll and pitch before the z band
 
@@ -84,13 +85,6 @@ struct PipelineConfig {
   /// pcl_room wall registration fails). Turn it on for a dense multi-beam
   /// sensor whose band top is below the ceiling.
   static FlattenConfig default_flatten() { return FlattenConfig{}; }
-
-  /// The default BEV: 2 cm/px, 2048 × 2048 px, sensor at the centre.
-  static RasterizeConfig default_bev() {
-    RasterizeConfig r;
-    r.grid = BevGrid(0.02, 2048, 2048);
-    return r;
-  }
 
   /// Validates every stage's config (throws bevstruct::Error naming the field).
   void validate() const {
@@ -117,9 +111,10 @@ struct StageTimings {
   double bev_ms = 0;            ///< rasterisation
   double detect_ms = 0;         ///< the detector
   double local_fusion_ms = 0;   ///< clustering + fusion of the frame's segments
-  double global_fusion_ms = 0;  ///< association, life cycle, filters
+  double global_fusion_ms = 0;  ///< association, track update, life cycle, duplicate merge
+  double height_ms = 0;         ///< the height stage (0 unless height.enabled)
   /// Sum of the stages [ms].
-  double total_ms() const { return flatten_ms + bev_ms + detect_ms + local_fusion_ms + global_fusion_ms; }
+  double total_ms() const { return flatten_ms + bev_ms + detect_ms + local_fusion_ms + global_fusion_ms + height_ms; }
 };
 
 /// What one call of Pipeline::process produced.
@@ -172,15 +167,13 @@ class Pipeline {
   /// that detector is selected; a missing or corrupt model throws IoError).
   explicit Pipeline(const PipelineConfig& cfg = {})
       : cfg_((cfg.validate(), cfg)),
-        flatten_(cfg_.flatten),
+        flatten_(cfg_.flatten, cfg_.height.cells()),
         raster_(cfg_.bev),
         detector_(detail::make_detector(cfg_)),
         local_(cfg_.local),
         global_(cfg_.global),
-        height_memory_(cfg_.height.memory),
-        post_(cfg_.post) {
-    if (cfg_.height.enabled) flatten_.collect_height_cells(cfg_.height.z_top_m, cfg_.height.occluder_gap_m);
-  }
+        height_(cfg_.height, cfg_.flatten.vertical_cell_m, /*keep_memory=*/true),
+        post_(cfg_.post) {}
 
   const PipelineConfig& config() const { return cfg_; }
   /// Name of the detector in use.
@@ -204,7 +197,7 @@ class Pipeline {
         cloud = std::span<const Vec3f>(levelled_);
       }
     }
-    flatten_.run(cloud, points_);
+    cells_ = flatten_.run(cloud, points_).cells;
     res_.timings.flatten_ms = sw.lap_ms();
     finish_frame(sw);
     return res_;
@@ -215,7 +208,7 @@ class Pipeline {
     detail::StopWatch sw;
     begin_frame(cloud_sensor.size());
     res_.T_map_sensor = T_map_sensor;
-    flatten_.run(cloud_sensor, points_);
+    cells_ = flatten_.run(cloud_sensor, points_).cells;
     res_.timings.flatten_ms = sw.lap_ms();
     finish_frame(sw);
     return res_;
@@ -236,8 +229,9 @@ class Pipeline {
       const double r2 = double(p.x()) * p.x() + double(p.y()) * p.y();
       if (r2 >= rmin2 && r2 <= rmax2) points_.push_back(p);
     }
+    cells_ = HeightCells{};  // a 2D scan has no heights
     res_.timings.flatten_ms = sw.lap_ms();
-    finish_frame(sw, /*height=*/false);  // a 2D scan has no heights
+    finish_frame(sw);
     return res_;
   }
 
@@ -248,8 +242,12 @@ class Pipeline {
   /// The map, choosing whether candidates are listed.
   StructuralMap map(bool include_candidates) {
     MapEvidence ev = global_.evidence();
-    if (keeps_height_memory()) ev.height_memory = &height_memory_;
-    return post_.run(global_.tracked_map(include_candidates), ev);
+    StructuralMap tracked = global_.tracked_map(include_candidates);
+    if (cfg_.height.enabled) {
+      height_.annotate(tracked);
+      if (height_.keeps_memory()) ev.height_memory = &height_.memory();
+    }
+    return post_.run(std::move(tracked), ev);
   }
   /// The last frame's result.
   const FrameResult& last() const { return res_; }
@@ -259,26 +257,21 @@ class Pipeline {
   const std::vector<Vec2f>& points_2d() const { return points_; }
   /// The global mapper (read-only access to its state and config).
   const GlobalMapper& global_mapper() const { return global_; }
-  /// The map-frame height memory (empty unless height evidence runs with memory.enabled).
-  const HeightMemory& height_memory() const { return height_memory_; }
+  /// The height stage (its sums are empty unless height.enabled).
+  const HeightStage& height_stage() const { return height_; }
   /// Number of frames processed.
   int frames() const { return frame_counter_; }
 
   /// Forgets the map and the frame counter; keeps the config and buffers.
   void reset() {
     global_.reset();
-    height_memory_ = HeightMemory(cfg_.height.memory);
+    height_.reset();
     post_.reset();
     frame_counter_ = 0;
     res_ = FrameResult{};
   }
 
  private:
-  // The memory serves only the clutter filter.
-  bool keeps_height_memory() const {
-    return cfg_.height.enabled && cfg_.height.memory.enabled && cfg_.post.clutter.enabled;
-  }
-
   void begin_frame(std::size_t n) {
     res_.frame_index = frame_counter_;
     res_.points_in = n;
@@ -286,7 +279,7 @@ class Pipeline {
     res_.T_map_sensor = SE2d();  // static sensor unless a pose is given
   }
 
-  void finish_frame(detail::StopWatch& sw, bool height = true) {
+  void finish_frame(detail::StopWatch& sw) {
     res_.points_2d = points_.size();
     raster_.run(std::span<const Vec2f>(points_), bev_);
     res_.timings.bev_ms = sw.lap_ms();
@@ -296,14 +289,11 @@ class Pipeline {
     local_.run(res_.detections, res_.local);
     res_.timings.local_fusion_ms = sw.lap_ms();
     res_.global = global_.run(res_.local, res_.T_map_sensor, frame_counter_);
-    if (cfg_.height.enabled && height) {
-      const HeightCells cells = flatten_.height_view();
-      // The memory records every n-th frame (static places are seen in many).
-      if (keeps_height_memory() && !cells.empty() && frame_counter_ % cfg_.height.memory.every_n_frames == 0)
-        height_memory_.add(cells, cfg_.flatten.vertical_cell_m, res_.T_map_sensor, frame_counter_);
-      global_.add_height_evidence(cells, cfg_.flatten.vertical_cell_m, res_.T_map_sensor, cfg_.height);
-    }
     res_.timings.global_fusion_ms = sw.lap_ms();
+    if (cfg_.height.enabled) {
+      height_.run(cells_, res_.T_map_sensor, frame_counter_, global_);
+      res_.timings.height_ms = sw.lap_ms();
+    }
     ++frame_counter_;
   }
 
@@ -313,10 +303,11 @@ class Pipeline {
   detail::DetectorVariant detector_;
   LocalFusion local_;
   GlobalMapper global_;
-  HeightMemory height_memory_;
+  HeightStage height_;
   PostProcessor post_;
   std::vector<Vec3f> levelled_;
   std::vector<Vec2f> points_;
+  HeightCells cells_;  // the last flatten's height cells (views into flatten_)
   cv::Mat bev_;
   FrameResult res_;
   int frame_counter_ = 0;

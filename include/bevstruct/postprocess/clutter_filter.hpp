@@ -17,16 +17,16 @@
 namespace bevstruct {
 
 /// Withholds low clutter (parked cars, benches, desks) from the output map
-/// using the walls' summed height evidence (map/height_evidence.hpp): a wall
+/// using the walls' summed height evidence (height/height_stage.hpp): a wall
 /// whose low length is ≥ min_low_m and whose tall length is < max_tall_fraction
 /// of tall + low goes to StructuralMap::clutter_ids. Without height evidence
-/// (PipelineConfig::height off, 2D scans) nothing is withheld. When the
+/// (PipelineConfig::height off, 2D scans) nothing is withheld: the height
+/// stage's switch is the filter's (height.enabled). When the
 /// evidence holds a height memory, a wall's low length also counts the length of it that lies
-/// over places the height memory (HeightMemory in map/height_evidence.hpp)
+/// over places the height memory (height/height_memory.hpp)
 /// holds as low, when that is at least memory_min_fraction of the wall: a parked car seen from far while the reach-top
 /// filter dropped it, then mapped as a wall from close up.
 struct ClutterConfig {
-  bool enabled = true;              ///< false = keep every wall whatever its height evidence
   double min_low_m = 0.75;          ///< summed low length (over the frames measured) needed to withhold [m]
   double max_tall_fraction = 0.25;  ///< a wall with this share of tall evidence or more is kept
   double memory_min_fraction = 0.5; ///< the remembered low length counts only when it covers this share of
@@ -71,7 +71,6 @@ class ClutterFilter {
   /// gains the remembered low length under it (when that covers
   /// memory_min_fraction of the wall); the map's walls carry that sum.
   StructuralMap run(StructuralMap m, const MapEvidence& ev = {}) {
-    if (!cfg_.enabled) return m;
     const ClutterConfig& c = cfg_;
     if (ev.height_memory)
       for (MapWall& w : m.walls) {

@@ -24,8 +24,8 @@ hough:
   columns:
     enabled: false            # a free-standing 0.3-0.8 m stub is a wall here, not a column
 lsd:
-  min_wall_length_m: 0.5      # the default: LSD's 0.3-0.5 m pieces were more often fragments than jambs
-                              # (all 400 plans: median F1 0.893 with 0.3, 0.900 with 0.5)
+  # min_wall_length_m stays at its default 0.5: LSD's 0.3-0.5 m pieces were more
+  # often fragments than jambs (all 400 plans: median F1 0.893 with 0.3, 0.900 with 0.5)
   columns:
     enabled: false
 ransac:

@@ -23,5 +23,3 @@ height:
   # sample every map wall against the frame's per-cell heights; withhold walls
   # whose summed "low" length outweighs their "tall" length (map.json "clutter")
   enabled: true
-  # top of the height band, sensor frame: above any car, below the ceiling
-  z_top_m: 1.6
