@@ -11,7 +11,7 @@ else()
 endif()
 
 # Every tests/cpp/test_*.cpp goes into one executable, bevstruct_tests: its
-# files are compiled five at a time as unity batches over one precompiled
+# files are compiled seven at a time as unity batches (four batches for two cores) over one precompiled
 # header of the third-party libraries (Eigen, OpenCV, nlohmann-json, Catch2).
 # Each file used to be its own executable that parsed those headers and
 # instantiated the library's templates again, twice per test run (Release and
@@ -21,7 +21,7 @@ add_executable(bevstruct_tests ${BEVSTRUCT_TEST_SOURCES} ${BEVSTRUCT_CATCH_MAIN}
 target_link_libraries(bevstruct_tests PRIVATE ${BEVSTRUCT_CATCH_LIBS} bevstruct::bevstruct bevstruct_dev_flags)
 target_include_directories(bevstruct_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp)
 target_precompile_headers(bevstruct_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/pch.hpp)
-set_target_properties(bevstruct_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
+set_target_properties(bevstruct_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)
 if(BEVSTRUCT_CATCH_MAIN)
   # Catch2 2's implementation is compiled in this file alone (CATCH_CONFIG_MAIN).
   set_source_files_properties(${BEVSTRUCT_CATCH_MAIN} PROPERTIES SKIP_PRECOMPILE_HEADERS ON SKIP_UNITY_BUILD_INCLUSION ON)

@@ -11,8 +11,6 @@
 
 using namespace bevstruct;
 
-template class bevstruct::KalmanFilter<double, 2, 2>;
-template class bevstruct::KalmanFilter<double, 4, 4>;
 
 namespace {
 LocalWall local_wall(double x1, double y1, double x2, double y2) {

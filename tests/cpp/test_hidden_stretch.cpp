@@ -14,7 +14,7 @@ using namespace bevstruct;
 
 namespace {
 
-const MapWall* wall(const StructuralMap& m, int id) { return m.find_wall(id); }
+const MapWall* hidden_wall(const StructuralMap& m, int id) { return m.find_wall(id); }
 
 struct Lab {
   int glass, outer, south, behind_glass, behind_both;
@@ -49,7 +49,7 @@ TEST_CASE("hidden stretches: seen only through two walls are trimmed, through on
   for (int f = 0; f < 3; ++f) gm.run(LocalFusionResult{}, SE2d(2.0 + 0.5 * f, 2.5, 0.0), f);  // in the room
   const Lab l = build(gm);
   const StructuralMap m = test::output_map(gm, plain());
-  const MapWall* s = wall(m, l.south);
+  const MapWall* s = hidden_wall(m, l.south);
   REQUIRE(s != nullptr);
   const double x_end = std::max(s->segment.p1.x(), s->segment.p2.x());
   CHECK(x_end > 7.42);  // the corner region is not judged (end margin)
@@ -57,10 +57,10 @@ TEST_CASE("hidden stretches: seen only through two walls are trimmed, through on
   CHECK(std::min(s->segment.p1.x(), s->segment.p2.x()) == Approx(0.0).margin(1e-9));  // the near end untouched
   CHECK(s->segment.p1.y() == Approx(0.0).margin(1e-9));
   CHECK(s->line.length() == Approx(s->segment.length()));
-  CHECK(wall(m, l.behind_glass) != nullptr);  // one crossing: could be glass
-  CHECK(wall(m, l.glass) != nullptr);
-  CHECK(wall(m, l.outer) != nullptr);
-  CHECK(wall(m, l.behind_both) == nullptr);  // wholly hidden: withheld with the mirror images
+  CHECK(hidden_wall(m, l.behind_glass) != nullptr);  // one crossing: could be glass
+  CHECK(hidden_wall(m, l.glass) != nullptr);
+  CHECK(hidden_wall(m, l.outer) != nullptr);
+  CHECK(hidden_wall(m, l.behind_both) == nullptr);  // wholly hidden: withheld with the mirror images
   CHECK(m.reflection_ids == std::vector<int>{l.behind_both});
   // The filter state is untouched: the raw map keeps the full wall.
   const StructuralMap raw_map = gm.tracked_map(false);  // keep the map alive: find_wall points into it
@@ -76,9 +76,9 @@ TEST_CASE("hidden stretches: a place beyond the glass, the switch, and degenerat
     gm.run(LocalFusionResult{}, SE2d(6.5, 2.5, 0.0), 1);
     const Lab l = build(gm);
     const StructuralMap m = test::output_map(gm, plain());
-    REQUIRE(wall(m, l.south) != nullptr);
-    CHECK(std::max(wall(m, l.south)->segment.p1.x(), wall(m, l.south)->segment.p2.x()) == Approx(10.1));
-    CHECK(wall(m, l.behind_both) != nullptr);
+    REQUIRE(hidden_wall(m, l.south) != nullptr);
+    CHECK(std::max(hidden_wall(m, l.south)->segment.p1.x(), hidden_wall(m, l.south)->segment.p2.x()) == Approx(10.1));
+    CHECK(hidden_wall(m, l.behind_both) != nullptr);
     CHECK(m.reflection_ids.empty());
   }
   SECTION("off: untouched; no place known: untouched") {
@@ -98,7 +98,7 @@ TEST_CASE("hidden stretches: a place beyond the glass, the switch, and degenerat
     GlobalMapper gm(c);
     gm.run(LocalFusionResult{}, SE2d(2.5, 2.5, 0.0), 0);
     const Lab l = build(gm);
-    REQUIRE(wall(test::output_map(gm, plain()), l.behind_both) != nullptr);
+    REQUIRE(hidden_wall(test::output_map(gm, plain()), l.behind_both) != nullptr);
   }
   SECTION("empty map, a 1 mm wall") {
     GlobalMapper gm;
@@ -114,7 +114,7 @@ TEST_CASE("hidden stretches: a place beyond the glass, the switch, and degenerat
     gm.run(LocalFusionResult{}, SE2d(2.5, 2.5, 0.0), 0);
     gm.reset();
     const Lab l = build(gm);
-    CHECK(wall(test::output_map(gm, plain()), l.behind_both) != nullptr);
+    CHECK(hidden_wall(test::output_map(gm, plain()), l.behind_both) != nullptr);
   }
 }
 

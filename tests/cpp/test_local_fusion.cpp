@@ -10,7 +10,7 @@ using namespace bevstruct;
 
 namespace {
 
-WallDetection wall(double x1, double y1, double x2, double y2, double score = 1.0) {
+WallDetection fusion_wall(double x1, double y1, double x2, double y2, double score = 1.0) {
   WallDetection w;
   w.segment = Segment2d(x1, y1, x2, y2);
   w.score = score;
@@ -37,7 +37,7 @@ void add_fragments(Detections& det, Vec2d p1, Vec2d p2, int pieces, double gap_m
       a = c - 0.5 * piece * tt;
       b = c + 0.5 * piece * tt;
     }
-    det.walls.push_back(wall(a.x(), a.y(), b.x(), b.y()));
+    det.walls.push_back(fusion_wall(a.x(), a.y(), b.x(), b.y()));
   }
 }
 
@@ -91,8 +91,8 @@ TEST_CASE("local fusion of nothing is nothing, and bad input names the detection
   CHECK(r.corners.empty());
   CHECK(r.labels.empty());
   Detections d;
-  d.walls.push_back(wall(0, 0, 1, 0));
-  d.walls.push_back(wall(0, 0, std::numeric_limits<double>::infinity(), 0));
+  d.walls.push_back(fusion_wall(0, 0, 1, 0));
+  d.walls.push_back(fusion_wall(0, 0, std::numeric_limits<double>::infinity(), 0));
   CHECK_THROWS_WITH(lf.run(d), bvt::Contains("walls[1]"));
   d.walls.pop_back();
   d.walls[0].thickness_m = -1;
@@ -106,9 +106,9 @@ TEST_CASE("local fusion of nothing is nothing, and bad input names the detection
 
 TEST_CASE("a single clean detection is a wall and short ones are dropped", "[local_fusion]") {
   Detections d;
-  d.walls.push_back(wall(1, 2, 4, 2, 0.8));
-  d.walls.push_back(wall(10, 10, 10.05, 10));  // shorter than tau_len = 0.10 m
-  d.walls.push_back(wall(20, 20, 20, 20));     // zero length
+  d.walls.push_back(fusion_wall(1, 2, 4, 2, 0.8));
+  d.walls.push_back(fusion_wall(10, 10, 10.05, 10));  // shorter than tau_len = 0.10 m
+  d.walls.push_back(fusion_wall(20, 20, 20, 20));     // zero length
   LocalFusion lf;
   const auto r = lf.run(d);
   REQUIRE(r.walls.size() == 1);
@@ -221,7 +221,7 @@ TEST_CASE("orientations near 0 and pi and normals near +-pi fuse", "[local_fusio
       const Vec2d tt(std::cos(tilt) * t.x() - std::sin(tilt) * t.y(), std::sin(tilt) * t.x() + std::cos(tilt) * t.y());
       // Alternate the endpoint order too: directions differ by π.
       const Vec2d a = c - 0.45 * tt, b = c + 0.45 * tt;
-      d.walls.push_back(k % 3 ? wall(a.x(), a.y(), b.x(), b.y()) : wall(b.x(), b.y(), a.x(), a.y()));
+      d.walls.push_back(k % 3 ? fusion_wall(a.x(), a.y(), b.x(), b.y()) : fusion_wall(b.x(), b.y(), a.x(), a.y()));
     }
     const auto r = LocalFusion().run(d);
     INFO("yaw " << yaw);
@@ -321,8 +321,8 @@ TEST_CASE("corners are reported where two walls meet near both endpoints", "[loc
   for (const auto& c : r.corners) CHECK(!(c.wall_a == 1 && c.wall_b == 3));
   // Two nearly collinear walls meeting end to end are not a corner.
   Detections e;
-  e.walls.push_back(wall(0, 0, 2, 0));
-  e.walls.push_back(wall(2.05, 0.0, 4, 0.5));  // 14° off, but τθ = 10° keeps them apart
+  e.walls.push_back(fusion_wall(0, 0, 2, 0));
+  e.walls.push_back(fusion_wall(2.05, 0.0, 4, 0.5));  // 14° off, but τθ = 10° keeps them apart
   const auto re = LocalFusion().run(e);
   REQUIRE(re.walls.size() == 2);
   CHECK(re.corners.empty());
@@ -340,7 +340,7 @@ TEST_CASE("local fusion gives the same walls with every neighbour policy", "[loc
   }
   for (int k = 0; k < 300; ++k) {
     const double x = 20 * u(rng) - 10, y = 20 * u(rng) - 10, ang = kPi<double> * u(rng), L = 0.05 + 0.5 * u(rng);
-    d.walls.push_back(wall(x, y, x + L * std::cos(ang), y + L * std::sin(ang)));
+    d.walls.push_back(fusion_wall(x, y, x + L * std::cos(ang), y + L * std::sin(ang)));
   }
   for (int ms : {1, 2, 3}) {
     LocalFusionConfig c;

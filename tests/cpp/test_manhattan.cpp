@@ -9,7 +9,7 @@
 using namespace bevstruct;
 
 namespace {
-MapWall wall(int id, double x1, double y1, double x2, double y2, int hits = 10, int first = 0) {
+MapWall manhattan_wall(int id, double x1, double y1, double x2, double y2, int hits = 10, int first = 0) {
   MapWall w;
   w.id = id;
   w.line = PolarSegmentd::from_segment(Segment2d(x1, y1, x2, y2));
@@ -31,7 +31,7 @@ std::vector<MapWall> rotated_box(double th, double w, double h, std::mt19937& rn
     const Eigen::Rotation2Dd Re(e), R(th);
     a = R * (m + Re * (a - m));
     b = R * (m + Re * (b - m));
-    out.push_back(wall(i + 1, a.x(), a.y(), b.x(), b.y()));
+    out.push_back(manhattan_wall(i + 1, a.x(), a.y(), b.x(), b.y()));
   }
   return out;
 }
@@ -81,14 +81,14 @@ TEST_CASE("snapping makes walls exactly parallel or perpendicular, about their m
 }
 
 TEST_CASE("a 45 degree wall and a curved facade keep their angles", "[manhattan]") {
-  std::vector<MapWall> walls = {wall(1, 0, 0, 12, 0), wall(2, 12, 0, 12, 8), wall(3, 12, 8, 0, 8), wall(4, 0, 8, 0, 0),
-                                wall(5, 3, 2, 6, 5)};  // the 45° wall inside
+  std::vector<MapWall> walls = {manhattan_wall(1, 0, 0, 12, 0), manhattan_wall(2, 12, 0, 12, 8), manhattan_wall(3, 12, 8, 0, 8), manhattan_wall(4, 0, 8, 0, 0),
+                                manhattan_wall(5, 3, 2, 6, 5)};  // the 45° wall inside
   // A curved façade: facets of an arc from 15° to 75°, each turning 7.5°.
   const Vec2d c(20, 0);
   const double R = 6;
   for (int k = 0; k < 8; ++k) {
     const double a0 = deg2rad(15.0 + 7.5 * k), a1 = deg2rad(15.0 + 7.5 * (k + 1));
-    walls.push_back(wall(10 + k, c.x() + R * std::cos(a0), c.y() + R * std::sin(a0), c.x() + R * std::cos(a1),
+    walls.push_back(manhattan_wall(10 + k, c.x() + R * std::cos(a0), c.y() + R * std::sin(a0), c.x() + R * std::cos(a1),
                          c.y() + R * std::sin(a1)));
   }
   const auto before = walls;
@@ -108,7 +108,7 @@ TEST_CASE("a 45 degree wall and a curved facade keep their angles", "[manhattan]
 }
 
 TEST_CASE("corner closure moves near-perpendicular endpoints onto the intersection", "[manhattan]") {
-  std::vector<MapWall> walls = {wall(1, 0, 0.05, 4.8, 0.02), wall(2, 5.1, 0.3, 5.03, 4)};
+  std::vector<MapWall> walls = {manhattan_wall(1, 0, 0.05, 4.8, 0.02), manhattan_wall(2, 5.1, 0.3, 5.03, 4)};
   ManhattanOptimizer opt;
   const ManhattanResult r = opt.run(walls);
   CHECK(r.corners_closed == 1);
@@ -119,19 +119,19 @@ TEST_CASE("corner closure moves near-perpendicular endpoints onto the intersecti
   REQUIRE(intersect_lines(walls[0].line, walls[1].line, x));
   CHECK((a - x).norm() < 1e-9);
   // Too far apart: nothing moves.
-  std::vector<MapWall> far = {wall(1, 0, 0, 4, 0), wall(2, 5, 1, 5, 4)};
+  std::vector<MapWall> far = {manhattan_wall(1, 0, 0, 4, 0), manhattan_wall(2, 5, 1, 5, 4)};
   const auto before = far;
   CHECK(ManhattanOptimizer().run(far).corners_closed == 0);
   CHECK((far[1].segment.p1 - before[1].segment.p1).norm() < 1e-9);
   // A T junction: the stem's end moves onto the bar, the bar keeps its ends.
-  std::vector<MapWall> t = {wall(1, 0, 0, 10, 0), wall(2, 5, 0.25, 5, 4)};
+  std::vector<MapWall> t = {manhattan_wall(1, 0, 0, 10, 0), manhattan_wall(2, 5, 0.25, 5, 4)};
   ManhattanOptimizer().run(t);
   CHECK(std::min(t[1].segment.p1.y(), t[1].segment.p2.y()) == Approx(0.0).margin(1e-9));
   CHECK(t[0].length_m() == Approx(10.0));
 }
 
 TEST_CASE("collinear overlapping walls merge into the older id; a door gap stays open", "[manhattan]") {
-  std::vector<MapWall> walls = {wall(7, 0, 0, 5, 0, 20, 3), wall(3, 4, 0.05, 9, 0.05, 10, 1), wall(9, 10.5, 0, 14, 0, 5, 0)};
+  std::vector<MapWall> walls = {manhattan_wall(7, 0, 0, 5, 0, 20, 3), manhattan_wall(3, 4, 0.05, 9, 0.05, 10, 1), manhattan_wall(9, 10.5, 0, 14, 0, 5, 0)};
   ManhattanConfig cfg;
   cfg.close_corners = false;
   const ManhattanResult r = ManhattanOptimizer(cfg).run(walls);
@@ -175,7 +175,7 @@ TEST_CASE("the optimiser runs on any element with a line, as it does on map wall
   for (double th : {0.0, 0.3, -0.7}) {
     std::vector<MapWall> walls = rotated_box(th, 6.0, 4.0, rng, deg2rad(1.5));
     for (auto& w : walls) w.hits = 1;  // a bare element weighs max(1, hits) = 1
-    walls.push_back(wall(9, 0.2, -0.02, 3.0, 0.01, 1));  // collinear with a box side after rotation 0 only
+    walls.push_back(manhattan_wall(9, 0.2, -0.02, 3.0, 0.01, 1));  // collinear with a box side after rotation 0 only
     std::vector<BareWall> bare;
     for (const auto& w : walls) bare.push_back(BareWall{w.line});
     ManhattanOptimizer a, b;

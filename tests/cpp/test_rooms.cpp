@@ -10,7 +10,7 @@
 using namespace bevstruct;
 
 namespace {
-MapWall wall(int id, double x1, double y1, double x2, double y2) {
+MapWall room_wall(int id, double x1, double y1, double x2, double y2) {
   MapWall w;
   w.id = id;
   w.line = PolarSegmentd::from_segment(Segment2d(x1, y1, x2, y2));
@@ -43,8 +43,8 @@ double sampled_area(const std::vector<Vec2d>& poly, double step) {
 TEST_CASE("a closed room yields one polygon with its area", "[rooms]") {
   // Exactly closed, and with the small endpoint gaps a real map has.
   for (double gap : {0.0, 0.12}) {
-    std::vector<MapWall> walls = {wall(1, 0, 0, 5 - gap, 0), wall(2, 5, gap, 5, 4 - gap), wall(3, 5 - gap, 4, gap, 4),
-                                  wall(4, 0, 4 - gap, 0, gap)};
+    std::vector<MapWall> walls = {room_wall(1, 0, 0, 5 - gap, 0), room_wall(2, 5, gap, 5, 4 - gap), room_wall(3, 5 - gap, 4, gap, 4),
+                                  room_wall(4, 0, 4 - gap, 0, gap)};
     RoomExtractor rx;
     const RoomsResult r = rx.run(walls);
     REQUIRE(r.rooms.size() == 1);
@@ -54,14 +54,14 @@ TEST_CASE("a closed room yields one polygon with its area", "[rooms]") {
     CHECK(polygon_signed_area(r.rooms[0].polygon) > 0);  // counter-clockwise
   }
   // An open box is no room.
-  std::vector<MapWall> open = {wall(1, 0, 0, 5, 0), wall(2, 5, 0, 5, 4), wall(3, 5, 4, 0, 4)};
+  std::vector<MapWall> open = {room_wall(1, 0, 0, 5, 0), room_wall(2, 5, 0, 5, 4), room_wall(3, 5, 4, 0, 4)};
   CHECK(RoomExtractor().run(open).rooms.empty());
   CHECK(RoomExtractor().run({}).rooms.empty());
 }
 
 TEST_CASE("a wall with a T junction splits a box into two rooms, and walls know their rooms", "[rooms]") {
-  std::vector<MapWall> walls = {wall(1, 0, 0, 10, 0), wall(2, 10, 0, 10, 4), wall(3, 10, 4, 0, 4), wall(4, 0, 4, 0, 0),
-                                wall(5, 4, 0.1, 4, 4), wall(6, 7, 1, 8, 2)};  // 5 divides; 6 dangles inside
+  std::vector<MapWall> walls = {room_wall(1, 0, 0, 10, 0), room_wall(2, 10, 0, 10, 4), room_wall(3, 10, 4, 0, 4), room_wall(4, 0, 4, 0, 0),
+                                room_wall(5, 4, 0.1, 4, 4), room_wall(6, 7, 1, 8, 2)};  // 5 divides; 6 dangles inside
   RoomExtractor rx;
   const RoomsResult r = rx.run(walls);
   REQUIRE(r.rooms.size() == 2);
@@ -77,7 +77,7 @@ TEST_CASE("a wall with a T junction splits a box into two rooms, and walls know 
 }
 
 TEST_CASE("the relation graph holds corners, parallel and perpendicular pairs with distances", "[rooms][relations]") {
-  std::vector<MapWall> walls = {wall(1, 0, 0, 5, 0), wall(2, 5, 0, 5, 4), wall(3, 5, 4, 0, 4), wall(4, 0, 4, 0, 0)};
+  std::vector<MapWall> walls = {room_wall(1, 0, 0, 5, 0), room_wall(2, 5, 0, 5, 4), room_wall(3, 5, 4, 0, 4), room_wall(4, 0, 4, 0, 0)};
   std::vector<MapColumn> cols(1);
   cols[0].id = 1;
   cols[0].center_m = Vec2d(1, 1.5);
@@ -107,7 +107,7 @@ TEST_CASE("the relation graph holds corners, parallel and perpendicular pairs wi
 }
 
 TEST_CASE("room ids stay stable between outputs and are never reused", "[rooms]") {
-  std::vector<MapWall> walls = {wall(1, 0, 0, 5, 0), wall(2, 5, 0, 5, 4), wall(3, 5, 4, 0, 4), wall(4, 0, 4, 0, 0)};
+  std::vector<MapWall> walls = {room_wall(1, 0, 0, 5, 0), room_wall(2, 5, 0, 5, 4), room_wall(3, 5, 4, 0, 4), room_wall(4, 0, 4, 0, 0)};
   RoomExtractor rx;
   RoomTracker tr;
   auto r1 = rx.run(walls).rooms;
@@ -116,7 +116,7 @@ TEST_CASE("room ids stay stable between outputs and are never reused", "[rooms]"
   tr.assign(r2, 0.5);
   REQUIRE(r2.size() == 1);
   CHECK(r2[0].id == r1[0].id);
-  std::vector<MapWall> other = {wall(11, 0, 0, 5, 0), wall(12, 5, 0, 5, 4), wall(13, 5, 4, 0, 4), wall(14, 0, 4, 0, 0)};
+  std::vector<MapWall> other = {room_wall(11, 0, 0, 5, 0), room_wall(12, 5, 0, 5, 4), room_wall(13, 5, 4, 0, 4), room_wall(14, 0, 4, 0, 0)};
   auto r3 = rx.run(other).rooms;
   tr.assign(r3, 0.5);
   REQUIRE(r3.size() == 1);
@@ -154,7 +154,7 @@ TEST_CASE("a tangle of crossing walls builds a consistent graph", "[rooms]") {
   for (int i = 0; i < 150; ++i) {
     const double x1 = u(rng), y1 = u(rng), x2 = u(rng), y2 = u(rng);
     if (std::hypot(x2 - x1, y2 - y1) < 0.5) continue;
-    walls.push_back(wall(i + 1, x1, y1, x2, y2));
+    walls.push_back(room_wall(i + 1, x1, y1, x2, y2));
   }
   RoomExtractor rx;
   const RoomsResult r = rx.run(walls);
