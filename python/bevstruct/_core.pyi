@@ -1446,9 +1446,11 @@ def dominant_direction(alpha_rad: Any, weight: Any, bins: int = 90, refine_windo
     of alpha mod pi/2, then the circular mean of 4 alpha near its peak; postprocess/manhattan.hpp, the
     map's Manhattan optimiser). NaN when the weights sum to 0.
     """
-def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None, gt_columns: Any = None, config: EvalConfig = ...) -> dict:
+def evaluate_structure(pred_walls: Any, gt_walls: Any, pred_columns: Any = None, gt_columns: Any = None, config: EvalConfig = ..., *, pred_thickness_m: Any = None, gt_thickness_m: Any = None) -> dict:
     """Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth
-    (same frame, metres). None means empty. Inputs are copied once into C++ vectors. Returns a dict:
+    (same frame, metres). None means empty. Inputs are copied once into C++ vectors.
+    pred_thickness_m / gt_thickness_m: (N,) per-wall thickness [m] (NaN: a plain line); a wall with one
+    is credited on either face, at +-thickness/2 from its line. None: every wall plain. Returns a dict:
     'walls' and 'columns' (score dicts), 'wall_matches' (M, 5) [pred, gt, length_m, distance_m,
     angle_rad], 'column_matches' (K, 3) [pred, gt, distance_m], 'gt_covered_m' (N_gt,), 'pred_matched_m'
     (N_pred,), and 'gt_covered' / 'pred_matched' / 'pred_duplicate' intervals (I, 3) [wall, s0_m, s1_m]
@@ -1480,7 +1482,8 @@ def polar_to_segments(polar: Any) -> numpy.ndarray:
     """(N, 4) [rho, alpha, d1, d2] -> (N, 4) [x1, y1, x2, y2] (float64)."""
 def read_structure_json(path: str) -> dict:
     """Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K,
-    3)}. Raises RuntimeError naming the file and field on a bad file.
+    3), 'wall_thickness_m': (N,) (NaN where a wall has none)}. Raises RuntimeError naming the file and
+    field on a bad file.
     """
 def refine_walls(walls: Any, points: Any, config: WallRefineConfig = ..., scan_ids: Any = None) -> numpy.ndarray:
     """Refine (N, 4) walls x1 y1 x2 y2 against (M, 2) points (map frame; scan_ids: (M,) int, the scan of

@@ -13,7 +13,10 @@ documented in ``include/bevstruct/eval/metrics.hpp``). In short:
 * **F1** = 2PR / (P + R); the **distance error** is the length-weighted
   perpendicular distance of the matched part's midpoint to the ground-truth
   line; the **angle error** the length-weighted angle between the lines;
-* **columns** are matched one to one by centre distance.
+* **columns** are matched one to one by centre distance;
+* **thick walls**: a wall with a ``thickness`` t (map.json, or gt.json) stands
+  for its two faces at ±t/2 from its centre line, and is credited on either
+  face (shared CONTRACTS.md); a wall without one is its own line.
 
 Every result is reported at two tolerances: :data:`STRICT` (0.10 m, 2°) and
 :data:`LOOSE` (0.30 m, 5°, the method's).
@@ -75,15 +78,31 @@ LOOSE = Tolerance("loose", 0.30, math.radians(5.0), 0.30)
 
 @dataclass
 class Structure:
-    """Walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r], float64, metres."""
+    """Walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r], float64, metres.
+
+    ``wall_thickness_m`` (N,) is each wall's thickness, NaN where the wall is
+    a plain line (unknown thickness); ``None`` means NaN for every wall."""
 
     walls: np.ndarray
     columns: np.ndarray
     frame: str = ""
+    wall_thickness_m: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         self.walls = _as_table(self.walls, 4, "walls")
         self.columns = _as_table(self.columns, 3, "columns")
+        n = len(self.walls)
+        if self.wall_thickness_m is None:
+            self.wall_thickness_m = np.full(n, np.nan)
+        else:
+            th = np.asarray(self.wall_thickness_m, dtype=np.float64).reshape(-1)
+            if th.shape != (n,):
+                raise ValueError(f"wall_thickness_m: expected {n} values (one per wall), got shape {th.shape}")
+            bad = ~np.isnan(th) & ~(np.isfinite(th) & (th >= 0))
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"wall_thickness_m[{i}] must be NaN (a plain line) or finite >= 0, got {th[i]}")
+            self.wall_thickness_m = np.ascontiguousarray(th)
 
 
 StructureLike = Union[str, Path, Mapping[str, Any], Structure, np.ndarray, Sequence[Any], Any]
@@ -114,13 +133,13 @@ def load_structure(obj: StructureLike, name: str = "map") -> Structure:
         return obj
     if isinstance(obj, (str, Path)):
         d = _core.read_structure_json(str(obj))
-        return Structure(d["walls"], d["columns"], d["frame"])
+        return Structure(d["walls"], d["columns"], d["frame"], d["wall_thickness_m"])
     if isinstance(obj, Mapping):
         d = _core.parse_structure_json(json.dumps(obj, default=json_default), name)
-        return Structure(d["walls"], d["columns"], d["frame"])
+        return Structure(d["walls"], d["columns"], d["frame"], d["wall_thickness_m"])
     if isinstance(obj, _core.StructuralMap):
         d = _core.parse_structure_json(obj.to_json(), name)
-        return Structure(d["walls"], d["columns"], d["frame"])
+        return Structure(d["walls"], d["columns"], d["frame"], d["wall_thickness_m"])
     if obj is None:
         return Structure(np.zeros((0, 4)), np.zeros((0, 3)))
     if isinstance(obj, np.ndarray):
@@ -263,7 +282,8 @@ def evaluate(
         raise ValueError(f"frames differ: prediction is in '{pred.frame}', ground truth in '{gt.frame}'")
     results = {}
     for tol in tolerances:
-        raw = _core.evaluate_structure(pred.walls, gt.walls, pred.columns, gt.columns, tol.config(sample_step_m))
+        raw = _core.evaluate_structure(pred.walls, gt.walls, pred.columns, gt.columns, tol.config(sample_step_m),
+                                       pred_thickness_m=pred.wall_thickness_m, gt_thickness_m=gt.wall_thickness_m)
         results[tol.name] = ToleranceResult(
             tolerance=tol,
             walls=WallScores(**raw["walls"]),

@@ -63,11 +63,22 @@ py::array_t<double> intervals_to(const std::vector<CoverageInterval<double>>& v)
   });
 }
 
+std::vector<double> thickness_from(py::handle obj, std::size_t n_walls, const char* name) {
+  std::vector<double> out;
+  if (obj.is_none()) return out;
+  out = py_detail::float_values(obj, name);
+  if (out.size() != n_walls)
+    throw py::value_error(std::string(name) + ": " + std::to_string(out.size()) + " values for " +
+                          std::to_string(n_walls) + " walls (one per wall)");
+  return out;
+}
+
 py::dict structure_to_dict(const StructureSetd& s) {
   py::dict d;
   d["frame"] = s.frame;
   d["walls"] = walls_to(s.walls);
   d["columns"] = columns_to(s.columns);
+  d["wall_thickness_m"] = py::array_t<double>(py::ssize_t(s.wall_thickness_m.size()), s.wall_thickness_m.data());
   return d;
 }
 
@@ -149,24 +160,30 @@ void define_eval(py::module_& m) {
 
   m.def(
       "evaluate_structure",
-      [](py::handle pred_walls, py::handle gt_walls, py::handle pred_columns, py::handle gt_columns, const Cfg& cfg) {
+      [](py::handle pred_walls, py::handle gt_walls, py::handle pred_columns, py::handle gt_columns, const Cfg& cfg,
+         py::handle pred_thickness, py::handle gt_thickness) {
         const auto pw = walls_from(pred_walls, "pred_walls");
         const auto gw = walls_from(gt_walls, "gt_walls");
         const auto pc = columns_from(pred_columns, "pred_columns");
         const auto gc = columns_from(gt_columns, "gt_columns");
+        const auto pt = thickness_from(pred_thickness, pw.size(), "pred_thickness_m");
+        const auto gtt = thickness_from(gt_thickness, gw.size(), "gt_thickness_m");
         EvalResult<double> r;
         {
           py::gil_scoped_release release;
           Evaluatord ev(cfg);
           r = ev.run(std::span<const Segment2d>(pw), std::span<const Segment2d>(gw), std::span<const Circle2d>(pc),
-                     std::span<const Circle2d>(gc));
+                     std::span<const Circle2d>(gc), std::span<const double>(pt), std::span<const double>(gtt));
         }
         return result_to_dict(r);
       },
       py::arg("pred_walls"), py::arg("gt_walls"), py::arg("pred_columns") = py::none(),
-      py::arg("gt_columns") = py::none(), py::arg("config") = Cfg{},
+      py::arg("gt_columns") = py::none(), py::arg("config") = Cfg{}, py::kw_only(),
+      py::arg("pred_thickness_m") = py::none(), py::arg("gt_thickness_m") = py::none(),
       "Score predicted walls (N, 4) [x1, y1, x2, y2] and columns (K, 3) [cx, cy, r] against ground truth\n"
       "(same frame, metres). None means empty. Inputs are copied once into C++ vectors.\n"
+      "pred_thickness_m / gt_thickness_m: (N,) per-wall thickness [m] (NaN: a plain line); a wall with one\n"
+      "is credited on either face, at +-thickness/2 from its line. None: every wall plain.\n"
       "Returns a dict: 'walls' and 'columns' (score dicts), 'wall_matches' (M, 5) [pred, gt, length_m,\n"
       "distance_m, angle_rad], 'column_matches' (K, 3) [pred, gt, distance_m], 'gt_covered_m' (N_gt,),\n"
       "'pred_matched_m' (N_pred,), and 'gt_covered' / 'pred_matched' / 'pred_duplicate' intervals (I, 3)\n"
@@ -175,7 +192,8 @@ void define_eval(py::module_& m) {
   m.def(
       "read_structure_json", [](const std::string& path) { return structure_to_dict(read_structure_json(path)); },
       py::arg("path"),
-      "Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K, 3)}.\n"
+      "Read the walls and columns of a gt.json or map.json: {'frame': str, 'walls': (N, 4), 'columns': (K, 3),\n"
+      "'wall_thickness_m': (N,) (NaN where a wall has none)}.\n"
       "Raises RuntimeError naming the file and field on a bad file.");
   m.def(
       "parse_structure_json",

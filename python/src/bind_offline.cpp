@@ -48,15 +48,6 @@ std::vector<std::int64_t> offline_ids(py::handle obj, const char* name, py::ssiz
   return std::vector<std::int64_t>(I.data(), I.data() + n);
 }
 
-/// (n,) float array → float64 values (TypeError on another dtype, ValueError on another shape).
-std::vector<double> offline_floats(py::handle obj, const char* name) {
-  py::array a = py::array::ensure(obj);
-  if (!a || a.dtype().kind() != 'f') throw py::type_error(std::string(name) + ": expected a float array");
-  if (a.ndim() != 1) throw py::value_error(std::string(name) + ": expected a 1-D array, got ndim " + std::to_string(a.ndim()));
-  const auto f = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
-  return std::vector<double>(f.data(), f.data() + f.shape(0));
-}
-
 py::array_t<double> offline_segments_array(const std::vector<Segment2d>& segs) {
   py::array_t<double> a({static_cast<py::ssize_t>(segs.size()), py::ssize_t(4)});
   double* o = a.mutable_data();
@@ -139,7 +130,7 @@ void define_offline(py::module_& m) {
   m.def(
       "dominant_direction",
       [](py::handle alpha_rad, py::handle weight, int bins, double refine_window_rad) {
-        const std::vector<double> a = offline_floats(alpha_rad, "alpha_rad"), w = offline_floats(weight, "weight");
+        const std::vector<double> a = py_detail::float_values(alpha_rad, "alpha_rad"), w = py_detail::float_values(weight, "weight");
         return dominant_direction(a, w, bins, refine_window_rad);
       },
       py::arg("alpha_rad"), py::arg("weight"), py::arg("bins") = 90, py::arg("refine_window_rad") = deg2rad(5.0),

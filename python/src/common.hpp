@@ -15,6 +15,7 @@
 #include <opencv2/core.hpp>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/detect/detections.hpp"
@@ -48,6 +49,16 @@ inline py::array_t<Scalar, py::array::c_style> float_matrix(py::handle obj, cons
   auto out = py::array_t<Scalar, py::array::c_style | py::array::forcecast>::ensure(arr);
   if (!out) throw py::error_already_set();
   return out;
+}
+
+/// A (n,) float array as float64 values (TypeError on another dtype,
+/// ValueError on another shape).
+inline std::vector<double> float_values(py::handle obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  if (!a || a.dtype().kind() != 'f') throw py::type_error(std::string(name) + ": expected a float array");
+  if (a.ndim() != 1) throw py::value_error(std::string(name) + ": expected a 1-D array, got ndim " + std::to_string(a.ndim()));
+  const auto f = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  return std::vector<double>(f.data(), f.data() + f.shape(0));
 }
 
 /// Points as a span of fixed-size Eigen vectors over the (contiguous) array.

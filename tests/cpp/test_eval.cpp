@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include "catch.hpp"
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -436,6 +437,170 @@ TEST_CASE("eval: precision of non-overlapping predictions equals a brute-force c
     CHECK(r.pred_matched_m[p] == Approx(oracle[p]).margin(1e-9));
   }
   CHECK(r.walls.duplicate_pred_length_m == 0.0);
+}
+
+namespace {
+
+// A thick wall's two faces: the centre line offset by ±t/2 along its normal.
+void append_faces(const Segment2d& s, double t, std::vector<Segment2d>& out) {
+  const Vec2d n(-s.direction().y(), s.direction().x());
+  out.emplace_back(s.p1 - 0.5 * t * n, s.p2 - 0.5 * t * n);
+  out.emplace_back(s.p1 + 0.5 * t * n, s.p2 + 0.5 * t * n);
+}
+
+// Brute force of a thick prediction's matched length when no claim
+// conflicts: its pieces of which either face point lies within the gate of
+// some GT wall (projection inside, angle and distance gates).
+std::vector<double> brute_force_thick_matched(const std::vector<Segment2d>& pred, const std::vector<double>& th,
+                                              const std::vector<Segment2d>& gt, const Cfg& c) {
+  std::vector<double> out(pred.size(), 0.0);
+  for (std::size_t p = 0; p < pred.size(); ++p) {
+    const double L = pred[p].length();
+    const int n = Evaluatord::piece_count(L, c.sample_step_m);
+    if (n == 0) continue;
+    const double h = L / n;
+    const Vec2d t = pred[p].direction(), nrm(-t.y(), t.x());
+    for (int i = 0; i < n; ++i) {
+      bool hit = false;
+      for (const double sgn : {-1.0, 1.0}) {
+        const Vec2d q = pred[p].p1 + (i + 0.5) * h * t + sgn * 0.5 * th[p] * nrm;
+        for (const auto& g : gt) {
+          if (line_angle_diff(pred[p], g) > c.angle_tol_rad) continue;
+          const Vec2d d = g.p2 - g.p1;
+          const double u = (q - g.p1).dot(d) / d.squaredNorm();
+          if (u >= 0 && u <= 1 && point_line_distance(q, g) <= c.distance_tol_m) hit = true;
+        }
+      }
+      if (hit) out[p] += h;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("eval: a wall with a thickness is credited on either face", "[eval]") {
+  // The two faces of a 0.25 m wall, and its centre line between them.
+  const std::vector<Segment2d> faces{Segment2d(0, 0, 5, 0), Segment2d(0, 0.25, 5, 0.25)};
+  const std::vector<Segment2d> centre{Segment2d(0, 0.125, 5, 0.125)};
+  const std::vector<double> t25{0.25};
+  Evaluatord strict(Cfg::strict());
+  using SW = std::span<const Segment2d>;
+  using SC = std::span<const Circle2d>;
+  using ST = std::span<const double>;
+  // A plain centre line lies on neither face: nothing at 0.10 m.
+  auto r = strict.run(SW(centre), SW(faces));
+  CHECK(r.walls.f1 == 0.0);
+  // With its thickness it stands for both faces.
+  r = strict.run(SW(centre), SW(faces), SC(), SC(), ST(t25));
+  CHECK(r.walls.precision == Approx(1.0));
+  CHECK(r.walls.recall == Approx(1.0));
+  CHECK(r.walls.distance_error_m == Approx(0.0).margin(1e-9));
+  CHECK(r.walls.duplicate_pred_length_m == 0.0);
+  // When only one face was observed, the other face is not a false positive.
+  const std::vector<Segment2d> one_face{faces[0]};
+  r = strict.run(SW(centre), SW(one_face), SC(), SC(), ST(t25));
+  CHECK(r.walls.precision == Approx(1.0));
+  CHECK(r.walls.recall == Approx(1.0));
+  // A line on the face with a wrong thickness puts its faces 0.25 m away.
+  const std::vector<Segment2d> on_face{faces[0]};
+  const std::vector<double> t50{0.5};
+  r = strict.run(SW(on_face), SW(one_face), SC(), SC(), ST(t50));
+  CHECK(r.walls.f1 == 0.0);
+  // NaN and 0 are plain lines.
+  const std::vector<double> t_nan{std::numeric_limits<double>::quiet_NaN()}, t0{0.0};
+  CHECK(strict.run(SW(on_face), SW(one_face), SC(), SC(), ST(t_nan)).walls.f1 == Approx(1.0));
+  CHECK(strict.run(SW(on_face), SW(one_face), SC(), SC(), ST(t0)).walls.f1 == Approx(1.0));
+  // A thick ground-truth wall is covered by a prediction on either face.
+  r = strict.run(SW(one_face), SW(centre), SC(), SC(), ST(), ST(t25));
+  CHECK(r.walls.precision == Approx(1.0));
+  CHECK(r.walls.recall == Approx(1.0));
+  // A thin wall (both faces within the gate of one GT line) is credited once.
+  const std::vector<double> t4{0.04};
+  r = strict.run(SW(on_face), SW(one_face), SC(), SC(), ST(t4));
+  REQUIRE(r.wall_matches.size() == 1);
+  CHECK(r.wall_matches[0].matched_length_m == Approx(5.0).margin(kStep));
+  // A second prediction on a face the thick wall already claimed is a duplicate.
+  std::vector<Segment2d> both{centre[0], faces[1]};
+  const std::vector<double> t_both{0.25, std::numeric_limits<double>::quiet_NaN()};
+  r = strict.run(SW(both), SW(faces), SC(), SC(), ST(t_both));
+  CHECK(r.walls.duplicate_pred_length_m == Approx(5.0).margin(kStep));
+  CHECK(r.walls.recall == Approx(1.0));
+}
+
+TEST_CASE("eval: thick-wall coverage equals its two faces, and precision a brute-force check", "[eval]") {
+  std::mt19937 rng(GENERATE(11u, 12u, 13u));
+  std::uniform_real_distribution<double> pos(-12, 12), len(0.5, 6), ang(-kPi<double>, kPi<double>),
+      thick(0.0, 0.4), jit(-0.15, 0.15);
+  std::vector<Segment2d> gt, pred, expanded;
+  std::vector<double> th;
+  for (int i = 0; i < 30; ++i) {
+    const Vec2d a(pos(rng), pos(rng));
+    const double a0 = ang(rng), l = len(rng);
+    gt.emplace_back(a, a + l * Vec2d(std::cos(a0), std::sin(a0)));
+  }
+  gt.emplace_back(Vec2d(0, -3), Vec2d(0, 3));  // vertical, through the origin
+  for (const auto& g : gt) {
+    const double t = thick(rng);
+    const Vec2d n(-g.direction().y(), g.direction().x());
+    const Vec2d off = (0.5 * t + jit(rng)) * n + jit(rng) * g.direction();
+    pred.emplace_back(g.p1 + off, g.p2 + off);
+    th.push_back(t);
+  }
+  for (std::size_t p = 0; p < pred.size(); ++p) append_faces(pred[p], th[p], expanded);
+  for (const Cfg& c : {Cfg::strict(), Cfg::loose()}) {
+    Evaluatord ev(c);
+    const auto r = ev.run(std::span<const Segment2d>(pred), std::span<const Segment2d>(gt), {}, {},
+                          std::span<const double>(th));
+    // Recall: a GT piece is covered by a thick wall iff one of its faces covers it.
+    const auto oracle = brute_force_covered(expanded, gt, c);
+    for (std::size_t g = 0; g < gt.size(); ++g) {
+      INFO("wall " << g);
+      CHECK(r.gt_covered_m[g] == Approx(oracle[g]).margin(1e-9));
+    }
+  }
+  // Precision, with GT walls far apart so that no claim conflicts.
+  std::vector<Segment2d> gt2, pred2;
+  std::vector<double> th2;
+  for (int i = 0; i < 20; ++i) {
+    const double y = 3.0 * i, t = thick(rng);
+    gt2.emplace_back(Vec2d(0, y), Vec2d(6, y));
+    pred2.emplace_back(Vec2d(-1 + jit(rng), y + 0.5 * t + jit(rng)), Vec2d(5 + jit(rng), y + 0.5 * t + jit(rng)));
+    th2.push_back(t);
+  }
+  const Cfg c = Cfg::strict();
+  Evaluatord ev(c);
+  const auto r = ev.run(std::span<const Segment2d>(pred2), std::span<const Segment2d>(gt2), {}, {},
+                        std::span<const double>(th2));
+  const auto oracle = brute_force_thick_matched(pred2, th2, gt2, c);
+  for (std::size_t p = 0; p < pred2.size(); ++p) {
+    INFO("prediction " << p);
+    CHECK(r.pred_matched_m[p] == Approx(oracle[p]).margin(1e-9));
+  }
+  CHECK(r.walls.duplicate_pred_length_m == 0.0);
+}
+
+TEST_CASE("eval: bad wall thicknesses are rejected by name", "[eval]") {
+  const std::vector<Segment2d> w{Segment2d(0, 0, 1, 0)};
+  Evaluatord ev(Cfg::strict());
+  const std::vector<double> two{0.1, 0.1}, neg{-0.1}, inf{std::numeric_limits<double>::infinity()};
+  using SW = std::span<const Segment2d>;
+  CHECK_THROWS_WITH(ev.run(SW(w), SW(w), {}, {}, std::span<const double>(two)),
+                    bvt::Contains("prediction wall thickness: 2 values for 1 walls"));
+  CHECK_THROWS_WITH(ev.run(SW(w), SW(w), {}, {}, {}, std::span<const double>(neg)),
+                    bvt::Contains("ground-truth wall thickness[0]"));
+  CHECK_THROWS_AS(ev.run(SW(w), SW(w), {}, {}, std::span<const double>(inf)), Error);
+  // The reader: "thickness" is read, null is unknown, a bad value is named.
+  const auto s = parse_structure_json_text(
+      R"({"walls": [{"p1": [0, 0], "p2": [1, 0], "thickness": 0.2}, {"p1": [0, 1], "p2": [1, 1], "thickness": null},
+                    {"p1": [0, 2], "p2": [1, 2]}]})",
+      "map.json");
+  REQUIRE(s.wall_thickness_m.size() == 3);
+  CHECK(s.wall_thickness_m[0] == 0.2);
+  CHECK(std::isnan(s.wall_thickness_m[1]));
+  CHECK(std::isnan(s.wall_thickness_m[2]));
+  CHECK_THROWS_WITH(parse_structure_json_text(R"({"walls": [{"p1": [0, 0], "p2": [1, 0], "thickness": -1}]})", "m.json"),
+                    bvt::Contains("walls[0].thickness"));
 }
 
 TEST_CASE("io: gt.json and map.json walls and columns", "[eval]") {

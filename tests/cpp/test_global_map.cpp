@@ -545,3 +545,48 @@ TEST_CASE("drift: a walker seen along a wall's line is still removed", "[map][dy
     CHECK(test::output_map(m, test::without_rooms()).walls.empty() == drift_test);
   }
 }
+
+TEST_CASE("a wall seen from both sides is one centre line with its thickness; from one side, a face", "[map][thickness]") {
+  GlobalMapConfig cfg;
+  cfg.confirm_hits = 1;
+  // Faces of a 0.25 m wall at y = 0 (seen from y = −2) and y = 0.25 (seen from y = 2.25), x in [0, 5].
+  // In each sensor's frame (heading 0) the face it sees is 2 m away.
+  LocalFusionResult from_below, from_above;
+  from_below.walls = {local_wall(-2.5, 2, 2.5, 2)};
+  from_above.walls = {local_wall(-2.5, -2, 2.5, -2)};
+  const SE2d below(2.5, -2, 0), above(2.5, 2.25, 0);
+  GlobalMapper m(cfg);
+  for (int f = 0; f < 12; ++f) m.run(f % 2 ? from_above : from_below, f % 2 ? above : below, f);
+  StructuralMap sm = m.tracked_map();
+  REQUIRE(sm.walls.size() == 1);  // the faces are within the association gate: one track
+  const MapWall& w = sm.walls[0];
+  CHECK(w.thickness_m == Approx(0.25).margin(0.01));
+  CHECK(w.segment.p1.y() == Approx(0.125).margin(0.01));
+  CHECK(w.segment.p2.y() == Approx(0.125).margin(0.01));
+  // Seen from one side only, the line is that face and the thickness unknown.
+  GlobalMapper one(cfg);
+  for (int f = 0; f < 6; ++f) one.run(from_below, below, f);
+  sm = one.tracked_map();
+  REQUIRE(sm.walls.size() == 1);
+  CHECK(std::isnan(sm.walls[0].thickness_m));
+  CHECK(sm.walls[0].segment.p1.y() == Approx(0.0).margin(1e-6));
+  // A thin partition at y = 0 seen from both sides: thickness 0, the line stays on it.
+  LocalFusionResult thin_above;
+  thin_above.walls = {local_wall(-2.5, -2.25, 2.5, -2.25)};
+  GlobalMapper thin(cfg);
+  for (int f = 0; f < 12; ++f) thin.run(f % 2 ? thin_above : from_below, f % 2 ? above : below, f);
+  sm = thin.tracked_map();
+  REQUIRE(sm.walls.size() == 1);
+  CHECK(sm.walls[0].thickness_m == Approx(0.0).margin(1e-6));
+  CHECK(sm.walls[0].segment.p1.y() == Approx(0.0).margin(1e-6));
+  // The same wall across the map origin (its normal flips as the track moves): the sides still hold.
+  GlobalMapper origin(cfg);
+  LocalFusionResult b2, a2;
+  b2.walls = {local_wall(-2.5, 0.5, 2.5, 0.5)};    // sensor 0.5 m below the face y = 0
+  a2.walls = {local_wall(-2.5, -0.75, 2.5, -0.75)};  // sensor 0.5 m above the face y = 0.25 (y = 1.0 - 0.75)
+  for (int f = 0; f < 12; ++f) origin.run(f % 2 ? a2 : b2, f % 2 ? SE2d(0, 1.0, 0) : SE2d(0, -0.5, 0), f);
+  sm = origin.tracked_map();
+  REQUIRE(sm.walls.size() == 1);
+  CHECK(sm.walls[0].thickness_m == Approx(0.25).margin(0.01));
+  CHECK(sm.walls[0].segment.p1.y() == Approx(0.125).margin(0.01));
+}

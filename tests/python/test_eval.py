@@ -131,6 +131,36 @@ def test_bad_input_names_the_problem(tmp_path):
         ev.load_structure(42)
 
 
+def test_thick_wall_is_credited_on_either_face(tmp_path):
+    # A 0.25 m wall's two faces, and one centre line between them: at 0.10 m a
+    # plain line matches neither face; with its "thickness" it stands for both.
+    faces = np.array([[0, 0, 5, 0], [0, 0.25, 5, 0.25]], dtype=float)
+    centre = {"walls": [{"id": 1, "p1": [0, 0.125], "p2": [5, 0.125], "thickness": 0.25}]}
+    plain = {"walls": [{"id": 1, "p1": [0, 0.125], "p2": [5, 0.125], "thickness": None}]}
+    assert ev.evaluate(plain, faces).strict.walls.f1 == 0.0
+    rep = ev.evaluate(centre, faces)
+    assert rep.strict.walls.precision == pytest.approx(1.0)
+    assert rep.strict.walls.recall == pytest.approx(1.0)
+    assert rep.strict.walls.distance_error_m == pytest.approx(0.0, abs=1e-9)
+    # Through a file, as bevstruct eval reads it.
+    (tmp_path / "map.json").write_text(json.dumps(centre))
+    (tmp_path / "gt.json").write_text(json.dumps({"walls": [{"p1": [0, 0], "p2": [5, 0]}, {"p1": [0, 0.25], "p2": [5, 0.25]}]}))
+    assert ev.eval_files(tmp_path / "map.json", tmp_path / "gt.json")["strict"]["walls"]["f1"] == pytest.approx(1.0)
+    # A Structure takes the thicknesses as an array, NaN for a plain line.
+    centre_walls = np.array([[0, 0.125, 5, 0.125]])
+    s = ev.Structure(centre_walls, np.zeros((0, 3)), wall_thickness_m=[0.25])
+    assert ev.evaluate(s, faces).strict.walls.f1 == pytest.approx(1.0)
+    assert ev.evaluate(centre_walls, faces).strict.walls.f1 == 0.0
+    with pytest.raises(ValueError, match="one per wall"):
+        ev.Structure(centre_walls, np.zeros((0, 3)), wall_thickness_m=[0.25, 0.1])
+    with pytest.raises(ValueError, match=r"wall_thickness_m\[0\]"):
+        ev.Structure(centre_walls, np.zeros((0, 3)), wall_thickness_m=[-1.0])
+    with pytest.raises(RuntimeError, match=r"walls\[0\].thickness"):
+        ev.evaluate({"walls": [{"p1": [0, 0], "p2": [1, 0], "thickness": "thick"}]}, faces)
+    with pytest.raises(ValueError, match="pred_thickness_m: 2 values for 1 walls"):
+        bs._core.evaluate_structure(centre_walls, faces, pred_thickness_m=np.array([0.1, 0.2]))
+
+
 def _oracle_covered(pred, gt, dist, ang):
     """Every GT piece against every prediction, vectorised in NumPy."""
     out = np.zeros(len(gt))

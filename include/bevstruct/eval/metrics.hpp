@@ -40,6 +40,19 @@
 ///    The centre error is the mean centre distance of the matches; the radius
 ///    error the mean |r_pred − r_gt|.
 ///
+///  - **Thick walls** (shared CONTRACTS.md): a wall with a thickness t > 0
+///    stands for its two faces, the lines at ±t/2 from its centre line with
+///    the centre line's extent, and is credited on either face. Its pieces
+///    are sampled along the centre line (its length counts once). A piece of
+///    wall A is covered by wall B when, for one face point of the piece (the
+///    piece's centre offset by ±t_A/2 along A's normal; the centre itself for
+///    a plain wall), rules (1)-(3) hold against one face of B (distance
+///    ||perp| − t_B/2| to B's centre line). In precision each face point of
+///    a prediction's piece claims its own GT piece: the piece is matched when
+///    one face won a claim, a duplicate when a face was covered but won none.
+///    The distance error is measured from the matched face. Without
+///    thicknesses (NaN or 0) every rule above reduces to the plain one.
+///
 /// The sampling error of a covered length is at most one piece (≤ step) per
 /// end of every covered interval.
 #include <algorithm>
@@ -166,24 +179,31 @@ class Evaluator {
   const Config& config() const { return cfg_; }
 
   /// Scores predicted walls and columns against the ground truth (same frame).
-  /// Throws bevstruct::Error on a non-finite endpoint, a negative or
-  /// non-finite radius, or a wall too long for the sampling step.
+  /// `pred_thickness_m` / `gt_thickness_m` hold one thickness per wall (NaN
+  /// or 0: a plain line) or are empty (every wall plain). Throws
+  /// bevstruct::Error on a non-finite endpoint, a negative or non-finite
+  /// radius, a thickness list of the wrong size or a negative or infinite
+  /// thickness, or a wall too long for the sampling step.
   EvalResult<T> run(std::span<const Segment2<T>> pred_walls, std::span<const Segment2<T>> gt_walls,
-                    std::span<const Circle2<T>> pred_columns = {}, std::span<const Circle2<T>> gt_columns = {}) {
+                    std::span<const Circle2<T>> pred_columns = {}, std::span<const Circle2<T>> gt_columns = {},
+                    std::span<const T> pred_thickness_m = {}, std::span<const T> gt_thickness_m = {}) {
     check_walls(pred_walls, "prediction walls");
     check_walls(gt_walls, "ground-truth walls");
+    check_thickness(pred_thickness_m, pred_walls.size(), "prediction wall thickness");
+    check_thickness(gt_thickness_m, gt_walls.size(), "ground-truth wall thickness");
     check_columns(pred_columns, "prediction columns");
     check_columns(gt_columns, "ground-truth columns");
     EvalResult<T> r;
-    score_walls(pred_walls, gt_walls, r);
+    score_walls(pred_walls, gt_walls, pred_thickness_m, gt_thickness_m, r);
     score_columns(pred_columns, gt_columns, r);
     return r;
   }
 
-  /// Same, on whole structure sets.
+  /// Same, on whole structure sets (their wall thicknesses included).
   EvalResult<T> run(const StructureSet<T>& prediction, const StructureSet<T>& ground_truth) {
     return run(std::span<const Segment2<T>>(prediction.walls), std::span<const Segment2<T>>(ground_truth.walls),
-               std::span<const Circle2<T>>(prediction.columns), std::span<const Circle2<T>>(ground_truth.columns));
+               std::span<const Circle2<T>>(prediction.columns), std::span<const Circle2<T>>(ground_truth.columns),
+               std::span<const T>(prediction.wall_thickness_m), std::span<const T>(ground_truth.wall_thickness_m));
   }
 
   /// Number of sampling pieces of a wall of length `length_m` (0 for a
@@ -211,6 +231,8 @@ class Evaluator {
   struct WallGeom {
     Vec2<T> p1 = Vec2<T>::Zero();
     Vec2<T> t = Vec2<T>::Zero();  // unit direction
+    Vec2<T> n = Vec2<T>::Zero();  // unit normal (t rotated by +90°)
+    T half = T(0);                // half thickness [m]; 0 = a plain line
     T length = T(0);
     T orientation = T(0);  // [0, π)
     int pieces = 0;
@@ -225,12 +247,20 @@ class Evaluator {
   struct PairAccum {
     int gt;
     T length;
-    T sum_s;  // Σ h·s over matched pieces (s = arc length along the prediction)
+    T sum_s;    // Σ h·s over matched pieces (s = arc length along the prediction)
+    T sum_off;  // Σ h·o over matched pieces (o = the matched face's offset along the normal)
   };
 
   static void check_walls(std::span<const Segment2<T>> walls, const char* what) {
     for (std::size_t i = 0; i < walls.size(); ++i)
       BEVSTRUCT_CHECK(walls[i].is_finite(), what << "[" << i << "] has a non-finite endpoint");
+  }
+  static void check_thickness(std::span<const T> th, std::size_t n_walls, const char* what) {
+    if (th.empty()) return;
+    BEVSTRUCT_CHECK(th.size() == n_walls, what << ": " << th.size() << " values for " << n_walls << " walls");
+    for (std::size_t i = 0; i < th.size(); ++i)
+      BEVSTRUCT_CHECK(std::isnan(th[i]) || (std::isfinite(th[i]) && th[i] >= T(0)),
+                      what << "[" << i << "] must be NaN (a plain line) or finite >= 0, got " << th[i]);
   }
   static void check_columns(std::span<const Circle2<T>> cols, const char* what) {
     for (std::size_t i = 0; i < cols.size(); ++i) {
@@ -240,8 +270,11 @@ class Evaluator {
     }
   }
 
-  void describe(std::span<const Segment2<T>> walls, std::vector<WallGeom>& out, const char* what) const {
+  // Fills the per-wall geometry; returns the largest half thickness.
+  T describe(std::span<const Segment2<T>> walls, std::span<const T> thickness, std::vector<WallGeom>& out,
+             const char* what) const {
     out.resize(walls.size());
+    T max_half = T(0);
     std::size_t offset = 0;
     for (std::size_t i = 0; i < walls.size(); ++i) {
       WallGeom& g = out[i];
@@ -253,11 +286,35 @@ class Evaluator {
                            << cfg_.sample_step_m);
       g.pieces = piece_count(g.length, cfg_.sample_step_m);
       g.t = g.pieces > 0 ? Vec2<T>(d / g.length) : Vec2<T>(T(1), T(0));
+      g.n = Vec2<T>(-g.t.y(), g.t.x());
+      g.half = (!thickness.empty() && std::isfinite(thickness[i])) ? T(0.5) * thickness[i] : T(0);
+      max_half = std::max(max_half, g.half);
       g.orientation = g.pieces > 0 ? wrap_to_half_turn(std::atan2(d.y(), d.x())) : T(0);
       g.h = g.pieces > 0 ? g.length / T(g.pieces) : T(0);
       g.first_piece = offset;
       offset += std::size_t(g.pieces);
     }
+    return max_half;
+  }
+
+  // The face offsets of a wall along its normal: {-half, +half}, or {0}.
+  static int faces(const WallGeom& g, T (&off)[2]) {
+    if (g.half > T(0)) {
+      off[0] = -g.half;
+      off[1] = g.half;
+      return 2;
+    }
+    off[0] = T(0);
+    return 1;
+  }
+
+  // Distance from q to the nearest face of wall c when q projects inside c
+  // (rule (2)); a negative value when it does not.
+  static T face_distance(const Vec2<T>& q, const WallGeom& c) {
+    const Vec2<T> w = q - c.p1;
+    const T u = c.t.dot(w);
+    if (u < T(0) || u > c.length) return T(-1);
+    return std::abs(std::abs(c.t.x() * w.y() - c.t.y() * w.x()) - c.half);
   }
 
   bool angle_ok(const WallGeom& a, const WallGeom& b) const {
@@ -283,10 +340,11 @@ class Evaluator {
   static T ratio(T num, T den) { return den > T(0) ? std::min(T(1), num / den) : T(1); }
   static T f1(T p, T r) { return p + r > T(0) ? T(2) * p * r / (p + r) : T(0); }
 
-  void score_walls(std::span<const Segment2<T>> pred, std::span<const Segment2<T>> gt, EvalResult<T>& r) {
+  void score_walls(std::span<const Segment2<T>> pred, std::span<const Segment2<T>> gt,
+                   std::span<const T> pred_thickness, std::span<const T> gt_thickness, EvalResult<T>& r) {
     const T tol = cfg_.distance_tol_m;
-    describe(pred, pred_geom_, "prediction walls");
-    describe(gt, gt_geom_, "ground-truth walls");
+    const T pred_half = describe(pred, pred_thickness, pred_geom_, "prediction walls");
+    const T gt_half = describe(gt, gt_thickness, gt_geom_, "ground-truth walls");
     WallScores<T>& s = r.walls;
     s.n_gt = int(gt.size());
     s.n_pred = int(pred.size());
@@ -294,22 +352,28 @@ class Evaluator {
     for (const auto& p : pred_geom_) s.pred_length_m += p.length;
 
     // --- recall: sample the GT walls, test against nearby predictions ---------
-    pred_grid_.build(pred, tol);
+    // A face lies up to `half` from its centre line: the grids index the
+    // centre lines with that much more margin, and are queried at face points.
+    pred_grid_.build(pred, tol + pred_half);
     r.gt_covered_m.assign(gt.size(), T(0));
     gt_flags_.assign(gt_geom_.empty() ? 0 : gt_geom_.back().first_piece + std::size_t(gt_geom_.back().pieces), 0);
     for (std::size_t gi = 0; gi < gt.size(); ++gi) {
       const WallGeom& g = gt_geom_[gi];
+      T off[2];
+      const int nf = faces(g, off);
       for (int i = 0; i < g.pieces; ++i) {
-        const Vec2<T> q = g.p1 + (T(i) + T(0.5)) * g.h * g.t;
+        const Vec2<T> qc = g.p1 + (T(i) + T(0.5)) * g.h * g.t;
         bool covered = false;
-        for (int pi : pred_grid_.query(q)) {
-          const WallGeom& c = pred_geom_[pi];
-          if (c.pieces == 0 || !angle_ok(g, c)) continue;
-          const Vec2<T> w = q - c.p1;
-          const T u = c.t.dot(w);
-          if (u >= T(0) && u <= c.length && std::abs(c.t.x() * w.y() - c.t.y() * w.x()) <= tol) {
-            covered = true;
-            break;
+        for (int f = 0; f < nf && !covered; ++f) {
+          const Vec2<T> q = qc + off[f] * g.n;
+          for (int pi : pred_grid_.query(q)) {
+            const WallGeom& c = pred_geom_[pi];
+            if (c.pieces == 0 || !angle_ok(g, c)) continue;
+            const T dist = face_distance(q, c);
+            if (dist >= T(0) && dist <= tol) {
+              covered = true;
+              break;
+            }
           }
         }
         if (covered) {
@@ -322,7 +386,7 @@ class Evaluator {
     }
 
     // --- precision: sample predictions longest first, claim GT pieces ----------
-    gt_grid_.build(gt, tol);
+    gt_grid_.build(gt, tol + gt_half);
     owner_.assign(gt_flags_.size(), -1);
     order_.resize(pred.size());
     std::iota(order_.begin(), order_.end(), 0);
@@ -334,58 +398,73 @@ class Evaluator {
     for (int pi : order_) {
       const WallGeom& p = pred_geom_[pi];
       pairs_.clear();
+      T off[2];
+      const int nf = faces(p, off);
       for (int i = 0; i < p.pieces; ++i) {
         const T s_along = (T(i) + T(0.5)) * p.h;
-        const Vec2<T> q = p.p1 + s_along * p.t;
-        cands_.clear();
-        for (int gi : gt_grid_.query(q)) {
-          const WallGeom& g = gt_geom_[gi];
-          if (g.pieces == 0 || !angle_ok(p, g)) continue;
-          const Vec2<T> w = q - g.p1;
-          const T u = g.t.dot(w);
-          const T perp = std::abs(g.t.x() * w.y() - g.t.y() * w.x());
-          if (u < T(0) || u > g.length || perp > tol) continue;
-          cands_.push_back({perp, gi, std::min(g.pieces - 1, int(u / g.h))});
-        }
-        if (cands_.empty()) continue;  // flag stays 0: unmatched
-        std::sort(cands_.begin(), cands_.end(), [](const Candidate& a, const Candidate& b) {
-          return a.abs_perp < b.abs_perp || (a.abs_perp == b.abs_perp && a.gt < b.gt);
-        });
-        const Candidate* won = nullptr;
-        for (const Candidate& c : cands_) {
-          int& own = owner_[gt_geom_[c.gt].first_piece + std::size_t(c.bin)];
-          if (own == -1 || own == pi) {
-            own = pi;
-            won = &c;
-            break;
+        const Vec2<T> qc = p.p1 + s_along * p.t;
+        bool any_candidate = false, any_won = false;
+        int claimed_gt = -1, claimed_bin = -1;  // the first face's claim
+        for (int f = 0; f < nf; ++f) {
+          const Vec2<T> q = qc + off[f] * p.n;
+          cands_.clear();
+          for (int gi : gt_grid_.query(q)) {
+            const WallGeom& g = gt_geom_[gi];
+            if (g.pieces == 0 || !angle_ok(p, g)) continue;
+            const T dist = face_distance(q, g);
+            if (dist < T(0) || dist > tol) continue;
+            const T u = g.t.dot(q - g.p1);
+            cands_.push_back({dist, gi, std::min(g.pieces - 1, int(u / g.h))});
           }
+          if (cands_.empty()) continue;
+          any_candidate = true;
+          std::sort(cands_.begin(), cands_.end(), [](const Candidate& a, const Candidate& b) {
+            return a.abs_perp < b.abs_perp || (a.abs_perp == b.abs_perp && a.gt < b.gt);
+          });
+          const Candidate* won = nullptr;
+          for (const Candidate& c : cands_) {
+            int& own = owner_[gt_geom_[c.gt].first_piece + std::size_t(c.bin)];
+            if (own == -1 || own == pi) {
+              own = pi;
+              won = &c;
+              break;
+            }
+          }
+          if (won == nullptr) continue;
+          any_won = true;
+          // Both faces of a thin wall on one GT piece: credited once.
+          if (won->gt == claimed_gt && won->bin == claimed_bin) continue;
+          claimed_gt = won->gt;
+          claimed_bin = won->bin;
+          auto it = std::find_if(pairs_.begin(), pairs_.end(), [&](const PairAccum& a) { return a.gt == won->gt; });
+          if (it == pairs_.end()) {
+            pairs_.push_back({won->gt, T(0), T(0), T(0)});
+            it = pairs_.end() - 1;
+          }
+          it->length += p.h;
+          it->sum_s += p.h * s_along;
+          it->sum_off += p.h * off[f];
         }
+        if (!any_candidate) continue;  // flag stays 0: unmatched
         const std::size_t flag_at = p.first_piece + std::size_t(i);
-        if (won == nullptr) {
+        if (!any_won) {
           pred_flags_[flag_at] = 2;
           s.duplicate_pred_length_m += p.h;
           continue;
         }
         pred_flags_[flag_at] = 1;
         r.pred_matched_m[pi] += p.h;
-        auto it = std::find_if(pairs_.begin(), pairs_.end(), [&](const PairAccum& a) { return a.gt == won->gt; });
-        if (it == pairs_.end()) {
-          pairs_.push_back({won->gt, T(0), T(0)});
-          it = pairs_.end() - 1;
-        }
-        it->length += p.h;
-        it->sum_s += p.h * s_along;
       }
       s.matched_pred_length_m += r.pred_matched_m[pi];
       for (const PairAccum& a : pairs_) {
         const WallGeom& g = gt_geom_[a.gt];
-        const Vec2<T> mid = p.p1 + (a.sum_s / a.length) * p.t;
+        const Vec2<T> mid = p.p1 + (a.sum_s / a.length) * p.t + (a.sum_off / a.length) * p.n;
         const Vec2<T> w = mid - g.p1;
         WallMatch<T> m;
         m.pred = pi;
         m.gt = a.gt;
         m.matched_length_m = a.length;
-        m.distance_m = std::abs(g.t.x() * w.y() - g.t.y() * w.x());
+        m.distance_m = std::abs(std::abs(g.t.x() * w.y() - g.t.y() * w.x()) - g.half);
         m.angle_rad = line_angle_diff(p.orientation, g.orientation);
         sum_d += a.length * m.distance_m;
         sum_a += a.length * m.angle_rad;

@@ -16,6 +16,9 @@ struct StructureSet {
   std::string frame;                ///< the file's "frame" field ("" when absent)
   std::vector<Segment2<T>> walls;   ///< wall faces (gt.json) or wall centre lines (map.json) [m]
   std::vector<Circle2<T>> columns;  ///< columns [m]
+  /// One thickness per wall [m] (its faces lie at ±t/2 from the line; NaN: a
+  /// plain line), or empty: every wall plain. map.json's "thickness".
+  std::vector<T> wall_thickness_m;
 };
 
 using StructureSetd = StructureSet<double>;

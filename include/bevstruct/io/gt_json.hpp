@@ -4,7 +4,8 @@
 ///   gt.json:  {"units": "m", "frame": "map", "walls": [{"p1": [x, y], "p2": [x, y]}],
 ///              "columns": [{"center": [x, y], "radius": r}]}
 ///   map.json: the same fields, plus extra ones (id, rho, alpha, hits, cov, rooms) that
-///              this reader ignores. The full map reader/writer is io/map_json.hpp.
+///              this reader ignores. A wall's optional "thickness" (metres, null =
+///              unknown) is read: its faces lie at ±thickness/2 (CONTRACTS.md). The full map reader/writer is io/map_json.hpp.
 /// Only the fields the evaluation needs are read. "walls" and "columns" may be
 /// absent (= empty). "units", when present, must be "m". Any other deviation
 /// (not an object, a point that is not two finite numbers, a negative radius)
@@ -12,6 +13,7 @@
 /// "gt.json: walls[3].p2 must be an array of 2 finite numbers".
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -53,6 +55,14 @@ inline StructureSetd parse_structure_json(const nlohmann::json& doc, const std::
       BEVSTRUCT_CHECK_IO(walls[i].is_object() && walls[i].contains("p1") && walls[i].contains("p2"),
                          w << " must be an object with p1 and p2");
       out.walls.emplace_back(detail::json_point(walls[i]["p1"], w + ".p1"), detail::json_point(walls[i]["p2"], w + ".p2"));
+      double th = std::numeric_limits<double>::quiet_NaN();
+      if (walls[i].contains("thickness") && !walls[i]["thickness"].is_null()) {
+        const auto& t = walls[i]["thickness"];
+        BEVSTRUCT_CHECK_IO(t.is_number() && std::isfinite(t.get<double>()) && t.get<double>() >= 0.0,
+                           w << ".thickness must be null or a finite number >= 0, got " << t.dump());
+        th = t.get<double>();
+      }
+      out.wall_thickness_m.push_back(th);
     }
   }
   if (doc.contains("columns") && !doc["columns"].is_null()) {

@@ -302,7 +302,8 @@ class GlobalMapper {
       o.misses = w.misses;
       o.first_frame = w.first_frame;
       o.last_frame = w.last_frame;
-      o.thickness_m = w.thickness_m;
+      two_faced(w, o.line, o.thickness_m);
+      o.segment = o.line.to_segment();
       if (w.observer_n > 0) {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
@@ -385,14 +386,32 @@ class GlobalMapper {
     PolarSegmentd first_line;  // first observation: a static wall's observations stay on it
     double drift_m = 0;        // max overlap_drift / settled_drift over the observations [m]
     int confirmed_frame = -1;
-    double thickness_m = std::numeric_limits<double>::quiet_NaN();
     Vec2d observer_sum = Vec2d::Zero();  // summed sensor positions of the frames that created or matched it [m]
     int observer_n = 0;
     Vec2d nearest_observer = Vec2d::Zero();  // the sensor position of those closest to the wall [m]
     double nearest_observer_dist = std::numeric_limits<double>::infinity();
-    void observe(const Vec2d& sensor) {
+    // The faces seen from each side of the line: side 0 is the side of the
+    // first sensor position off the line, side 1 the other. face_sum[k] sums
+    // the midpoints of the observations made from side k (map frame) [m].
+    Vec2d first_observer = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());
+    Vec2d face_sum[2] = {Vec2d::Zero(), Vec2d::Zero()};
+    int face_n[2] = {0, 0};
+    // Which side of the current line `p` lies on: +1, −1, or 0 within kOnLineM.
+    int side_of(const Vec2d& p) const {
+      const double s = line.normal().dot(p) - line.rho;
+      return s > kOnLineM ? 1 : (s < -kOnLineM ? -1 : 0);
+    }
+    // Records an observation `z` (map frame) made from `sensor`.
+    void observe(const Vec2d& sensor, const PolarSegmentd& z) {
       observer_sum += sensor;
       ++observer_n;
+      const int s = side_of(sensor);
+      if (s != 0) {
+        if (!first_observer.allFinite()) first_observer = sensor;
+        const int k = side_of(first_observer) == s ? 0 : 1;
+        face_sum[k] += z.to_segment().midpoint();
+        ++face_n[k];
+      }
       const double d = point_segment_distance(sensor, line);
       if (d < nearest_observer_dist) {
         nearest_observer_dist = d;
@@ -424,8 +443,38 @@ class GlobalMapper {
   struct Meas {
     PolarSegmentd line;
     Eigen::Matrix4d R = Eigen::Matrix4d::Identity();
-    double thickness_m = std::numeric_limits<double>::quiet_NaN();
   };
+
+  // A sensor position within this of a wall's line is on neither side [m].
+  static constexpr double kOnLineM = 0.05;
+  // Observations needed from each side before a wall counts as two faces.
+  static constexpr int kMinFaceObservations = 2;
+
+  // The output line and thickness of a track (shared CONTRACTS.md: a thick
+  // wall is one centre line with its thickness, the faces at ±t/2). A wall
+  // seen from both sides, each at least kMinFaceObservations times, is two
+  // faces: the observations from either side lie on that side's face, so the
+  // thickness is the distance between the two faces' mean offsets and the
+  // line moves to the middle. Any other wall is one face: it keeps its line,
+  // and its thickness is unknown (NaN), since a band seen from one side
+  // measures the scan's spread, not the wall.
+  static void two_faced(const WallTrack& w, PolarSegmentd& line, double& thickness_m) {
+    line = w.line;
+    thickness_m = std::numeric_limits<double>::quiet_NaN();
+    if (w.face_n[0] < kMinFaceObservations || w.face_n[1] < kMinFaceObservations) return;
+    const Vec2d n = w.line.normal();
+    const double o0 = n.dot(w.face_sum[0] / double(w.face_n[0])) - w.line.rho;
+    const double o1 = n.dot(w.face_sum[1] / double(w.face_n[1])) - w.line.rho;
+    const int s0 = w.side_of(w.first_observer);
+    // Each face lies toward the side that saw it; faces in the wrong order are
+    // one thin face seen from both sides (noise): thickness 0, line kept.
+    if (s0 == 0 || double(s0) * (o0 - o1) <= 0.0) {
+      thickness_m = 0.0;
+      return;
+    }
+    thickness_m = std::abs(o0 - o1);
+    line = PolarSegmentd::canonical(w.line.alpha, w.line.rho + 0.5 * (o0 + o1), w.line.d1, w.line.d2);
+  }
 
   // R₄ = J D Jᵀ for a line in signed parametrisation (rho_s, d_mid); see the file comment.
   Eigen::Matrix4d noise4(double rho_s, double d_mid, double sr, double sa, double se) const {
@@ -471,7 +520,6 @@ class GlobalMapper {
       const double d1 = w.line.d1 + off, d2 = w.line.d2 + off;
       Meas z;
       z.line = PolarSegmentd::canonical(a, rho_s, d1, d2);
-      z.thickness_m = w.thickness_m;
       Eigen::Matrix4d R;
       if (cfg_.use_local_covariance) {
         BEVSTRUCT_CHECK(w.cov.allFinite(), "GlobalMapper.run: local wall " << i << " has a non-finite covariance");
@@ -534,7 +582,7 @@ class GlobalMapper {
         const int s = cand_cols_[c];
         update_wall(walls_[s], meas_[i]);
         walls_[s].seen_frame = last_frame_;
-        walls_[s].observe(sensor_xy_);
+        walls_[s].observe(sensor_xy_, meas_[i].line);
         grid_.set(s, walls_[s].line.to_segment());
         touched_.push_back(s);
         ++st.walls_matched;
@@ -557,7 +605,7 @@ class GlobalMapper {
         ++st.walls_absorbed;
       } else {
         const int s = new_wall(meas_[i], last_frame_);
-        walls_[s].observe(sensor_xy_);
+        walls_[s].observe(sensor_xy_, meas_[i].line);
         touched_.push_back(s);
         ++st.walls_created;
       }
@@ -594,7 +642,6 @@ class GlobalMapper {
     w.first_frame = w.last_frame = frame;
     w.seen_frame = frame;
     w.first_line = z.line;
-    w.thickness_m = z.thickness_m;
     w.status = cfg_.confirm_hits <= 1 && z.line.length() >= cfg_.min_confirm_length_m ? ElementStatus::kConfirmed
                                                                                      : ElementStatus::kCandidate;
     if (w.status == ElementStatus::kConfirmed) w.confirmed_frame = frame;
@@ -711,8 +758,6 @@ class GlobalMapper {
     w.hits += 1;
     w.consecutive_misses = 0;
     w.last_frame = last_frame_;
-    if (std::isfinite(z.thickness_m))
-      w.thickness_m = std::isfinite(w.thickness_m) ? 0.9 * w.thickness_m + 0.1 * z.thickness_m : z.thickness_m;
   }
 
   // Extends the extent only (no line update, no hit): a second local piece of a matched wall.
@@ -1016,6 +1061,15 @@ class GlobalMapper {
     a.hits += b.hits;
     a.observer_sum += b.observer_sum;
     a.observer_n += b.observer_n;
+    if (b.first_observer.allFinite()) {  // b's sides, named by a's (the merged line's sides)
+      if (!a.first_observer.allFinite()) a.first_observer = b.first_observer;
+      const int sa = a.side_of(a.first_observer), sb = a.side_of(b.first_observer);
+      const bool same = sa == 0 || sb == 0 || sa == sb;
+      for (int k = 0; k < 2; ++k) {
+        a.face_sum[same ? k : 1 - k] += b.face_sum[k];
+        a.face_n[same ? k : 1 - k] += b.face_n[k];
+      }
+    }
     if (b.nearest_observer_dist < a.nearest_observer_dist) {
       a.nearest_observer_dist = b.nearest_observer_dist;
       a.nearest_observer = b.nearest_observer;
