@@ -1,5 +1,6 @@
 // map.json round trip (the CONTRACTS.md schema), bad files, SVG and PNG.
 #include "catch.hpp"
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -24,7 +25,11 @@ StructuralMap sample_map() {
   }
   f.columns = {LocalColumn{Vec2d(2, 2), 0.25}};
   m.run(f, SE2d(0.3, 0.2, 0.0), 0);
-  return test::output_map(m);
+  StructuralMap out = test::output_map(m);
+  // Seen from one side, the mapper reports no thickness; a two-faced wall's
+  // thickness (map/global_map.hpp) is set by hand here, on every other wall.
+  for (std::size_t i = 0; i < out.walls.size(); i += 2) out.walls[i].thickness_m = 0.12;
+  return out;
 }
 std::filesystem::path tmp_dir() {
   auto d = std::filesystem::temp_directory_path() / "bevstruct_test_map_json";
@@ -59,7 +64,10 @@ TEST_CASE("map.json has exactly the contract schema and reads back", "[io][json]
     CHECK(r.walls[i].line.alpha == Approx(m.walls[i].line.alpha));
     CHECK(r.walls[i].hits == m.walls[i].hits);
     CHECK((r.walls[i].cov - m.walls[i].cov).norm() < 1e-12);
-    CHECK(r.walls[i].thickness_m == Approx(0.12));
+    if (i % 2 == 0)
+      CHECK(r.walls[i].thickness_m == Approx(0.12));
+    else
+      CHECK(std::isnan(r.walls[i].thickness_m));
     CHECK(r.walls[i].room_ids == m.walls[i].room_ids);
   }
   REQUIRE(r.columns.size() == 1);
