@@ -570,14 +570,6 @@ TEST_CASE("a wall seen from both sides is one centre line with its thickness; fr
   REQUIRE(sm.walls.size() == 1);
   CHECK(std::isnan(sm.walls[0].thickness_m));
   CHECK(sm.walls[0].segment.p1.y() == Approx(0.0).margin(1e-6));
-  // A sensor beyond the wall's end, across the line's extension, sees it end-on: not its other side.
-  LocalFusionResult end_on;
-  end_on.walls = {local_wall(-8, -0.5, -3, -0.5)};  // the face y = 0 from (8, 0.5)
-  GlobalMapper beyond(cfg);
-  for (int f = 0; f < 12; ++f) beyond.run(f % 2 ? end_on : from_below, f % 2 ? SE2d(8, 0.5, 0) : below, f);
-  sm = beyond.tracked_map();
-  REQUIRE(sm.walls.size() == 1);
-  CHECK(std::isnan(sm.walls[0].thickness_m));
   // A thin partition at y = 0 seen from both sides: thickness 0, the line stays on it.
   LocalFusionResult thin_above;
   thin_above.walls = {local_wall(-2.5, -2.25, 2.5, -2.25)};

@@ -401,16 +401,14 @@ class GlobalMapper {
       const double s = line.normal().dot(p) - line.rho;
       return s > kOnLineM ? 1 : (s < -kOnLineM ? -1 : 0);
     }
-    // Records an observation `z` (map frame) made from `sensor`. Only a
-    // sensor whose foot on the line falls within the wall's extent faces one
-    // of its sides: beyond an end it sees the wall end-on, from either side
-    // of the line's extension.
+    // Records an observation `z` (map frame) made from `sensor`. A sensor
+    // beyond an end of the wall, off its line, still sees the face on its
+    // side of the line (obliquely), so every sensor off the line counts.
     void observe(const Vec2d& sensor, const PolarSegmentd& z) {
       observer_sum += sensor;
       ++observer_n;
       const int s = side_of(sensor);
-      const double along = line.project(sensor);
-      if (s != 0 && along >= line.d1 && along <= line.d2) {
+      if (s != 0) {
         if (!first_observer.allFinite()) first_observer = sensor;
         const int k = side_of(first_observer) == s ? 0 : 1;
         face_sum[k] += z.to_segment().midpoint();
