@@ -8,7 +8,9 @@
 ///    "columns": [{"id", "center": [x, y], "radius"}],
 ///    "rooms":   [{"id", "polygon": [[x, y], ...], "walls": [ids]}]}
 /// Extra fields written here: walls: category, status, d1, d2, misses,
-/// first_frame, last_frame, thickness (null = unknown), cov4, rooms;
+/// first_frame, last_frame, thickness (the wall's faces lie at ±thickness/2
+/// from its line, shared CONTRACTS.md; null: the line is the one face seen),
+/// cov4, rooms;
 /// columns: category, status, hits, misses, first_frame, last_frame,
 /// center_cov, radius_var; rooms: area; top level: frame_index,
 /// dominant_angle (null = none), relations, column_relations, reflections

@@ -43,7 +43,8 @@ struct MapWall {
   int misses = 0;                                          ///< frames in which it should have been seen but was not
   int first_frame = -1;                                    ///< first frame index in which it was seen
   int last_frame = -1;                                     ///< last frame index in which it was seen
-  double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< NaN = unknown
+  double thickness_m = std::numeric_limits<double>::quiet_NaN();  ///< faces at ±t/2 from the line (seen from both
+                                                                 ///< sides); NaN: the line is the one face seen
   double tall_m = 0.0;  ///< summed height evidence: length seen reaching the height band's top [m] (height/height_stage.hpp)
   double low_m = 0.0;   ///< summed height evidence: length seen stopping short of the visible top [m], plus
                         ///< the length over places the height memory holds as low (added by the clutter filter when a height memory is kept)
