@@ -5,7 +5,8 @@
 ///              "columns": [{"center": [x, y], "radius": r}]}
 ///   map.json: the same fields, plus extra ones (id, rho, alpha, hits, cov, rooms) that
 ///              this reader ignores. A wall's optional "thickness" (metres, null =
-///              unknown) is read: its faces lie at ±thickness/2 (CONTRACTS.md). The full map reader/writer is io/map_json.hpp.
+///              unknown) is read: its faces lie at ±thickness/2 (CONTRACTS.md).
+///              The full map reader/writer is io/map_json.hpp.
 /// Only the fields the evaluation needs are read. "walls" and "columns" may be
 /// absent (= empty). "units", when present, must be "m". Any other deviation
 /// (not an object, a point that is not two finite numbers, a negative radius)

@@ -294,16 +294,14 @@ class GlobalMapper {
       MapWall o;
       o.id = w.id;
       o.status = w.status;
-      o.line = w.line;
-      o.segment = w.line.to_segment();
+      two_faced(w, o.line, o.thickness_m);  // the line, moved to the middle of a two-faced wall
+      o.segment = o.line.to_segment();
       o.cov4 = w.P;
       o.cov = w.P.topLeftCorner<2, 2>();
       o.hits = w.hits;
       o.misses = w.misses;
       o.first_frame = w.first_frame;
       o.last_frame = w.last_frame;
-      two_faced(w, o.line, o.thickness_m);
-      o.segment = o.line.to_segment();
       if (w.observer_n > 0) {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
