@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 from .errors import MissingDependency
+from .odometry import POSE_SOURCES
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNAVAILABLE = 0, 1, 2, 3
 
@@ -446,7 +447,7 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--no-auto", action="store_true",
                     help="do not choose settings from the data (the z band relative to the floor, the reach-top "
                          "filter with the sensor's ring step, a 2D scanner's field of view; bevstruct.autoconfig)")
-    sp.add_argument("--pose-source", choices=("auto", "input", "kiss-icp", "scan-matcher", "identity"), default="auto",
+    sp.add_argument("--pose-source", choices=POSE_SOURCES, default="auto",
                     help="auto: the input's poses, else KISS-ICP odometry for 3D frames (extra odometry) or the "
                          "2D scan matcher for 2D scans (both write poses.txt); input: require the input's; "
                          "kiss-icp / scan-matcher: estimate even when the input has poses; identity: every frame "

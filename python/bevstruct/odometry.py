@@ -35,6 +35,7 @@ import numpy as np
 
 from . import _core
 from .datasets import Frame, SequenceBase
+from .datasets.carmen import pose_matrix
 from .errors import MissingDependency
 
 POSE_SOURCES = ("auto", "input", "kiss-icp", "scan-matcher", "identity")
@@ -202,10 +203,7 @@ def scan_matcher_poses(dataset: Any, max_frames: Optional[int] = None, config: A
             r = sm.run(np.ascontiguousarray(f.points[:, :2], dtype=np.float32))
         except ValueError as e:
             raise ValueError(f"frame {i}: {e}") from e
-        x, y, yaw = r["pose"]
-        c, s = math.cos(yaw), math.sin(yaw)
-        poses[i, :2, :2] = [[c, -s], [s, c]]
-        poses[i, 0, 3], poses[i, 1, 3] = x, y
+        poses[i] = pose_matrix(*r["pose"])
         if not r["matched"]:
             unmatched.append(i)
         recovered += bool(r["recovered"])

@@ -83,7 +83,7 @@ class HeightStage {
       if (every > 1 && (id + std::max(frame, 0)) % every != 0) return;  // staggered
       const Segment2d seg = line.to_segment();
       const HeightEvidence e =
-          measure_height_evidence(cells, cell_m_, Segment2d(T_sm * seg.p1, T_sm * seg.p2), cfg_, work_, counts_);
+          measure_height_evidence(cells, cell_m_, transform(T_sm, seg), cfg_, work_, counts_);
       if (e.tall_m == 0.0 && e.low_m == 0.0 && !tally_.contains(id)) return;  // nothing to add: no entry
       HeightTally& t = tally_[id];
       t.tall_m += e.tall_m;

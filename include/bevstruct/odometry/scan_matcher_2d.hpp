@@ -80,8 +80,10 @@ struct ScanMatcher2DConfig {
                     "ScanMatcher2DConfig.max_range_m must be > min_range_m, got " << max_range_m);
     BEVSTRUCT_CHECK(std::isfinite(max_correspondence_m) && max_correspondence_m > voxel_m,
                     "ScanMatcher2DConfig.max_correspondence_m must be > voxel_m, got " << max_correspondence_m);
-    BEVSTRUCT_CHECK(std::isfinite(normal_radius_m) && normal_radius_m > voxel_m,
-                    "ScanMatcher2DConfig.normal_radius_m must be > voxel_m, got " << normal_radius_m);
+    BEVSTRUCT_CHECK(std::isfinite(normal_radius_m) && normal_radius_m > voxel_m &&
+                        normal_radius_m <= max_correspondence_m,
+                    "ScanMatcher2DConfig.normal_radius_m must be > voxel_m and <= max_correspondence_m (the "
+                    "neighbour index's cell), got " << normal_radius_m);
     BEVSTRUCT_CHECK(std::isfinite(max_planarity) && max_planarity > 0 && max_planarity <= 1,
                     "ScanMatcher2DConfig.max_planarity must be in (0, 1], got " << max_planarity);
     check_positive(huber_m, "ScanMatcher2DConfig.huber_m");
@@ -155,7 +157,7 @@ class ScanMatcher2D {
     }
     // Constant velocity: the last motion, applied again.
     const SE2d motion = prev_.inverse() * last_;
-    SE2d T = scans_ >= 2 ? last_ * motion : last_;
+    SE2d T = last_ * motion;  // after the first scan prev_ == last_: no motion yet
     const SE2d predicted = T;
     solve(T, out);
     if ((!out.matched || out.rms_m > cfg_.recover_rms_m) && cfg_.recover_max_rad > 0) {

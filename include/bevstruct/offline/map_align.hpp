@@ -71,7 +71,7 @@ inline double dominant_wall_direction(std::span<const Segment2d> walls, int bins
   for (const auto& s : walls) {
     const Vec2d d = s.p2 - s.p1;
     a.push_back(std::atan2(d.y(), d.x()));
-    w.push_back(std::hypot(d.x(), d.y()));
+    w.push_back(s.length());
   }
   return dominant_direction(a, w, bins, refine_window_rad);
 }
@@ -88,36 +88,35 @@ class WallAligner {
   WallOffset run(std::span<const Segment2d> w1, std::span<const Segment2d> w2) {
     BEVSTRUCT_CHECK(!w1.empty() && !w2.empty(), "wall_offset: both maps need walls");
     check_map(w1, 1);
-    check_map(w2, 2);
     const double th1 = dominant_wall_direction(w1, cfg_.histogram_bins, cfg_.refine_window_rad);
     const double th2 = dominant_wall_direction(w2, cfg_.histogram_bins, cfg_.refine_window_rad);
-    double total = 0;
-    for (const auto& s : w2) total += s.length();
+    const double total = check_map(w2, 2);
     const Vec2d normals[2] = {Vec2d(std::cos(th1), std::sin(th1)), Vec2d(-std::sin(th1), std::cos(th1))};
     const double sin_tol = std::sin(cfg_.angle_tol_rad);
+    // Map 1's offsets along each normal do not depend on the yaw candidate.
+    for (int i = 0; i < 2; ++i) {
+      offsets(w1, normals[i], sin_tol, o1_[i], nullptr);
+      sorted1_[i] = o1_[i];
+      std::sort(sorted1_[i].begin(), sorted1_[i].end());
+    }
     WallOffset best;
     bool have = false;
     for (int k = 0; k < 4; ++k) {
-      const double a = th1 - th2 + k * kPi<double> / 2;
-      const double yaw = std::atan2(std::sin(a), std::cos(a));
-      const double c = std::cos(yaw), s = std::sin(yaw);
+      const double yaw = wrap_to_pi(th1 - th2 + k * kPi<double> / 2);
+      const SE2d R(0.0, 0.0, yaw);
       rotated_.clear();
-      for (const auto& w : w2)
-        rotated_.emplace_back(Vec2d(c * w.p1.x() - s * w.p1.y(), s * w.p1.x() + c * w.p1.y()),
-                              Vec2d(c * w.p2.x() - s * w.p2.y(), s * w.p2.x() + c * w.p2.y()));
+      for (const auto& w : w2) rotated_.push_back(transform(R, w));
       Vec2d t = Vec2d::Zero();
       double score = 0;
-      for (const Vec2d& n : normals) {
-        offsets(w1, n, sin_tol, o1_, l1_);
-        offsets(rotated_, n, sin_tol, o2_, l2_);
-        if (o1_.empty() || o2_.empty()) continue;
-        sorted1_ = o1_;
-        std::sort(sorted1_.begin(), sorted1_.end());
+      for (int i = 0; i < 2; ++i) {
+        const Vec2d& n = normals[i];
+        offsets(rotated_, n, sin_tol, o2_, &l2_);
+        if (o1_[i].empty() || o2_.empty()) continue;
         double best_sc = -1, best_d = 0;
-        for (double oi : o1_)
+        for (double oi : o1_[i])
           for (double oj : o2_) {
             const double dlt = oi - oj;
-            const double sc = matched_length(dlt);
+            const double sc = matched_length(sorted1_[i], dlt);
             if (sc > best_sc) {
               best_sc = sc;
               best_d = dlt;
@@ -136,7 +135,8 @@ class WallAligner {
   }
 
  private:
-  static void check_map(std::span<const Segment2d> w, int which) {
+  // Checks a map; returns its total wall length.
+  static double check_map(std::span<const Segment2d> w, int which) {
     double total = 0;
     for (std::size_t i = 0; i < w.size(); ++i) {
       BEVSTRUCT_CHECK(w[i].p1.allFinite() && w[i].p2.allFinite(),
@@ -144,29 +144,32 @@ class WallAligner {
       total += w[i].length();
     }
     BEVSTRUCT_CHECK(total > 0, "wall_offset: every wall of map " << which << " has zero length");
+    return total;
   }
-  /// Offsets n·midpoint and lengths of the walls whose direction is within the tolerance of ⟂ n.
+  /// Offsets n·midpoint (and, when `len` is given, lengths) of the walls
+  /// whose direction is within the tolerance of ⟂ n.
   static void offsets(std::span<const Segment2d> walls, const Vec2d& n, double sin_tol, std::vector<double>& o,
-                      std::vector<double>& len) {
+                      std::vector<double>* len) {
     o.clear();
-    len.clear();
+    if (len) len->clear();
     for (const auto& w : walls) {
       const Vec2d d = w.p2 - w.p1;
-      const double L = std::hypot(d.x(), d.y());
+      const double L = w.length();
       if (std::abs(d.dot(n)) / std::max(L, 1e-9) >= sin_tol) continue;
-      o.push_back((0.5 * (w.p1 + w.p2)).dot(n));
-      len.push_back(L);
+      o.push_back(w.midpoint().dot(n));
+      if (len) len->push_back(L);
     }
   }
-  /// Length of map 2's walls j with some map-1 offset within tol_m of o2_j + dlt.
-  double matched_length(double dlt) const {
+  /// Length of map 2's walls j with some map-1 offset (`sorted1`, ascending)
+  /// within tol_m of o2_j + dlt.
+  double matched_length(const std::vector<double>& sorted1, double dlt) const {
     double sum = 0;
     for (std::size_t j = 0; j < o2_.size(); ++j) {
       const double x = o2_[j] + dlt;
       // |x − o| is monotone on either side of x, so the nearest offset is a neighbour in sorted order
-      const auto it = std::lower_bound(sorted1_.begin(), sorted1_.end(), x);
-      bool hit = it != sorted1_.end() && std::abs(x - *it) <= cfg_.tol_m;
-      if (!hit && it != sorted1_.begin()) hit = std::abs(x - *(it - 1)) <= cfg_.tol_m;
+      const auto it = std::lower_bound(sorted1.begin(), sorted1.end(), x);
+      bool hit = it != sorted1.end() && std::abs(x - *it) <= cfg_.tol_m;
+      if (!hit && it != sorted1.begin()) hit = std::abs(x - *(it - 1)) <= cfg_.tol_m;
       if (hit) sum += l2_[j];
     }
     return sum;
@@ -174,7 +177,8 @@ class WallAligner {
 
   WallAlignConfig cfg_;
   std::vector<Segment2d> rotated_;
-  std::vector<double> o1_, l1_, o2_, l2_, sorted1_;
+  std::vector<double> o1_[2], sorted1_[2];  // map 1's offsets along each normal, as found and sorted
+  std::vector<double> o2_, l2_;             // map 2's (rotated) offsets and lengths along the current normal
 };
 
 /// One-shot form of WallAligner::run.

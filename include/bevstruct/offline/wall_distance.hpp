@@ -54,9 +54,11 @@ class WallDistance {
   }
   std::size_t num_walls() const { return walls_.size(); }
 
-  /// Distance of p to the nearest indexed wall, +inf beyond max_m (or without walls).
+  /// Distance of p to the nearest indexed wall, +inf beyond max_m (or without
+  /// walls). Throws on a non-finite point.
   double distance(const Vec2d& p) {
     constexpr double kInf = std::numeric_limits<double>::infinity();
+    BEVSTRUCT_CHECK(p.allFinite(), "WallDistance: point (" << p.x() << ", " << p.y() << ") is not finite");
     if (walls_.empty()) return kInf;
     cand_.clear();
     const Vec2d r = Vec2d::Constant(cfg_.max_m);
