@@ -18,7 +18,7 @@ import numpy as np
 
 SCENARIOS = ("garage", "corridor", "laboratory", "hallway")
 DETECTORS = ("hough", "lsd", "ransac", "yolo")
-STAGES = ("flatten", "bev", "detector", "local_fusion", "global_fusion", "height")
+STAGES = ("flatten", "bev", "detector", "local_fusion", "global_fusion", "height", "free_space")
 
 #: The paper's published F1 (Li et al., Table of the four scenarios), per detector:
 #: Garage, Corridor, Laboratory, Classroom hallway.
@@ -99,7 +99,8 @@ def frame_timings(result: Any) -> Dict[str, float]:
     """Per-stage milliseconds of one FrameResult, keyed by STAGES (+ 'total')."""
     t = result.timings
     return {"flatten": t.flatten_ms, "bev": t.bev_ms, "detector": t.detect_ms, "local_fusion": t.local_fusion_ms,
-            "global_fusion": t.global_fusion_ms, "height": t.height_ms, "total": t.total_ms}
+            "global_fusion": t.global_fusion_ms, "height": t.height_ms, "free_space": t.free_space_ms,
+            "total": t.total_ms}
 
 
 # ----------------------------------------------------------------------------- running
@@ -113,6 +114,7 @@ class RunOutput:
     wall_s: float = 0.0
     cpu_s: float = 0.0
     frames: int = 0
+    map_ms: float = 0.0  #: the final Pipeline.map() and its JSON [ms]
 
 
 def run_pipeline(seq_dir: Path, detector: str, max_frames: Optional[int] = None,
@@ -134,7 +136,9 @@ def run_pipeline(seq_dir: Path, detector: str, max_frames: Optional[int] = None,
     out.wall_s = time.perf_counter() - t0
     out.cpu_s = time.process_time() - c0
     out.frames = n
-    out.map_doc = pipeline_map(pipe)
+    t1 = time.perf_counter()
+    out.map_doc = pipeline_map(pipe)  # the output stages, rooms included, and the JSON text
+    out.map_ms = 1000.0 * (time.perf_counter() - t1)
     return out
 
 

@@ -5,7 +5,9 @@ For each detector on the garage scenario, on 1 and on 2 threads: run the
 whole pipeline with poses, take the per-frame stage timings that the
 pipeline reports (flatten, bev, detector, local fusion, global fusion), and
 report the median and p95 per stage and of the frame, the CPU % (process CPU
-time / wall time of the frame loop) and the peak RSS of the process.
+time / wall time of the frame loop), the peak RSS of the process and the time
+of the one final Pipeline.map() (the output stages, rooms included, which run
+when a map is asked for, not per frame).
 
 Each (detector, threads) runs in its own process, pinned to `threads` cores
 (sched_setaffinity) with the thread pools capped, so RSS and CPU are its own.
@@ -72,6 +74,7 @@ def worker(a: argparse.Namespace) -> int:
     rec["cpu_ms_per_frame"] = 1000.0 * run.cpu_s / max(1, run.frames)
     rec["load_average_1min"] = os.getloadavg()[0]
     rec["peak_rss_mb"] = usage.ru_maxrss / 1024.0
+    rec["map_ms"] = run.map_ms
     rec["rss_before_pipeline_mb"] = rss_before_kb / 1024.0
     print("RESULT " + json.dumps(rec), flush=True)
     return 0
@@ -84,7 +87,7 @@ def plot(recs: List[Dict[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     colours = {"flatten": "#4c72b0", "bev": "#55a868", "detector": "#c44e52", "local_fusion": "#8172b2",
-               "global_fusion": "#ccb974", "height": "#64b5cd"}
+               "global_fusion": "#ccb974", "height": "#64b5cd", "free_space": "#8c8c8c"}
     labels = [f"{r['detector']}\n{r['threads']} thr" for r in recs]
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(recs)), 4.5))
     bottom = [0.0] * len(recs)
@@ -114,15 +117,15 @@ def write_md(recs: List[Dict[str, Any]], out: Path, frames: int, warmup: int) ->
     lines = [f"Garage, seed 0, {frames} frames ({warmup} warm-up frames not counted); wall-clock medians [p95] "
              f"in ms as the pipeline reports them; CPU ms/frame = process CPU time / frames; load = 1-min load "
              f"average of the machine during the run.", ""]
-    lines.append("| Detector | Threads | Flatten | BEV | Detector | Local fusion | Global fusion | **Frame** | "
-                 "Fusion % | CPU % | CPU ms/frame | Peak RSS [MB] | Load |")
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    lines.append("| Detector | Threads | Flatten | BEV | Detector | Local fusion | Global fusion | Height | Free space | "
+                 "**Frame** | Fusion % | CPU % | CPU ms/frame | Peak RSS [MB] | Load | map() [ms] |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in recs:
         cells = [f"{r[f'{s}_median_ms']:.2f} [{r[f'{s}_p95_ms']:.2f}]" for s in ac.STAGES]
         lines.append(f"| {r['detector']} | {r['threads']} | " + " | ".join(cells) +
                      f" | **{r['total_median_ms']:.2f}** [{r['total_p95_ms']:.2f}] | "
                      f"{100 * r['fusion_fraction']:.1f} | {r['cpu_percent']:.0f} | {r['cpu_ms_per_frame']:.1f} | "
-                     f"{r['peak_rss_mb']:.0f} | {r['load_average_1min']:.1f} |")
+                     f"{r['peak_rss_mb']:.0f} | {r['load_average_1min']:.1f} | {r['map_ms']:.1f} |")
     lines += ["", "**Targets (one thread)**", ""]
     by = {(r["detector"], r["threads"]): r for r in recs}
     for det, tgt in TARGET_MS.items():

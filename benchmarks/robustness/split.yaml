@@ -24,3 +24,16 @@ held_out:
 real_logs:
   tune: [freiburg-101, aces, csail]
   held_out: [belgioioso, edmonton, orebro, seattle]
+# The room benchmark (benchmarks/rooms.py): real r2v apartment plans
+# (../shared/data/r2v/plans, sorted; `first` is a 0-based index) walked by a
+# simulated sensor, one sensor per plan in turn. Fixed before any room number
+# was looked at; the held-out plans and two of its sensors are never tuned on.
+rooms:
+  tune:
+    first: 0
+    plans: 40
+    sensors: [os2-64, laser-2d]
+  held_out:
+    first: 200
+    plans: 80
+    sensors: [os2-32, os2-128, laser-2d]

@@ -23,9 +23,11 @@
 // 5. global fusion (tracking), with the generic Kalman filter it uses
 #include "bevstruct/estimation/kalman.hpp"
 #include "bevstruct/map/global_map.hpp"
+#include "bevstruct/map/free_space.hpp"
 #include "bevstruct/height/height_stage.hpp"
 // 6. the output stages: reflections, clutter, hidden stretches, Manhattan, rooms
 #include "bevstruct/postprocess/postprocess.hpp"
+#include "bevstruct/postprocess/room_segmentation.hpp"
 // offline: steps on a finished map against accumulated points, and between two maps
 #include "bevstruct/offline/wall_refine.hpp"
 #include "bevstruct/offline/static_points.hpp"
@@ -38,5 +40,6 @@
 #include "bevstruct/io/kitti.hpp"
 // 8. evaluate
 #include "bevstruct/eval/metrics.hpp"
+#include "bevstruct/eval/rooms.hpp"
 // the composed pipeline
 #include "bevstruct/pipeline/pipeline.hpp"

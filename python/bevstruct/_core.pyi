@@ -11,6 +11,22 @@ import os
 import numpy
 
 __version__: str
+def evaluate_rooms(pred_rooms: Any, true_rooms: Any, pred_doors: Any = None, true_doors: Any = None, *, ignore: Any = None, iou_threshold: float = 0.5, cell_m: float = 0.05, door_tolerance_m: float = 0.3) -> dict:
+    """Room and door scores (eval/rooms.hpp), as RoomFormer and HEAT report them. Rooms: lists of (K, 2)
+    polygons [m]; a predicted room matches a true one at IoU >= iou_threshold, one to one, the highest
+    IoU first (IoU on a raster of cell_m cells). Doors: (N, 2) midpoints [m], matched within
+    door_tolerance_m. ignore: true rooms the sensor never entered; a predicted room mostly inside them
+    is left out. Returns a dict: 'rooms' and 'doors' (predicted, truth, matched, precision, recall, f1),
+    'mean_iou' (NaN when none matched), 'room_matches' [(pred, true, iou)] and 'ignored' (predicted
+    indices).
+    """
+
+def label_polygons(labels: Any, origin: numpy.ndarray, cell_m: float, simplify_cells: float = 1.0) -> list:
+    """The outer contour of each label 1..max of an (H, W) integer image (row = y, column = x, cell (u, v)
+    centred at origin + (u + 0.5, v + 0.5) * cell_m) as a counter-clockwise (K, 2) polygon [m]; list
+    index k - 1 holds label k, empty (0, 2) when the label has no cells. Holes are filled.
+    """
+
 NOISE: int
 OCCUPIED: int
 
@@ -111,6 +127,21 @@ class DetectorKind:
     def __init__(self, value: int) -> None: ...
     def __int__(self) -> int: ...
 
+class Door:
+    """A doorway joining two rooms: an edge of the room graph."""
+    @property
+    def id(self) -> int: ...
+    @property
+    def p1(self) -> numpy.ndarray: ...
+    @property
+    def p2(self) -> numpy.ndarray: ...
+    @property
+    def midpoint(self) -> numpy.ndarray: ...
+    @property
+    def width_m(self) -> float: ...
+    @property
+    def rooms(self) -> tuple[int, int]: ...
+
 class ElementCategory:
     """Members:"""
     kWall: ElementCategory
@@ -205,6 +236,40 @@ class FrameResult:
     def detections(self) -> dict: ...
     @property
     def local(self) -> LocalFusionResult: ...
+
+class FreeSpaceConfig:
+    """The free space the sensor saw (map/free_space.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    cell_m: float
+    bearing_bins: int
+    max_gap_rad: float
+    max_range_m: float
+    tile_cells: int
+    max_tiles: int
+    def validate(self) -> None: ...
+
+class FreeSpaceGrid:
+    """The free space the sensor saw, in the map frame (map/free_space.hpp). A Pipeline keeps one (Pipeline.free_space)."""
+    def __init__(self, config: FreeSpaceConfig = ...) -> None: ...
+    @property
+    def config(self) -> FreeSpaceConfig: ...
+    def integrate(self, points: Any, T_map_sensor: SE2) -> None:
+        """Adds one scan: (N, 2) points [m] in the sensor frame."""
+    def raster(self, factor: int = 1) -> dict:
+        """{'free', 'occupied': (H, W) uint8 (255 = yes; row = y, column = x), 'origin': the map position
+        of cell (0, 0)'s corner [m], 'cell_m'}; pooled over factor x factor cells (free: half of them,
+        occupied: any).
+        """
+    @property
+    def free_area_m2(self) -> float: ...
+    @property
+    def tiles(self) -> int: ...
+    @property
+    def memory_bytes(self) -> int: ...
+    @property
+    def refused_tiles(self) -> int: ...
+    def reset(self) -> None: ...
 
 class GlobalMapConfig:
     """Parameters of global fusion (see map/global_map.hpp)."""
@@ -650,6 +715,8 @@ class Pipeline:
     def last(self) -> FrameResult: ...
     def reset(self) -> None:
         """Forget the map and the frame counter."""
+    @property
+    def free_space(self) -> FreeSpaceGrid: ...
 
 class PipelineConfig:
     """Every parameter of every stage (metres, radians)."""
@@ -667,6 +734,7 @@ class PipelineConfig:
     post: PostProcessConfig
     level_with_pose: bool
     def validate(self) -> None: ...
+    free_space: FreeSpaceConfig
 
 class PostProcessConfig:
     """The output stages, in order: reflections, clutter, hidden stretches, Manhattan, rooms (see postprocess/postprocess.hpp)."""
@@ -795,6 +863,8 @@ class Room:
     def area_m2(self) -> float: ...
     @property
     def wall_ids(self) -> List[int]: ...
+    @property
+    def door_ids(self) -> list[int]: ...
 
 class RoomConfig:
     """Rooms (faces of the wall graph) and relations."""
@@ -807,6 +877,36 @@ class RoomConfig:
     perpendicular_tolerance_rad: float
     relation_max_distance_m: float
     room_match_jaccard: float
+    def validate(self) -> None: ...
+    method: RoomMethod
+    segmentation: RoomSegmentationConfig
+
+class RoomMethod:
+    """How rooms are made: kAuto (free space when the run kept it, else the wall graph), kFreeSpace or kWallGraph."""
+    kAuto: RoomMethod
+    kFreeSpace: RoomMethod
+    kWallGraph: RoomMethod
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+
+class RoomSegmentationConfig:
+    """Rooms from the free space and the walls (postprocess/room_segmentation.hpp)."""
+    def __init__(self) -> None: ...
+    segment_cell_m: float
+    door_min_m: float
+    door_max_m: float
+    door_offset_m: float
+    door_parallel_rad: float
+    door_cross_min_rad: float
+    door_probe_m: float
+    wall_extend_m: float
+    min_room_area_m2: float
+    min_room_width_m: float
+    grow_m: float
+    split_width_m: float
+    use_occupied: bool
     def validate(self) -> None: ...
 
 class SE2:
@@ -992,6 +1092,8 @@ class StageTimings:
     @property
     def total_ms(self) -> float: ...
     def as_dict(self) -> dict: ...
+    @property
+    def free_space_ms(self) -> float: ...
 
 class StaticPointsConfig:
     """The static rule for accumulated endpoints (see offline/static_points.hpp)."""
@@ -1052,6 +1154,10 @@ class StructuralMap:
     def render(self, resolution_m_per_px: float = 0.05, margin_m: float = 1.0) -> numpy.ndarray:
         """(H, W, 3) uint8 BGR picture (copy)."""
     def __len__(self) -> int: ...
+    @property
+    def doors(self) -> list[Door]: ...
+    @property
+    def rooms_method(self) -> str: ...
 
 class VisibilityConfig:
     """Sensor range/FOV and the occlusion test that decides misses."""
@@ -1493,6 +1599,14 @@ def refine_walls(walls: Any, points: Any, config: WallRefineConfig = ..., scan_i
     """
 def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.0, max_det: int = 200, containment: float = 1.01, max_short_side_px: float = 1000000000.0) -> numpy.ndarray:
     """Class-wise rotated NMS on (K, 7) boxes (copied in and out)."""
+def segment_rooms(map: StructuralMap, free_space: FreeSpaceGrid, config: RoomSegmentationConfig = ..., visited: Any = None) -> dict:
+    """Rooms and doors from a map's walls and a FreeSpaceGrid (postprocess/room_segmentation.hpp), ids
+    1..k, with what a notebook needs to look inside: 'rooms', 'doors', 'gaps' (every closed gap: p1, p2,
+    wall_a, wall_b (0 = a narrowing of the free space), door) and 'labels' ((H, W) int32 room id per
+    cell; row = y), 'origin', 'cell_m'. visited: (N, 2) places the sensor has been; when given, only
+    regions holding one count.
+    """
+
 def segments_to_polar(segments: Any) -> numpy.ndarray:
     """(N, 4) [x1, y1, x2, y2] -> (N, 4) [rho, alpha, d1, d2] (float64)."""
 def static_mask(points: Any, scan_ids: Any, config: StaticPointsConfig = ...) -> numpy.ndarray:

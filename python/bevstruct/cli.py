@@ -241,8 +241,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if estimated is not None:
         print(f"estimated poses -> {out}/poses.txt (KITTI, T_map_sensor, map = the first scan's sensor frame)")
     summ = res.stage_summary()
+    method = res.map.get("rooms_method") or "none"
+    why = {"free_space": "from the free space the sensor saw and the walls, doorways closed",
+           "wall_graph": "the closed faces of the wall graph (no free space was kept)"}.get(method, "rooms are off")
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
-          f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms)")
+          f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms, "
+          f"{len(res.map.get('doors', []) or [])} doors; rooms: {method}, {why})")
     for stage, s in summ.items():
         print(f"  {stage:>16}: median {s['median']:.2f} ms  mean {s['mean']:.2f} ± {s['std']:.2f} ms")
     if res.metrics is not None:

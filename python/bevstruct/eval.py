@@ -47,6 +47,7 @@ __all__ = [
     "load_structure",
     "evaluate",
     "eval_files",
+    "evaluate_rooms",
     "plot_evaluation",
 ]
 
@@ -291,6 +292,43 @@ def evaluate(
             detail={k: v for k, v in raw.items() if k not in ("walls", "columns")},
         )
     return EvalReport(results, pred, gt)
+
+
+def _rooms_and_doors(obj: Any, name: str) -> tuple:
+    """(polygons, door midpoints (N, 2)) of a StructuralMap or a map.json-style dict
+    ({"rooms": [{"polygon": ...}], "doors": [{"p1", "p2"}]})."""
+    if isinstance(obj, _core.StructuralMap):
+        polys = [np.asarray(r.polygon, dtype=np.float64) for r in obj.rooms]
+        doors = [np.asarray(d.midpoint, dtype=np.float64) for d in obj.doors]
+    elif isinstance(obj, Mapping):
+        if "rooms" not in obj:
+            raise ValueError(f"{name}: a dict needs 'rooms' (a list of {{'polygon': [[x, y], ...]}})")
+        polys = [np.asarray(r["polygon"], dtype=np.float64) for r in obj["rooms"]]
+        doors = [(np.asarray(d["p1"], dtype=np.float64) + np.asarray(d["p2"], dtype=np.float64)) / 2
+                 for d in obj.get("doors", [])]
+    else:
+        raise TypeError(f"{name}: expected a StructuralMap or a dict with 'rooms', got {type(obj).__name__}")
+    for i, p in enumerate(polys):
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise ValueError(f"{name}: room {i} polygon must be (K, 2), got shape {p.shape}")
+    return polys, np.asarray(doors, dtype=np.float64).reshape(-1, 2)
+
+
+def evaluate_rooms(prediction: Any, truth: Any, *, ignore: Optional[Sequence[Any]] = None,
+                   iou_threshold: float = 0.5, cell_m: float = 0.05, door_tolerance_m: float = 0.3) -> dict:
+    """Room and door scores of a map against true rooms (eval/rooms.hpp): room
+    precision, recall and F1 at IoU >= ``iou_threshold``, the mean IoU of the
+    matched rooms, and door precision and recall within ``door_tolerance_m``.
+
+    ``prediction`` and ``truth``: a StructuralMap or a dict with "rooms"
+    (each with a "polygon") and optionally "doors" (each with "p1", "p2").
+    ``ignore``: polygons of true rooms the sensor never entered; a predicted
+    room mostly inside them counts for nothing."""
+    pp, pd = _rooms_and_doors(prediction, "prediction")
+    tp, td = _rooms_and_doors(truth, "truth")
+    ign = [np.asarray(p, dtype=np.float64) for p in ignore] if ignore else None
+    return _clean(_core.evaluate_rooms(pp, tp, pd, td, ignore=ign, iou_threshold=iou_threshold, cell_m=cell_m,
+                                       door_tolerance_m=door_tolerance_m))
 
 
 def eval_files(map_path: Union[str, Path], gt_path: Union[str, Path], **kwargs: Any) -> dict:

@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "bevstruct/eval/metrics.hpp"
+#include "bevstruct/eval/rooms.hpp"
 #include "bevstruct/io/gt_json.hpp"
 #include "common.hpp"
 
@@ -15,6 +16,42 @@ namespace py = pybind11;
 using namespace bevstruct;
 
 namespace {
+
+// A list of (K, 2) float arrays (K >= 3) as polygons [m]; None = none.
+std::vector<std::vector<Vec2d>> polygons_from(py::handle obj, const char* name) {
+  std::vector<std::vector<Vec2d>> out;
+  if (obj.is_none()) return out;
+  if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::str>(obj))
+    throw py::type_error(std::string(name) + ": expected a list of (K, 2) arrays");
+  const py::sequence seq = py::reinterpret_borrow<py::sequence>(obj);
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    const std::string where = std::string(name) + "[" + std::to_string(i) + "]";
+    const auto a = py_detail::float_matrix<double>(seq[i], where.c_str(), 2, 2);
+    if (a.shape(0) < 3) throw py::value_error(where + ": a polygon needs at least 3 vertices, got " + std::to_string(a.shape(0)));
+    const auto pts = py_detail::as_points<double, 2>(a);
+    out.emplace_back(pts.begin(), pts.end());
+  }
+  return out;
+}
+
+// (N, 2) door midpoints [m]; None = none.
+std::vector<Vec2d> door_points_from(py::handle obj, const char* name) {
+  if (obj.is_none()) return {};
+  const auto a = py_detail::float_matrix<double>(obj, name, 2, 2);
+  const auto pts = py_detail::as_points<double, 2>(a);
+  return {pts.begin(), pts.end()};
+}
+
+py::dict score_dict(const MatchScore& s) {
+  py::dict d;
+  d["predicted"] = s.predicted;
+  d["truth"] = s.truth;
+  d["matched"] = s.matched;
+  d["precision"] = s.precision;
+  d["recall"] = s.recall;
+  d["f1"] = s.f1;
+  return d;
+}
 
 std::vector<Segment2d> walls_from(py::handle obj, const char* name) {
   std::vector<Segment2d> out;
@@ -157,6 +194,43 @@ void define_eval(py::module_& m) {
                ", column_distance_tol_m=" + std::to_string(c.column_distance_tol_m) +
                ", sample_step_m=" + std::to_string(c.sample_step_m) + ")";
       });
+
+  m.def(
+      "evaluate_rooms",
+      [](py::handle pred, py::handle truth, py::handle pred_doors, py::handle true_doors, py::handle ignore,
+         double iou_threshold, double cell_m, double door_tolerance_m) {
+        const auto P = polygons_from(pred, "pred_rooms"), T = polygons_from(truth, "true_rooms");
+        const auto I = polygons_from(ignore, "ignore");
+        const auto pd = door_points_from(pred_doors, "pred_doors"), td = door_points_from(true_doors, "true_doors");
+        RoomEvalConfig cfg;
+        cfg.iou_threshold = iou_threshold;
+        cfg.cell_m = cell_m;
+        cfg.door_tolerance_m = door_tolerance_m;
+        RoomEvaluation r;
+        {
+          py::gil_scoped_release release;
+          r = RoomEvaluator(cfg).run(P, T, std::span<const Vec2d>(pd), std::span<const Vec2d>(td), I);
+        }
+        py::dict d;
+        d["rooms"] = score_dict(r.rooms);
+        d["doors"] = score_dict(r.doors);
+        d["mean_iou"] = r.mean_iou;
+        py::list matches;
+        for (const auto& [i, j, iou] : r.room_matches) matches.append(py::make_tuple(i, j, iou));
+        d["room_matches"] = matches;
+        d["ignored"] = r.ignored;
+        return d;
+      },
+      py::arg("pred_rooms"), py::arg("true_rooms"), py::arg("pred_doors") = py::none(),
+      py::arg("true_doors") = py::none(), py::kw_only(), py::arg("ignore") = py::none(),
+      py::arg("iou_threshold") = RoomEvalConfig{}.iou_threshold, py::arg("cell_m") = RoomEvalConfig{}.cell_m,
+      py::arg("door_tolerance_m") = RoomEvalConfig{}.door_tolerance_m,
+      "Room and door scores (eval/rooms.hpp), as RoomFormer and HEAT report them. Rooms: lists of (K, 2)\n"
+      "polygons [m]; a predicted room matches a true one at IoU >= iou_threshold, one to one, the highest IoU\n"
+      "first (IoU on a raster of cell_m cells). Doors: (N, 2) midpoints [m], matched within door_tolerance_m.\n"
+      "ignore: true rooms the sensor never entered; a predicted room mostly inside them is left out.\n"
+      "Returns a dict: 'rooms' and 'doors' (predicted, truth, matched, precision, recall, f1), 'mean_iou'\n"
+      "(NaN when none matched), 'room_matches' [(pred, true, iou)] and 'ignored' (predicted indices).");
 
   m.def(
       "evaluate_structure",

@@ -153,9 +153,44 @@ void define_map(py::module_& m) {
       BS_RW(ManhattanConfig, corner_max_gap_m, "corner endpoint distance [m]")
       BS_RW(ManhattanConfig, corner_angle_tolerance_rad, "allowed deviation from perpendicular [rad]")
       .def("validate", &ManhattanConfig::validate);
-  py::class_<RoomConfig>(m, "RoomConfig", "Rooms (faces of the wall graph) and relations.")
+  py::enum_<RoomMethod>(m, "RoomMethod",
+                        "How rooms are made: kAuto (free space when the run kept it, else the wall graph), "
+                        "kFreeSpace or kWallGraph.")
+      .value("kAuto", RoomMethod::kAuto)
+      .value("kFreeSpace", RoomMethod::kFreeSpace)
+      .value("kWallGraph", RoomMethod::kWallGraph);
+  py::class_<FreeSpaceConfig>(m, "FreeSpaceConfig", "The free space the sensor saw (map/free_space.hpp).")
+      .def(py::init<>())
+      BS_RW(FreeSpaceConfig, enabled, "False = no free space kept (rooms come from the wall graph)")
+      BS_RW(FreeSpaceConfig, cell_m, "cell size [m]")
+      BS_RW(FreeSpaceConfig, bearing_bins, "bearing bins per frame (the nearest return of each)")
+      BS_RW(FreeSpaceConfig, max_gap_rad, "larger bearing gaps between returns claim nothing [rad]")
+      BS_RW(FreeSpaceConfig, max_range_m, "returns beyond this claim nothing [m]")
+      BS_RW(FreeSpaceConfig, tile_cells, "tile side [cells]")
+      BS_RW(FreeSpaceConfig, max_tiles, "memory bound: tiles kept at most (tile_cells^2 bytes each)")
+      .def("validate", &FreeSpaceConfig::validate);
+  py::class_<RoomSegmentationConfig>(m, "RoomSegmentationConfig",
+                                     "Rooms from the free space and the walls (postprocess/room_segmentation.hpp).")
+      .def(py::init<>())
+      BS_RW(RoomSegmentationConfig, segment_cell_m, "raster cell [m], a whole multiple of the free-space cell")
+      BS_RW(RoomSegmentationConfig, door_min_m, "narrower gaps in the wall outline are closed as wall [m]")
+      BS_RW(RoomSegmentationConfig, door_max_m, "wider gaps are open space, not doors [m]")
+      BS_RW(RoomSegmentationConfig, door_offset_m, "collinear jambs: the far wall's end within this of the line [m]")
+      BS_RW(RoomSegmentationConfig, door_parallel_rad, "collinear jambs: |dtheta| at most this [rad]")
+      BS_RW(RoomSegmentationConfig, door_cross_min_rad, "a side wall across the ray at this angle or more [rad]")
+      BS_RW(RoomSegmentationConfig, door_probe_m, "how far off a door's midpoint its two rooms are looked for [m]")
+      BS_RW(RoomSegmentationConfig, wall_extend_m, "walls are drawn this much longer at each end [m]")
+      BS_RW(RoomSegmentationConfig, min_room_area_m2, "smaller components are not rooms [m^2]")
+      BS_RW(RoomSegmentationConfig, min_room_width_m, "components with a narrower inscribed circle are not rooms [m]")
+      BS_RW(RoomSegmentationConfig, grow_m, "rooms grow this far into the wall cells around them [m]")
+      BS_RW(RoomSegmentationConfig, split_width_m, "free-space passages narrower than this split rooms [m]; 0 = off")
+      BS_RW(RoomSegmentationConfig, use_occupied, "cells a return landed in are barriers too")
+      .def("validate", &RoomSegmentationConfig::validate);
+  py::class_<RoomConfig>(m, "RoomConfig", "Rooms (free-space segmentation or wall-graph faces) and relations.")
       .def(py::init<>())
       BS_RW(RoomConfig, enabled, "False = no rooms, no relations")
+      BS_RW(RoomConfig, method, "RoomMethod: kAuto, kFreeSpace or kWallGraph")
+      BS_RW(RoomConfig, segmentation, "RoomSegmentationConfig (free-space rooms and doors)")
       BS_RW(RoomConfig, node_merge_m, "endpoints closer than this are one node [m]")
       BS_RW(RoomConfig, junction_tolerance_m, "endpoint -> wall interior distance of a T junction [m]")
       BS_RW(RoomConfig, min_room_area_m2, "smaller faces are not rooms [m^2]")
@@ -363,9 +398,117 @@ void define_map(py::module_& m) {
                              "(K, 2) float64 vertices [m] (copy)")
       .def_readonly("area_m2", &Room::area_m2)
       .def_readonly("wall_ids", &Room::wall_ids)
+      .def_readonly("door_ids", &Room::door_ids)
       .def("__repr__", [](const Room& r) {
         return "Room(id=" + std::to_string(r.id) + ", area_m2=" + std::to_string(r.area_m2) +
                ", walls=" + std::to_string(r.wall_ids.size()) + ")";
+      });
+  m.def(
+      "label_polygons",
+      [](py::handle labels, Vec2d origin, double cell_m, double simplify_cells) {
+        py::array arr = py::array::ensure(labels);
+        if (!arr || arr.dtype().kind() != 'i')
+          throw py::type_error("labels: expected an integer array");
+        if (arr.ndim() != 2) throw py::value_error("labels: expected a 2-D array, got ndim " + std::to_string(arr.ndim()));
+        const auto a = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>::ensure(arr);
+        if (!origin.allFinite()) throw py::value_error("origin: must be finite");
+        const cv::Mat L(int(a.shape(0)), int(a.shape(1)), CV_32SC1, const_cast<std::int32_t*>(a.data()));
+        double mx = 0;
+        if (!L.empty()) cv::minMaxLoc(L, nullptr, &mx);
+        std::vector<std::vector<Vec2d>> polys;
+        {
+          py::gil_scoped_release release;
+          polys = label_polygons(L, int(mx), origin, cell_m, simplify_cells);
+        }
+        py::list out;
+        for (const auto& p : polys) out.append(py_detail::to_array<double, 2>(p));
+        return out;
+      },
+      py::arg("labels"), py::arg("origin"), py::arg("cell_m"), py::arg("simplify_cells") = 1.0,
+      "The outer contour of each label 1..max of an (H, W) integer image (row = y, column = x, cell (u, v)\n"
+      "centred at origin + (u + 0.5, v + 0.5) * cell_m) as a counter-clockwise (K, 2) polygon [m]; list\n"
+      "index k - 1 holds label k, empty (0, 2) when the label has no cells. Holes are filled.");
+  py::class_<FreeSpaceGrid>(m, "FreeSpaceGrid",
+                            "The free space the sensor saw, in the map frame (map/free_space.hpp). A Pipeline keeps "
+                            "one (Pipeline.free_space).")
+      .def(py::init<const FreeSpaceConfig&>(), py::arg("config") = FreeSpaceConfig{})
+      .def_property_readonly("config", &FreeSpaceGrid::config)
+      .def(
+          "integrate",
+          [](FreeSpaceGrid& g, py::handle points, const SE2d& T) {
+            const auto a = py_detail::float_matrix<float>(points, "points", 2, 2);
+            const auto pts = py_detail::as_points<float, 2>(a);
+            py::gil_scoped_release release;
+            g.integrate(pts, T);
+          },
+          py::arg("points"), py::arg("T_map_sensor"), "Adds one scan: (N, 2) points [m] in the sensor frame.")
+      .def(
+          "raster",
+          [](const FreeSpaceGrid& g, int factor) {
+            const FreeRaster r = g.raster(factor);
+            py::dict d;
+            d["free"] = r.free.empty() ? py::array_t<std::uint8_t>(std::vector<py::ssize_t>{0, 0}) : py_detail::mat_to_array(r.free);
+            d["occupied"] = r.occupied.empty() ? py::array_t<std::uint8_t>(std::vector<py::ssize_t>{0, 0})
+                                               : py_detail::mat_to_array(r.occupied);
+            d["origin"] = r.origin_m;
+            d["cell_m"] = r.cell_m;
+            return d;
+          },
+          py::arg("factor") = 1,
+          "{'free', 'occupied': (H, W) uint8 (255 = yes; row = y, column = x), 'origin': the map position of\n"
+          "cell (0, 0)'s corner [m], 'cell_m'}; pooled over factor x factor cells (free: half of them, occupied: any).")
+      .def_property_readonly("free_area_m2", &FreeSpaceGrid::free_area_m2)
+      .def_property_readonly("tiles", &FreeSpaceGrid::tiles)
+      .def_property_readonly("memory_bytes", &FreeSpaceGrid::memory_bytes)
+      .def_property_readonly("refused_tiles", &FreeSpaceGrid::refused_tiles)
+      .def("reset", &FreeSpaceGrid::reset);
+  m.def(
+      "segment_rooms",
+      [](const StructuralMap& map, const FreeSpaceGrid& free, const RoomSegmentationConfig& cfg, py::handle visited) {
+        std::vector<Vec2d> vis;
+        if (!visited.is_none()) {
+          const auto a = py_detail::float_matrix<double>(visited, "visited", 2, 2);
+          const auto pts = py_detail::as_points<double, 2>(a);
+          vis.assign(pts.begin(), pts.end());
+        }
+        RoomSegmentation r;
+        {
+          py::gil_scoped_release release;
+          FreeSpaceRoomSegmenter seg(cfg);
+          const double f = cfg.segment_cell_m / free.config().cell_m;
+          r = seg.run(map.walls, free.raster(std::max(1, int(std::lround(f)))), vis);
+        }
+        py::dict d;
+        d["rooms"] = r.rooms;
+        d["doors"] = r.doors;
+        py::list gaps;
+        for (const WallGap& g : r.gaps)
+          gaps.append(py::dict(py::arg("p1") = g.segment.p1, py::arg("p2") = g.segment.p2, py::arg("wall_a") = g.wall_a,
+                               py::arg("wall_b") = g.wall_b, py::arg("door") = g.door));
+        d["gaps"] = gaps;
+        py::array_t<std::int32_t> lab(std::vector<py::ssize_t>{r.labels.rows, r.labels.cols});
+        if (!r.labels.empty()) std::memcpy(lab.mutable_data(), r.labels.data, std::size_t(r.labels.total()) * sizeof(std::int32_t));
+        d["labels"] = lab;
+        d["origin"] = r.origin_m;
+        d["cell_m"] = r.cell_m;
+        return d;
+      },
+      py::arg("map"), py::arg("free_space"), py::arg("config") = RoomSegmentationConfig{}, py::arg("visited") = py::none(),
+      "Rooms and doors from a map's walls and a FreeSpaceGrid (postprocess/room_segmentation.hpp), ids 1..k,\n"
+      "with what a notebook needs to look inside: 'rooms', 'doors', 'gaps' (every closed gap: p1, p2, wall_a,\n"
+      "wall_b (0 = a narrowing of the free space), door) and 'labels' ((H, W) int32 room id per cell; row = y),\n"
+      "'origin', 'cell_m'. visited: (N, 2) places the sensor has been; when given, only regions holding one count.");
+  py::class_<Door>(m, "Door", "A doorway joining two rooms: an edge of the room graph.")
+      .def_readonly("id", &Door::id)
+      .def_property_readonly("p1", [](const Door& d) { return d.segment.p1; }, "jamb [m]")
+      .def_property_readonly("p2", [](const Door& d) { return d.segment.p2; }, "jamb [m]")
+      .def_property_readonly("midpoint", [](const Door& d) { return Vec2d(d.segment.midpoint()); }, "[m]")
+      .def_readonly("width_m", &Door::width_m)
+      .def_property_readonly("rooms", [](const Door& d) { return py::make_tuple(d.rooms[0], d.rooms[1]); },
+                             "(a, b): the two room ids, a < b")
+      .def("__repr__", [](const Door& d) {
+        return "Door(id=" + std::to_string(d.id) + ", width_m=" + std::to_string(d.width_m) + ", rooms=(" +
+               std::to_string(d.rooms[0]) + ", " + std::to_string(d.rooms[1]) + "))";
       });
   py::class_<WallRelation>(m, "WallRelation", "An edge of the relation graph.")
       .def_readonly("wall_a", &WallRelation::wall_a)
@@ -387,6 +530,9 @@ void define_map(py::module_& m) {
       .def_readonly("walls", &StructuralMap::walls, "list of MapWall (sorted by id)")
       .def_readonly("columns", &StructuralMap::columns, "list of MapColumn")
       .def_readonly("rooms", &StructuralMap::rooms, "list of Room")
+      .def_readonly("doors", &StructuralMap::doors, "list of Door (the room graph's edges)")
+      .def_readonly("rooms_method", &StructuralMap::rooms_method,
+                    "how the rooms were made: 'free_space', 'wall_graph' or '' (none)")
       .def_readonly("relations", &StructuralMap::relations, "list of WallRelation")
       .def_readonly("column_relations", &StructuralMap::column_relations, "list of ColumnRelation")
       .def_readonly("reflection_ids", &StructuralMap::reflection_ids,
@@ -427,7 +573,7 @@ void define_map(py::module_& m) {
       .def("__len__", [](const StructuralMap& s) { return s.walls.size() + s.columns.size(); })
       .def("__repr__", [](const StructuralMap& s) {
         return "StructuralMap(walls=" + std::to_string(s.walls.size()) + ", columns=" + std::to_string(s.columns.size()) +
-               ", rooms=" + std::to_string(s.rooms.size()) + ")";
+               ", rooms=" + std::to_string(s.rooms.size()) + ", doors=" + std::to_string(s.doors.size()) + ")";
       });
 
   py::class_<GlobalMapper>(m, "GlobalMapper",

@@ -83,6 +83,7 @@ py::dict timings_dict(const StageTimings& t) {
   d["local_fusion"] = t.local_fusion_ms;
   d["global_fusion"] = t.global_fusion_ms;
   d["height"] = t.height_ms;
+  d["free_space"] = t.free_space_ms;
   d["total"] = t.total_ms();
   return d;
 }
@@ -138,6 +139,7 @@ void define_pipeline(py::module_& m) {
       .def_readwrite("local", &PipelineConfig::local)
       .def_readwrite("global_", &PipelineConfig::global, "GlobalMapConfig (named global_ in Python)")
       .def_readwrite("height", &PipelineConfig::height)
+      .def_readwrite("free_space", &PipelineConfig::free_space, "FreeSpaceConfig: the free space kept for the rooms")
       .def_readwrite("post", &PipelineConfig::post, "PostProcessConfig: the output stages")
       .def_readwrite("level_with_pose", &PipelineConfig::level_with_pose)
       .def("validate", &PipelineConfig::validate);
@@ -149,6 +151,7 @@ void define_pipeline(py::module_& m) {
       .def_readonly("local_fusion_ms", &StageTimings::local_fusion_ms)
       .def_readonly("global_fusion_ms", &StageTimings::global_fusion_ms)
       .def_readonly("height_ms", &StageTimings::height_ms, "the height stage (0 unless height.enabled)")
+      .def_readonly("free_space_ms", &StageTimings::free_space_ms, "the free-space grid (0 unless free_space.enabled)")
       .def_property_readonly("total_ms", &StageTimings::total_ms)
       .def("as_dict", &timings_dict);
 
@@ -174,6 +177,8 @@ void define_pipeline(py::module_& m) {
       .def_property_readonly("config", &Pipeline::config)
       .def_property_readonly("detector_name", &Pipeline::detector_name)
       .def_property_readonly("frames", &Pipeline::frames)
+      .def_property_readonly("free_space", &Pipeline::free_space, py::return_value_policy::reference_internal,
+                             "The FreeSpaceGrid kept so far (a view; valid while the pipeline lives)")
       .def(
           "process",
           [](Pipeline& p, py::handle points, py::handle pose) -> const FrameResult& {

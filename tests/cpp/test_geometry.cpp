@@ -3,6 +3,7 @@
 #include <random>
 
 #include "bevstruct/geometry/geometry.hpp"
+#include "bevstruct/geometry/grid_key.hpp"
 
 using namespace bevstruct;
 
@@ -181,4 +182,22 @@ TEMPLATE_TEST_CASE("distances and polar_align", "[geometry]", float, double) {
   CHECK(X.x() == Approx(T(1)));
   CHECK(X.y() == Approx(T(2)));
   CHECK_FALSE(intersect_lines(p, p, X));
+}
+
+TEST_CASE("grid keys: unpack inverts pack over the whole int32 range, and keys sort by cx then cy", "[geometry]") {
+  const std::int32_t vals[] = {std::numeric_limits<std::int32_t>::min(), -70000, -1, 0, 1, 12345,
+                               std::numeric_limits<std::int32_t>::max()};
+  std::uint64_t prev = 0;
+  bool first = true;
+  for (std::int32_t cx : vals)
+    for (std::int32_t cy : vals) {
+      const std::uint64_t k = grid_cell_pack(cx, cy);
+      std::int32_t x = 0, y = 0;
+      grid_cell_unpack(k, x, y);
+      CHECK(x == cx);
+      CHECK(y == cy);
+      if (!first) CHECK(k > prev);
+      prev = k;
+      first = false;
+    }
 }

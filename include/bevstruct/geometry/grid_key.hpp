@@ -20,6 +20,11 @@ inline std::int32_t grid_cell_of(double v, double inv) {
 inline std::uint64_t grid_cell_pack(std::int32_t cx, std::int32_t cy) {
   return (std::uint64_t(std::uint32_t(cx) ^ 0x80000000u) << 32) | std::uint64_t(std::uint32_t(cy) ^ 0x80000000u);
 }
+/// The (cx, cy) of a packed key: the inverse of grid_cell_pack.
+inline void grid_cell_unpack(std::uint64_t key, std::int32_t& cx, std::int32_t& cy) {
+  cx = std::int32_t(std::uint32_t(key >> 32) ^ 0x80000000u);
+  cy = std::int32_t(std::uint32_t(key & 0xffffffffu) ^ 0x80000000u);
+}
 /// Key of the cell that holds (x, y) [m] on a grid of 1/inv metres.
 inline std::uint64_t grid_cell_key(double x, double y, double inv) {
   return grid_cell_pack(grid_cell_of(x, inv), grid_cell_of(y, inv));

@@ -12,7 +12,9 @@
 /// from its line, shared CONTRACTS.md; null: the line is the one face seen),
 /// cov4, rooms;
 /// columns: category, status, hits, misses, first_frame, last_frame,
-/// center_cov, radius_var; rooms: area; top level: frame_index,
+/// center_cov, radius_var; rooms: area, doors (ids); top level: frame_index,
+/// rooms_method ("free_space" or "wall_graph"), doors ([{"id", "p1", "p2",
+/// "width", "rooms": [a, b]}], the room graph's edges),
 /// dominant_angle (null = none), relations, column_relations, reflections
 /// (ids of walls withheld as mirror images behind glass), clutter (ids of walls
 /// withheld as low clutter); walls also get tall and low (summed height
@@ -163,8 +165,17 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
     for (const auto& p : r.polygon) o["polygon"].push_back(detail::xy(p));
     o["walls"] = r.wall_ids;
     o["area"] = r.area_m2;
+    o["doors"] = r.door_ids;
     j["rooms"].push_back(o);
   }
+  j["rooms_method"] = m.rooms_method;
+  j["doors"] = json::array();
+  for (const Door& d : m.doors)
+    j["doors"].push_back({{"id", d.id},
+                          {"p1", detail::xy(d.segment.p1)},
+                          {"p2", detail::xy(d.segment.p2)},
+                          {"width", d.width_m},
+                          {"rooms", {d.rooms[0], d.rooms[1]}}});
   j["relations"] = json::array();
   for (const WallRelation& r : m.relations) {
     json o;
@@ -268,6 +279,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     }
     if (o.contains("walls") && o["walls"].is_array())
       for (const auto& w : o["walls"]) r.wall_ids.push_back(detail::get_int(w, where, "walls"));
+    if (o.contains("doors") && o["doors"].is_array())
+      for (const auto& d : o["doors"]) r.door_ids.push_back(detail::get_int(d, where, "doors"));
     double a = 0;
     for (std::size_t k = 0, n = r.polygon.size(); k < n; ++k) {
       const Vec2d& p = r.polygon[k];
@@ -277,6 +290,22 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     r.area_m2 = detail::opt_num(o, "area", 0.5 * std::abs(a));
     m.rooms.push_back(std::move(r));
   }
+  if (j.contains("rooms_method") && j["rooms_method"].is_string()) m.rooms_method = j["rooms_method"].get<std::string>();
+  if (j.contains("doors") && j["doors"].is_array())
+    for (std::size_t i = 0; i < j["doors"].size(); ++i) {
+      const auto& o = j["doors"][i];
+      const std::string where = "doors[" + std::to_string(i) + "]";
+      BEVSTRUCT_CHECK_IO(o.is_object() && o.contains("id") && o["id"].is_number_integer(),
+                         "map.json: " << where << " needs an integer 'id'");
+      Door d;
+      d.id = detail::get_int(o["id"], where, "id");
+      d.segment = Segment2d(detail::get_xy(o, "p1", where), detail::get_xy(o, "p2", where));
+      d.width_m = d.segment.length();
+      BEVSTRUCT_CHECK_IO(o.contains("rooms") && o["rooms"].is_array() && o["rooms"].size() == 2,
+                         "map.json: " << where << " needs 'rooms': [a, b]");
+      d.rooms = {detail::get_int(o["rooms"][0], where, "rooms"), detail::get_int(o["rooms"][1], where, "rooms")};
+      m.doors.push_back(d);
+    }
   if (j.contains("reflections") && j["reflections"].is_array())
     for (const auto& v : j["reflections"]) {
       m.reflection_ids.push_back(detail::get_int(v, "top level", "reflections"));
@@ -364,7 +393,7 @@ inline void map_bounds(const StructuralMap& m, double margin_m, Vec2d& lo, Vec2d
 }  // namespace detail
 
 /// The floor plan as SVG text: x right, y up (SVG y = −y), 1 user unit = 1 m.
-/// Rooms are filled, walls are lines (candidates dashed), columns circles, ids labelled.
+/// Rooms are filled, walls are lines (candidates dashed), doors green lines, columns circles, ids labelled.
 inline std::string map_to_svg(const StructuralMap& m, double margin_m = 1.0) {
   Vec2d lo, hi;
   detail::map_bounds(m, margin_m, lo, hi);
@@ -398,6 +427,10 @@ inline std::string map_to_svg(const StructuralMap& m, double margin_m = 1.0) {
     s << "<text x=\"" << c.x() << "\" y=\"" << -c.y() << "\" font-size=\"" << font << "\" fill=\"#a33\">" << w.id
       << "</text>\n";
   }
+  s << "</g>\n<g id=\"doors\" stroke=\"#3ca03c\" stroke-width=\"0.08\">\n";
+  for (const auto& d : m.doors)
+    s << "<line x1=\"" << d.segment.p1.x() << "\" y1=\"" << -d.segment.p1.y() << "\" x2=\"" << d.segment.p2.x()
+      << "\" y2=\"" << -d.segment.p2.y() << "\"/>\n";
   s << "</g>\n<g id=\"columns\">\n";
   for (const auto& c : m.columns)
     s << "<circle cx=\"" << c.center_m.x() << "\" cy=\"" << -c.center_m.y() << "\" r=\"" << c.radius_m
@@ -444,6 +477,8 @@ inline cv::Mat render_map_image(const StructuralMap& m, double resolution_m_per_
   for (const auto& c : m.columns)
     cv::circle(img, px(c.center_m), std::max(1, int(std::lround(c.radius_m / resolution_m_per_px))),
                cv::Scalar(119, 119, 119), cv::FILLED, cv::LINE_AA);
+  for (const auto& d : m.doors)
+    cv::line(img, px(d.segment.p1), px(d.segment.p2), cv::Scalar(60, 160, 60), thick, cv::LINE_AA);
   return img;
 }
 

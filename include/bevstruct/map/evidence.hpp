@@ -15,6 +15,7 @@
 
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/height/height_memory.hpp"
+#include "bevstruct/map/free_space.hpp"
 
 namespace bevstruct {
 
@@ -25,6 +26,8 @@ struct MapEvidence {
   double visibility_range_m = std::numeric_limits<double>::infinity();
   /// Low places remembered in the map frame; nullptr = none kept.
   const HeightMemory* height_memory = nullptr;
+  /// The free space the sensor saw (map/free_space.hpp); nullptr = none kept.
+  const FreeSpaceGrid* free_space = nullptr;
 };
 
 }  // namespace bevstruct

@@ -9,6 +9,7 @@
 ///  - every wall's `segment` equals `line.to_segment()` (ρ ≥ 0, α ∈ (−π, π], d1 ≤ d2);
 ///  - `room_ids` of a wall and `wall_ids` of a room agree.
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -73,12 +74,22 @@ struct MapColumn {
   int last_frame = -1;                                     ///< last frame it was seen
 };
 
-/// A room: one bounded face of the planar wall graph.
+/// A room: closed space the sensor saw (free-space segmentation), or one
+/// bounded face of the planar wall graph (StructuralMap::rooms_method).
 struct Room {
   int id = 0;                    ///< stable id while its bounding walls persist; never reused
   std::vector<Vec2d> polygon;    ///< counter-clockwise vertices [m], not repeated at the end
   double area_m2 = 0.0;          ///< polygon area [m²], > 0
   std::vector<int> wall_ids;     ///< walls along the boundary (sorted, unique)
+  std::vector<int> door_ids;     ///< doors into it (sorted; free-space rooms only)
+};
+
+/// A doorway: a gap of door width in the wall outline, joining two rooms.
+struct Door {
+  int id = 0;                         ///< > 0; stable while it stays within its width of where it was
+  Segment2d segment;                  ///< jamb to jamb [m]
+  double width_m = 0.0;               ///< segment length [m]
+  std::array<int, 2> rooms{0, 0};     ///< the two rooms it joins (ids, rooms[0] < rooms[1])
 };
 
 /// Kind of a wall–wall relation.
@@ -112,6 +123,8 @@ struct StructuralMap {
   std::vector<MapWall> walls;                ///< sorted by id
   std::vector<MapColumn> columns;            ///< sorted by id
   std::vector<Room> rooms;                   ///< sorted by id
+  std::vector<Door> doors;                   ///< sorted by id; the room graph's edges
+  std::string rooms_method;                  ///< how the rooms were made: "free_space", "wall_graph" or "" (none)
   std::vector<WallRelation> relations;       ///< wall–wall relation graph
   std::vector<ColumnRelation> column_relations;  ///< column → nearest wall
   std::vector<int> reflection_ids;           ///< ids of walls withheld as mirror images behind glass (sorted)

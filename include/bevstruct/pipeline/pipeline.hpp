@@ -25,6 +25,7 @@
 #include "bevstruct/detect/detect.hpp"
 #include "bevstruct/detect/yolo_obb.hpp"
 #include "bevstruct/fusion/local_fusion.hpp"
+#include "bevstruct/map/free_space.hpp"
 #include "bevstruct/map/global_map.hpp"
 #include "bevstruct/height/height_stage.hpp"
 #include "bevstruct/postprocess/postprocess.hpp"
@@ -67,6 +68,7 @@ struct PipelineConfig {
   LocalFusionConfig local{};      ///< stage 4: per-frame clustering and fusion
   GlobalMapConfig global{};       ///< stage 5: association, life cycle, Kalman (tracking)
   HeightEvidenceConfig height{};  ///< the height stage: per-wall height evidence for the clutter filter (off by default; height/)
+  FreeSpaceConfig free_space{};   ///< the free space the sensor saw, for the rooms (map/free_space.hpp)
   PostProcessConfig post{};       ///< stage 6: reflections, clutter, hidden stretches, Manhattan, rooms
   bool level_with_pose = true;    ///< with an SE(3) pose, remove roll and pitch before the z band
 
@@ -98,6 +100,7 @@ struct PipelineConfig {
     local.validate();
     global.validate();
     height.validate();
+    free_space.validate();
     post.validate();
     if (height.enabled)
       BEVSTRUCT_CHECK(height.z_top_m > flatten.z_min_m, "PipelineConfig.height.z_top_m (" << height.z_top_m
@@ -113,8 +116,11 @@ struct StageTimings {
   double local_fusion_ms = 0;   ///< clustering + fusion of the frame's segments
   double global_fusion_ms = 0;  ///< association, track update, life cycle, duplicate merge
   double height_ms = 0;         ///< the height stage (0 unless height.enabled)
+  double free_space_ms = 0;     ///< the free-space grid (0 unless free_space.enabled)
   /// Sum of the stages [ms].
-  double total_ms() const { return flatten_ms + bev_ms + detect_ms + local_fusion_ms + global_fusion_ms + height_ms; }
+  double total_ms() const {
+    return flatten_ms + bev_ms + detect_ms + local_fusion_ms + global_fusion_ms + height_ms + free_space_ms;
+  }
 };
 
 /// What one call of Pipeline::process produced.
@@ -173,6 +179,7 @@ class Pipeline {
         local_(cfg_.local),
         global_(cfg_.global),
         height_(cfg_.height, cfg_.flatten.vertical_cell_m, /*keep_memory=*/true),
+        free_(cfg_.free_space),
         post_(cfg_.post) {}
 
   const PipelineConfig& config() const { return cfg_; }
@@ -247,6 +254,7 @@ class Pipeline {
       height_.annotate(tracked);
       if (height_.keeps_memory()) ev.height_memory = &height_.memory();
     }
+    if (cfg_.free_space.enabled) ev.free_space = &free_;
     return post_.run(std::move(tracked), ev);
   }
   /// The last frame's result.
@@ -259,6 +267,8 @@ class Pipeline {
   const GlobalMapper& global_mapper() const { return global_; }
   /// The height stage (its sums are empty unless height.enabled).
   const HeightStage& height_stage() const { return height_; }
+  /// The free space seen so far (empty unless free_space.enabled).
+  const FreeSpaceGrid& free_space() const { return free_; }
   /// Number of frames processed.
   int frames() const { return frame_counter_; }
 
@@ -266,6 +276,7 @@ class Pipeline {
   void reset() {
     global_.reset();
     height_.reset();
+    free_.reset();
     post_.reset();
     frame_counter_ = 0;
     res_ = FrameResult{};
@@ -294,6 +305,10 @@ class Pipeline {
       height_.run(cells_, res_.T_map_sensor, frame_counter_, global_);
       res_.timings.height_ms = sw.lap_ms();
     }
+    if (cfg_.free_space.enabled) {
+      free_.integrate(std::span<const Vec2f>(points_), res_.T_map_sensor);
+      res_.timings.free_space_ms = sw.lap_ms();
+    }
     ++frame_counter_;
   }
 
@@ -304,6 +319,7 @@ class Pipeline {
   LocalFusion local_;
   GlobalMapper global_;
   HeightStage height_;
+  FreeSpaceGrid free_;
   PostProcessor post_;
   std::vector<Vec3f> levelled_;
   std::vector<Vec2f> points_;

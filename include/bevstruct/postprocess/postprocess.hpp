@@ -8,11 +8,18 @@
 ///  2. ClutterFilter      (clutter_filter.hpp): furniture and vehicles by height evidence → clutter_ids;
 ///  3. HiddenStretchTrimmer (hidden_stretch.hpp): end stretches no observer saw directly;
 ///  4. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, merge, corners;
-///  5. RoomExtractor + RoomTracker (rooms.hpp): rooms with ids kept stable across outputs.
+///  5. Rooms (rooms.hpp): from the free space the sensor saw and the walls
+///     (room_segmentation.hpp, with doors) when the evidence holds a free-space
+///     grid, else the wall graph's faces (RoomConfig.method); RoomTracker and
+///     DoorTracker keep the ids stable across outputs. Relations always come
+///     from the wall graph.
 /// PostProcessor composes them. It is not const: the room tracker remembers
 /// the rooms it handed out, so that a room keeps its id from one output to
 /// the next.
 
+#include <algorithm>
+#include <cmath>
+#include <map>
 #include <utility>
 
 #include "bevstruct/map/structural_map.hpp"
@@ -54,7 +61,8 @@ class PostProcessor {
         clutter_(cfg_.clutter),
         hidden_(cfg_.hidden),
         manhattan_(cfg_.manhattan),
-        rooms_(cfg_.rooms) {}
+        rooms_(cfg_.rooms),
+        segmenter_(cfg_.rooms.segmentation) {}
   const PostProcessConfig& config() const { return cfg_; }
 
   /// The output map from the tracked map and its evidence.
@@ -65,8 +73,35 @@ class PostProcessor {
     m.dominant_angle_rad = manhattan_.run(m.walls).dominant_angle_rad;
     if (cfg_.rooms.enabled) {
       RoomsResult rr = rooms_.run(m.walls, m.columns);
-      room_tracker_.assign(rr.rooms, cfg_.rooms.room_match_jaccard);
+      const bool have_free = ev.free_space != nullptr && ev.free_space->tiles() > 0;
+      const RoomMethod method = cfg_.rooms.method;
+      std::vector<Door> doors;
+      if (method == RoomMethod::kFreeSpace || (method == RoomMethod::kAuto && have_free)) {
+        m.rooms_method = "free_space";
+        rr.rooms.clear();
+        if (have_free) {
+          const double factor = cfg_.rooms.segmentation.segment_cell_m / ev.free_space->config().cell_m;
+          const int f = std::max(1, int(std::lround(factor)));
+          RoomSegmentation seg = segmenter_.run(m.walls, ev.free_space->raster(f), ev.observers);
+          rr.rooms = std::move(seg.rooms);
+          doors = std::move(seg.doors);
+        }
+      } else {
+        m.rooms_method = "wall_graph";
+      }
+      const std::map<int, int> renamed = room_tracker_.assign(rr.rooms, cfg_.rooms.room_match_jaccard);
+      for (Door& d : doors) {
+        d.rooms = {renamed.at(d.rooms[0]), renamed.at(d.rooms[1])};
+        if (d.rooms[0] > d.rooms[1]) std::swap(d.rooms[0], d.rooms[1]);
+      }
+      door_tracker_.assign(doors);
+      for (Room& r : rr.rooms) r.door_ids.clear();
+      std::map<int, std::size_t> at;
+      for (std::size_t i = 0; i < rr.rooms.size(); ++i) at[rr.rooms[i].id] = i;
+      for (const Door& d : doors)
+        for (int r : d.rooms) rr.rooms[at.at(r)].door_ids.push_back(d.id);
       m.rooms = std::move(rr.rooms);
+      m.doors = std::move(doors);
       m.relations = std::move(rr.relations);
       m.column_relations = std::move(rr.column_relations);
       link_walls_to_rooms(m.walls, m.rooms);
@@ -75,7 +110,10 @@ class PostProcessor {
   }
 
   /// Forgets the room ids handed out (they restart at 1).
-  void reset() { room_tracker_.reset(); }
+  void reset() {
+    room_tracker_.reset();
+    door_tracker_.reset();
+  }
 
  private:
   PostProcessConfig cfg_{};
@@ -84,7 +122,9 @@ class PostProcessor {
   HiddenStretchTrimmer hidden_{};
   ManhattanOptimizer manhattan_{};
   RoomExtractor rooms_{};
+  FreeSpaceRoomSegmenter segmenter_{};
   RoomTracker room_tracker_{};
+  DoorTracker door_tracker_{};
 };
 
 }  // namespace bevstruct

@@ -29,12 +29,22 @@
 #include "bevstruct/geometry/segment.hpp"
 #include "bevstruct/map/detail/segment_grid.hpp"
 #include "bevstruct/map/structural_map.hpp"
+#include "bevstruct/postprocess/room_segmentation.hpp"
 
 namespace bevstruct {
+
+/// How rooms are made.
+///  - kAuto: from the free space when the run kept any (a pipeline over
+///    scans), else from the wall graph (a map without scans);
+///  - kFreeSpace: always from the free space (none without it);
+///  - kWallGraph: the bounded faces of the wall graph.
+enum class RoomMethod { kAuto = 0, kFreeSpace = 1, kWallGraph = 2 };
 
 /// Parameters of room and relation extraction.
 struct RoomConfig {
   bool enabled = true;                      ///< false = no rooms and no relations
+  RoomMethod method = RoomMethod::kAuto;    ///< free-space segmentation or wall-graph faces
+  RoomSegmentationConfig segmentation{};    ///< the free-space segmentation (room_segmentation.hpp)
   double node_merge_m = 0.30;               ///< endpoints closer than this are one graph node [m]
   double junction_tolerance_m = 0.30;       ///< endpoint → wall interior distance that makes a T junction [m]
   double min_room_area_m2 = 1.0;            ///< smaller faces are not rooms [m²]
@@ -45,6 +55,9 @@ struct RoomConfig {
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
+    BEVSTRUCT_CHECK(method == RoomMethod::kAuto || method == RoomMethod::kFreeSpace || method == RoomMethod::kWallGraph,
+                    "RoomConfig.method must be kAuto, kFreeSpace or kWallGraph, got " << int(method));
+    segmentation.validate();
     check_positive(node_merge_m, "RoomConfig.node_merge_m");
     check_non_negative(junction_tolerance_m, "RoomConfig.junction_tolerance_m");
     check_non_negative(min_room_area_m2, "RoomConfig.min_room_area_m2");
@@ -390,8 +403,9 @@ class RoomExtractor {
 /// fresh ids. Ids are never reused.
 class RoomTracker {
  public:
-  /// Re-labels `rooms` in place (and sorts them by id).
-  void assign(std::vector<Room>& rooms, double min_jaccard) {
+  /// Re-labels `rooms` in place (and sorts them by id); returns old id → new id.
+  std::map<int, int> assign(std::vector<Room>& rooms, double min_jaccard) {
+    std::map<int, int> renamed;
     std::vector<std::pair<int, std::vector<int>>> next;
     std::vector<char> taken(prev_.size(), 0);
     for (Room& r : rooms) {
@@ -405,16 +419,19 @@ class RoomTracker {
           best = int(k);
         }
       }
+      const int old = r.id;
       if (best >= 0) {
         taken[best] = 1;
         r.id = prev_[best].first;
       } else {
         r.id = next_id_++;
       }
+      renamed[old] = r.id;
       next.emplace_back(r.id, r.wall_ids);
     }
     prev_ = std::move(next);
     std::sort(rooms.begin(), rooms.end(), [](const Room& a, const Room& b) { return a.id < b.id; });
+    return renamed;
   }
   void reset() {
     prev_.clear();
@@ -439,6 +456,46 @@ class RoomTracker {
     return uni ? double(inter) / double(uni) : 0.0;
   }
   std::vector<std::pair<int, std::vector<int>>> prev_;
+  int next_id_ = 1;
+};
+
+/// Keeps door ids stable between outputs: a door keeps the id of the nearest
+/// previous door whose midpoint lies within its width; other doors get fresh
+/// ids. Ids are never reused.
+class DoorTracker {
+ public:
+  /// Re-labels `doors` in place (and sorts them by id).
+  void assign(std::vector<Door>& doors) {
+    std::vector<std::pair<int, Door>> next;
+    std::vector<char> taken(prev_.size(), 0);
+    for (Door& d : doors) {
+      int best = -1;
+      double bd = d.width_m;
+      for (std::size_t k = 0; k < prev_.size(); ++k) {
+        if (taken[k]) continue;
+        const double dist = (prev_[k].segment.midpoint() - d.segment.midpoint()).norm();
+        if (dist <= bd) {
+          bd = dist;
+          best = int(k);
+        }
+      }
+      if (best >= 0) {
+        taken[std::size_t(best)] = 1;
+        d.id = prev_[std::size_t(best)].id;
+      } else {
+        d.id = next_id_++;
+      }
+    }
+    prev_ = doors;
+    std::sort(doors.begin(), doors.end(), [](const Door& a, const Door& b) { return a.id < b.id; });
+  }
+  void reset() {
+    prev_.clear();
+    next_id_ = 1;
+  }
+
+ private:
+  std::vector<Door> prev_;
   int next_id_ = 1;
 };
 

@@ -1,0 +1,250 @@
+#!/usr/bin/env python3
+"""Room benchmark: simulated walks through real r2v apartment plans, the
+rooms and doors of `bevstruct run` (no flags) scored against the plan's own
+rooms and doors.
+
+    .venv/bin/python benchmarks/rooms.py --half tune --jobs 2 --out build/rooms/tune
+    .venv/bin/python benchmarks/rooms.py --half held_out --jobs 2 --out build/rooms/held_out
+
+The split is fixed in robustness/split.yaml ("rooms"): plans by index in the
+sorted ../shared/data/r2v/plans, one simulated sensor per plan in turn. The
+held-out half is only evaluated.
+
+Per plan:
+1. The walk of benchmarks/real_r2v.py (every room-label point, nearest first)
+   and its simulated frames (bevstruct.sim.simulate_plan, 0.7 m mount, a pose
+   every 0.25 m).
+2. `bevstruct run SEQ --out RUN` with no flags (plus --set from this
+   script's command line); the rooms and doors of RUN/map.json.
+3. The truth, from the plan: its walls (centre lines; the doors lie on them,
+   so every door is closed) drawn on a 5 cm grid; the 4-connected free
+   components that hold a room-label point (r2v's room categories) and do not
+   touch the grid's edge are the rooms, grown by one cell over the centre
+   line. A room the walk did not enter, or a closed component without a room
+   label of at least 1 m², is an ignore region (a prediction mostly inside it
+   counts for nothing). The true doors are the plan's doors whose two sides
+   (0.3 m off the midpoint) lie in two different scored rooms.
+4. Scores (bevstruct.eval.evaluate_rooms): room precision, recall and F1 at
+   IoU >= 0.5, mean IoU of matched rooms, door precision and recall within
+   0.3 m. The baseline in the same run: the wall-graph rooms
+   (RoomMethod.kWallGraph, the faces of the same map's walls) of the same
+   map.json.
+Prints one JSON row per plan, then per half the sums (micro) and the
+per-plan medians.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Dict, List
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import real_r2v  # noqa: E402  (walk_waypoints, frame_count, ROOMS)
+
+ROOT = HERE.parent
+DATA = Path(os.environ.get("BEVSTRUCT_SHARED_DATA", ROOT.parent / "shared" / "data"))
+CELL = 0.05
+
+
+def load_split(half: str) -> Dict[str, Any]:
+    import yaml
+
+    return yaml.safe_load((HERE / "robustness" / "split.yaml").read_text())["rooms"][half]
+
+
+def _draw(grid: np.ndarray, a, b, val: int) -> None:
+    n = int(np.ceil(np.hypot(b[0] - a[0], b[1] - a[1]) / (CELL / 3))) + 1
+    t = np.linspace(0.0, 1.0, n)
+    u = ((a[0] + t * (b[0] - a[0])) / CELL).astype(int)
+    v = ((a[1] + t * (b[1] - a[1])) / CELL).astype(int)
+    ok = (u >= 0) & (v >= 0) & (u < grid.shape[1]) & (v < grid.shape[0])
+    grid[v[ok], u[ok]] = val
+
+
+def truth_rooms(plan: dict, rows_px: list, walk: np.ndarray) -> Dict[str, Any]:
+    """The plan's rooms (polygons), ignore regions and doors (see the module doc)."""
+    from scipy import ndimage
+
+    from bevstruct import _core
+
+    W = np.array([w["p1"] + w["p2"] for w in plan["walls"]])
+    mx, my = W[:, [0, 2]].max() + 1, W[:, [1, 3]].max() + 1
+    wall = np.zeros((int(my / CELL) + 2, int(mx / CELL) + 2), np.uint8)
+    for w in plan["walls"]:
+        _draw(wall, w["p1"], w["p2"], 1)
+    lab, n = ndimage.label(wall == 0)  # 4-connected by default
+    edge = set(np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))) - {0}
+    s = plan["m_per_px"]
+    xs = [v for r in rows_px if r[4] == "wall" for v in (r[0], r[2])]
+    ys = [v for r in rows_px if r[4] == "wall" for v in (r[1], r[3])]
+    x0, y1 = min(xs), max(ys)
+
+    def comp_at(p) -> int:
+        u, v = int(p[0] / CELL), int(p[1] / CELL)
+        if 0 <= v < lab.shape[0] and 0 <= u < lab.shape[1]:
+            return int(lab[v, u])
+        return 0
+
+    labelled = set()
+    for r in rows_px:
+        if r[4] in real_r2v.ROOMS:
+            c = comp_at((((r[0] + r[2]) / 2 - x0) * s, (y1 - (r[1] + r[3]) / 2) * s))
+            if c and c not in edge:
+                labelled.add(c)
+    entered = {comp_at(p) for p in walk} - {0}
+    # Grow every closed component one cell over the wall line (towards the centre line and beyond it by
+    # half a cell): the nearest component within 1.5 cells takes each wall cell.
+    closed = np.where(np.isin(lab, list(edge)), 0, lab)
+    dist, (iv, iu) = ndimage.distance_transform_edt(closed == 0, return_indices=True)
+    grown = np.where((closed == 0) & (dist <= 1.5), closed[iv, iu], closed).astype(np.int32)
+    polys = _core.label_polygons(grown, (0.0, 0.0), CELL)
+    area = np.bincount(closed.ravel(), minlength=n + 1) * CELL * CELL
+    rooms, ignore, room_comp = [], [], []
+    for c in range(1, n + 1):
+        if c in edge or len(polys) < c or len(polys[c - 1]) < 3:
+            continue
+        if c in labelled and c in entered:
+            rooms.append(polys[c - 1])
+            room_comp.append(c)
+        elif c in labelled or area[c] >= 1.0:
+            ignore.append(polys[c - 1])
+    scored = set(room_comp)
+    doors = []
+    for d in plan["doors"]:
+        a, b = np.array(d["p1"], float), np.array(d["p2"], float)
+        if np.hypot(*(b - a)) <= 0:
+            continue
+        m = (a + b) / 2
+        t = (b - a) / np.hypot(*(b - a))
+        nrm = np.array([-t[1], t[0]])
+        ca, cb = comp_at(m + 0.3 * nrm), comp_at(m - 0.3 * nrm)
+        if ca in scored and cb in scored and ca != cb:
+            doors.append({"p1": list(a), "p2": list(b)})
+    return {"rooms": [{"polygon": p.tolist()} for p in rooms], "doors": doors,
+            "ignore": [p.tolist() for p in ignore]}
+
+
+def wall_graph_rooms(map_json: Path) -> Dict[str, Any]:
+    """The baseline: the faces of the wall graph of the same map's walls."""
+    from bevstruct import _core
+
+    m = _core.StructuralMap.load(str(map_json))
+    pc = _core.PostProcessConfig()
+    # The walls stay as the run wrote them (the clutter filter needs height evidence, which a loaded map lacks).
+    for stage in (pc.reflections, pc.hidden, pc.manhattan):
+        stage.enabled = False
+    pc.rooms.method = _core.RoomMethod.kWallGraph
+    out = _core.PostProcessor(pc).run(m)
+    return {"rooms": [{"polygon": np.asarray(r.polygon).tolist()} for r in out.rooms], "doors": []}
+
+
+def one(task: Dict[str, Any]) -> Dict[str, Any]:
+    from bevstruct import r2v, sim
+    from bevstruct.eval import evaluate_rooms
+
+    f, out, sensor, sets = Path(task["plan"]), Path(task["out"]), task["sensor"], task["set"]
+    row: Dict[str, Any] = {"plan": f.stem, "sensor": sensor}
+    t0 = time.time()
+    plan = r2v.read_r2v_plan(f)
+    rows = r2v._parse(f)
+    wp = real_r2v.walk_waypoints(plan, rows)
+    if wp is None:
+        return {**row, "error": "no walk (fewer than 2 reachable rooms)"}
+    path_m = float(np.hypot(*np.diff(wp, axis=0).T).sum())
+    seq = out / "seq"
+    sim.simulate_plan(plan, seq, waypoints=wp, frames=real_r2v.frame_count(path_m, 0, 0.25), sensor=sensor)
+    run = out / "run"
+    cmd = [sys.executable, "-m", "bevstruct", "run", str(seq), "--out", str(run)]
+    for kv in sets:
+        cmd += ["--set", kv]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        return {**row, "error": (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]}
+    pred = json.loads((run / "map.json").read_text())
+    # The walk as the sensor went: the simulated poses.
+    poses = np.loadtxt(seq / "poses.txt").reshape(-1, 3, 4)[:, :2, 3]
+    gt = truth_rooms(plan, rows, np.vstack([wp, poses]))
+    ign = [np.asarray(p) for p in gt["ignore"]]
+    ev = evaluate_rooms(pred, gt, ignore=ign)
+    base = evaluate_rooms(wall_graph_rooms(run / "map.json"), gt, ignore=ign)
+    import shutil
+
+    shutil.rmtree(seq / "velodyne", ignore_errors=True)
+    return {**row, "frames": int(len(poses)), "rooms_method": pred.get("rooms_method"),
+            "true_rooms": ev["rooms"]["truth"], "pred_rooms": ev["rooms"]["predicted"],
+            "matched": ev["rooms"]["matched"], "room_f1": ev["rooms"]["f1"],
+            "room_precision": ev["rooms"]["precision"], "room_recall": ev["rooms"]["recall"],
+            "mean_iou": ev["mean_iou"], "true_doors": ev["doors"]["truth"], "pred_doors": ev["doors"]["predicted"],
+            "doors_matched": ev["doors"]["matched"], "door_precision": ev["doors"]["precision"],
+            "door_recall": ev["doors"]["recall"], "ignored": len(ev["ignored"]),
+            "graph_pred_rooms": base["rooms"]["predicted"], "graph_matched": base["rooms"]["matched"],
+            "graph_room_f1": base["rooms"]["f1"], "graph_mean_iou": base["mean_iou"], "s": round(time.time() - t0, 1)}
+
+
+def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
+    ok = [r for r in rows if "error" not in r]
+
+    def micro(pred: str, match: str, truth: str) -> Dict[str, float]:
+        P, M, T = (sum(r[k] for r in ok) for k in (pred, match, truth))
+        p = M / P if P else 0.0
+        rc = M / T if T else 0.0
+        return {"predicted": P, "matched": M, "truth": T, "precision": p, "recall": rc,
+                "f1": 2 * p * rc / (p + rc) if p + rc else 0.0}
+
+    def med(k: str) -> float:
+        v = [r[k] for r in ok if r.get(k) is not None and np.isfinite(r[k])]
+        return float(np.median(v)) if v else float("nan")
+
+    ious = [r["mean_iou"] for r in ok if r.get("mean_iou") is not None]
+    return {"plans": len(rows), "scored": len(ok), "errors": len(rows) - len(ok),
+            "rooms": micro("pred_rooms", "matched", "true_rooms"),
+            "doors": micro("pred_doors", "doors_matched", "true_doors"),
+            "matched_mean_iou": float(np.mean(ious)) if ious else float("nan"),
+            "median_room_f1": med("room_f1"), "median_door_recall": med("door_recall"),
+            "wall_graph_rooms": micro("graph_pred_rooms", "graph_matched", "true_rooms"),
+            "wall_graph_median_room_f1": med("graph_room_f1")}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--half", choices=["tune", "held_out"], required=True)
+    ap.add_argument("--plans", type=int, help="only the first N plans of the half")
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--out", default="build/rooms")
+    ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE passed to bevstruct run --set")
+    a = ap.parse_args()
+    sp = load_split(a.half)
+    files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[sp["first"]:sp["first"] + sp["plans"]]
+    if a.plans:
+        files = files[:a.plans]
+    if not files:
+        print(f"no r2v plans under {DATA / 'r2v' / 'plans'}", file=sys.stderr)
+        return 2
+    out = Path(a.out)
+    tasks = [{"plan": str(f), "out": str(out / f.stem), "sensor": sp["sensors"][i % len(sp["sensors"])],
+              "set": a.set} for i, f in enumerate(files)]
+    rows = []
+    with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as ex:
+        for row in ex.map(one, tasks):
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    summary = {"half": a.half, "set": a.set, **summarise(rows)}
+    by_sensor = {s: summarise([r for r in rows if r["sensor"] == s]) for s in sp["sensors"]}
+    summary["by_sensor"] = by_sensor
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps({**summary, "rows": rows}, indent=1))
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,299 @@
+#pragma once
+/// @file The free space the sensor saw, in the map frame.
+///
+/// Each frame's band points are binned by bearing (the nearest point per
+/// bin); the polygon through those points, in bearing order, is the region
+/// the sensor saw as free: every ray from the sensor to its return crosses
+/// free space. Where consecutive returns are more than `max_gap_rad` apart in
+/// bearing (no return: an open door into the far field, glass, the back of a
+/// 2D laser), the polygon goes back to the sensor, so nothing is claimed
+/// there. Each vertex stops half a cell short of its return, so the cell of
+/// the wall itself is not marked free.
+///
+/// Every return also marks its own cell occupied: the walls the sensor hit,
+/// mapped or not, so that the rooms on either side of a thin wall stay apart.
+///
+/// The polygon is filled with OpenCV (cv::fillPoly) into a reused scratch
+/// image and OR-ed into square tiles that are allocated where the sensor
+/// looks. Memory is bounded: at most `max_tiles` tiles of 2·`tile_cells`²
+/// bytes (free and occupied; the default, 1024 tiles of 128² cells at 5 cm,
+/// covers 204.8 × 204.8 m in 32 MiB; a 100 × 100 m building at 5 cm needs
+/// 8 MiB). Cells of tiles beyond the cap are not stored and are counted in
+/// refused_tiles().
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <unordered_map>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "bevstruct/core/error.hpp"
+#include "bevstruct/geometry/angles.hpp"
+#include "bevstruct/geometry/grid_key.hpp"
+#include "bevstruct/geometry/se2.hpp"
+#include "bevstruct/geometry/types.hpp"
+
+namespace bevstruct {
+
+/// Parameters of the free-space grid.
+struct FreeSpaceConfig {
+  bool enabled = true;                     ///< false = no free space kept (rooms fall back to the wall graph)
+  double cell_m = 0.05;                    ///< cell size [m]
+  int bearing_bins = 1440;                 ///< bearing bins per frame (the nearest return of each) [1]
+  double max_gap_rad = deg2rad(3.0);       ///< larger bearing gaps between returns claim nothing [rad]
+  double max_range_m = 40.0;               ///< returns beyond this claim nothing [m]
+  int tile_cells = 128;                    ///< tile side [cells]
+  int max_tiles = 1024;                    ///< memory bound: tiles kept at most (2·tile_cells² bytes each)
+
+  /// Throws bevstruct::Error naming the first bad field.
+  void validate() const {
+    BEVSTRUCT_CHECK(std::isfinite(cell_m) && cell_m >= 0.005 && cell_m <= 1.0,
+                    "FreeSpaceConfig.cell_m must be in [0.005, 1] m, got " << cell_m);
+    BEVSTRUCT_CHECK(bearing_bins >= 8 && bearing_bins <= 65536,
+                    "FreeSpaceConfig.bearing_bins must be in [8, 65536], got " << bearing_bins);
+    BEVSTRUCT_CHECK(std::isfinite(max_gap_rad) && max_gap_rad > 0 && max_gap_rad < kPi<double>,
+                    "FreeSpaceConfig.max_gap_rad must be in (0, pi), got " << max_gap_rad);
+    BEVSTRUCT_CHECK(std::isfinite(max_range_m) && max_range_m > 0 && max_range_m <= 1000,
+                    "FreeSpaceConfig.max_range_m must be in (0, 1000] m, got " << max_range_m);
+    BEVSTRUCT_CHECK(tile_cells >= 16 && tile_cells <= 1024,
+                    "FreeSpaceConfig.tile_cells must be in [16, 1024], got " << tile_cells);
+    BEVSTRUCT_CHECK(max_tiles >= 1 && max_tiles <= 65536, "FreeSpaceConfig.max_tiles must be in [1, 65536], got " << max_tiles);
+  }
+};
+
+/// A dense copy of (part of) the free-space grid.
+struct FreeRaster {
+  cv::Mat free;                        ///< CV_8UC1, 255 = seen free; row v, column u
+  cv::Mat occupied;                    ///< CV_8UC1, 255 = a return landed there (same size; may be empty)
+  Vec2d origin_m = Vec2d::Zero();      ///< map position of the corner of cell (u, v) = (0, 0) [m]
+  double cell_m = 0.0;                 ///< cell size [m]; the centre of (u, v) is origin + (u + ½, v + ½)·cell
+  bool empty() const { return free.empty() || cv::countNonZero(free) == 0; }
+};
+
+/// The free-space grid: `{Config, integrate(points, pose)}`; raster() reads it.
+class FreeSpaceGrid {
+ public:
+  using Config = FreeSpaceConfig;
+  FreeSpaceGrid() = default;
+  explicit FreeSpaceGrid(const FreeSpaceConfig& cfg) : cfg_((cfg.validate(), cfg)) {}
+  const FreeSpaceConfig& config() const { return cfg_; }
+
+  /// Adds one frame: `points` in the sensor frame, the sensor at `T_map_sensor`.
+  void integrate(std::span<const Vec2f> points, const SE2d& T_map_sensor) {
+    if (!cfg_.enabled) return;
+    BEVSTRUCT_CHECK(std::isfinite(T_map_sensor.x_m) && std::isfinite(T_map_sensor.y_m) &&
+                        std::isfinite(T_map_sensor.yaw_rad),
+                    "FreeSpaceGrid.integrate: the pose is not finite");
+    const int nb = cfg_.bearing_bins;
+    near_r2_.assign(std::size_t(nb), std::numeric_limits<float>::infinity());
+    near_p_.resize(std::size_t(nb));
+    const float rmax2 = float(cfg_.max_range_m * cfg_.max_range_m);
+    const float rmin2 = float(cfg_.cell_m * cfg_.cell_m);
+    const double scale = nb / (2 * kPi<double>);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const Vec2f& p = points[i];
+      BEVSTRUCT_CHECK(p.allFinite(), "FreeSpaceGrid.integrate: point " << i << " is not finite");
+      const float r2 = p.squaredNorm();
+      if (r2 > rmax2 || r2 < rmin2) continue;
+      int k = int(std::floor((std::atan2(double(p.y()), double(p.x())) + kPi<double>) * scale));
+      k = std::clamp(k, 0, nb - 1);
+      if (r2 < near_r2_[std::size_t(k)]) {
+        near_r2_[std::size_t(k)] = r2;
+        near_p_[std::size_t(k)] = p;
+      }
+    }
+    // The polygon, in 1/4-cell fixed point (cv::fillPoly's shift = 2).
+    constexpr int kShift = 2;
+    const double inv = 1.0 / cfg_.cell_m;
+    const Vec2d s = T_map_sensor.translation();
+    const double c = std::cos(T_map_sensor.yaw_rad), sn = std::sin(T_map_sensor.yaw_rad);
+    poly_.clear();
+    int first = -1;
+    for (int k = 0; k < nb; ++k)
+      if (std::isfinite(near_r2_[std::size_t(k)])) {
+        first = k;
+        break;
+      }
+    if (first < 0) return;
+    auto to_fixed = [&](double x, double y) {
+      return cv::Point(int(std::lround(x * inv * (1 << kShift))), int(std::lround(y * inv * (1 << kShift))));
+    };
+    const cv::Point origin = to_fixed(s.x(), s.y());
+    int prev = -1;
+    double prev_bearing = 0;
+    for (int step = 0; step <= nb; ++step) {
+      const int k = (first + step) % nb;
+      if (!std::isfinite(near_r2_[std::size_t(k)])) continue;
+      const Vec2f& p = near_p_[std::size_t(k)];
+      const double bearing = std::atan2(double(p.y()), double(p.x()));
+      if (prev >= 0) {
+        double gap = bearing - prev_bearing;
+        if (gap < 0) gap += 2 * kPi<double>;
+        if (gap > cfg_.max_gap_rad) poly_.push_back(origin);
+      }
+      if (step == nb) break;  // the first bin again: only its gap matters
+      const double r = std::sqrt(double(near_r2_[std::size_t(k)]));
+      const double f = std::max(0.0, r - 0.5 * cfg_.cell_m) / r;
+      const double x = f * p.x(), y = f * p.y();
+      poly_.push_back(to_fixed(s.x() + c * x - sn * y, s.y() + sn * x + c * y));
+      prev = k;
+      prev_bearing = bearing;
+    }
+    if (poly_.size() < 3) return;
+    cv::Point lo(std::numeric_limits<int>::max(), std::numeric_limits<int>::max()),
+        hi(std::numeric_limits<int>::min(), std::numeric_limits<int>::min());
+    for (const cv::Point& q : poly_) {
+      lo.x = std::min(lo.x, q.x >> kShift);
+      lo.y = std::min(lo.y, q.y >> kShift);
+      hi.x = std::max(hi.x, (q.x >> kShift) + 1);
+      hi.y = std::max(hi.y, (q.y >> kShift) + 1);
+    }
+    const int w = hi.x - lo.x + 1, h = hi.y - lo.y + 1;
+    if (scratch_.rows < h || scratch_.cols < w) scratch_.create(std::max(h, scratch_.rows), std::max(w, scratch_.cols), CV_8UC1);
+    cv::Mat roi = scratch_(cv::Rect(0, 0, w, h));
+    roi.setTo(0);
+    const cv::Point* pts = poly_.data();
+    const int npts = int(poly_.size());
+    // cv::fillPoly's offset is in the same fixed point as the vertices.
+    cv::fillPoly(roi, &pts, &npts, 1, cv::Scalar(255), cv::LINE_8, kShift,
+                 cv::Point(-lo.x * (1 << kShift), -lo.y * (1 << kShift)));
+    // OR into the tiles the box overlaps.
+    const int T = cfg_.tile_cells;
+    const int tx0 = floor_div(lo.x, T), tx1 = floor_div(hi.x, T), ty0 = floor_div(lo.y, T), ty1 = floor_div(hi.y, T);
+    for (int ty = ty0; ty <= ty1; ++ty)
+      for (int tx = tx0; tx <= tx1; ++tx) {
+        const int x0 = std::max(lo.x, tx * T), x1 = std::min(hi.x, tx * T + T - 1);
+        const int y0 = std::max(lo.y, ty * T), y1 = std::min(hi.y, ty * T + T - 1);
+        if (x0 > x1 || y0 > y1) continue;
+        const cv::Rect src(x0 - lo.x, y0 - lo.y, x1 - x0 + 1, y1 - y0 + 1);
+        cv::Mat part = roi(src);
+        if (cv::countNonZero(part) == 0) continue;
+        const std::ptrdiff_t t = tile_at(tx, ty);
+        if (t < 0) continue;
+        cv::Mat dst(T, T, CV_8UC1, cells_.data() + std::size_t(t) * std::size_t(T) * T);
+        cv::Mat d = dst(cv::Rect(x0 - tx * T, y0 - ty * T, src.width, src.height));
+        cv::bitwise_or(d, part, d);
+      }
+    // Every return marks its cell occupied (the last tile is cached: returns come in runs).
+    std::uint64_t last_key = 0;
+    std::ptrdiff_t last = -1;
+    for (const Vec2f& p : points) {
+      const float r2 = p.squaredNorm();
+      if (r2 > rmax2 || r2 < rmin2) continue;
+      const double x = s.x() + c * p.x() - sn * p.y(), y = s.y() + sn * p.x() + c * p.y();
+      const std::int32_t cx = grid_cell_of(x, inv), cy = grid_cell_of(y, inv);
+      const int tx = floor_div(cx, T), ty = floor_div(cy, T);
+      const std::uint64_t key = grid_cell_pack(tx, ty);
+      if (last < 0 || key != last_key) {
+        last = tile_at(tx, ty);
+        last_key = key;
+        if (last < 0) continue;
+      }
+      occ_[std::size_t(last) * std::size_t(T) * T + std::size_t(cy - ty * T) * T + std::size_t(cx - tx * T)] = 255;
+    }
+  }
+
+  /// The seen-free and the occupied cells over the bounding box of all
+  /// tiles, pooled to cells of `factor` × `factor` grid cells: a pooled cell
+  /// is free when at least half of its cells are, occupied when any is.
+  /// Empty when nothing was seen.
+  FreeRaster raster(int factor = 1) const {
+    BEVSTRUCT_CHECK(factor >= 1 && factor <= 64, "FreeSpaceGrid.raster: factor must be in [1, 64], got " << factor);
+    FreeRaster out;
+    out.cell_m = cfg_.cell_m * factor;
+    if (tiles_.empty()) return out;
+    const int T = cfg_.tile_cells;
+    int tx0 = std::numeric_limits<int>::max(), ty0 = tx0, tx1 = std::numeric_limits<int>::min(), ty1 = tx1;
+    for (const Tile& t : tiles_) {
+      tx0 = std::min(tx0, t.tx);
+      ty0 = std::min(ty0, t.ty);
+      tx1 = std::max(tx1, t.tx);
+      ty1 = std::max(ty1, t.ty);
+    }
+    cv::Mat full = cv::Mat::zeros((ty1 - ty0 + 1) * T, (tx1 - tx0 + 1) * T, CV_8UC1), hits = full.clone();
+    for (std::size_t i = 0; i < tiles_.size(); ++i) {
+      const Tile& t = tiles_[i];
+      const cv::Rect at((t.tx - tx0) * T, (t.ty - ty0) * T, T, T);
+      cv::Mat(T, T, CV_8UC1, const_cast<std::uint8_t*>(cells_.data() + i * std::size_t(T) * T)).copyTo(full(at));
+      cv::Mat(T, T, CV_8UC1, const_cast<std::uint8_t*>(occ_.data() + i * std::size_t(T) * T)).copyTo(hits(at));
+    }
+    out.origin_m = Vec2d(double(tx0) * T * cfg_.cell_m, double(ty0) * T * cfg_.cell_m);
+    if (factor == 1) {
+      out.free = std::move(full);
+      out.occupied = std::move(hits);
+      return out;
+    }
+    const int w = full.cols / factor, h = full.rows / factor;  // T need not divide: the last partial cells drop
+    const cv::Rect keep(0, 0, w * factor, h * factor);
+    cv::Mat pooled;
+    cv::resize(full(keep), pooled, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+    cv::threshold(pooled, out.free, 127, 255, cv::THRESH_BINARY);
+    // Occupied when any of its cells is: dilate by the block, then take each block's corner.
+    cv::Mat grown;
+    cv::dilate(hits(keep), grown, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(factor, factor)), cv::Point(0, 0));
+    cv::resize(grown, out.occupied, cv::Size(w, h), 0, 0, cv::INTER_NEAREST);
+    return out;
+  }
+
+  /// Seen-free area [m²].
+  double free_area_m2() const {
+    std::size_t n = 0;
+    for (std::uint8_t v : cells_) n += v != 0;
+    return double(n) * cfg_.cell_m * cfg_.cell_m;
+  }
+  /// Tiles kept, and their memory [bytes].
+  std::size_t tiles() const { return tiles_.size(); }
+  std::size_t memory_bytes() const { return cells_.size() + occ_.size(); }
+  /// Tiles the sensor looked into but that the max_tiles cap did not keep.
+  std::size_t refused_tiles() const { return refused_; }
+  /// Forgets everything seen; keeps the config and buffers.
+  void reset() {
+    tiles_.clear();
+    cells_.clear();
+    occ_.clear();
+    index_.clear();
+    refused_keys_.clear();
+    refused_ = 0;
+  }
+
+ private:
+  struct Tile {
+    int tx, ty;
+  };
+  static int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+  // The tile's index (allocated on first use), or −1 when the cap refuses it.
+  std::ptrdiff_t tile_at(int tx, int ty) {
+    const std::uint64_t key = grid_cell_pack(tx, ty);
+    const std::size_t TT = std::size_t(cfg_.tile_cells) * std::size_t(cfg_.tile_cells);
+    if (auto it = index_.find(key); it != index_.end()) return std::ptrdiff_t(it->second);
+    if (int(tiles_.size()) >= cfg_.max_tiles) {
+      if (refused_keys_.insert({key, 0}).second) ++refused_;
+      return -1;
+    }
+    index_.emplace(key, tiles_.size());
+    tiles_.push_back({tx, ty});
+    cells_.resize(cells_.size() + TT, 0);
+    occ_.resize(occ_.size() + TT, 0);
+    return std::ptrdiff_t(tiles_.size() - 1);
+  }
+
+  FreeSpaceConfig cfg_{};
+  std::vector<Tile> tiles_;
+  std::vector<std::uint8_t> cells_;  // seen free: tiles_.size() tiles of tile_cells² cells, row-major
+  std::vector<std::uint8_t> occ_;    // a return landed there: the same layout
+  std::unordered_map<std::uint64_t, std::size_t> index_;
+  std::unordered_map<std::uint64_t, char> refused_keys_;
+  std::size_t refused_ = 0;
+  std::vector<float> near_r2_;
+  std::vector<Vec2f> near_p_;
+  std::vector<cv::Point> poly_;
+  cv::Mat scratch_;
+};
+
+}  // namespace bevstruct

@@ -1,0 +1,652 @@
+#pragma once
+/// @file Rooms from the walls and the free space the sensor saw.
+///
+/// A room is closed space that the sensor saw. On a raster of
+/// `segment_cell_m` cells (the free-space grid pooled, map/free_space.hpp):
+///  1. Barriers: every wall is drawn as an 8-connected line as wide as its
+///     thickness (at least one cell), extended by `wall_extend_m` at each end
+///     so that corners the map leaves a few centimetres open close; every
+///     cell a return landed in is one too (`use_occupied`: the walls the map
+///     lacks still part the rooms).
+///  2. Doorways: from each wall end, looking on along the wall, the nearest
+///     other wall within `door_max_m` closes the gap: a collinear wall whose
+///     near end lies within `door_offset_m` of the line (a gap in a wall), or
+///     a wall across the ray at `door_cross_min_rad` or more (a door beside a
+///     side wall). A gap of door width [door_min_m, door_max_m] is a door
+///     candidate; a narrower one is closed as wall. Either is drawn as a
+///     barrier.
+///  3. Regions: the seen-free, non-barrier cells (4-connected; an
+///     8-connected line separates 4-connected regions), split at passages
+///     narrower than `split_width_m` (a priority flood over the distance
+///     transform, seeded by the cells farther than half that from any
+///     barrier, and by the spines at half that depth more than that away
+///     from every such core (of 0.25 m² or more), so a corridor as narrow as
+///     its doors is a room of its own: the
+///     distance-transform method of room segmentation); two
+///     regions that share more than `door_max_m` of boundary are one (an open
+///     boundary), a shorter shared boundary is a door candidate. A region is
+///     a room when its area is at least `min_room_area_m2`, its inscribed
+///     circle at least `min_room_width_m` across (so the strip between the
+///     two faces of a thick wall is not one) and, when the places the sensor
+///     has been are given, it holds one.
+///  4. Each room grows `grow_m` into the cells around it that are in no room
+///     (the wall's own cells, towards its centre line, and the unseen rim
+///     along it); its polygon is the outline of its cells (label_polygons;
+///     holes left by furniture shadows are filled), simplified by one cell.
+///  5. A door candidate is a door when the cells on its two sides belong to
+///     two different rooms (probed up to `door_probe_m` off its midpoint).
+/// The walls a room lists are those with room cells beside them.
+/// Cost: linear in the raster's cells plus the walls' neighbourhood queries.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <queue>
+#include <span>
+#include <set>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "bevstruct/core/error.hpp"
+#include "bevstruct/geometry/angles.hpp"
+#include "bevstruct/geometry/segment.hpp"
+#include "bevstruct/map/detail/segment_grid.hpp"
+#include "bevstruct/map/free_space.hpp"
+#include "bevstruct/map/structural_map.hpp"
+
+namespace bevstruct {
+
+/// Parameters of the free-space room segmentation (RoomConfig.segmentation).
+struct RoomSegmentationConfig {
+  double segment_cell_m = 0.10;            ///< raster cell [m]; a whole multiple of the free-space cell
+  double door_min_m = 0.6;                 ///< narrower gaps in the wall outline are closed as wall [m]
+  double door_max_m = 1.6;                 ///< wider gaps are open space, not doors [m]
+  double door_offset_m = 0.3;              ///< collinear jambs: the far wall's end within this of the line [m]
+  double door_parallel_rad = deg2rad(10.0);   ///< collinear jambs: |Δθ| at most this [rad]
+  double door_cross_min_rad = deg2rad(60.0);  ///< a side wall across the ray at this angle or more [rad]
+  double door_probe_m = 0.8;               ///< how far off a door's midpoint its two rooms are looked for [m]
+  double wall_extend_m = 0.15;             ///< walls are drawn this much longer at each end [m]
+  double min_room_area_m2 = 1.0;           ///< smaller components are not rooms [m²]
+  double min_room_width_m = 0.6;           ///< components whose inscribed circle is narrower are not rooms [m]
+  double grow_m = 0.20;                    ///< rooms grow this far into the cells around them (wall, unseen rim) [m]
+  double split_width_m = 0.9;              ///< free-space passages narrower than this split rooms (watershed) [m]; 0 = off
+  bool use_occupied = true;                ///< cells a return landed in are barriers too (walls the map lacks)
+
+  /// Throws bevstruct::Error naming the first bad field.
+  void validate() const {
+    BEVSTRUCT_CHECK(std::isfinite(segment_cell_m) && segment_cell_m >= 0.01 && segment_cell_m <= 1.0,
+                    "RoomSegmentationConfig.segment_cell_m must be in [0.01, 1] m, got " << segment_cell_m);
+    check_non_negative(door_min_m, "RoomSegmentationConfig.door_min_m");
+    BEVSTRUCT_CHECK(std::isfinite(door_max_m) && door_max_m >= door_min_m && door_max_m <= 10,
+                    "RoomSegmentationConfig.door_max_m must be in [door_min_m, 10] m, got " << door_max_m);
+    check_non_negative(door_offset_m, "RoomSegmentationConfig.door_offset_m");
+    BEVSTRUCT_CHECK(std::isfinite(door_parallel_rad) && door_parallel_rad >= 0 && door_parallel_rad < kPi<double> / 4,
+                    "RoomSegmentationConfig.door_parallel_rad must be in [0, pi/4), got " << door_parallel_rad);
+    BEVSTRUCT_CHECK(std::isfinite(door_cross_min_rad) && door_cross_min_rad > door_parallel_rad &&
+                        door_cross_min_rad <= kPi<double> / 2,
+                    "RoomSegmentationConfig.door_cross_min_rad must be in (door_parallel_rad, pi/2], got "
+                        << door_cross_min_rad);
+    check_positive(door_probe_m, "RoomSegmentationConfig.door_probe_m");
+    check_non_negative(wall_extend_m, "RoomSegmentationConfig.wall_extend_m");
+    check_non_negative(min_room_area_m2, "RoomSegmentationConfig.min_room_area_m2");
+    check_non_negative(min_room_width_m, "RoomSegmentationConfig.min_room_width_m");
+    check_non_negative(grow_m, "RoomSegmentationConfig.grow_m");
+    BEVSTRUCT_CHECK(std::isfinite(split_width_m) && split_width_m >= 0 && split_width_m <= 10,
+                    "RoomSegmentationConfig.split_width_m must be in [0, 10] m, got " << split_width_m);
+  }
+};
+
+/// Area of a simple polygon [m²] (shoelace, either orientation).
+inline double polygon_area(const std::vector<Vec2d>& poly) {
+  double a = 0;
+  for (std::size_t i = 0, m = poly.size(); i < m; ++i) {
+    const Vec2d& P = poly[i];
+    const Vec2d& Q = poly[(i + 1) % m];
+    a += P.x() * Q.y() - Q.x() * P.y();
+  }
+  return 0.5 * std::abs(a);
+}
+
+/// The outer contour of each label 1..max_label of `labels` (CV_32S, row v =
+/// y, column u = x, cell (u, v) centred at origin + (u + ½, v + ½)·cell) as a
+/// counter-clockwise polygon [m] along the outer edges of its boundary
+/// cells, simplified by `simplify_cells` (cv::findContours through the
+/// boundary cells' centres, cv::approxPolyDP, then each vertex moved half a
+/// cell out along its mitred normal; the largest contour when a label has
+/// several pieces; holes are filled). A label with no cells gets an empty
+/// polygon. A rectangle of w × h cells gives exactly w·h·cell²; a concave
+/// corner is cut by about one cell's diagonal (the 8-connected contour).
+inline std::vector<std::vector<Vec2d>> label_polygons(const cv::Mat& labels, int max_label, const Vec2d& origin,
+                                                      double cell, double simplify_cells = 1.0) {
+  BEVSTRUCT_CHECK(labels.empty() || labels.type() == CV_32SC1, "label_polygons: labels must be CV_32S");
+  BEVSTRUCT_CHECK(max_label >= 0, "label_polygons: max_label must be >= 0, got " << max_label);
+  BEVSTRUCT_CHECK(std::isfinite(cell) && cell > 0, "label_polygons: cell must be > 0, got " << cell);
+  std::vector<std::vector<Vec2d>> out(static_cast<std::size_t>(max_label));
+  std::vector<cv::Point> lo(std::size_t(max_label) + 1, cv::Point(labels.cols, labels.rows)),
+      hi(std::size_t(max_label) + 1, cv::Point(-1, -1));
+  for (int v = 0; v < labels.rows; ++v) {
+    const int* l = labels.ptr<int>(v);
+    for (int u = 0; u < labels.cols; ++u) {
+      const int k = l[u];
+      if (k <= 0 || k > max_label) continue;
+      lo[std::size_t(k)].x = std::min(lo[std::size_t(k)].x, u);
+      lo[std::size_t(k)].y = std::min(lo[std::size_t(k)].y, v);
+      hi[std::size_t(k)].x = std::max(hi[std::size_t(k)].x, u);
+      hi[std::size_t(k)].y = std::max(hi[std::size_t(k)].y, v);
+    }
+  }
+  for (int k = 1; k <= max_label; ++k) {
+    if (hi[std::size_t(k)].x < 0) continue;
+    // One cell of margin so that contours never touch the ROI's edge.
+    const cv::Rect roi(cv::Point(std::max(0, lo[std::size_t(k)].x - 1), std::max(0, lo[std::size_t(k)].y - 1)),
+                       cv::Point(std::min(labels.cols, hi[std::size_t(k)].x + 2), std::min(labels.rows, hi[std::size_t(k)].y + 2)));
+    const cv::Mat mask = labels(roi) == k;
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE, roi.tl());
+    if (contours.empty()) continue;
+    const auto best = std::max_element(contours.begin(), contours.end(), [](const auto& a, const auto& b) {
+      return cv::contourArea(a) < cv::contourArea(b);
+    });
+    std::vector<cv::Point> simple;
+    cv::approxPolyDP(*best, simple, simplify_cells, true);
+    auto& poly = out[std::size_t(k - 1)];
+    for (const cv::Point& q : simple) poly.push_back(origin + Vec2d((q.x + 0.5) * cell, (q.y + 0.5) * cell));
+    double a = 0;
+    for (std::size_t i = 0, m = poly.size(); i < m; ++i)
+      a += poly[i].x() * poly[(i + 1) % m].y() - poly[(i + 1) % m].x() * poly[i].y();
+    if (a < 0) std::reverse(poly.begin(), poly.end());
+    // From the boundary cells' centres out to their outer edges: each vertex moves half a cell
+    // along the mitred outward normal of its two edges (exact for axis-aligned outlines).
+    const std::size_t m = poly.size();
+    if (m < 3) continue;
+    std::vector<Vec2d> moved(m);
+    for (std::size_t i = 0; i < m; ++i) {
+      const Vec2d e1 = poly[i] - poly[(i + m - 1) % m], e2 = poly[(i + 1) % m] - poly[i];
+      const Vec2d n1 = Vec2d(e1.y(), -e1.x()).normalized(), n2 = Vec2d(e2.y(), -e2.x()).normalized();
+      const double k = 1.0 + n1.dot(n2);
+      const Vec2d miter = k > 0.25 ? Vec2d((n1 + n2) / k) : Vec2d(n1 + n2).normalized() * 2.0;  // sharp spikes: at most 2 cells' halves
+      moved[i] = poly[i] + 0.5 * cell * miter;
+    }
+    poly = std::move(moved);
+  }
+  return out;
+}
+
+/// A gap in the wall outline that step 2 closes.
+struct WallGap {
+  Segment2d segment;   ///< from the wall end across the gap [m]
+  int wall_a = 0;      ///< the wall whose end it starts from (id)
+  int wall_b = 0;      ///< the wall it reaches (id)
+  bool door = false;   ///< of door width (else closed as wall)
+};
+
+/// Rooms, doors and the raster they came from.
+struct RoomSegmentation {
+  std::vector<Room> rooms;     ///< ids 1..k; door_ids filled
+  std::vector<Door> doors;     ///< ids 1..m; rooms are the room ids above
+  std::vector<WallGap> gaps;   ///< every gap closed, doors or not
+  cv::Mat labels;              ///< CV_32S room id per raster cell (0 = none)
+  Vec2d origin_m = Vec2d::Zero();
+  double cell_m = 0.0;
+};
+
+/// The free-space room segmentation stage.
+class FreeSpaceRoomSegmenter {
+ public:
+  using Config = RoomSegmentationConfig;
+  FreeSpaceRoomSegmenter() = default;
+  explicit FreeSpaceRoomSegmenter(const RoomSegmentationConfig& cfg) : cfg_((cfg.validate(), cfg)) {}
+  const RoomSegmentationConfig& config() const { return cfg_; }
+
+  /// Rooms and doors from the map's walls and the seen-free raster `fr`
+  /// (at `segment_cell_m`; FreeSpaceGrid::raster(factor) makes it).
+  /// `visited`: the places the sensor has been (map frame); when given, only
+  /// regions that hold one are rooms.
+  RoomSegmentation run(const std::vector<MapWall>& walls, const FreeRaster& fr, std::span<const Vec2d> visited = {}) {
+    RoomSegmentation out;
+    out.cell_m = fr.cell_m;
+    out.origin_m = fr.origin_m;
+    if (fr.free.empty()) return out;
+    BEVSTRUCT_CHECK(fr.free.type() == CV_8UC1, "FreeSpaceRoomSegmenter: the free raster must be CV_8UC1");
+    BEVSTRUCT_CHECK(std::isfinite(fr.cell_m) && fr.cell_m > 0, "FreeSpaceRoomSegmenter: bad raster cell " << fr.cell_m);
+    origin_ = fr.origin_m;
+    cell_ = fr.cell_m;
+    find_gaps(walls, out.gaps);
+    // 1-2: barriers.
+    barrier_.create(fr.free.size(), CV_8UC1);
+    barrier_.setTo(0);
+    for (const MapWall& w : walls) {
+      if (!w.segment.is_finite() || w.segment.length() <= 0) continue;
+      const Vec2d u = w.segment.direction();
+      const double t = std::isfinite(w.thickness_m) ? std::max(0.0, w.thickness_m) : 0.0;
+      const int px = std::max(1, int(std::lround(t / cell_)));
+      draw(barrier_, w.segment.p1 - cfg_.wall_extend_m * u, w.segment.p2 + cfg_.wall_extend_m * u, px);
+    }
+    for (const WallGap& g : out.gaps) draw(barrier_, g.segment.p1, g.segment.p2, 1);
+    if (cfg_.use_occupied && !fr.occupied.empty()) {
+      BEVSTRUCT_CHECK(fr.occupied.size() == fr.free.size() && fr.occupied.type() == CV_8UC1,
+                      "FreeSpaceRoomSegmenter: the occupied raster must be CV_8UC1 of the free raster's size");
+      cv::bitwise_or(barrier_, fr.occupied, barrier_);
+    }
+    // 3: regions of free, non-barrier cells.
+    cv::bitwise_and(fr.free, ~barrier_, open_);
+    cv::distanceTransform(open_, dist_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    const int n = cfg_.split_width_m > 0 ? watershed_regions(out.gaps) : cv::connectedComponents(open_, comp_, 4, CV_32S);
+    std::vector<float> inradius(std::size_t(std::max(n, 1)), 0.f);
+    std::vector<long long> cells(std::size_t(std::max(n, 1)), 0);
+    for (int v = 0; v < comp_.rows; ++v) {
+      const int* c = comp_.ptr<int>(v);
+      const float* d = dist_.ptr<float>(v);
+      for (int u = 0; u < comp_.cols; ++u)
+        if (c[u] > 0) {
+          inradius[std::size_t(c[u])] = std::max(inradius[std::size_t(c[u])], d[u]);
+          ++cells[std::size_t(c[u])];
+        }
+    }
+    std::vector<char> entered(std::size_t(std::max(n, 1)), visited.empty() ? 1 : 0);
+    for (const Vec2d& p : visited) {
+      if (!p.allFinite()) continue;
+      const cv::Point c = cell_of(p);
+      if (c.x >= 0 && c.y >= 0 && c.x < comp_.cols && c.y < comp_.rows) entered[std::size_t(comp_.at<int>(c.y, c.x))] = 1;
+    }
+    std::vector<int> room_of(std::size_t(std::max(n, 1)), 0);
+    int rooms = 0;
+    for (int k = 1; k < n; ++k) {
+      const double area = double(cells[std::size_t(k)]) * cell_ * cell_;
+      const double width = 2.0 * double(inradius[std::size_t(k)]) * cell_;
+      if (area >= cfg_.min_room_area_m2 && width >= cfg_.min_room_width_m && entered[std::size_t(k)])
+        room_of[std::size_t(k)] = ++rooms;
+    }
+    out.labels = cv::Mat::zeros(comp_.size(), CV_32S);
+    for (int v = 0; v < comp_.rows; ++v) {
+      const int* c = comp_.ptr<int>(v);
+      int* l = out.labels.ptr<int>(v);
+      for (int u = 0; u < comp_.cols; ++u) l[u] = room_of[std::size_t(c[u])];
+    }
+    // 4: grow into the barrier cells, one cell per pass.
+    const int passes = int(std::lround(cfg_.grow_m / cell_));
+    for (int p = 0; p < passes; ++p) grow_once(out.labels);
+    // Polygons.
+    const std::vector<std::vector<Vec2d>> polys = label_polygons(out.labels, rooms, origin_, cell_);
+    for (int r = 1; r <= rooms; ++r) {
+      Room room;
+      room.id = r;
+      room.polygon = polys[std::size_t(r - 1)];
+      if (room.polygon.size() < 3) continue;
+      room.area_m2 = polygon_area(room.polygon);
+      if (room.area_m2 <= 0) continue;
+      out.rooms.push_back(std::move(room));
+    }
+    // Keep only rooms that got a polygon; renumber 1..k.
+    std::vector<int> renum(std::size_t(rooms) + 1, 0);
+    for (std::size_t i = 0; i < out.rooms.size(); ++i) {
+      renum[std::size_t(out.rooms[i].id)] = int(i) + 1;
+      out.rooms[i].id = int(i) + 1;
+    }
+    for (int v = 0; v < out.labels.rows; ++v) {
+      int* l = out.labels.ptr<int>(v);
+      for (int u = 0; u < out.labels.cols; ++u) l[u] = renum[std::size_t(l[u])];
+    }
+    wall_lists(walls, out);
+    // 5: doors.
+    for (const WallGap& g : out.gaps) {
+      if (!g.door) continue;
+      const Vec2d m = g.segment.midpoint();
+      const Vec2d d = g.segment.direction();
+      const Vec2d nrm(-d.y(), d.x());
+      const int a = probe(out.labels, m, nrm), b = probe(out.labels, m, -nrm);
+      if (a == 0 || b == 0 || a == b) continue;
+      const auto [lo, hi] = std::minmax(a, b);
+      bool dup = false;  // the two faces of one thick wall give one doorway twice
+      for (const Door& o : out.doors)
+        if (o.rooms[0] == lo && o.rooms[1] == hi && (o.segment.midpoint() - m).norm() < cfg_.door_max_m) dup = true;
+      if (dup) continue;
+      Door door;
+      door.id = int(out.doors.size()) + 1;
+      door.segment = g.segment;
+      door.width_m = g.segment.length();
+      door.rooms = {lo, hi};
+      out.doors.push_back(door);
+    }
+    for (Room& r : out.rooms) r.door_ids.clear();
+    for (const Door& d : out.doors)
+      for (int r : d.rooms) out.rooms[std::size_t(r - 1)].door_ids.push_back(d.id);
+    return out;
+  }
+
+ private:
+  cv::Point cell_of(const Vec2d& p) const {
+    const Vec2d q = (p - origin_) / cell_;
+    return cv::Point(int(std::floor(q.x())), int(std::floor(q.y())));
+  }
+  // An 8-connected line of `px` cells' width, in 1/16-cell fixed point.
+  void draw(cv::Mat& img, const Vec2d& a, const Vec2d& b, int px) const {
+    constexpr int kShift = 4;
+    auto fx = [&](const Vec2d& p) {
+      const Vec2d q = (p - origin_) / cell_ - Vec2d(0.5, 0.5);  // cell centres at integer coordinates
+      return cv::Point(int(std::lround(q.x() * (1 << kShift))), int(std::lround(q.y() * (1 << kShift))));
+    };
+    cv::line(img, fx(a), fx(b), cv::Scalar(255), px, cv::LINE_8, kShift);
+  }
+  int label_at(const cv::Mat& labels, const Vec2d& p) const {
+    const cv::Point c = cell_of(p);
+    if (c.x < 0 || c.y < 0 || c.x >= labels.cols || c.y >= labels.rows) return 0;
+    return labels.at<int>(c.y, c.x);
+  }
+  // From beyond the door line's cell and the rims grown into it.
+  int probe(const cv::Mat& labels, const Vec2d& m, const Vec2d& dir) const {
+    for (double s = cfg_.grow_m + 1.5 * cell_; s <= cfg_.door_probe_m + 1e-9; s += 0.5 * cell_)
+      if (const int l = label_at(labels, m + s * dir)) return l;
+    return 0;
+  }
+  // Splits the open cells at their narrow passages: the cores (cells farther
+  // than split_width_m / 2 from anything closed) seed a priority flood over
+  // the distance transform; an open component with no core is one region. Two
+  // regions whose shared boundary is longer than door_max_m are merged (an
+  // open boundary, not a doorway); a shorter one becomes a door candidate.
+  // Fills comp_ with 1..n−1; returns n.
+  int watershed_regions(std::vector<WallGap>& gaps) {
+    const float r = float(0.5 * cfg_.split_width_m / cell_);
+    core_ = dist_ >= r;
+    int nc = cv::connectedComponents(core_, markers_, 8, CV_32S);
+    // Narrow spaces (a corridor as wide as its doors) have no such core: the spines at half the
+    // depth, away from the cores, seed regions of their own.
+    {
+      // Farther than one core radius from every core (a doorway's spine joins a corridor to its room).
+      const int k = 2 * int(std::ceil(r)) + 1;
+      cv::Mat near_core, spine, spine_lab, stats, centroids;
+      cv::dilate(core_, near_core, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
+      cv::bitwise_and(dist_ >= 0.5f * r, ~near_core, spine);
+      const int ns = cv::connectedComponentsWithStats(spine, spine_lab, stats, centroids, 8, CV_32S);
+      const double min_cells = 0.25 / (cell_ * cell_);  // a spine of at least 0.25 m²
+      std::vector<int> id(std::size_t(ns), 0);
+      for (int j = 1; j < ns; ++j)
+        if (stats.at<int>(j, cv::CC_STAT_AREA) >= min_cells) id[std::size_t(j)] = nc++;
+      for (int v = 0; v < spine_lab.rows; ++v) {
+        const int* sl = spine_lab.ptr<int>(v);
+        int* m = markers_.ptr<int>(v);
+        for (int u = 0; u < spine_lab.cols; ++u)
+          if (sl[u] > 0 && id[std::size_t(sl[u])] > 0) m[u] = id[std::size_t(sl[u])];
+      }
+    }
+    // Open components with neither: each its own seed.
+    const int n4 = cv::connectedComponents(open_, comp_, 4, CV_32S);
+    std::vector<int> seed_of(std::size_t(n4), 0);
+    for (int v = 0; v < comp_.rows; ++v) {
+      const int* c = comp_.ptr<int>(v);
+      const std::uint8_t* k = core_.ptr<std::uint8_t>(v);
+      for (int u = 0; u < comp_.cols; ++u)
+        if (c[u] > 0 && (k[u] || markers_.at<int>(v, u) > 0)) seed_of[std::size_t(c[u])] = -1;
+    }
+    for (int k = 1; k < n4; ++k)
+      if (seed_of[std::size_t(k)] == 0) seed_of[std::size_t(k)] = nc++;
+    const int bg = nc;  // labels ≥ bg: none (closed and unseen cells after the flood)
+    for (int v = 0; v < comp_.rows; ++v) {
+      const int* c = comp_.ptr<int>(v);
+      int* m = markers_.ptr<int>(v);
+      for (int u = 0; u < comp_.cols; ++u)
+        if (m[u] == 0 && c[u] > 0 && seed_of[std::size_t(c[u])] > 0) m[u] = seed_of[std::size_t(c[u])];
+    }
+    // Priority flood over the distance transform (Meyer's watershed): the open cell farthest from
+    // anything closed first, so the basins grow from the wide places and meet at the passages; a
+    // cell reached by two basins is a boundary (−1) and floods no further. (cv::watershed ranks by
+    // the colour step between neighbours, not by height, so it cannot do this.)
+    flood(bg);
+    // Shared boundaries: the watershed lines (−1) between two regions.
+    std::map<std::pair<int, int>, std::vector<cv::Point>> shared;
+    for (int v = 0; v < markers_.rows; ++v)
+      for (int u = 0; u < markers_.cols; ++u) {
+        if (markers_.at<int>(v, u) != -1) continue;
+        int a = 0, b = 0;
+        for (const cv::Point d : {cv::Point(1, 0), cv::Point(-1, 0), cv::Point(0, 1), cv::Point(0, -1)}) {
+          const int x = u + d.x, y = v + d.y;
+          if (x < 0 || y < 0 || x >= markers_.cols || y >= markers_.rows) continue;
+          const int l = markers_.at<int>(y, x);
+          if (l <= 0 || l == bg) continue;
+          if (!a) a = l;
+          else if (l != a) b = l;
+        }
+        if (a && b) shared[std::minmax(a, b)].push_back(cv::Point(u, v));
+      }
+    std::vector<int> root(std::size_t(bg) + 1);
+    std::iota(root.begin(), root.end(), 0);
+    auto find = [&](int x) {
+      while (root[std::size_t(x)] != x) x = root[std::size_t(x)] = root[std::size_t(root[std::size_t(x)])];
+      return x;
+    };
+    std::vector<std::pair<cv::Point, cv::Point>> narrow;
+    for (const auto& [ab, pts] : shared) {
+      // The boundary's two farthest cells (its extent).
+      cv::Point p = pts.front(), q = pts.front();
+      double best = 0;
+      for (const cv::Point& x : pts)
+        if (const double d = cv::norm(x - pts.front()); d > best) {
+          best = d;
+          p = x;
+        }
+      best = 0;
+      for (const cv::Point& x : pts)
+        if (const double d = cv::norm(x - p); d > best) {
+          best = d;
+          q = x;
+        }
+      const double extent_m = (best + 1.0) * cell_;
+      if (extent_m > cfg_.door_max_m) {
+        root[std::size_t(find(ab.first))] = find(ab.second);
+      } else {
+        narrow.emplace_back(p, q);
+      }
+    }
+    // Final labels 1..n−1: merged regions share one; their watershed lines join them.
+    std::vector<int> id(std::size_t(bg) + 1, 0);
+    int n = 1;
+    for (int l = 1; l < bg; ++l)
+      if (find(l) == l) id[std::size_t(l)] = n++;
+    for (int v = 0; v < markers_.rows; ++v) {
+      const int* m = markers_.ptr<int>(v);
+      int* c = comp_.ptr<int>(v);
+      for (int u = 0; u < markers_.cols; ++u) {
+        const int l = m[u];
+        c[u] = l > 0 && l < bg ? id[std::size_t(find(l))] : 0;
+      }
+    }
+    for (int v = 0; v < markers_.rows; ++v)
+      for (int u = 0; u < markers_.cols; ++u) {
+        if (markers_.at<int>(v, u) != -1) continue;
+        int a = -1;
+        bool one = true;
+        for (const cv::Point d : {cv::Point(1, 0), cv::Point(-1, 0), cv::Point(0, 1), cv::Point(0, -1)}) {
+          const int x = u + d.x, y = v + d.y;
+          if (x < 0 || y < 0 || x >= markers_.cols || y >= markers_.rows) continue;
+          const int l = markers_.at<int>(y, x);
+          if (l <= 0 || l == bg) continue;
+          const int f = id[std::size_t(find(l))];
+          if (a < 0) a = f;
+          else if (f != a) one = false;
+        }
+        if (a > 0 && one) comp_.at<int>(v, u) = a;
+      }
+    // Narrow shared boundaries of regions that stayed apart: door candidates across the passage.
+    for (const auto& [p, q] : narrow) {
+      const Vec2d a = origin_ + Vec2d((p.x + 0.5) * cell_, (p.y + 0.5) * cell_);
+      const Vec2d b = origin_ + Vec2d((q.x + 0.5) * cell_, (q.y + 0.5) * cell_);
+      WallGap g;
+      const Vec2d d = (b - a).norm() > 0 ? Vec2d((b - a).normalized()) : Vec2d(1, 0);
+      g.segment = Segment2d(a - 0.5 * cell_ * d, b + 0.5 * cell_ * d);
+      g.door = true;
+      gaps.push_back(g);
+    }
+    return n;
+  }
+
+  // markers_: seeds > 0 on open cells, 0 elsewhere; after: every open cell a seed reaches holds its
+  // label or −1 (where two meet), every closed cell `bg`.
+  void flood(int bg) {
+    const int W = markers_.cols, H = markers_.rows;
+    using Item = std::pair<float, int>;
+    std::priority_queue<Item> pq;
+    auto open = [&](int x, int y) { return x >= 0 && y >= 0 && x < W && y < H && open_.at<std::uint8_t>(y, x) != 0; };
+    const int dx[4] = {1, -1, 0, 0}, dy[4] = {0, 0, 1, -1};
+    queued_.assign(std::size_t(W) * std::size_t(H), 0);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u)
+        if (markers_.at<int>(v, u) > 0)
+          for (int k = 0; k < 4; ++k) {
+            const int x = u + dx[k], y = v + dy[k];
+            if (open(x, y) && markers_.at<int>(y, x) == 0 && !queued_[std::size_t(y) * W + x]) {
+              queued_[std::size_t(y) * W + x] = 1;
+              pq.emplace(dist_.at<float>(y, x), y * W + x);
+            }
+          }
+    while (!pq.empty()) {
+      const int i = pq.top().second;
+      pq.pop();
+      const int u = i % W, v = i / W;
+      int a = 0;
+      bool two = false;
+      for (int k = 0; k < 4; ++k) {
+        const int x = u + dx[k], y = v + dy[k];
+        if (x < 0 || y < 0 || x >= W || y >= H) continue;
+        const int l = markers_.at<int>(y, x);
+        if (l <= 0) continue;
+        if (!a) a = l;
+        else if (l != a) two = true;
+      }
+      if (two || !a) {
+        markers_.at<int>(v, u) = -1;
+        continue;
+      }
+      markers_.at<int>(v, u) = a;
+      for (int k = 0; k < 4; ++k) {
+        const int x = u + dx[k], y = v + dy[k];
+        if (open(x, y) && markers_.at<int>(y, x) == 0 && !queued_[std::size_t(y) * W + x]) {
+          queued_[std::size_t(y) * W + x] = 1;
+          pq.emplace(dist_.at<float>(y, x), y * W + x);
+        }
+      }
+    }
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u)
+        if (!open_.at<std::uint8_t>(v, u)) markers_.at<int>(v, u) = bg;
+  }
+
+  // Every cell outside the rooms that touches one (4-neighbours) joins it.
+  void grow_once(cv::Mat& labels) {
+    labels.copyTo(grown_);
+    for (int v = 0; v < labels.rows; ++v) {
+      int* g = grown_.ptr<int>(v);
+      for (int u = 0; u < labels.cols; ++u) {
+        if (g[u] != 0) continue;
+        int l = 0;
+        if (u > 0) l = labels.at<int>(v, u - 1);
+        if (!l && u + 1 < labels.cols) l = labels.at<int>(v, u + 1);
+        if (!l && v > 0) l = labels.at<int>(v - 1, u);
+        if (!l && v + 1 < labels.rows) l = labels.at<int>(v + 1, u);
+        g[u] = l;
+      }
+    }
+    std::swap(labels, grown_);
+  }
+
+  void find_gaps(const std::vector<MapWall>& walls, std::vector<WallGap>& gaps) {
+    const int n = int(walls.size());
+    grid_.reset(2.0);
+    for (int i = 0; i < n; ++i)
+      if (walls[i].segment.is_finite()) grid_.set(i, walls[i].segment);
+    for (int i = 0; i < n; ++i) {
+      const Segment2d& S = walls[i].segment;
+      if (!S.is_finite() || S.length() <= 0) continue;
+      const Vec2d u = S.direction();
+      const Vec2d nrm(-u.y(), u.x());
+      for (int e = 0; e < 2; ++e) {
+        const Vec2d p = e == 0 ? S.p2 : S.p1;
+        const Vec2d d = e == 0 ? u : Vec2d(-u);
+        const Segment2d ray(p, p + cfg_.door_max_m * d);
+        near_.clear();
+        grid_.query_segment(ray, cfg_.door_offset_m + 0.1, near_);
+        double best = std::numeric_limits<double>::infinity();
+        Vec2d end = p;
+        int with = -1;
+        for (int j : near_) {
+          if (j == i) continue;
+          const Segment2d& R = walls[j].segment;
+          if (!R.is_finite() || R.length() <= 0) continue;
+          const double ang = line_angle_diff(walls[i].line.alpha, walls[j].line.alpha);
+          if (ang <= cfg_.door_parallel_rad) {
+            // The near end q of a collinear wall that lies on beyond p.
+            const double a1 = (R.p1 - p).dot(d), a2 = (R.p2 - p).dot(d);
+            const Vec2d q = a1 <= a2 ? R.p1 : R.p2;
+            const double along = std::min(a1, a2);
+            if (along <= 0 || along > cfg_.door_max_m) continue;
+            if (std::abs((q - p).dot(nrm)) > cfg_.door_offset_m) continue;
+            if (along < best) {
+              best = along;
+              end = p + along * d;
+              with = j;
+            }
+          } else if (ang >= cfg_.door_cross_min_rad) {
+            // The ray's crossing with a wall across it (its extent widened by the wall extension).
+            const Vec2d r = R.direction();
+            const double den = d.x() * r.y() - d.y() * r.x();
+            if (std::abs(den) < 1e-9) continue;
+            const Vec2d w = R.p1 - p;
+            const double s = (w.x() * r.y() - w.y() * r.x()) / den;
+            const double t = (w.x() * d.y() - w.y() * d.x()) / den;
+            if (s <= 0 || s > cfg_.door_max_m) continue;
+            if (t < -cfg_.wall_extend_m || t > R.length() + cfg_.wall_extend_m) continue;
+            if (s < best) {
+              best = s;
+              end = p + s * d;
+              with = j;
+            }
+          }
+        }
+        if (with < 0 || best <= cfg_.wall_extend_m) continue;  // touching: the extension closes it
+        WallGap g;
+        g.segment = Segment2d(p, end);
+        g.wall_a = walls[i].id;
+        g.wall_b = walls[with].id;
+        g.door = best >= cfg_.door_min_m;
+        bool dup = false;  // both jambs of one gap look at each other
+        for (const WallGap& o : gaps)
+          if (((o.segment.p1 - g.segment.p2).norm() < 0.1 && (o.segment.p2 - g.segment.p1).norm() < cfg_.door_offset_m) ||
+              ((o.segment.p1 - g.segment.p1).norm() < 0.1 && (o.segment.p2 - g.segment.p2).norm() < 0.1))
+            dup = true;
+        if (!dup) gaps.push_back(g);
+      }
+    }
+  }
+
+  void wall_lists(const std::vector<MapWall>& walls, RoomSegmentation& out) const {
+    std::vector<std::set<int>> of(out.rooms.size() + 1);
+    for (const MapWall& w : walls) {
+      if (!w.segment.is_finite() || w.segment.length() <= 0) continue;
+      const Vec2d u = w.segment.direction();
+      const Vec2d nrm(-u.y(), u.x());
+      const double t = std::isfinite(w.thickness_m) ? std::max(0.0, w.thickness_m) : 0.0;
+      const double off = 0.5 * t + cfg_.grow_m + 1.0 * cell_;
+      const double L = w.segment.length();
+      std::map<int, int> seen;
+      for (double s = 0; s <= L; s += 0.5 * cell_)
+        for (double side : {-1.0, 1.0})
+          if (const int l = label_at(out.labels, w.segment.p1 + s * u + side * off * nrm)) ++seen[l];
+      for (const auto& [room, cnt] : seen)
+        if (cnt * 0.5 * cell_ >= 0.3) of[std::size_t(room)].insert(w.id);  // 0.3 m of the wall beside the room
+    }
+    for (Room& r : out.rooms) r.wall_ids.assign(of[std::size_t(r.id)].begin(), of[std::size_t(r.id)].end());
+  }
+
+  RoomSegmentationConfig cfg_{};
+  Vec2d origin_ = Vec2d::Zero();
+  double cell_ = 0.1;
+  detail::SegmentGrid grid_;
+  std::vector<int> near_;
+  cv::Mat barrier_, open_, comp_, dist_, grown_, core_, markers_;
+  std::vector<char> queued_;
+};
+
+}  // namespace bevstruct
