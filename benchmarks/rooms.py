@@ -16,11 +16,12 @@ Per plan:
    every 0.25 m).
 2. `bevstruct run SEQ --out RUN` with no flags (plus --set from this
    script's command line); the rooms and doors of RUN/map.json.
-3. The truth, from the plan: its walls (centre lines; the doors lie on them,
-   so every door is closed) drawn on a 5 cm grid; the 4-connected free
+3. The truth, from the plan: its walls (the doors lie on them, so every
+   door is closed) drawn on a 5 cm grid; the 4-connected free
    components that hold a room-label point (r2v's room categories) and do not
-   touch the grid's edge are the rooms, grown by one cell over the centre
-   line. A room the walk did not enter, or a closed component without a room
+   touch the grid's edge are the rooms, bounded by the wall faces (the
+   walls drawn as thick as the plan says, 0.12 m), as a map's walls are. A
+   room the walk did not enter, or a closed component without a room
    label of at least 1 m², is an ignore region (a prediction mostly inside it
    counts for nothing). The true doors are the plan's doors whose two sides
    (0.3 m off the midpoint) lie in two different scored rooms.
@@ -81,6 +82,10 @@ def truth_rooms(plan: dict, rows_px: list, walk: np.ndarray) -> Dict[str, Any]:
     wall = np.zeros((int(my / CELL) + 2, int(mx / CELL) + 2), np.uint8)
     for w in plan["walls"]:
         _draw(wall, w["p1"], w["p2"], 1)
+    # The walls' own thickness (r2v: 0.12 m), so that the rooms end at the wall faces, as a map's walls
+    # do (shared CONTRACTS.md): every cell within half of it of a centre line is wall.
+    half = 0.5 * max(float(w.get("thickness", 0.0)) for w in plan["walls"])
+    wall = (ndimage.distance_transform_edt(wall == 0) * CELL < half + 1e-9).astype(np.uint8)
     lab, n = ndimage.label(wall == 0)  # 4-connected by default
     edge = set(np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))) - {0}
     s = plan["m_per_px"]
@@ -101,12 +106,8 @@ def truth_rooms(plan: dict, rows_px: list, walk: np.ndarray) -> Dict[str, Any]:
             if c and c not in edge:
                 labelled.add(c)
     entered = {comp_at(p) for p in walk} - {0}
-    # Grow every closed component one cell over the wall line (towards the centre line and beyond it by
-    # half a cell): the nearest component within 1.5 cells takes each wall cell.
-    closed = np.where(np.isin(lab, list(edge)), 0, lab)
-    dist, (iv, iu) = ndimage.distance_transform_edt(closed == 0, return_indices=True)
-    grown = np.where((closed == 0) & (dist <= 1.5), closed[iv, iu], closed).astype(np.int32)
-    polys = _core.label_polygons(grown, (0.0, 0.0), CELL)
+    closed = np.where(np.isin(lab, list(edge)), 0, lab).astype(np.int32)
+    polys = _core.label_polygons(closed, (0.0, 0.0), CELL)
     area = np.bincount(closed.ravel(), minlength=n + 1) * CELL * CELL
     rooms, ignore, room_comp = [], [], []
     for c in range(1, n + 1):

@@ -247,6 +247,7 @@ class FreeSpaceConfig:
     max_range_m: float
     tile_cells: int
     max_tiles: int
+    max_extent_m: float
     def validate(self) -> None: ...
 
 class FreeSpaceGrid:
@@ -269,6 +270,8 @@ class FreeSpaceGrid:
     def memory_bytes(self) -> int: ...
     @property
     def refused_tiles(self) -> int: ...
+    @property
+    def refused_frames(self) -> int: ...
     def reset(self) -> None: ...
 
 class GlobalMapConfig:

@@ -167,7 +167,8 @@ void define_map(py::module_& m) {
       BS_RW(FreeSpaceConfig, max_gap_rad, "larger bearing gaps between returns claim nothing [rad]")
       BS_RW(FreeSpaceConfig, max_range_m, "returns beyond this claim nothing [m]")
       BS_RW(FreeSpaceConfig, tile_cells, "tile side [cells]")
-      BS_RW(FreeSpaceConfig, max_tiles, "memory bound: tiles kept at most (tile_cells^2 bytes each)")
+      BS_RW(FreeSpaceConfig, max_tiles, "memory bound: tiles kept at most (2 * tile_cells^2 bytes each)")
+      BS_RW(FreeSpaceConfig, max_extent_m, "tiles farther than this from the first one are refused [m]")
       .def("validate", &FreeSpaceConfig::validate);
   py::class_<RoomSegmentationConfig>(m, "RoomSegmentationConfig",
                                      "Rooms from the free space and the walls (postprocess/room_segmentation.hpp).")
@@ -461,6 +462,7 @@ void define_map(py::module_& m) {
       .def_property_readonly("tiles", &FreeSpaceGrid::tiles)
       .def_property_readonly("memory_bytes", &FreeSpaceGrid::memory_bytes)
       .def_property_readonly("refused_tiles", &FreeSpaceGrid::refused_tiles)
+      .def_property_readonly("refused_frames", &FreeSpaceGrid::refused_frames)
       .def("reset", &FreeSpaceGrid::reset);
   m.def(
       "segment_rooms",

@@ -138,6 +138,20 @@ TEST_CASE("free space: memory is bounded by max_tiles and refusals are counted",
   CHECK(g.tiles() == 4);
   CHECK(g.memory_bytes() == 2u * 4u * 128u * 128u);  // free and occupied
   CHECK(g.refused_tiles() > 0);
+  // Farther than max_extent_m from the first tile: refused too; a sensor beyond the cell arithmetic's
+  // range: the frame is refused and counted.
+  FreeSpaceConfig e;
+  e.max_extent_m = 50;
+  FreeSpaceGrid h(e);
+  h.integrate(ring, SE2d(0, 0, 0));
+  const std::size_t near = h.tiles();
+  h.integrate(ring, SE2d(500, 0, 0));
+  CHECK(h.tiles() == near);
+  CHECK(h.refused_tiles() > 0);
+  h.integrate(ring, SE2d(1e9, 0, 0));
+  CHECK(h.refused_frames() == 1);
+  CHECK(h.tiles() == near);
+  CHECK_THROWS_WITH(h.raster(3), bvt::Contains("divide"));
 }
 
 TEST_CASE("room segmentation: two rooms joined by a door; the closed room was never seen", "[rooms][free_space]") {
@@ -187,9 +201,9 @@ TEST_CASE("room segmentation: a gap narrower than a door is closed as wall", "[r
   CHECK(r.doors.empty());
   REQUIRE(r.gaps.size() == 1);
   CHECK_FALSE(r.gaps[0].door);
-  // Wider than a door: open space, one room.
-  walls[4] = seg_wall(5, 4, 0, 4, 1.0);
-  walls[5] = seg_wall(6, 4, 3.0, 4, 4);
+  // Wider than door_max_m (2.5 m): open space, one room.
+  walls[4] = seg_wall(5, 4, 0, 4, 0.5);
+  walls[5] = seg_wall(6, 4, 3.5, 4, 4);
   const RoomSegmentation open = FreeSpaceRoomSegmenter().run(walls, all_free(0, 0, 8, 4, 0.1));
   CHECK(open.rooms.size() == 1);
   CHECK(open.doors.empty());

@@ -18,8 +18,10 @@
 /// looks. Memory is bounded: at most `max_tiles` tiles of 2·`tile_cells`²
 /// bytes (free and occupied; the default, 1024 tiles of 128² cells at 5 cm,
 /// covers 204.8 × 204.8 m in 32 MiB; a 100 × 100 m building at 5 cm needs
-/// 8 MiB). Cells of tiles beyond the cap are not stored and are counted in
-/// refused_tiles().
+/// 8 MiB). Tiles beyond the cap, or farther than `max_extent_m` from the
+/// first tile, are not stored and are counted in refused_tiles(); a frame
+/// whose sensor lies too far out for the cell arithmetic is counted in
+/// refused_frames().
 
 #include <algorithm>
 #include <cmath>
@@ -49,6 +51,7 @@ struct FreeSpaceConfig {
   double max_range_m = 40.0;               ///< returns beyond this claim nothing [m]
   int tile_cells = 128;                    ///< tile side [cells]
   int max_tiles = 1024;                    ///< memory bound: tiles kept at most (2·tile_cells² bytes each)
+  double max_extent_m = 300.0;             ///< tiles farther than this from the first one are refused [m]
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -63,6 +66,8 @@ struct FreeSpaceConfig {
     BEVSTRUCT_CHECK(tile_cells >= 16 && tile_cells <= 1024,
                     "FreeSpaceConfig.tile_cells must be in [16, 1024], got " << tile_cells);
     BEVSTRUCT_CHECK(max_tiles >= 1 && max_tiles <= 65536, "FreeSpaceConfig.max_tiles must be in [1, 65536], got " << max_tiles);
+    BEVSTRUCT_CHECK(std::isfinite(max_extent_m) && max_extent_m > 0 && max_extent_m <= 1e5,
+                    "FreeSpaceConfig.max_extent_m must be in (0, 1e5] m, got " << max_extent_m);
   }
 };
 
@@ -89,6 +94,13 @@ class FreeSpaceGrid {
     BEVSTRUCT_CHECK(std::isfinite(T_map_sensor.x_m) && std::isfinite(T_map_sensor.y_m) &&
                         std::isfinite(T_map_sensor.yaw_rad),
                     "FreeSpaceGrid.integrate: the pose is not finite");
+    // Fixed-point cell coordinates must fit an int with room to spare: a sensor farther than
+    // 2^27 cells from the map origin (6.7e6 m at 5 cm) is not integrated, and counted.
+    const double lim = double(1 << 27) * cfg_.cell_m;
+    if (std::abs(T_map_sensor.x_m) > lim || std::abs(T_map_sensor.y_m) > lim) {
+      ++refused_frames_;
+      return;
+    }
     const int nb = cfg_.bearing_bins;
     near_r2_.assign(std::size_t(nb), std::numeric_limits<float>::infinity());
     near_p_.resize(std::size_t(nb));
@@ -201,7 +213,9 @@ class FreeSpaceGrid {
   /// The seen-free and the occupied cells over the bounding box of all
   /// tiles, pooled to cells of `factor` × `factor` grid cells: a pooled cell
   /// is free when at least half of its cells are, occupied when any is.
-  /// Empty when nothing was seen.
+  /// Empty when nothing was seen. `factor` must divide tile_cells. Memory:
+  /// the output only (tiles are pooled one by one), at most
+  /// (2·max_extent_m / (cell_m·factor))² cells per plane.
   FreeRaster raster(int factor = 1) const {
     BEVSTRUCT_CHECK(factor >= 1 && factor <= 64, "FreeSpaceGrid.raster: factor must be in [1, 64], got " << factor);
     FreeRaster out;
@@ -215,28 +229,32 @@ class FreeSpaceGrid {
       tx1 = std::max(tx1, t.tx);
       ty1 = std::max(ty1, t.ty);
     }
-    cv::Mat full = cv::Mat::zeros((ty1 - ty0 + 1) * T, (tx1 - tx0 + 1) * T, CV_8UC1), hits = full.clone();
+    BEVSTRUCT_CHECK(T % factor == 0, "FreeSpaceGrid.raster: factor " << factor << " must divide tile_cells ("
+                                                                    << T << ")");
+    const int B = T / factor;  // a tile's side in output cells
+    out.free = cv::Mat::zeros((ty1 - ty0 + 1) * B, (tx1 - tx0 + 1) * B, CV_8UC1);
+    out.occupied = cv::Mat::zeros(out.free.size(), CV_8UC1);
+    out.origin_m = Vec2d(double(tx0) * T * cfg_.cell_m, double(ty0) * T * cfg_.cell_m);
+    const cv::Mat block = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(factor, factor));
+    cv::Mat pooled, grown;
     for (std::size_t i = 0; i < tiles_.size(); ++i) {
       const Tile& t = tiles_[i];
-      const cv::Rect at((t.tx - tx0) * T, (t.ty - ty0) * T, T, T);
-      cv::Mat(T, T, CV_8UC1, const_cast<std::uint8_t*>(cells_.data() + i * std::size_t(T) * T)).copyTo(full(at));
-      cv::Mat(T, T, CV_8UC1, const_cast<std::uint8_t*>(occ_.data() + i * std::size_t(T) * T)).copyTo(hits(at));
+      const cv::Rect at((t.tx - tx0) * B, (t.ty - ty0) * B, B, B);
+      const cv::Mat f(T, T, CV_8UC1, const_cast<std::uint8_t*>(cells_.data() + i * std::size_t(T) * T));
+      const cv::Mat o(T, T, CV_8UC1, const_cast<std::uint8_t*>(occ_.data() + i * std::size_t(T) * T));
+      if (factor == 1) {
+        f.copyTo(out.free(at));
+        o.copyTo(out.occupied(at));
+        continue;
+      }
+      cv::resize(f, pooled, cv::Size(B, B), 0, 0, cv::INTER_AREA);
+      cv::Mat dst = out.free(at);
+      cv::threshold(pooled, dst, 127, 255, cv::THRESH_BINARY);
+      // Occupied when any of its cells is: dilate by the block, then take each block's corner.
+      cv::dilate(o, grown, block, cv::Point(0, 0));
+      cv::Mat dst_o = out.occupied(at);
+      cv::resize(grown, dst_o, cv::Size(B, B), 0, 0, cv::INTER_NEAREST);
     }
-    out.origin_m = Vec2d(double(tx0) * T * cfg_.cell_m, double(ty0) * T * cfg_.cell_m);
-    if (factor == 1) {
-      out.free = std::move(full);
-      out.occupied = std::move(hits);
-      return out;
-    }
-    const int w = full.cols / factor, h = full.rows / factor;  // T need not divide: the last partial cells drop
-    const cv::Rect keep(0, 0, w * factor, h * factor);
-    cv::Mat pooled;
-    cv::resize(full(keep), pooled, cv::Size(w, h), 0, 0, cv::INTER_AREA);
-    cv::threshold(pooled, out.free, 127, 255, cv::THRESH_BINARY);
-    // Occupied when any of its cells is: dilate by the block, then take each block's corner.
-    cv::Mat grown;
-    cv::dilate(hits(keep), grown, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(factor, factor)), cv::Point(0, 0));
-    cv::resize(grown, out.occupied, cv::Size(w, h), 0, 0, cv::INTER_NEAREST);
     return out;
   }
 
@@ -249,8 +267,10 @@ class FreeSpaceGrid {
   /// Tiles kept, and their memory [bytes].
   std::size_t tiles() const { return tiles_.size(); }
   std::size_t memory_bytes() const { return cells_.size() + occ_.size(); }
-  /// Tiles the sensor looked into but that the max_tiles cap did not keep.
+  /// Tiles the sensor looked into but that the max_tiles cap or max_extent_m did not keep.
   std::size_t refused_tiles() const { return refused_; }
+  /// Frames not integrated: the sensor beyond 2^27 cells of the map origin.
+  std::size_t refused_frames() const { return refused_frames_; }
   /// Forgets everything seen; keeps the config and buffers.
   void reset() {
     tiles_.clear();
@@ -259,6 +279,7 @@ class FreeSpaceGrid {
     index_.clear();
     refused_keys_.clear();
     refused_ = 0;
+    refused_frames_ = 0;
   }
 
  private:
@@ -272,7 +293,9 @@ class FreeSpaceGrid {
     const std::uint64_t key = grid_cell_pack(tx, ty);
     const std::size_t TT = std::size_t(cfg_.tile_cells) * std::size_t(cfg_.tile_cells);
     if (auto it = index_.find(key); it != index_.end()) return std::ptrdiff_t(it->second);
-    if (int(tiles_.size()) >= cfg_.max_tiles) {
+    const double reach = cfg_.max_extent_m / (cfg_.cell_m * cfg_.tile_cells);  // [tiles]
+    const bool far = !tiles_.empty() && (std::abs(double(tx - tiles_[0].tx)) > reach || std::abs(double(ty - tiles_[0].ty)) > reach);
+    if (int(tiles_.size()) >= cfg_.max_tiles || far) {
       if (refused_keys_.insert({key, 0}).second) ++refused_;
       return -1;
     }
@@ -290,6 +313,7 @@ class FreeSpaceGrid {
   std::unordered_map<std::uint64_t, std::size_t> index_;
   std::unordered_map<std::uint64_t, char> refused_keys_;
   std::size_t refused_ = 0;
+  std::size_t refused_frames_ = 0;
   std::vector<float> near_r2_;
   std::vector<Vec2f> near_p_;
   std::vector<cv::Point> poly_;

@@ -30,8 +30,9 @@
 ///     two faces of a thick wall is not one) and, when the places the sensor
 ///     has been are given, it holds one.
 ///  4. Each room grows `grow_m` into the cells around it that are in no room
-///     (the wall's own cells, towards its centre line, and the unseen rim
-///     along it); its polygon is the outline of its cells (label_polygons;
+///     (the unseen rim along a wall, the occupied cells of an unmapped wall),
+///     onto a mapped wall's line but not past it, so that it ends where the
+///     map's walls are; its polygon is the outline of its cells (label_polygons;
 ///     holes left by furniture shadows are filled), simplified by one cell.
 ///  5. A door candidate is a door when the cells on its two sides belong to
 ///     two different rooms (probed up to `door_probe_m` off its midpoint).
@@ -64,7 +65,7 @@ namespace bevstruct {
 struct RoomSegmentationConfig {
   double segment_cell_m = 0.10;            ///< raster cell [m]; a whole multiple of the free-space cell
   double door_min_m = 0.6;                 ///< narrower gaps in the wall outline are closed as wall [m]
-  double door_max_m = 1.6;                 ///< wider gaps are open space, not doors [m]
+  double door_max_m = 2.5;                 ///< wider gaps are open space, not doors [m] (r2v tuning plans: 1.6 → 2.5 m, room F1 0.51 → 0.58)
   double door_offset_m = 0.3;              ///< collinear jambs: the far wall's end within this of the line [m]
   double door_parallel_rad = deg2rad(10.0);   ///< collinear jambs: |Δθ| at most this [rad]
   double door_cross_min_rad = deg2rad(60.0);  ///< a side wall across the ray at this angle or more [rad]
@@ -227,6 +228,7 @@ class FreeSpaceRoomSegmenter {
       draw(barrier_, w.segment.p1 - cfg_.wall_extend_m * u, w.segment.p2 + cfg_.wall_extend_m * u, px);
     }
     for (const WallGap& g : out.gaps) draw(barrier_, g.segment.p1, g.segment.p2, 1);
+    barrier_.copyTo(lines_);  // the map's own lines: rooms grow onto them, not past them
     if (cfg_.use_occupied && !fr.occupied.empty()) {
       BEVSTRUCT_CHECK(fr.occupied.size() == fr.free.size() && fr.occupied.type() == CV_8UC1,
                       "FreeSpaceRoomSegmenter: the occupied raster must be CV_8UC1 of the free raster's size");
@@ -534,18 +536,22 @@ class FreeSpaceRoomSegmenter {
         if (!open_.at<std::uint8_t>(v, u)) markers_.at<int>(v, u) = bg;
   }
 
-  // Every cell outside the rooms that touches one (4-neighbours) joins it.
+  // Every cell outside the rooms that touches one (4-neighbours) joins it, unless that neighbour
+  // lies on a wall line or a closed gap (lines_): a room reaches the map's lines, not past them.
   void grow_once(cv::Mat& labels) {
     labels.copyTo(grown_);
-    for (int v = 0; v < labels.rows; ++v) {
+    const int W = labels.cols, H = labels.rows;
+    for (int v = 0; v < H; ++v) {
       int* g = grown_.ptr<int>(v);
-      for (int u = 0; u < labels.cols; ++u) {
+      for (int u = 0; u < W; ++u) {
         if (g[u] != 0) continue;
         int l = 0;
-        if (u > 0) l = labels.at<int>(v, u - 1);
-        if (!l && u + 1 < labels.cols) l = labels.at<int>(v, u + 1);
-        if (!l && v > 0) l = labels.at<int>(v - 1, u);
-        if (!l && v + 1 < labels.rows) l = labels.at<int>(v + 1, u);
+        const int dx[4] = {-1, 1, 0, 0}, dy[4] = {0, 0, -1, 1};
+        for (int k = 0; k < 4 && !l; ++k) {
+          const int x = u + dx[k], y = v + dy[k];
+          if (x < 0 || y < 0 || x >= W || y >= H || lines_.at<std::uint8_t>(y, x)) continue;
+          l = labels.at<int>(y, x);
+        }
         g[u] = l;
       }
     }
@@ -645,7 +651,7 @@ class FreeSpaceRoomSegmenter {
   double cell_ = 0.1;
   detail::SegmentGrid grid_;
   std::vector<int> near_;
-  cv::Mat barrier_, open_, comp_, dist_, grown_, core_, markers_;
+  cv::Mat barrier_, lines_, open_, comp_, dist_, grown_, core_, markers_;
   std::vector<char> queued_;
 };
 
