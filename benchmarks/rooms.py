@@ -73,9 +73,8 @@ def _draw(grid: np.ndarray, a, b, val: int) -> None:
 
 def truth_rooms(plan: dict, rows_px: list, walk: np.ndarray) -> Dict[str, Any]:
     """The plan's rooms (polygons), ignore regions and doors (see the module doc)."""
-    from scipy import ndimage
-
     from bevstruct import _core
+    from scipy import ndimage
 
     W = np.array([w["p1"] + w["p2"] for w in plan["walls"]])
     mx, my = W[:, [0, 2]].max() + 1, W[:, [1, 3]].max() + 1

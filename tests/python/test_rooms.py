@@ -3,15 +3,14 @@ simulated walk, the room / door scores against brute-force oracles, and the
 errors on bad input."""
 import json
 
+import bevstruct as b
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-import bevstruct as b
 from bevstruct import _core, runner, sim
 from bevstruct.config import ConfigError
 from bevstruct.eval import evaluate_rooms
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 TWO_ROOMS = {"walls": [[0, 0, 8, 0], [8, 0, 8, 4], [8, 4, 0, 4], [0, 4, 0, 0], [4, 0, 4, 4]],
              "doors": [{"p1": [4, 1.5], "p2": [4, 2.4]}]}

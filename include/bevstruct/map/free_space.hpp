@@ -10,8 +10,10 @@
 /// there. Each vertex stops half a cell short of its return, so the cell of
 /// the wall itself is not marked free.
 ///
-/// Every return also marks its own cell occupied: the walls the sensor hit,
-/// mapped or not, so that the rooms on either side of a thin wall stay apart.
+/// The nearest return of each bearing bin also marks its own cell occupied:
+/// the walls the sensor hit, mapped or not, so that the rooms on either side
+/// of a thin wall stay apart (one cell per bin, not per point: the cost stays
+/// flat with the sensor's point count).
 ///
 /// The polygon is filled with OpenCV (cv::fillPoly) into a reused scratch
 /// image and OR-ed into square tiles that are allocated where the sensor
@@ -191,12 +193,13 @@ class FreeSpaceGrid {
         cv::Mat d = dst(cv::Rect(x0 - tx * T, y0 - ty * T, src.width, src.height));
         cv::bitwise_or(d, part, d);
       }
-    // Every return marks its cell occupied (the last tile is cached: returns come in runs).
+    // The nearest return of each bearing bin marks its cell occupied (the last tile is cached:
+    // neighbouring bins land in one tile).
     std::uint64_t last_key = 0;
     std::ptrdiff_t last = -1;
-    for (const Vec2f& p : points) {
-      const float r2 = p.squaredNorm();
-      if (r2 > rmax2 || r2 < rmin2) continue;
+    for (int k = 0; k < nb; ++k) {
+      if (!std::isfinite(near_r2_[std::size_t(k)])) continue;
+      const Vec2f& p = near_p_[std::size_t(k)];
       const double x = s.x() + c * p.x() - sn * p.y(), y = s.y() + sn * p.x() + c * p.y();
       const std::int32_t cx = grid_cell_of(x, inv), cy = grid_cell_of(y, inv);
       const int tx = floor_div(cx, T), ty = floor_div(cy, T);
