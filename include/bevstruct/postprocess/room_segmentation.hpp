@@ -101,16 +101,18 @@ struct RoomSegmentationConfig {
   }
 };
 
-/// Area of a simple polygon [m²] (shoelace, either orientation).
-inline double polygon_area(const std::vector<Vec2d>& poly) {
+/// Signed shoelace area of a closed polygon (CCW > 0) [m²].
+inline double polygon_signed_area(const std::vector<Vec2d>& poly) {
   double a = 0;
-  for (std::size_t i = 0, m = poly.size(); i < m; ++i) {
-    const Vec2d& P = poly[i];
-    const Vec2d& Q = poly[(i + 1) % m];
-    a += P.x() * Q.y() - Q.x() * P.y();
+  for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
+    const Vec2d& p = poly[i];
+    const Vec2d& q = poly[(i + 1) % n];
+    a += p.x() * q.y() - q.x() * p.y();
   }
-  return 0.5 * std::abs(a);
+  return 0.5 * a;
 }
+/// Area of a simple polygon [m²], either orientation.
+inline double polygon_area(const std::vector<Vec2d>& poly) { return std::abs(polygon_signed_area(poly)); }
 
 /// The outer contour of each label 1..max_label of `labels` (CV_32S, row v =
 /// y, column u = x, cell (u, v) centred at origin + (u + ½, v + ½)·cell) as a
@@ -156,10 +158,7 @@ inline std::vector<std::vector<Vec2d>> label_polygons(const cv::Mat& labels, int
     cv::approxPolyDP(*best, simple, simplify_cells, true);
     auto& poly = out[std::size_t(k - 1)];
     for (const cv::Point& q : simple) poly.push_back(origin + Vec2d((q.x + 0.5) * cell, (q.y + 0.5) * cell));
-    double a = 0;
-    for (std::size_t i = 0, m = poly.size(); i < m; ++i)
-      a += poly[i].x() * poly[(i + 1) % m].y() - poly[(i + 1) % m].x() * poly[i].y();
-    if (a < 0) std::reverse(poly.begin(), poly.end());
+    if (polygon_signed_area(poly) < 0) std::reverse(poly.begin(), poly.end());
     // From the boundary cells' centres out to their outer edges: each vertex moves half a cell
     // along the mitred outward normal of its two edges (exact for axis-aligned outlines).
     const std::size_t m = poly.size();

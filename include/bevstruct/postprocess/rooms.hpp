@@ -73,17 +73,6 @@ struct RoomConfig {
   }
 };
 
-/// Signed shoelace area of a closed polygon (CCW > 0) [m²].
-inline double polygon_signed_area(const std::vector<Vec2d>& poly) {
-  double a = 0;
-  for (std::size_t i = 0, n = poly.size(); i < n; ++i) {
-    const Vec2d& p = poly[i];
-    const Vec2d& q = poly[(i + 1) % n];
-    a += p.x() * q.y() - q.x() * p.y();
-  }
-  return 0.5 * a;
-}
-
 /// Closest distance between two closed segments [m] (0 when they cross).
 inline double segment_segment_distance(const Segment2d& a, const Segment2d& b) {
   auto cross = [](const Vec2d& u, const Vec2d& v) { return u.x() * v.y() - u.y() * v.x(); };
