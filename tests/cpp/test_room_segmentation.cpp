@@ -394,3 +394,81 @@ TEST_CASE("map.json: doors, the rooms' door lists and the rooms method round-tri
   j["doors"][0].erase("rooms");
   CHECK_THROWS_WITH(map_from_json(j), bvt::Contains("doors[0]"));
 }
+
+TEST_CASE("room segmentation: two doorways between the same two rooms are two doors, not an open boundary",
+          "[rooms][free_space]") {
+  // Two 4 × 5 m rooms; the wall between them (x = 4) is only occupied cells (a wall the map lacks),
+  // with two 0.7 m openings 3 m apart: narrower than split_width_m, so the flood meets in each.
+  const std::vector<MapWall> outer = {seg_wall(1, 0, 0, 8, 0), seg_wall(2, 8, 0, 8, 5), seg_wall(3, 8, 5, 0, 5),
+                                      seg_wall(4, 0, 5, 0, 0)};
+  FreeRaster fr = all_free(0, 0, 8, 5, 0.1);
+  fr.occupied = cv::Mat::zeros(fr.free.size(), CV_8UC1);
+  for (int v = 0; v < fr.free.rows; ++v) {
+    const double y = (v + 0.5) * 0.1;
+    const bool opening = (y > 0.6 && y < 1.3) || (y > 3.6 && y < 4.3);
+    if (!opening) fr.occupied.at<std::uint8_t>(v, 40) = 255;
+  }
+  const RoomSegmentation r = FreeSpaceRoomSegmenter().run(outer, fr);
+  CHECK(r.rooms.size() == 2);
+  REQUIRE(r.doors.size() == 2);
+  for (const Door& d : r.doors) {
+    CHECK(d.segment.midpoint().x() == Approx(4.05).margin(0.15));
+    CHECK(d.width_m < 1.0);
+  }
+}
+
+TEST_CASE("free space: a single return still marks its cell; config bounds", "[free_space]") {
+  FreeSpaceGrid g;
+  const std::vector<Vec2f> one = {Vec2f(1.0f, 0.0f)};
+  g.integrate(one, SE2d(0, 0, 0));
+  const FreeRaster r = g.raster(1);
+  REQUIRE(!r.occupied.empty());
+  CHECK(cv::countNonZero(r.occupied) == 1);
+  CHECK(cv::countNonZero(r.free) == 0);  // one vertex: no polygon, nothing claimed free
+  FreeSpaceConfig c;
+  c.cell_m = 0.01;
+  c.max_range_m = 200;
+  CHECK_THROWS_WITH(c.validate(), bvt::Contains("max_range_m / cell_m"));
+  PipelineConfig pc;
+  pc.free_space.cell_m = 0.03;  // 0.10 / 0.03 is no whole factor
+  CHECK_THROWS_WITH(pc.validate(), bvt::Contains("whole multiple"));
+  pc.free_space.cell_m = 0.05;
+  CHECK_NOTHROW(pc.validate());
+}
+
+TEST_CASE("room scores: with no true room, a prediction inside an ignore region is left out", "[eval][rooms]") {
+  const RoomEvaluation r = RoomEvaluator().run({rect(1, 1, 3, 3)}, {}, {}, {}, {rect(0, 0, 10, 10)});
+  CHECK(r.ignored == std::vector<int>{0});
+  CHECK(r.rooms.predicted == 0);
+  CHECK(r.rooms.precision == 1.0);
+}
+
+TEST_CASE("room ids: a room that lists no wall keeps its id by position", "[rooms]") {
+  RoomTracker t;
+  Room a;
+  a.id = 1;
+  a.polygon = rect(0, 0, 4, 4);
+  a.area_m2 = 16;
+  Room b = a;
+  b.id = 2;
+  b.polygon = rect(10, 0, 13, 3);
+  b.area_m2 = 9;
+  std::vector<Room> first = {a, b};
+  t.assign(first, 0.5);
+  const int ida = first[0].id, idb = first[1].id;
+  // Next output: the same rooms in the other order, slightly moved.
+  Room a2 = a, b2 = b;
+  a2.polygon = rect(0.1, 0, 4.1, 4);
+  a2.id = 1;
+  b2.id = 2;
+  std::vector<Room> second = {b2, a2};
+  t.assign(second, 0.5);
+  REQUIRE(second.size() == 2);
+  for (const Room& r : second) CHECK(r.id == (r.polygon[0].x() < 5 ? ida : idb));
+  // A room elsewhere gets a fresh id.
+  Room c = a;
+  c.polygon = rect(30, 30, 34, 34);
+  std::vector<Room> third = {c};
+  t.assign(third, 0.5);
+  CHECK(third[0].id > std::max(ida, idb));
+}

@@ -93,7 +93,7 @@ class RoomEvaluator {
                    const std::vector<std::vector<Vec2d>>& ignore, RoomEvaluation& ev) const {
     const int np = int(pred.size()), nt = int(truth.size());
     ev.rooms.truth = nt;
-    if (np == 0 || nt == 0) {
+    if (np == 0 || (nt == 0 && ignore.empty())) {
       ev.rooms.predicted = np;
       ev.rooms.finish();
       return;

@@ -65,6 +65,10 @@ struct FreeSpaceConfig {
                     "FreeSpaceConfig.max_gap_rad must be in (0, pi), got " << max_gap_rad);
     BEVSTRUCT_CHECK(std::isfinite(max_range_m) && max_range_m > 0 && max_range_m <= 1000,
                     "FreeSpaceConfig.max_range_m must be in (0, 1000] m, got " << max_range_m);
+    // A frame's polygon is filled into a scratch image of up to (2·max_range_m / cell_m)² bytes.
+    BEVSTRUCT_CHECK(max_range_m / cell_m <= 4096.0, "FreeSpaceConfig.max_range_m / cell_m must be <= 4096 (a "
+                                                      << 2 * max_range_m / cell_m << "-cell scratch image a frame), got "
+                                                      << max_range_m << " m / " << cell_m << " m");
     BEVSTRUCT_CHECK(tile_cells >= 16 && tile_cells <= 1024,
                     "FreeSpaceConfig.tile_cells must be in [16, 1024], got " << tile_cells);
     BEVSTRUCT_CHECK(max_tiles >= 1 && max_tiles <= 65536, "FreeSpaceConfig.max_tiles must be in [1, 65536], got " << max_tiles);
@@ -121,8 +125,7 @@ class FreeSpaceGrid {
         near_p_[std::size_t(k)] = p;
       }
     }
-    // The polygon, in 1/4-cell fixed point (cv::fillPoly's shift = 2).
-    constexpr int kShift = 2;
+    // The polygon, in 1/4-cell fixed point (cv::fillPoly's shift = kShift).
     const double inv = 1.0 / cfg_.cell_m;
     const Vec2d s = T_map_sensor.translation();
     const double c = std::cos(T_map_sensor.yaw_rad), sn = std::sin(T_map_sensor.yaw_rad);
@@ -134,8 +137,9 @@ class FreeSpaceGrid {
         break;
       }
     if (first < 0) return;
+    // cv::fillPoly's integer coordinates are cell centres: cell u spans [u − ½, u + ½).
     auto to_fixed = [&](double x, double y) {
-      return cv::Point(int(std::lround(x * inv * (1 << kShift))), int(std::lround(y * inv * (1 << kShift))));
+      return cv::Point(int(std::lround((x * inv - 0.5) * (1 << kShift))), int(std::lround((y * inv - 0.5) * (1 << kShift))));
     };
     const cv::Point origin = to_fixed(s.x(), s.y());
     int prev = -1;
@@ -158,7 +162,14 @@ class FreeSpaceGrid {
       prev = k;
       prev_bearing = bearing;
     }
-    if (poly_.size() < 3) return;
+    if (poly_.size() >= 3) fill_polygon();
+    mark_occupied(s, c, sn);
+  }
+
+ private:
+  static constexpr int kShift = 2;  // the polygon's fixed point: 1/4 cell
+
+  void fill_polygon() {
     cv::Point lo(std::numeric_limits<int>::max(), std::numeric_limits<int>::max()),
         hi(std::numeric_limits<int>::min(), std::numeric_limits<int>::min());
     for (const cv::Point& q : poly_) {
@@ -193,26 +204,9 @@ class FreeSpaceGrid {
         cv::Mat d = dst(cv::Rect(x0 - tx * T, y0 - ty * T, src.width, src.height));
         cv::bitwise_or(d, part, d);
       }
-    // The nearest return of each bearing bin marks its cell occupied (the last tile is cached:
-    // neighbouring bins land in one tile).
-    std::uint64_t last_key = 0;
-    std::ptrdiff_t last = -1;
-    for (int k = 0; k < nb; ++k) {
-      if (!std::isfinite(near_r2_[std::size_t(k)])) continue;
-      const Vec2f& p = near_p_[std::size_t(k)];
-      const double x = s.x() + c * p.x() - sn * p.y(), y = s.y() + sn * p.x() + c * p.y();
-      const std::int32_t cx = grid_cell_of(x, inv), cy = grid_cell_of(y, inv);
-      const int tx = floor_div(cx, T), ty = floor_div(cy, T);
-      const std::uint64_t key = grid_cell_pack(tx, ty);
-      if (last < 0 || key != last_key) {
-        last = tile_at(tx, ty);
-        last_key = key;
-        if (last < 0) continue;
-      }
-      occ_[std::size_t(last) * std::size_t(T) * T + std::size_t(cy - ty * T) * T + std::size_t(cx - tx * T)] = 255;
-    }
   }
 
+ public:
   /// The seen-free and the occupied cells over the bounding box of all
   /// tiles, pooled to cells of `factor` × `factor` grid cells: a pooled cell
   /// is free when at least half of its cells are, occupied when any is.
@@ -286,6 +280,30 @@ class FreeSpaceGrid {
   }
 
  private:
+  // The nearest return of each bearing bin marks its cell occupied (`s`, `c`, `sn`: the sensor's
+  // position, cos and sin of its yaw).
+  void mark_occupied(const Vec2d& s, double c, double sn) {
+    const int nb = cfg_.bearing_bins, T = cfg_.tile_cells;
+    const double inv = 1.0 / cfg_.cell_m;
+    // The last tile is cached: neighbouring bins land in one tile.
+    std::uint64_t last_key = 0;
+    std::ptrdiff_t last = -1;
+    for (int k = 0; k < nb; ++k) {
+      if (!std::isfinite(near_r2_[std::size_t(k)])) continue;
+      const Vec2f& p = near_p_[std::size_t(k)];
+      const double x = s.x() + c * p.x() - sn * p.y(), y = s.y() + sn * p.x() + c * p.y();
+      const std::int32_t cx = grid_cell_of(x, inv), cy = grid_cell_of(y, inv);
+      const int tx = floor_div(cx, T), ty = floor_div(cy, T);
+      const std::uint64_t key = grid_cell_pack(tx, ty);
+      if (last < 0 || key != last_key) {
+        last = tile_at(tx, ty);
+        last_key = key;
+        if (last < 0) continue;
+      }
+      occ_[std::size_t(last) * std::size_t(T) * T + std::size_t(cy - ty * T) * T + std::size_t(cx - tx * T)] = 255;
+    }
+  }
+
   struct Tile {
     int tx, ty;
   };

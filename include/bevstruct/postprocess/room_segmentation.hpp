@@ -23,8 +23,9 @@
 ///     from every such core (of 0.25 m² or more), so a corridor as narrow as
 ///     its doors is a room of its own: the
 ///     distance-transform method of room segmentation); two
-///     regions that share more than `door_max_m` of boundary are one (an open
-///     boundary), a shorter shared boundary is a door candidate. A region is
+///     regions are one when a connected piece of their shared boundary is
+///     longer than `door_max_m` (an open boundary); each shorter piece is a
+///     door candidate. A region is
 ///     a room when its area is at least `min_room_area_m2`, its inscribed
 ///     circle at least `min_room_width_m` across (so the strip between the
 ///     two faces of a thick wall is not one) and, when the places the sensor
@@ -46,6 +47,7 @@
 #include <numeric>
 #include <queue>
 #include <span>
+#include <unordered_map>
 #include <set>
 #include <vector>
 
@@ -188,7 +190,8 @@ struct WallGap {
 struct RoomSegmentation {
   std::vector<Room> rooms;     ///< ids 1..k; door_ids filled
   std::vector<Door> doors;     ///< ids 1..m; rooms are the room ids above
-  std::vector<WallGap> gaps;   ///< every gap closed, doors or not
+  std::vector<WallGap> gaps;   ///< every gap closed between walls (doors or not), then the narrow passages
+                               ///< the split found (wall_a = wall_b = 0; not barriers, the flood's boundaries)
   cv::Mat labels;              ///< CV_32S room id per raster cell (0 = none)
   Vec2d origin_m = Vec2d::Zero();
   double cell_m = 0.0;
@@ -197,6 +200,9 @@ struct RoomSegmentation {
 /// The free-space room segmentation stage.
 class FreeSpaceRoomSegmenter {
  public:
+  /// Door candidates of one room pair whose midpoints lie closer than this are one door (the two
+  /// faces of a thick wall give each doorway twice) [m].
+  static constexpr double kSameDoorM = 0.5;
   using Config = RoomSegmentationConfig;
   FreeSpaceRoomSegmenter() = default;
   explicit FreeSpaceRoomSegmenter(const RoomSegmentationConfig& cfg) : cfg_((cfg.validate(), cfg)) {}
@@ -304,7 +310,7 @@ class FreeSpaceRoomSegmenter {
       const auto [lo, hi] = std::minmax(a, b);
       bool dup = false;  // the two faces of one thick wall give one doorway twice
       for (const Door& o : out.doors)
-        if (o.rooms[0] == lo && o.rooms[1] == hi && (o.segment.midpoint() - m).norm() < cfg_.door_max_m) dup = true;
+        if (o.rooms[0] == lo && o.rooms[1] == hi && (o.segment.midpoint() - m).norm() < kSameDoorM) dup = true;
       if (dup) continue;
       Door door;
       door.id = int(out.doors.size()) + 1;
@@ -353,7 +359,7 @@ class FreeSpaceRoomSegmenter {
   int watershed_regions(std::vector<WallGap>& gaps) {
     const float r = float(0.5 * cfg_.split_width_m / cell_);
     core_ = dist_ >= r;
-    int nc = cv::connectedComponents(core_, markers_, 8, CV_32S);
+    int nc = cv::connectedComponents(core_, markers_, 4, CV_32S);  // 4: never across a diagonal wall line
     // Narrow spaces (a corridor as wide as its doors) have no such core: the spines at half the
     // depth, away from the cores, seed regions of their own.
     {
@@ -362,7 +368,7 @@ class FreeSpaceRoomSegmenter {
       cv::Mat near_core, spine, spine_lab, stats, centroids;
       cv::dilate(core_, near_core, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
       cv::bitwise_and(dist_ >= 0.5f * r, ~near_core, spine);
-      const int ns = cv::connectedComponentsWithStats(spine, spine_lab, stats, centroids, 8, CV_32S);
+      const int ns = cv::connectedComponentsWithStats(spine, spine_lab, stats, centroids, 4, CV_32S);
       const double min_cells = 0.25 / (cell_ * cell_);  // a spine of at least 0.25 m²
       std::vector<int> id(std::size_t(ns), 0);
       for (int j = 1; j < ns; ++j)
@@ -420,27 +426,53 @@ class FreeSpaceRoomSegmenter {
       return x;
     };
     std::vector<std::pair<cv::Point, cv::Point>> narrow;
+    const int W = markers_.cols;
     for (const auto& [ab, pts] : shared) {
-      // The boundary's two farthest cells (its extent).
-      cv::Point p = pts.front(), q = pts.front();
-      double best = 0;
-      for (const cv::Point& x : pts)
-        if (const double d = cv::norm(x - pts.front()); d > best) {
-          best = d;
-          p = x;
+      // Each 8-connected piece of the pair's boundary on its own: two doorways between the same two
+      // regions are two narrow pieces, not one long boundary.
+      std::unordered_map<int, int> at;  // cell → index in pts
+      for (std::size_t i = 0; i < pts.size(); ++i) at.emplace(pts[i].y * W + pts[i].x, int(i));
+      std::vector<char> seen(pts.size(), 0);
+      std::vector<int> piece, stack;
+      bool open_boundary = false;
+      std::vector<std::pair<cv::Point, cv::Point>> doors_here;
+      for (std::size_t s0 = 0; s0 < pts.size(); ++s0) {
+        if (seen[s0]) continue;
+        piece.clear();
+        stack.assign(1, int(s0));
+        seen[s0] = 1;
+        while (!stack.empty()) {
+          const int i = stack.back();
+          stack.pop_back();
+          piece.push_back(i);
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const auto it = at.find((pts[std::size_t(i)].y + dy) * W + pts[std::size_t(i)].x + dx);
+              if (it != at.end() && !seen[std::size_t(it->second)]) {
+                seen[std::size_t(it->second)] = 1;
+                stack.push_back(it->second);
+              }
+            }
         }
-      best = 0;
-      for (const cv::Point& x : pts)
-        if (const double d = cv::norm(x - p); d > best) {
-          best = d;
-          q = x;
-        }
-      const double extent_m = (best + 1.0) * cell_;
-      if (extent_m > cfg_.door_max_m) {
-        root[std::size_t(find(ab.first))] = find(ab.second);
-      } else {
-        narrow.emplace_back(p, q);
+        // The piece's two farthest cells (its extent).
+        cv::Point p = pts[std::size_t(piece.front())], q = p;
+        double best = 0;
+        for (int i : piece)
+          if (const double d = cv::norm(pts[std::size_t(i)] - pts[std::size_t(piece.front())]); d > best) {
+            best = d;
+            p = pts[std::size_t(i)];
+          }
+        best = 0;
+        for (int i : piece)
+          if (const double d = cv::norm(pts[std::size_t(i)] - p); d > best) {
+            best = d;
+            q = pts[std::size_t(i)];
+          }
+        if ((best + 1.0) * cell_ > cfg_.door_max_m) open_boundary = true;
+        else doors_here.emplace_back(p, q);
       }
+      if (open_boundary) root[std::size_t(find(ab.first))] = find(ab.second);
+      else narrow.insert(narrow.end(), doors_here.begin(), doors_here.end());
     }
     // Final labels 1..n−1: merged regions share one; their watershed lines join them.
     std::vector<int> id(std::size_t(bg) + 1, 0);
@@ -476,7 +508,13 @@ class FreeSpaceRoomSegmenter {
       const Vec2d a = origin_ + Vec2d((p.x + 0.5) * cell_, (p.y + 0.5) * cell_);
       const Vec2d b = origin_ + Vec2d((q.x + 0.5) * cell_, (q.y + 0.5) * cell_);
       WallGap g;
-      const Vec2d d = (b - a).norm() > 0 ? Vec2d((b - a).normalized()) : Vec2d(1, 0);
+      // A one-cell boundary has no direction of its own: across the line between the two regions'
+      // seeds is unknown here, so it takes the axis along which its neighbours differ (see below).
+      Vec2d d = (b - a).norm() > 0 ? Vec2d((b - a).normalized()) : Vec2d(1, 0);
+      if ((b - a).norm() == 0) {
+        const int l = p.x > 0 ? markers_.at<int>(p.y, p.x - 1) : 0, r = p.x + 1 < markers_.cols ? markers_.at<int>(p.y, p.x + 1) : 0;
+        if (l > 0 && r > 0 && l != r && l < bg && r < bg) d = Vec2d(0, 1);  // regions left and right: the door runs along y
+      }
       g.segment = Segment2d(a - 0.5 * cell_ * d, b + 0.5 * cell_ * d);
       g.door = true;
       gaps.push_back(g);

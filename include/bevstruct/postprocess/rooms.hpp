@@ -388,21 +388,33 @@ class RoomExtractor {
 };
 
 /// Keeps room ids stable between outputs: a room keeps the id of the previous
-/// room whose wall set overlaps it most (Jaccard ≥ threshold); other rooms get
-/// fresh ids. Ids are never reused.
+/// room whose wall set overlaps it most (Jaccard ≥ threshold); a room with no
+/// listed wall (bounded by unmapped walls only) keeps the id of the previous
+/// wall-less room whose centroid lies within half the side of its area's
+/// square, at an area ratio within [½, 2]. Other rooms get fresh ids; ids are
+/// never reused.
 class RoomTracker {
  public:
   /// Re-labels `rooms` in place (and sorts them by id); returns old id → new id.
   std::map<int, int> assign(std::vector<Room>& rooms, double min_jaccard) {
     std::map<int, int> renamed;
-    std::vector<std::pair<int, std::vector<int>>> next;
+    std::vector<Prev> next;
     std::vector<char> taken(prev_.size(), 0);
     for (Room& r : rooms) {
+      const Vec2d c = centroid(r.polygon);
       int best = -1;
-      double bj = min_jaccard;
+      double bj = min_jaccard, bd = 0.5 * std::sqrt(std::max(0.0, r.area_m2));
       for (std::size_t k = 0; k < prev_.size(); ++k) {
         if (taken[k]) continue;
-        const double j = jaccard(r.wall_ids, prev_[k].second);
+        if (r.wall_ids.empty() && prev_[k].walls.empty()) {
+          const double d = (prev_[k].centroid - c).norm(), ratio = r.area_m2 / std::max(1e-9, prev_[k].area_m2);
+          if (d <= bd && ratio >= 0.5 && ratio <= 2.0) {
+            bd = d;
+            best = int(k);
+          }
+          continue;
+        }
+        const double j = jaccard(r.wall_ids, prev_[k].walls);
         if (j >= bj) {
           bj = j;
           best = int(k);
@@ -410,13 +422,13 @@ class RoomTracker {
       }
       const int old = r.id;
       if (best >= 0) {
-        taken[best] = 1;
-        r.id = prev_[best].first;
+        taken[std::size_t(best)] = 1;
+        r.id = prev_[std::size_t(best)].id;
       } else {
         r.id = next_id_++;
       }
       renamed[old] = r.id;
-      next.emplace_back(r.id, r.wall_ids);
+      next.push_back({r.id, r.wall_ids, c, r.area_m2});
     }
     prev_ = std::move(next);
     std::sort(rooms.begin(), rooms.end(), [](const Room& a, const Room& b) { return a.id < b.id; });
@@ -444,7 +456,18 @@ class RoomTracker {
     const std::size_t uni = a.size() + b.size() - inter;
     return uni ? double(inter) / double(uni) : 0.0;
   }
-  std::vector<std::pair<int, std::vector<int>>> prev_;
+  struct Prev {
+    int id;
+    std::vector<int> walls;
+    Vec2d centroid;
+    double area_m2;
+  };
+  static Vec2d centroid(const std::vector<Vec2d>& poly) {
+    Vec2d c = Vec2d::Zero();
+    for (const Vec2d& p : poly) c += p;
+    return poly.empty() ? c : Vec2d(c / double(poly.size()));
+  }
+  std::vector<Prev> prev_;
   int next_id_ = 1;
 };
 
