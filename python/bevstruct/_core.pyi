@@ -910,6 +910,7 @@ class RoomSegmentationConfig:
     grow_m: float
     split_width_m: float
     use_occupied: bool
+    require_visit: bool
     def validate(self) -> None: ...
 
 class SE2:

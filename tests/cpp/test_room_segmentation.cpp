@@ -472,3 +472,14 @@ TEST_CASE("room ids: a room that lists no wall keeps its id by position", "[room
   t.assign(third, 0.5);
   CHECK(third[0].id > std::max(ida, idb));
 }
+
+TEST_CASE("room segmentation: a room must hold a place the sensor has been, unless require_visit is off",
+          "[rooms][free_space]") {
+  const std::vector<MapWall> walls = {seg_wall(1, 0, 0, 8, 0), seg_wall(2, 8, 0, 8, 4), seg_wall(3, 8, 4, 0, 4),
+                                      seg_wall(4, 0, 4, 0, 0), seg_wall(5, 4, 0, 4, 4)};
+  const std::vector<Vec2d> been = {Vec2d(2, 2)};
+  CHECK(FreeSpaceRoomSegmenter().run(walls, all_free(0, 0, 8, 4, 0.1), been).rooms.size() == 1);
+  RoomSegmentationConfig c;
+  c.require_visit = false;
+  CHECK(FreeSpaceRoomSegmenter(c).run(walls, all_free(0, 0, 8, 4, 0.1), been).rooms.size() == 2);
+}

@@ -29,7 +29,7 @@
 ///     a room when its area is at least `min_room_area_m2`, its inscribed
 ///     circle at least `min_room_width_m` across (so the strip between the
 ///     two faces of a thick wall is not one) and, when the places the sensor
-///     has been are given, it holds one.
+///     has been are given, it holds one (`require_visit`).
 ///  4. Each room grows `grow_m` into the cells around it that are in no room
 ///     (the unseen rim along a wall, the occupied cells of an unmapped wall),
 ///     onto a mapped wall's line but not past it, so that it ends where the
@@ -78,6 +78,7 @@ struct RoomSegmentationConfig {
   double grow_m = 0.20;                    ///< rooms grow this far into the cells around them (wall, unseen rim) [m]
   double split_width_m = 0.9;              ///< free-space passages narrower than this split rooms (watershed) [m]; 0 = off
   bool use_occupied = true;                ///< cells a return landed in are barriers too (walls the map lacks)
+  bool require_visit = true;               ///< a room must hold a place the sensor has been (when they are given)
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -254,8 +255,9 @@ class FreeSpaceRoomSegmenter {
           ++cells[std::size_t(c[u])];
         }
     }
-    std::vector<char> entered(std::size_t(std::max(n, 1)), visited.empty() ? 1 : 0);
-    for (const Vec2d& p : visited) {
+    const bool check_visits = cfg_.require_visit && !visited.empty();
+    std::vector<char> entered(std::size_t(std::max(n, 1)), check_visits ? 0 : 1);
+    for (const Vec2d& p : check_visits ? visited : std::span<const Vec2d>{}) {
       if (!p.allFinite()) continue;
       const cv::Point c = cell_of(p);
       if (c.x >= 0 && c.y >= 0 && c.x < comp_.cols && c.y < comp_.rows) entered[std::size_t(comp_.at<int>(c.y, c.x))] = 1;
