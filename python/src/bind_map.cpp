@@ -478,8 +478,7 @@ void define_map(py::module_& m) {
         {
           py::gil_scoped_release release;
           FreeSpaceRoomSegmenter seg(cfg);
-          const double f = cfg.segment_cell_m / free.config().cell_m;
-          r = seg.run(map.walls, free.raster(std::max(1, int(std::lround(f)))), vis);
+          r = seg.run(map.walls, free, vis);
         }
         py::dict d;
         d["rooms"] = r.rooms;

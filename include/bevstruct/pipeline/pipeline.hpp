@@ -103,15 +103,8 @@ struct PipelineConfig {
     height.validate();
     free_space.validate();
     post.validate();
-    if (free_space.enabled) {
-      // The room stage pools the free space by a whole factor that divides the tile.
-      const double f = post.rooms.segmentation.segment_cell_m / free_space.cell_m;
-      const int k = int(std::lround(f));
-      BEVSTRUCT_CHECK(k >= 1 && std::abs(f - k) < 1e-6 && free_space.tile_cells % k == 0,
-                      "PipelineConfig: post.rooms.segmentation.segment_cell_m (" << post.rooms.segmentation.segment_cell_m
-                          << ") must be a whole multiple of free_space.cell_m (" << free_space.cell_m
-                          << ") that divides free_space.tile_cells (" << free_space.tile_cells << ")");
-    }
+    if (free_space.enabled)  // the room stage pools the free space by a whole factor
+      (void)FreeSpaceRoomSegmenter::pooling_factor(post.rooms.segmentation, free_space);
     if (height.enabled)
       BEVSTRUCT_CHECK(height.z_top_m > flatten.z_min_m, "PipelineConfig.height.z_top_m (" << height.z_top_m
                                                             << ") must be > flatten.z_min_m (" << flatten.z_min_m << ")");

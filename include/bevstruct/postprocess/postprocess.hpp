@@ -80,9 +80,7 @@ class PostProcessor {
         m.rooms_method = "free_space";
         rr.rooms.clear();
         if (have_free) {
-          const double factor = cfg_.rooms.segmentation.segment_cell_m / ev.free_space->config().cell_m;
-          const int f = std::max(1, int(std::lround(factor)));
-          RoomSegmentation seg = segmenter_.run(m.walls, ev.free_space->raster(f), ev.observers);
+          RoomSegmentation seg = segmenter_.run(m.walls, *ev.free_space, ev.observers);
           rr.rooms = std::move(seg.rooms);
           doors = std::move(seg.doors);
         }

@@ -211,6 +211,22 @@ class FreeSpaceRoomSegmenter {
 
   /// Rooms and doors from the map's walls and the seen-free raster `fr`
   /// (at `segment_cell_m`; FreeSpaceGrid::raster(factor) makes it).
+  /// The whole factor by which `fs` cells pool into `seg.segment_cell_m` cells; throws
+  /// bevstruct::Error when there is none that divides fs.tile_cells.
+  static int pooling_factor(const RoomSegmentationConfig& seg, const FreeSpaceConfig& fs) {
+    const double f = seg.segment_cell_m / fs.cell_m;
+    const int k = int(std::lround(f));
+    BEVSTRUCT_CHECK(k >= 1 && std::abs(f - k) < 1e-6 && fs.tile_cells % k == 0,
+                    "segment_cell_m (" << seg.segment_cell_m << ") must be a whole multiple of the free space's cell_m ("
+                                       << fs.cell_m << ") that divides its tile_cells (" << fs.tile_cells << ")");
+    return k;
+  }
+
+  /// Rooms and doors from the map's walls and a free-space grid, pooled to `segment_cell_m`.
+  RoomSegmentation run(const std::vector<MapWall>& walls, const FreeSpaceGrid& free, std::span<const Vec2d> visited = {}) {
+    return run(walls, free.raster(pooling_factor(cfg_, free.config())), visited);
+  }
+
   /// `visited`: the places the sensor has been (map frame); when given, only
   /// regions that hold one are rooms.
   RoomSegmentation run(const std::vector<MapWall>& walls, const FreeRaster& fr, std::span<const Vec2d> visited = {}) {
