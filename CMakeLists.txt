@@ -43,6 +43,29 @@ if(BEVSTRUCT_SANITIZE)
   target_link_options(bevstruct_dev_flags INTERFACE -fsanitize=address,undefined)
 endif()
 
+# ONNX Runtime's C++ API for the YOLO detector's backend, where the system has
+# it (libonnxruntime-dev: Debian 13). Our own targets (tests, benchmarks,
+# examples, the Python extension) then define BEVSTRUCT_WITH_ONNXRUNTIME and
+# link it; a consumer of the header-only target does both itself. Without it,
+# C++ runs the model on OpenCV DNN and the Python extension through the
+# onnxruntime package where that is installed.
+set(BEVSTRUCT_WITH_ONNXRUNTIME "AUTO" CACHE STRING "Link ONNX Runtime for the YOLO backend: AUTO (where found), ON, OFF")
+set_property(CACHE BEVSTRUCT_WITH_ONNXRUNTIME PROPERTY STRINGS AUTO ON OFF)
+if(NOT BEVSTRUCT_WITH_ONNXRUNTIME STREQUAL "OFF")
+  find_package(onnxruntime CONFIG QUIET)
+  if(onnxruntime_FOUND)
+    target_link_libraries(bevstruct_dev_flags INTERFACE onnxruntime::onnxruntime)
+    target_compile_definitions(bevstruct_dev_flags INTERFACE BEVSTRUCT_WITH_ONNXRUNTIME)
+    message(STATUS "bevstruct: ONNX Runtime ${onnxruntime_VERSION} (C++) found: the YOLO backend can use it")
+  elseif(BEVSTRUCT_WITH_ONNXRUNTIME STREQUAL "ON")
+    message(FATAL_ERROR "BEVSTRUCT_WITH_ONNXRUNTIME=ON, but CMake finds no onnxruntime package "
+                        "(Debian 13: apt install libonnxruntime-dev)")
+  else()
+    message(STATUS "bevstruct: no ONNX Runtime C++ package: YOLO runs on OpenCV DNN in C++, "
+                   "through the onnxruntime Python package in the binding where installed")
+  endif()
+endif()
+
 if(BEVSTRUCT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -13,6 +13,9 @@ PKGS=(
   libopencv-dev                                      # image work, Hough, LSD, DNN (ONNX) inference, PNG
   nlohmann-json3-dev                                 # map.json, gt.json, configs, Ouster metadata
 )
+# ONNX Runtime's C++ API for the YOLO backend: Debian 13 packages it, 12 does not
+# (there the Python binding uses the onnxruntime package from PyPI).
+[ "$DEB" -ge 13 ] 2>/dev/null && PKGS+=(libonnxruntime-dev)
 if [ "${BEVSTRUCT_FULL_DEPS:-1}" = "1" ]; then
   PKGS+=(
     catch2                                           # C++ tests (2.13 on Debian 12, 3.x on Debian 13)

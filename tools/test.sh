@@ -28,7 +28,7 @@ python3 -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q -c tools/constraints.txt "build>=1.0"
 "$VENV/bin/python" -m build --outdir build/dist . 2>&1 | grep --line-buffered -E '^\* |^Successfully|^ERROR|error:' | sed -u 's/^/[build]   /'
 whl=$(ls build/dist/bevstruct-*.whl)
-"$VENV/bin/python" -m pip install -c tools/constraints.txt "${whl}[dev,train,sweep,ort,ros,odometry,las,refs]" 2>&1 \
+"$VENV/bin/python" -m pip install -c tools/constraints.txt "${whl}[dev,train,sweep,ort,peer,ros,odometry,las,refs]" 2>&1 \
   | grep --line-buffered -E '^Successfully installed|^ERROR' | sed -u 's/^/[pip]   /'
 
 stage "the demo command, in a fresh environment"

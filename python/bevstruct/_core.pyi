@@ -595,10 +595,6 @@ class ManhattanConfig:
     histogram_bins: int
     snap_tolerance_rad: float
     refine_window_rad: float
-    merge_collinear: bool
-    merge_angle_rad: float
-    merge_distance_m: float
-    merge_max_gap_m: float
     close_corners: bool
     corner_max_gap_m: float
     corner_angle_tolerance_rad: float
@@ -696,6 +692,10 @@ class Pipeline:
     def config(self) -> PipelineConfig: ...
     @property
     def detector_name(self) -> str: ...
+    @property
+    def detector_backend(self) -> str: ...
+    @property
+    def detector_backend_reason(self) -> str: ...
     @property
     def frames(self) -> int: ...
     def process(self, points: Any, pose: Any = None) -> FrameResult:
@@ -1256,13 +1256,19 @@ class YoloObbConfig:
     max_detections: int
     wall_class: int
     column_class: int
+    backend: str
+    threads: int
     def validate(self) -> None: ...
 
 class YoloObbDetector:
-    """YOLO-OBB detector on OpenCV DNN. Raises RuntimeError for a missing, corrupt or wrong-layout model and for a model exported for another input size."""
+    """YOLO-OBB detector (backend: config.backend). Raises RuntimeError for a missing, corrupt or wrong-layout model and for a model exported for another input size."""
     def __init__(self, config: YoloObbConfig = ...) -> None: ...
     @property
     def config(self) -> YoloObbConfig: ...
+    @property
+    def backend(self) -> str: ...
+    @property
+    def backend_reason(self) -> str: ...
     @property
     def name(self) -> str: ...
     def run(self, points: Any = None, image: Any = None, grid: Any = None) -> dict:

@@ -247,6 +247,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{res.frames} frames -> {out}/ (map.json: {len(res.map.get('walls', []))} walls, "
           f"{len(res.map.get('columns', []))} columns, {len(res.map.get('rooms', []) or [])} rooms, "
           f"{len(res.map.get('doors', []) or [])} doors; rooms: {method}, {why})")
+    if res.detector_backend:
+        print(f"  detector {res.detector} on {res.detector_backend}")
     for stage, s in summ.items():
         print(f"  {stage:>16}: median {s['median']:.2f} ms  mean {s['mean']:.2f} ± {s['std']:.2f} ms")
     if res.metrics is not None:

@@ -85,6 +85,8 @@ class RunResult:
     completed_map: Optional[Dict[str, Any]] = None    #: map_completed.json (run_dataset(complete=True))
     completed_metrics: Optional[Dict[str, Any]] = None  #: metrics_completed.json
     warnings: List[str] = field(default_factory=list)  #: what looked wrong with the input (also warnings.warn)
+    detector: str = ""  #: the wall detector that ran
+    detector_backend: str = ""  #: YOLO: its inference backend, and why ("" for the classic detectors)
 
     def stage_summary(self) -> Dict[str, Dict[str, float]]:
         """Per stage (and total): median, mean, std [ms] over the frames."""
@@ -217,7 +219,9 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
     if include_candidates is None:
         include_candidates = n < cfg.global_.confirm_hits
     map_data = export_map(pipe, out, points=points, include_candidates=include_candidates)
-    result = RunResult(out, n, map_data, rows)
+    result = RunResult(out, n, map_data, rows, detector=pipe.detector_name,
+                       detector_backend=(f"{pipe.detector_backend} ({pipe.detector_backend_reason})"
+                                         if pipe.detector_backend else ""))
     if kept_2d == 0:
         fl = cfg.flatten
         detail = (f" (the z band [{fl.z_min_m}, {fl.z_max_m}] m in the sensor frame and the range "

@@ -173,9 +173,17 @@ void define_pipeline(py::module_& m) {
 
   py::class_<Pipeline>(m, "Pipeline",
                        "flatten -> BEV -> detect -> local fusion -> global fusion. Not thread-safe: one per thread.")
-      .def(py::init<const PipelineConfig&>(), py::arg("config") = PipelineConfig{})
+      .def(py::init([](const PipelineConfig& c) {
+             return std::make_unique<Pipeline>(
+                 c, c.detector == DetectorKind::kYolo ? py_detail::python_onnxruntime_factory() : YoloInferFactory{});
+           }),
+           py::arg("config") = PipelineConfig{})
       .def_property_readonly("config", &Pipeline::config)
       .def_property_readonly("detector_name", &Pipeline::detector_name)
+      .def_property_readonly("detector_backend", &Pipeline::detector_backend,
+                             "the YOLO detector's inference backend ('' for the classic detectors)")
+      .def_property_readonly("detector_backend_reason", &Pipeline::detector_backend_reason,
+                             "why that backend was chosen ('' for the classic detectors)")
       .def_property_readonly("frames", &Pipeline::frames)
       .def_property_readonly("free_space", &Pipeline::free_space, py::return_value_policy::reference_internal,
                              "The FreeSpaceGrid kept so far (a view; valid while the pipeline lives)")

@@ -1,6 +1,7 @@
-// YOLO-OBB detector (OpenCV DNN backend). Its run() takes and returns what
-// the classic detectors' run() does (bind_detect.cpp): a dict of new numpy
-// arrays.
+// YOLO-OBB detector, on the backend its config names (YoloAutoBackend: ONNX
+// Runtime, linked or through the onnxruntime package, else OpenCV DNN). Its
+// run() takes and returns what the classic detectors' run() does
+// (bind_detect.cpp): a dict of new numpy arrays.
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
@@ -38,7 +39,69 @@ cv::Mat output_mat(py::array_t<float, py::array::c_style | py::array::forcecast>
   throw py::value_error("output: expected a (C, N) or (1, C, N) array, got ndim " + std::to_string(a.ndim()));
 }
 
+using YoloDet = YoloObbDetector<YoloAutoBackend>;
+
+// One onnxruntime.InferenceSession and its output buffer. Python objects are
+// released with the GIL held (the pipeline drops it while it runs).
+struct PyOrtSession {
+  py::object session;
+  std::string input_name;
+  cv::Mat out;
+  PyOrtSession() = default;
+  PyOrtSession(const PyOrtSession&) = delete;
+  PyOrtSession& operator=(const PyOrtSession&) = delete;
+  ~PyOrtSession() {
+    py::gil_scoped_acquire gil;
+    session = py::object();
+  }
+};
+
 }  // namespace
+
+YoloInferFactory bevstruct::py_detail::python_onnxruntime_factory() {
+  if (YoloAutoBackend::has_cpp_onnxruntime()) return {};
+  // Called from a binding's constructor: the GIL is held.
+  if (py::module_::import("importlib.util").attr("find_spec")("onnxruntime").is_none()) return {};
+  return [](const std::string& path, int threads) -> YoloInferFn {
+    py::gil_scoped_acquire gil;
+    auto st = std::make_shared<PyOrtSession>();
+    try {
+      py::module_ ort = py::module_::import("onnxruntime");
+      py::object so = ort.attr("SessionOptions")();
+      so.attr("intra_op_num_threads") = threads;
+      so.attr("inter_op_num_threads") = 1;
+      so.attr("log_severity_level") = 3;
+      st->session = ort.attr("InferenceSession")(path, py::arg("sess_options") = so,
+                                                  py::arg("providers") = py::make_tuple("CPUExecutionProvider"));
+      st->input_name = st->session.attr("get_inputs")()[py::int_(0)].attr("name").cast<std::string>();
+    } catch (py::error_already_set& e) {
+      throw IoError("YOLO model '" + path + "' cannot be loaded by the onnxruntime package: " + e.what());
+    }
+    return [st](const cv::Mat& blob) -> cv::Mat {
+      py::gil_scoped_acquire gil;
+      BEVSTRUCT_CHECK(blob.type() == CV_32F && blob.isContinuous(), "YOLO blob must be continuous float32");
+      std::vector<py::ssize_t> shape(blob.size.p, blob.size.p + blob.dims);
+      // A view of the blob (no copy): it outlives the call.
+      py::array_t<float> in(shape, reinterpret_cast<const float*>(blob.data), py::capsule(blob.data, [](void*) {}));
+      py::dict feeds;
+      feeds[py::str(st->input_name)] = in;
+      py::array_t<float, py::array::c_style> o;
+      try {
+        py::object outs = st->session.attr("run")(py::none(), feeds);
+        o = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(outs[py::int_(0)]);
+      } catch (py::error_already_set& e) {
+        throw IoError(std::string("ONNX Runtime (Python package) inference failed: ") + e.what());
+      }
+      BEVSTRUCT_CHECK_IO(o && o.ndim() >= 1 && o.ndim() <= 4,
+                         "ONNX Runtime (Python package): the model's first output is not a float tensor of rank 1-4");
+      std::vector<int> dims(std::size_t(o.ndim()));
+      for (py::ssize_t i = 0; i < o.ndim(); ++i) dims[std::size_t(i)] = int(o.shape(i));
+      st->out.create(int(dims.size()), dims.data(), CV_32F);
+      std::memcpy(st->out.data, o.data(), sizeof(float) * st->out.total());
+      return st->out;
+    };
+  };
+}
 
 void define_yolo(py::module_& m) {
   py::class_<YoloObbConfig>(m, "YoloObbConfig", "Configuration of the YOLO-OBB detector (see yolo_obb.hpp).")
@@ -62,17 +125,27 @@ void define_yolo(py::module_& m) {
       .def_readwrite("max_detections", &YoloObbConfig::max_detections, "boxes kept after NMS")
       .def_readwrite("wall_class", &YoloObbConfig::wall_class, "class id of walls (-1 = none)")
       .def_readwrite("column_class", &YoloObbConfig::column_class, "class id of columns (-1 = none)")
+      .def_readwrite("backend", &YoloObbConfig::backend,
+                     "'auto' (ONNX Runtime where there, else OpenCV DNN) | 'opencv-dnn' | 'onnxruntime'")
+      .def_readwrite("threads", &YoloObbConfig::threads, "ONNX Runtime intra-op threads, in [1, 64]")
       .def("validate", &YoloObbConfig::validate);
 
-  py::class_<YoloObbDetectorCv>(m, "YoloObbDetector",
-                                "YOLO-OBB detector on OpenCV DNN. Raises RuntimeError for a missing, corrupt or "
+  py::class_<YoloDet>(m, "YoloObbDetector",
+                                "YOLO-OBB detector (backend: config.backend). Raises RuntimeError for a missing, corrupt or "
                                 "wrong-layout model and for a model exported for another input size.")
-      .def(py::init<const YoloObbConfig&>(), py::arg("config") = YoloObbConfig{})
-      .def_property_readonly("config", &YoloObbDetectorCv::config)
-      .def_property_readonly_static("name", [](py::object) { return YoloObbDetectorCv::name(); })
+      .def(py::init([](const YoloObbConfig& c) {
+             return std::make_unique<YoloDet>(c, YoloAutoBackend(c, py_detail::python_onnxruntime_factory()));
+           }),
+           py::arg("config") = YoloObbConfig{})
+      .def_property_readonly("backend", &YoloDet::backend_name,
+                             "the inference backend in use: 'onnxruntime (C++)', 'onnxruntime (Python package)' "
+                             "or 'opencv-dnn'")
+      .def_property_readonly("backend_reason", &YoloDet::backend_reason, "why that backend was chosen")
+      .def_property_readonly("config", &YoloDet::config)
+      .def_property_readonly_static("name", [](py::object) { return YoloDet::name(); })
       .def(
           "run",
-          [](YoloObbDetectorCv& d, py::object points, py::object image, py::object grid) {
+          [](YoloDet& d, py::object points, py::object image, py::object grid) {
             if (image.is_none()) throw py::value_error("image: the YOLO-OBB detector runs on a BEV image (with its grid)");
             return py_detail::run_detector(d, points, image, grid);
           },
@@ -83,7 +156,7 @@ void define_yolo(py::module_& m) {
           "point_labels, crop (x0, y0, side, side) in BEV px. All arrays are new copies.")
       .def(
           "preprocess",
-          [](YoloObbDetectorCv& d, py::handle bev, const BevGrid& grid) {
+          [](YoloDet& d, py::handle bev, const BevGrid& grid) {
             py::array_t<std::uint8_t, py::array::c_style> keep;
             const cv::Mat img = py_detail::array_to_mat(bev, "bev", keep);
             d.preprocess(img, grid);
@@ -95,7 +168,7 @@ void define_yolo(py::module_& m) {
           py::arg("bev"), py::arg("grid"), "BEV -> model input (S, S) float32 in [0, 1] (a copy).")
       .def(
           "infer",
-          [](YoloObbDetectorCv& d, py::array_t<float, py::array::c_style | py::array::forcecast> input) {
+          [](YoloDet& d, py::array_t<float, py::array::c_style | py::array::forcecast> input) {
             if (input.ndim() != 2) throw py::value_error("input: expected an (S, S) float32 image");
             const cv::Mat in(int(input.shape(0)), int(input.shape(1)), CV_32F, input.mutable_data());
             const cv::Mat out = d.infer(in);
@@ -106,9 +179,9 @@ void define_yolo(py::module_& m) {
             return res;
           },
           py::arg("input"), "(S, S) float32 model input -> raw output tensor (1, 4 + nc + 1, N) (a copy).")
-      .def("boxes", [](const YoloObbDetectorCv& d) { return boxes_to_array(d.boxes()); },
+      .def("boxes", [](const YoloDet& d) { return boxes_to_array(d.boxes()); },
            "Boxes kept by the last run: (K, 7) [cx, cy, w, h, angle_rad, score, class] in input px.")
-      .def("last_timing", [](const YoloObbDetectorCv& d) {
+      .def("last_timing", [](const YoloDet& d) {
         const auto& t = d.last_timing();
         py::dict o;
         o["preprocess_ms"] = t.preprocess_ms;

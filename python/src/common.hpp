@@ -19,6 +19,7 @@
 
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/detect/detections.hpp"
+#include "bevstruct/detect/yolo_obb.hpp"
 #include "bevstruct/geometry/types.hpp"
 
 namespace bevstruct::py_detail {
@@ -85,6 +86,11 @@ namespace bevstruct::py_detail {
 /// walls, wall_scores, wall_thickness_m, wall_support, columns, column_scores,
 /// pixel_segments, point_labels, crop).
 py::dict detections_to_dict(const Detections& d);
+
+/// The YOLO backend's ONNX Runtime through the onnxruntime Python package
+/// (bind_yolo.cpp): empty when this build links ONNX Runtime itself, or when
+/// the package is not installed.
+YoloInferFactory python_onnxruntime_factory();
 
 /// Copies a CV_8UC1 image into a new (H, W) uint8 array (defined in bind_bev.cpp).
 py::array_t<std::uint8_t> mat_to_array(const cv::Mat& img);

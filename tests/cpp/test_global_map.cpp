@@ -590,3 +590,26 @@ TEST_CASE("a wall seen from both sides is one centre line with its thickness; fr
   CHECK(sm.walls[0].thickness_m == Approx(0.25).margin(0.01));
   CHECK(sm.walls[0].segment.p1.y() == Approx(0.125).margin(0.01));
 }
+
+TEST_CASE("the tracker merges pieces of one wall across a gap up to merge_max_gap_m, never across a door", "[map][merge]") {
+  // The one duplicate-merge step of the map (the output stages merge nothing).
+  for (double gap : {0.05, 0.18, 0.9}) {
+    GlobalMapConfig mc;
+    GlobalMapper m(mc);
+    const int a = m.insert_wall(seg(0, 0, 4, 0), 10, 0);
+    const int b = m.insert_wall(seg(4 + gap, 0.03, 8, 0.03), 10, 0);
+    LocalFusionResult f;
+    f.walls = {local_wall(0, 0, 4, 0)};  // touches piece a; the merge test runs on touched walls
+    const auto st = m.run(f, SE2d(), 1);
+    INFO("gap " << gap);
+    const bool merged = gap <= mc.merge_max_gap_m;
+    CHECK(st.walls_merged == (merged ? 1 : 0));
+    const StructuralMap sm = m.tracked_map(true);
+    REQUIRE(int(sm.walls.size()) == (merged ? 1 : 2));
+    if (merged) {
+      REQUIRE(m.last_merges().size() == 1);
+      CHECK(m.last_merges()[0] == std::pair<int, int>(a, b));  // the older id survives
+      CHECK(sm.walls[0].length_m() == Approx(8.0).margin(0.05));
+    }
+  }
+}

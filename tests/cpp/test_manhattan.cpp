@@ -1,4 +1,4 @@
-// Manhattan optimiser: dominant direction, snapping, merge, corners, and
+// Manhattan optimiser: dominant direction, snapping, corners, and
 // walls that must keep their angle.
 #include "catch.hpp"
 #include <Eigen/Geometry>
@@ -95,7 +95,6 @@ TEST_CASE("a 45 degree wall and a curved facade keep their angles", "[manhattan]
   ManhattanOptimizer opt;
   const ManhattanResult r = opt.run(walls);
   REQUIRE(walls.size() == before.size());
-  CHECK(r.merged.empty());
   CHECK(std::abs(wrap_to_quarter(r.dominant_angle_rad)) < 1e-9);
   for (std::size_t i = 0; i < walls.size(); ++i) {
     if (before[i].id < 5) continue;
@@ -130,22 +129,18 @@ TEST_CASE("corner closure moves near-perpendicular endpoints onto the intersecti
   CHECK(t[0].length_m() == Approx(10.0));
 }
 
-TEST_CASE("collinear overlapping walls merge into the older id; a door gap stays open", "[manhattan]") {
-  std::vector<MapWall> walls = {manhattan_wall(7, 0, 0, 5, 0, 20, 3), manhattan_wall(3, 4, 0.05, 9, 0.05, 10, 1), manhattan_wall(9, 10.5, 0, 14, 0, 5, 0)};
+TEST_CASE("the optimiser merges nothing: collinear overlapping walls stay as the tracker left them", "[manhattan]") {
+  // Duplicates are merged once, by the tracker (test_global_map); snapping only turns and closes.
+  std::vector<MapWall> walls = {manhattan_wall(7, 0, 0, 5, 0, 20, 3), manhattan_wall(3, 4, 0.05, 9, 0.05, 10, 1),
+                                manhattan_wall(9, 10.5, 0, 14, 0, 5, 0)};
   ManhattanConfig cfg;
   cfg.close_corners = false;
-  const ManhattanResult r = ManhattanOptimizer(cfg).run(walls);
-  REQUIRE(walls.size() == 2);
-  REQUIRE(r.merged.size() == 1);
-  CHECK(r.merged[0] == std::pair<int, int>(3, 7));  // id 3 was seen first
-  const MapWall* m = nullptr;
-  for (const auto& w : walls)
-    if (w.id == 3) m = &w;
-  REQUIRE(m != nullptr);
-  CHECK(m->hits == 30);
-  CHECK(m->length_m() == Approx(9.0).margin(0.01));
-  CHECK(collinear_mergeable(walls[0].line, walls[1].line, cfg.merge_angle_rad, cfg.merge_distance_m, cfg.merge_max_gap_m) ==
-        false);
+  ManhattanOptimizer(cfg).run(walls);
+  REQUIRE(walls.size() == 3);
+  CHECK(walls[0].id == 7);
+  CHECK(walls[1].id == 3);
+  CHECK(walls[2].id == 9);
+  CHECK(walls[1].hits == 10);
 }
 
 TEST_CASE("the Manhattan step can be switched off", "[manhattan]") {
@@ -183,7 +178,6 @@ TEST_CASE("the optimiser runs on any element with a line, as it does on map wall
     CHECK(rb.dominant_angle_rad == Approx(ra.dominant_angle_rad).margin(1e-12));
     CHECK(rb.snapped == ra.snapped);
     CHECK(rb.corners_closed == ra.corners_closed);
-    CHECK(rb.merged.size() == ra.merged.size());
     REQUIRE(bare.size() == walls.size());
     for (std::size_t i = 0; i < walls.size(); ++i) {
       CHECK(bare[i].line.rho == Approx(walls[i].line.rho).margin(1e-9));

@@ -327,3 +327,90 @@ TEST_CASE("yolo detector rejects bad frames", "[yolo]") {
   bad.bev = cv::Mat();
   CHECK_THROWS_AS(det.run(bad), Error);
 }
+
+namespace {
+// The detections of the bundled frame_000 through `det`.
+template <class D>
+Detections yolo_first_frame_detections(D& det) {
+  std::ifstream f(kFixtures + "/frame_000.json");
+  const auto j = nlohmann::json::parse(f);
+  const cv::Mat bev = cv::imread(kFixtures + "/" + j["image"].get<std::string>(), cv::IMREAD_GRAYSCALE);
+  REQUIRE(!bev.empty());
+  Frame fr;
+  fr.bev = bev;
+  fr.grid = BevGrid(j["resolution_m_per_px"].get<double>(), bev.cols, bev.rows, j["sensor_col_px"].get<double>(),
+                    j["sensor_row_px"].get<double>());
+  return det.run(fr);
+}
+}  // namespace
+
+TEST_CASE("yolo backend: the config names it, auto says what it chose and why", "[yolo]") {
+  if (!have_model()) return;
+  YoloObbConfig c;
+  c.model_path = kModel;
+  c.backend = "opencv-dnn";
+  YoloObbDetector<> cv_det(c);
+  CHECK(cv_det.backend_name() == "opencv-dnn");
+  CHECK(cv_det.backend_reason() == "backend = opencv-dnn");
+
+  c.backend = "auto";
+  YoloObbDetector<> auto_det(c);
+  if (YoloAutoBackend::has_cpp_onnxruntime()) {
+    CHECK(auto_det.backend_name() == "onnxruntime (C++)");
+  } else {
+    CHECK(auto_det.backend_name() == "opencv-dnn");
+    CHECK_THAT(auto_det.backend_reason(), bvt::Contains("no ONNX Runtime"));
+    c.backend = "onnxruntime";  // asked for, but nothing can run it: a clear error
+    CHECK_THROWS_WITH(YoloObbDetector<>(c), bvt::Contains("links no ONNX Runtime"));
+  }
+  c.backend = "tensorrt";
+  CHECK_THROWS_WITH(YoloObbDetector<>(c), bvt::Contains("YoloObbConfig.backend"));
+  c.backend = "auto";
+  c.threads = 0;
+  CHECK_THROWS_WITH(YoloObbDetector<>(c), bvt::Contains("YoloObbConfig.threads"));
+}
+
+TEST_CASE("yolo backend: a supplied runtime runs the model, with the same detections", "[yolo]") {
+  if (!have_model()) return;
+  // A stand-in for a runtime this build does not link: OpenCV DNN behind the factory.
+  int loads = 0, calls = 0;
+  const YoloInferFactory factory = [&](const std::string& path, int threads) -> YoloInferFn {
+    CHECK(threads == 3);
+    ++loads;
+    auto b = std::make_shared<OpenCvDnnBackend>();
+    b->load(path);
+    return [b, &calls](const cv::Mat& blob) {
+      ++calls;
+      return b->infer(blob);
+    };
+  };
+  YoloObbConfig c;
+  c.model_path = kModel;
+  c.threads = 3;
+  c.backend = "onnxruntime";
+  YoloObbDetector<> ext(c, YoloAutoBackend(c, factory, "stand-in"));
+  if (YoloAutoBackend::has_cpp_onnxruntime()) {
+    CHECK(ext.backend_name() == "onnxruntime (C++)");  // the linked one wins
+  } else {
+    CHECK(loads == 1);
+    CHECK(ext.backend_name() == "stand-in");
+    CHECK_THAT(ext.backend_reason(), bvt::Contains("through stand-in"));
+  }
+  c.backend = "opencv-dnn";
+  YoloObbDetector<> ref(c);
+  const Detections a = yolo_first_frame_detections(ext), b = yolo_first_frame_detections(ref);
+  if (!YoloAutoBackend::has_cpp_onnxruntime()) CHECK(calls >= 2);  // the load check and the frame
+  REQUIRE(a.walls.size() == b.walls.size());
+  REQUIRE(!a.walls.empty());
+  for (std::size_t i = 0; i < a.walls.size(); ++i) {
+    CHECK((a.walls[i].segment.p1 - b.walls[i].segment.p1).norm() < 1e-3);
+    CHECK((a.walls[i].segment.p2 - b.walls[i].segment.p2).norm() < 1e-3);
+  }
+  // A factory that cannot load the model fails as a load does.
+  const YoloInferFactory broken = [](const std::string& path, int) -> YoloInferFn {
+    throw IoError("cannot load '" + path + "'");
+  };
+  c.backend = "auto";
+  if (!YoloAutoBackend::has_cpp_onnxruntime())
+    CHECK_THROWS_AS(YoloObbDetector<>(c, YoloAutoBackend(c, broken)), IoError);
+}

@@ -21,6 +21,10 @@ class StandInResult:
 
 
 class StandInPipeline:
+    detector_name = "standin"
+    detector_backend = ""  # no YOLO backend, as for the classic detectors
+    detector_backend_reason = ""
+
     def __init__(self, cfg=None):
         self.flattener = bs.Flattener(cfg.flatten.to_core() if cfg is not None else bs.FlattenConfig())
         self.lo = np.array([np.inf, np.inf])

@@ -31,10 +31,20 @@
 ///            edges, thickness = short side;
 ///   column = centre, radius = (w + h)/4.
 ///
-/// Backends: `OpenCvDnnBackend` (cv::dnn::readNetFromONNX; shipped and tested)
-/// and `OrtBackend` (ONNX Runtime), compiled only when the user defines
-/// BEVSTRUCT_WITH_ONNXRUNTIME, links onnxruntime and its headers are found.
-/// Threads: OpenCV DNN follows cv::setNumThreads (process-wide; the caller sets it).
+/// Backends (YoloObbConfig.backend):
+///   "opencv-dnn"   `OpenCvDnnBackend`, cv::dnn::readNetFromONNX; always there.
+///   "onnxruntime"  `OrtBackend`, the ONNX Runtime C++ API, compiled when the
+///                  user defines BEVSTRUCT_WITH_ONNXRUNTIME and its headers are
+///                  found (CMake does both where libonnxruntime-dev is
+///                  installed: Debian 13); otherwise a `YoloInferFactory` the
+///                  caller supplies (the Python binding's: the onnxruntime
+///                  package).
+///   "auto"         (default) ONNX Runtime where either is there, else OpenCV
+///                  DNN: ONNX Runtime is the faster one on the shipped models
+///                  (benchmarks/yolo_backends.py). `YoloAutoBackend` resolves it
+///                  and says which and why (name(), reason()).
+/// Threads: ONNX Runtime runs `YoloObbConfig.threads` intra-op threads; OpenCV
+/// DNN follows cv::setNumThreads (process-wide; the caller sets it).
 
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
@@ -47,11 +57,14 @@
 #include <concepts>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <numbers>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include "bevstruct/bev/bev_grid.hpp"
@@ -94,6 +107,8 @@ struct YoloObbConfig {
   int max_detections = 200;           ///< boxes kept after NMS, ≥ 1
   int wall_class = 0;                 ///< class id of walls (−1 = none)
   int column_class = 1;               ///< class id of columns (−1 = none)
+  std::string backend = "auto";       ///< "auto" | "opencv-dnn" | "onnxruntime" (see the file comment)
+  int threads = 1;                    ///< ONNX Runtime intra-op threads, in [1, 64] (OpenCV DNN: cv::setNumThreads)
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -125,6 +140,9 @@ struct YoloObbConfig {
                     "YoloObbConfig.column_class must be -1 or a class id < num_classes, got " << column_class);
     BEVSTRUCT_CHECK(wall_class != column_class || wall_class == -1,
                     "YoloObbConfig.wall_class and column_class must differ, both are " << wall_class);
+    BEVSTRUCT_CHECK(backend == "auto" || backend == "opencv-dnn" || backend == "onnxruntime",
+                    "YoloObbConfig.backend must be 'auto', 'opencv-dnn' or 'onnxruntime', got '" << backend << "'");
+    BEVSTRUCT_CHECK(threads >= 1 && threads <= 64, "YoloObbConfig.threads must be in [1, 64], got " << threads);
   }
 };
 
@@ -412,7 +430,7 @@ template <class B>
 concept YoloBackend = requires(B b, const std::string& path, const cv::Mat& blob) {
   b.load(path);                                   // throws bevstruct::IoError on a missing/corrupt model
   { b.infer(blob) } -> std::convertible_to<cv::Mat>;  // [1, C, S, S] float blob → output tensor (CV_32F)
-  { B::name() } -> std::convertible_to<std::string>;
+  { std::as_const(b).name() } -> std::convertible_to<std::string>;
 };
 
 /// OpenCV DNN backend (cv::dnn::readNetFromONNX, CPU, DNN_BACKEND_OPENCV).
@@ -450,6 +468,8 @@ class OrtBackend {
     try {
       Ort::SessionOptions so;
       so.SetIntraOpNumThreads(threads_);
+      so.SetInterOpNumThreads(1);
+      so.SetExecutionMode(ORT_SEQUENTIAL);
       session_ = std::make_unique<Ort::Session>(env_, path.c_str(), so);
       Ort::AllocatorWithDefaultOptions alloc;
       in_name_ = session_->GetInputNameAllocated(0, alloc).get();
@@ -477,7 +497,7 @@ class OrtBackend {
     }
     return out_;
   }
-  static std::string name() { return "onnxruntime"; }
+  static std::string name() { return "onnxruntime (C++)"; }
 
  private:
   int threads_;
@@ -487,6 +507,97 @@ class OrtBackend {
   cv::Mat out_;
 };
 #endif
+
+/// An inference function for one loaded model: [1, C, S, S] float blob → the
+/// output tensor (CV_32F, valid until the next call).
+using YoloInferFn = std::function<cv::Mat(const cv::Mat& blob)>;
+/// Loads a model for a runtime this build does not link and returns its
+/// inference function; throws bevstruct::IoError when the model cannot be
+/// loaded. Arguments: the model path and the intra-op thread count. The Python
+/// binding supplies one over the onnxruntime package.
+using YoloInferFactory = std::function<YoloInferFn(const std::string& model_path, int threads)>;
+
+/// The backend YoloObbConfig.backend names, resolved when the model loads:
+///   "opencv-dnn"  OpenCvDnnBackend;
+///   "onnxruntime" OrtBackend where compiled, else the supplied factory, else
+///                 an error that says how to get one;
+///   "auto"        "onnxruntime" where either is there, else OpenCV DNN.
+/// name() and reason() say what was chosen and why.
+class YoloAutoBackend {
+ public:
+  /// `external` / `external_name`: an ONNX Runtime this build does not link
+  /// (empty: none), and what to call it.
+  explicit YoloAutoBackend(const YoloObbConfig& cfg = {}, YoloInferFactory external = {},
+                           std::string external_name = "onnxruntime (Python package)")
+      : choice_(cfg.backend), threads_(cfg.threads), external_(std::move(external)),
+        external_name_(std::move(external_name)) {}
+
+  /// Whether ONNX Runtime is linked into this build.
+  static constexpr bool has_cpp_onnxruntime() { return BEVSTRUCT_HAS_ORT != 0; }
+
+  void load(const std::string& path) {
+    const bool want_ort = choice_ == "onnxruntime" || choice_ == "auto";
+    if (want_ort && has_cpp_onnxruntime()) {
+#if BEVSTRUCT_HAS_ORT
+      OrtBackend b(threads_);
+      b.load(path);
+      impl_.emplace<OrtBackend>(std::move(b));
+      name_ = OrtBackend::name();
+#endif
+      reason_ = choice_ == "auto" ? "auto: ONNX Runtime is linked into this build (faster than OpenCV DNN)"
+                                  : "backend = onnxruntime";
+    } else if (want_ort && external_) {
+      impl_.emplace<YoloInferFn>(external_(path, threads_));
+      BEVSTRUCT_CHECK_IO(bool(std::get<YoloInferFn>(impl_)), "the ONNX Runtime factory gave no inference function for '"
+                                                                 << path << "'");
+      name_ = external_name_;
+      reason_ = choice_ == "auto" ? "auto: this build links no ONNX Runtime, " + external_name_ +
+                                        " is there (faster than OpenCV DNN)"
+                                  : "backend = onnxruntime, through " + external_name_;
+    } else {
+      BEVSTRUCT_CHECK(choice_ != "onnxruntime",
+                      "YoloObbConfig.backend = 'onnxruntime', but this build links no ONNX Runtime and none was "
+                      "supplied: install libonnxruntime-dev (Debian 13) and build with BEVSTRUCT_WITH_ONNXRUNTIME, "
+                      "or from Python `pip install onnxruntime`; or set backend = 'opencv-dnn'");
+      OpenCvDnnBackend b;
+      b.load(path);
+      impl_.emplace<OpenCvDnnBackend>(std::move(b));
+      name_ = OpenCvDnnBackend::name();
+      reason_ = choice_ == "auto" ? "auto: no ONNX Runtime in this build or environment" : "backend = opencv-dnn";
+    }
+  }
+  cv::Mat infer(const cv::Mat& blob) {
+    return std::visit(
+        [&](auto& b) -> cv::Mat {
+          using B = std::decay_t<decltype(b)>;
+          if constexpr (std::is_same_v<B, std::monostate>) {
+            BEVSTRUCT_CHECK(false, "YoloAutoBackend::infer before load()");
+            return {};
+          } else if constexpr (std::is_same_v<B, YoloInferFn>) {
+            return b(blob);
+          } else {
+            return b.infer(blob);
+          }
+        },
+        impl_);
+  }
+  /// The backend in use ("" before load()).
+  const std::string& name() const { return name_; }
+  /// Why it was chosen ("" before load()).
+  const std::string& reason() const { return reason_; }
+
+ private:
+  std::string choice_;
+  int threads_ = 1;
+  YoloInferFactory external_;
+  std::string external_name_;
+#if BEVSTRUCT_HAS_ORT
+  std::variant<std::monostate, OpenCvDnnBackend, YoloInferFn, OrtBackend> impl_;
+#else
+  std::variant<std::monostate, OpenCvDnnBackend, YoloInferFn> impl_;
+#endif
+  std::string name_, reason_;
+};
 
 /// Wall-clock breakdown of the last run() [ms].
 struct YoloTiming {
@@ -498,12 +609,14 @@ struct YoloTiming {
 /// file, an unparsable model (bevstruct::IoError), a model that does not run at
 /// `input_px`, or whose output is not [1, 4 + nc + 1, N(input_px)] (IoError
 /// naming the size it was exported for) never get past it.
-template <YoloBackend Backend = OpenCvDnnBackend>
+template <YoloBackend Backend = YoloAutoBackend>
 class YoloObbDetector {
  public:
   using Config = YoloObbConfig;
 
-  explicit YoloObbDetector(const Config& cfg, Backend backend = Backend()) : cfg_(cfg), backend_(std::move(backend)) {
+  /// With the backend the config names (YoloAutoBackend) or a default-made one.
+  explicit YoloObbDetector(const Config& cfg) : YoloObbDetector(cfg, make_backend(cfg)) {}
+  YoloObbDetector(const Config& cfg, Backend backend) : cfg_(cfg), backend_(std::move(backend)) {
     cfg_.validate();
     BEVSTRUCT_CHECK_IO(std::filesystem::is_regular_file(cfg_.model_path),
                        "YOLO model not found: '" << cfg_.model_path << "'");
@@ -513,6 +626,12 @@ class YoloObbDetector {
 
   const Config& config() const { return cfg_; }
   static std::string name() { return "yolo"; }
+  /// The inference backend in use, and why it was chosen (YoloAutoBackend).
+  std::string backend_name() const { return backend_.name(); }
+  std::string backend_reason() const {
+    if constexpr (std::is_same_v<Backend, YoloAutoBackend>) return backend_.reason();
+    else return "fixed by the detector's type";
+  }
   /// Timing of the last run().
   const YoloTiming& last_timing() const { return timing_; }
 
@@ -591,6 +710,11 @@ class YoloObbDetector {
   const std::vector<ObbBox>& boxes() const { return boxes_; }
 
  private:
+  static Backend make_backend(const Config& cfg) {
+    if constexpr (std::is_constructible_v<Backend, const Config&>) return Backend(cfg);
+    else return Backend();
+  }
+
   void fill_blob() {
     const int S = cfg_.input_px;
     if (cfg_.input_channels == 1) {

@@ -113,8 +113,8 @@ struct GlobalMapConfig {
   // --- maintenance and indexing
   bool merge_duplicates = true;              ///< merge collinear overlapping walls of the state (older id kept)
   double merge_angle_rad = deg2rad(3.0);     ///< duplicate test: angle [rad]
-  double merge_distance_m = 0.12;            ///< duplicate test: endpoint → other line [m]
-  double merge_max_gap_m = 0.10;             ///< duplicate test: largest gap along the line [m]
+  double merge_distance_m = 0.15;            ///< duplicate test: endpoint → other line [m]
+  double merge_max_gap_m = 0.20;             ///< duplicate test: largest gap along the line [m] (a door is wider)
   bool absorb_duplicates = true;             ///< an unmatched measurement gated with an already matched wall only extends it
   double index_cell_m = 2.0;                 ///< cell of the spatial index [m]
   bool use_spatial_index = true;             ///< false = compare every measurement with every wall (baseline)

@@ -141,11 +141,12 @@ struct FrameResult {
 namespace detail {
 using DetectorVariant = std::variant<HoughDetector, LsdDetector, RansacDetector, YoloObbDetector<>>;
 
-inline DetectorVariant make_detector(const PipelineConfig& cfg) {
+inline DetectorVariant make_detector(const PipelineConfig& cfg, const YoloInferFactory& yolo_runtime) {
   switch (cfg.detector) {
     case DetectorKind::kLsd: return DetectorVariant(std::in_place_type<LsdDetector>, cfg.lsd);
     case DetectorKind::kRansac: return DetectorVariant(std::in_place_type<RansacDetector>, cfg.ransac);
-    case DetectorKind::kYolo: return DetectorVariant(std::in_place_type<YoloObbDetector<>>, cfg.yolo);
+    case DetectorKind::kYolo:
+      return DetectorVariant(std::in_place_type<YoloObbDetector<>>, cfg.yolo, YoloAutoBackend(cfg.yolo, yolo_runtime));
     case DetectorKind::kHough:
     default: return DetectorVariant(std::in_place_type<HoughDetector>, cfg.hough);
   }
@@ -174,11 +175,13 @@ class Pipeline {
 
   /// Validates the config and builds every stage (loads the YOLO model when
   /// that detector is selected; a missing or corrupt model throws IoError).
-  explicit Pipeline(const PipelineConfig& cfg = {})
+  /// `yolo_runtime`: an ONNX Runtime this build does not link, for the YOLO
+  /// backend (YoloAutoBackend; the Python binding passes the onnxruntime package's).
+  explicit Pipeline(const PipelineConfig& cfg = {}, const YoloInferFactory& yolo_runtime = {})
       : cfg_((cfg.validate(), cfg)),
         flatten_(cfg_.flatten, cfg_.height.cells()),
         raster_(cfg_.bev),
-        detector_(detail::make_detector(cfg_)),
+        detector_(detail::make_detector(cfg_, yolo_runtime)),
         local_(cfg_.local),
         global_(cfg_.global),
         height_(cfg_.height, cfg_.flatten.vertical_cell_m, /*keep_memory=*/true),
@@ -189,6 +192,15 @@ class Pipeline {
   /// Name of the detector in use.
   std::string detector_name() const {
     return std::visit([](const auto& d) { return std::string(std::decay_t<decltype(d)>::name()); }, detector_);
+  }
+  /// The YOLO detector's inference backend and why it was chosen ("" for the classic detectors).
+  std::string detector_backend() const {
+    const auto* y = std::get_if<YoloObbDetector<>>(&detector_);
+    return y ? y->backend_name() : std::string();
+  }
+  std::string detector_backend_reason() const {
+    const auto* y = std::get_if<YoloObbDetector<>>(&detector_);
+    return y ? y->backend_reason() : std::string();
   }
 
   /// One 3D frame in the sensor frame, with its pose (nullptr: a static sensor,

@@ -1,10 +1,10 @@
 #pragma once
-/// @file Manhattan optimiser: dominant direction, snapping, corner closure
-/// and the merge of collinear overlapping walls. Works on the map's output, or
-/// on any vector of elements with a `PolarSegmentd line` (ManhattanElement):
-/// the optional members hits, misses, first_frame, last_frame, status, id and
+/// @file Manhattan optimiser: dominant direction, snapping and corner closure.
+/// Works on the map's output, or on any vector of elements with a
+/// `PolarSegmentd line` (ManhattanElement): the optional members hits and
 /// segment are used and kept up to date when the element has them. Can be
-/// switched off.
+/// switched off. It merges nothing: duplicate walls are merged once, by the
+/// tracker (GlobalMapConfig.merge_*), and snapping never adds walls.
 ///
 /// 1. Dominant direction θ₀ ∈ [0, π/2): histogram of α mod π/2 weighted by
 ///    wᵢ = lengthᵢ · hitsᵢ (smoothed [1 2 1], circular), then refined by the
@@ -13,10 +13,7 @@
 /// 2. Snapping: δ = wrap₉₀(α − θ₀) ∈ (−π/4, π/4]; a wall with |δ| ≤ τ_snap is
 ///    rotated by −δ about its midpoint (length and midpoint kept). Walls with
 ///    |δ| > τ_snap (a 45° wall, the facets of a curved façade) keep their angle.
-/// 3. Merge: collinear (Δθ ≤ τ_θm, endpoints within τ_dm of the other line)
-///    walls whose extents overlap or leave a gap ≤ g_max become one wall with
-///    the older id (smaller first_frame, then smaller id).
-/// 4. Corner closure: for near-perpendicular pairs (|Δθ − π/2| ≤ τ_c) whose
+/// 3. Corner closure: for near-perpendicular pairs (|Δθ − π/2| ≤ τ_c) whose
 ///    endpoints are within g_c, both endpoints move to the lines' intersection;
 ///    an endpoint within g_c of the other wall's interior is moved onto it (T).
 
@@ -24,7 +21,6 @@
 #include <concepts>
 #include <cmath>
 #include <limits>
-#include <numeric>
 #include <span>
 #include <utility>
 #include <vector>
@@ -44,10 +40,6 @@ struct ManhattanConfig {
   int histogram_bins = 90;                        ///< bins over [0, π/2)
   double snap_tolerance_rad = deg2rad(5.0);       ///< τ_snap: walls within this of an axis are snapped [rad]
   double refine_window_rad = deg2rad(5.0);        ///< walls within this of the peak refine θ₀ [rad]
-  bool merge_collinear = true;                    ///< merge collinear overlapping walls
-  double merge_angle_rad = deg2rad(3.0);          ///< τ_θm [rad]
-  double merge_distance_m = 0.15;                 ///< τ_dm: endpoint → other line [m]
-  double merge_max_gap_m = 0.20;                  ///< g_max: largest gap bridged along the line [m]
   bool close_corners = true;                      ///< move near-corner endpoints onto the intersection
   double corner_max_gap_m = 0.40;                 ///< g_c: endpoint distance for a corner [m]
   double corner_angle_tolerance_rad = deg2rad(10.0);  ///< τ_c: allowed deviation from perpendicular [rad]
@@ -60,10 +52,6 @@ struct ManhattanConfig {
                     "ManhattanConfig.snap_tolerance_rad must be in [0, pi/4), got " << snap_tolerance_rad);
     BEVSTRUCT_CHECK(std::isfinite(refine_window_rad) && refine_window_rad > 0 && refine_window_rad <= kPi<double> / 4,
                     "ManhattanConfig.refine_window_rad must be in (0, pi/4], got " << refine_window_rad);
-    BEVSTRUCT_CHECK(std::isfinite(merge_angle_rad) && merge_angle_rad >= 0 && merge_angle_rad < kPi<double> / 4,
-                    "ManhattanConfig.merge_angle_rad must be in [0, pi/4), got " << merge_angle_rad);
-    check_non_negative(merge_distance_m, "ManhattanConfig.merge_distance_m");
-    check_non_negative(merge_max_gap_m, "ManhattanConfig.merge_max_gap_m");
     check_non_negative(corner_max_gap_m, "ManhattanConfig.corner_max_gap_m");
     BEVSTRUCT_CHECK(std::isfinite(corner_angle_tolerance_rad) && corner_angle_tolerance_rad >= 0 &&
                         corner_angle_tolerance_rad < kPi<double> / 4,
@@ -76,7 +64,6 @@ struct ManhattanResult {
   double dominant_angle_rad = std::numeric_limits<double>::quiet_NaN();  ///< θ₀ ∈ [0, π/2), NaN without walls
   int snapped = 0;          ///< walls rotated onto an axis
   int corners_closed = 0;   ///< endpoints moved onto an intersection
-  std::vector<std::pair<int, int>> merged;  ///< (kept id, removed id)
 };
 
 /// Wraps an angle to (−π/4, π/4] (the residual to the nearest axis of a Manhattan frame).
@@ -158,29 +145,6 @@ int manhattan_hits(const W& w) {
   if constexpr (requires { w.hits; }) return std::max(1, int(w.hits));
   else return 1;
 }
-// The older of two elements survives a merge: smaller first_frame, then smaller id (else index).
-template <class W>
-bool manhattan_older(const W& a, int ia, const W& b, int ib) {
-  if constexpr (requires { a.first_frame; })
-    if (a.first_frame != b.first_frame) return a.first_frame < b.first_frame;
-  if constexpr (requires { a.id; }) return a.id < b.id;
-  else return ia < ib;
-}
-template <class W>
-int manhattan_id(const W& w, int index) {
-  if constexpr (requires { w.id; }) return int(w.id);
-  else return index;
-}
-// Folds b's bookkeeping into a (the line is merged by the caller).
-template <class W>
-void manhattan_absorb(W& a, const W& b) {
-  if constexpr (requires { a.hits; }) a.hits += b.hits;
-  if constexpr (requires { a.misses; }) a.misses = std::min(a.misses, b.misses);
-  if constexpr (requires { a.first_frame; }) a.first_frame = std::min(a.first_frame, b.first_frame);
-  if constexpr (requires { a.last_frame; }) a.last_frame = std::max(a.last_frame, b.last_frame);
-  if constexpr (requires { a.status; })
-    if (b.status == ElementStatus::kConfirmed) a.status = ElementStatus::kConfirmed;
-}
 }  // namespace detail
 
 /// The Manhattan optimiser stage.
@@ -207,7 +171,6 @@ class ManhattanOptimizer {
     if (!cfg_.enabled || walls.empty()) return res;
     for (auto& w : walls)
       if (snap_to_axes(w.line, res.dominant_angle_rad, cfg_.snap_tolerance_rad)) ++res.snapped;
-    if (cfg_.merge_collinear) merge(walls, res);
     if (cfg_.close_corners) close_corners(walls, res);
     if constexpr (requires(W w) { w.segment = w.line.to_segment(); })
       for (auto& w : walls) w.segment = w.line.to_segment();
@@ -215,49 +178,6 @@ class ManhattanOptimizer {
   }
 
  private:
-  template <class W>
-  void merge(std::vector<W>& walls, ManhattanResult& res) {
-    const int n = int(walls.size());
-    grid_.reset(2.0);
-    for (int i = 0; i < n; ++i) grid_.set(i, walls[i].line.to_segment());
-    alive_.assign(n, 1);
-    // Oldest first, so the survivor of a chain of merges is the oldest wall.
-    order_.resize(n);
-    std::iota(order_.begin(), order_.end(), 0);
-    std::sort(order_.begin(), order_.end(),
-              [&](int a, int b) { return detail::manhattan_older(walls[a], a, walls[b], b); });
-    const double margin = cfg_.merge_distance_m + cfg_.merge_max_gap_m;
-    for (int i : order_) {
-      if (!alive_[i]) continue;
-      bool changed = true;
-      while (changed) {
-        changed = false;
-        near_.clear();
-        grid_.query_segment(walls[i].line.to_segment(), margin, near_);
-        for (int j : near_) {
-          if (j == i || !alive_[j]) continue;
-          if (!collinear_mergeable(walls[i].line, walls[j].line, cfg_.merge_angle_rad, cfg_.merge_distance_m,
-                                   cfg_.merge_max_gap_m))
-            continue;
-          W& a = walls[i];
-          const W& b = walls[j];
-          a.line = merge_collinear_lines(a.line, a.line.length() * detail::manhattan_hits(a), b.line,
-                                         b.line.length() * detail::manhattan_hits(b));
-          detail::manhattan_absorb(a, b);
-          alive_[j] = 0;
-          grid_.erase(j);
-          grid_.set(i, a.line.to_segment());
-          res.merged.emplace_back(detail::manhattan_id(a, i), detail::manhattan_id(b, j));
-          changed = true;
-        }
-      }
-    }
-    std::size_t k = 0;
-    for (int i = 0; i < n; ++i)
-      if (alive_[i]) walls[k++] = std::move(walls[i]);
-    walls.resize(k);
-  }
-
   // Moves endpoint e (0 = d1, 1 = d2) of `w` to point x on its line; false if it would flip the extent.
   static bool move_end(PolarSegmentd& w, int e, const Vec2d& x) {
     const double d = w.project(x);
@@ -313,8 +233,7 @@ class ManhattanOptimizer {
   ManhattanConfig cfg_{};
   detail::SegmentGrid grid_;
   std::vector<double> alpha_, weight_;
-  std::vector<char> alive_;
-  std::vector<int> order_, near_;
+  std::vector<int> near_;
 };
 
 }  // namespace bevstruct

@@ -7,7 +7,7 @@
 ///     first, because it needs the glass walls whatever their height evidence;
 ///  2. ClutterFilter      (clutter_filter.hpp): furniture and vehicles by height evidence → clutter_ids;
 ///  3. HiddenStretchTrimmer (hidden_stretch.hpp): end stretches no observer saw directly;
-///  4. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, merge, corners;
+///  4. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, corners;
 ///  5. Rooms (rooms.hpp): from the free space the sensor saw and the walls
 ///     (room_segmentation.hpp, with doors) when the evidence holds a free-space
 ///     grid, else the wall graph's faces (RoomConfig.method); RoomTracker and
@@ -37,7 +37,7 @@ struct PostProcessConfig {
   ReflectionConfig reflections{};  ///< withholds mirror phantoms behind glass
   ClutterConfig clutter{};         ///< withholds low clutter by its height evidence
   HiddenStretchConfig hidden{};    ///< trims stretches seen only through several mapped walls
-  ManhattanConfig manhattan{};     ///< dominant direction, snapping, merge, corner closure
+  ManhattanConfig manhattan{};     ///< dominant direction, snapping, corner closure
   RoomConfig rooms{};              ///< rooms and relations (rooms.enabled = false: none)
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
