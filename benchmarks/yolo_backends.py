@@ -87,7 +87,7 @@ def main() -> int:
         if not path.is_file():
             print(f"{name:>18}: {path} missing, skipped")
             continue
-        res = {}
+        runs = {}  # backend label -> (infer fn, run fn or None)
         for backend in ("opencv-dnn", "onnxruntime"):
             c = _core.YoloObbConfig()
             c.model_path, c.input_px, c.input_channels, c.backend = str(path), px, ch, backend
@@ -99,29 +99,42 @@ def main() -> int:
                 print(f"{name:>18} {backend:>30}: cannot run it: {str(e).splitlines()[0][:90]}")
                 continue
             x = det.preprocess(bev, grid)
-            inf = median_ms(lambda: det.infer(x), args.repeat)
-            stages = []
-            for _ in range(args.repeat):
-                det.run(image=bev, grid=grid)
-                stages.append(det.last_timing())
-            med = {k: statistics.median(s[k] for s in stages) for k in stages[0]}
-            total = sum(med.values())
-            res[backend] = inf
-            rows.append({"model": name, "backend": det.backend, "inference_ms": inf, **med, "frame_ms": total})
-            print(f"{name:>18} {det.backend:>30} {inf:8.2f} {med['preprocess_ms']:8.2f} "
-                  f"{med['postprocess_ms']:8.2f} {total:8.2f}")
+            runs[det.backend] = (lambda d=det, x=x: d.infer(x), det)
         so = ort.SessionOptions()
         so.intra_op_num_threads, so.inter_op_num_threads = 1, 1
         sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
-        inp = sess.get_inputs()[0].name
-        blob = np.zeros((1, ch, px, px), np.float32)
-        raw = median_ms(lambda: sess.run(None, {inp: blob}), args.repeat)
-        rows.append({"model": name, "backend": "plain onnxruntime session", "inference_ms": raw})
-        line = f"{name:>18} {'plain onnxruntime session':>30} {raw:8.2f}"
-        if "opencv-dnn" in res and "onnxruntime" in res:
-            line += (f"   ratio opencv-dnn / runner's onnxruntime {res['opencv-dnn'] / res['onnxruntime']:.2f}x,"
-                     f" runner's onnxruntime / plain session {res['onnxruntime'] / raw:.2f}x")
-        print(line)
+        feed = {sess.get_inputs()[0].name: np.zeros((1, ch, px, px), np.float32)}
+        if runs:  # the runner's own input, as a plain session gets it from a user
+            feed = {k: np.repeat(next(iter(runs.values()))[1].preprocess(bev, grid)[None, None], ch, axis=1)
+                    for k in feed}
+        runs["plain onnxruntime session"] = (lambda: sess.run(None, feed), None)
+        # Round-robin over the backends, so that a slow spell of the machine hits all of them.
+        inf = {k: [] for k in runs}
+        stages = {k: [] for k in runs if runs[k][1] is not None}
+        for fn, _ in runs.values():
+            fn()  # warm-up
+        for _ in range(args.repeat):
+            for k, (fn, det) in runs.items():
+                t0 = time.perf_counter()
+                fn()
+                inf[k].append((time.perf_counter() - t0) * 1e3)
+                if det is not None:
+                    det.run(image=bev, grid=grid)
+                    stages[k].append(det.last_timing())
+        med_inf = {k: statistics.median(v) for k, v in inf.items()}
+        for k in runs:
+            row = {"model": name, "backend": k, "inference_ms": med_inf[k]}
+            line = f"{name:>18} {k:>30} {med_inf[k]:8.2f}"
+            if k in stages:
+                med = {s: statistics.median(t[s] for t in stages[k]) for s in stages[k][0]}
+                row.update(med, frame_ms=sum(med.values()))
+                line += f" {med['preprocess_ms']:8.2f} {med['postprocess_ms']:8.2f} {sum(med.values()):8.2f}"
+            rows.append(row)
+            print(line)
+        ort_k = next((k for k in runs if k.startswith("onnxruntime")), None)
+        if "opencv-dnn" in runs and ort_k:
+            print(f"{'':>18} ratio opencv-dnn / {ort_k}: {med_inf['opencv-dnn'] / med_inf[ort_k]:.2f}x; "
+                  f"{ort_k} / plain session: {med_inf[ort_k] / med_inf['plain onnxruntime session']:.2f}x")
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / "yolo_backends.csv", "w", newline="") as f:
         keys = sorted({k for r in rows for k in r}, key=lambda k: (k != "model", k != "backend", k))

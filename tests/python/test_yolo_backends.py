@@ -85,3 +85,25 @@ def test_onnx_runtime_rejects_a_corrupt_model_and_a_wrong_input_size(tmp_path):
     cfg.threads = 0
     with pytest.raises(ValueError, match="threads"):
         _core.YoloObbDetector(cfg)
+
+
+def test_int8_quantization_keeps_the_layout_and_runs_on_onnx_runtime(tmp_path):
+    from bevstruct.train import quantize
+
+    pytest.importorskip("onnx")
+    model = resources.model_path()
+    imgs = quantize.calibration_images(tmp_path, 4, 640, 16.0, seed=7)
+    assert len(imgs) == 4
+    out = quantize.quantize(model, tmp_path / "int8.onnx", imgs)
+    q, f = _detector("onnxruntime", out), _detector("onnxruntime")
+    bev, g = next(_frames())
+    x = f.preprocess(bev, g)
+    a, b = f.infer(x), q.infer(x)
+    assert a.shape == b.shape
+    # Only the convolutions are quantized: the boxes and scores stay near fp32.
+    assert np.abs(a[0, 4:6] - b[0, 4:6]).max() < 0.3
+    hit = a[0, 4:6].max(axis=0) > 0.4  # the anchors that detect something in fp32
+    assert hit.sum() > 10
+    assert np.median(np.abs(a[0, :2, hit] - b[0, :2, hit])) < 2.0  # their box centres [input px]
+    with pytest.raises(ValueError, match="no calibration images"):
+        quantize.quantize(model, tmp_path / "x.onnx", [])

@@ -76,7 +76,7 @@ def quantize(model: Path, out: Path, images: Sequence[Path]) -> Path:
         src.unlink(missing_ok=True)
     quantize_static(str(pre), str(out), _Reader(images, inp.name, channels), quant_format=QuantFormat.QDQ,
                     activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
-                    calibrate_method=CalibrationMethod.MinMax)
+                    calibrate_method=CalibrationMethod.MinMax, op_types_to_quantize=["Conv"])
     pre.unlink(missing_ok=True)
     return out
 
