@@ -69,9 +69,7 @@ def walk_waypoints(plan: dict, rows_px: list, cell: float = 0.1, clearance: floa
         _draw(g, d["p1"], d["p2"], cell, 0)
     free = distance_transform_edt(g == 0) * cell >= clearance
     # room label points, in the plan's metric frame (same map as read_r2v_plan)
-    xs = [v for r in rows_px if r[4] == "wall" for v in (r[0], r[2])]
-    ys = [v for r in rows_px if r[4] == "wall" for v in (r[1], r[3])]
-    x0, y1 = min(xs), max(ys)
+    x0, y1 = plan["origin_px"]  # the image point the reader took as the metric origin
     goals = []
     for r in rows_px:
         if r[4] in ROOMS:

@@ -88,11 +88,7 @@ def truth_rooms(plan: dict, rows_px: list, walk: np.ndarray) -> Dict[str, Any]:
     lab, n = ndimage.label(wall == 0)  # 4-connected by default
     edge = set(np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))) - {0}
     s = plan["m_per_px"]
-    # The plan's origin as bevstruct.r2v.read_r2v_plan takes it: over the walls of non-zero length.
-    walls_px = [r for r in rows_px if r[4] == "wall" and (r[0], r[1]) != (r[2], r[3])]
-    xs = [v for r in walls_px for v in (r[0], r[2])]
-    ys = [v for r in walls_px for v in (r[1], r[3])]
-    x0, y1 = min(xs), max(ys)
+    x0, y1 = plan["origin_px"]  # the image point the reader took as the metric origin
 
     def comp_at(p) -> int:
         u, v = int(p[0] / CELL), int(p[1] / CELL)

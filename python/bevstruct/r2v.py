@@ -75,7 +75,9 @@ def read_r2v_plan(path: PathLike, door_width_m: float = 0.8, wall_thickness_m: f
     """One r2v plan → external-plan dict (metres, y up, origin at the bbox corner).
 
     Extra keys: ``"source"`` (the file), ``"m_per_px"`` (the scale used),
-    ``"scale_source"`` ("doors", "doors_clamped" or "default")."""
+    ``"scale_source"`` ("doors", "doors_clamped" or "default"), ``"origin_px"``
+    (the image point (x, y) that is the metric origin: the left and bottom of the
+    walls of non-zero length; metres = ((x − x₀)·s, (y₁ − y)·s))."""
     p = Path(path)
     rows = _parse(p)
     s, source = r2v_scale_m_per_px(rows, door_width_m, default_m_per_px)
@@ -91,6 +93,7 @@ def read_r2v_plan(path: PathLike, door_width_m: float = 0.8, wall_thickness_m: f
 
     plan: Dict[str, Any] = {
         "units": "m", "ceiling_height": float(ceiling_height_m), "source": str(p), "m_per_px": s, "scale_source": source,
+        "origin_px": [float(x0), float(y1)],
         "walls": [{"p1": m(r[0], r[1]), "p2": m(r[2], r[3]), "thickness": float(wall_thickness_m)} for r in walls],
         "doors": [{"p1": m(r[0], r[1]), "p2": m(r[2], r[3])} for r in rows
                   if r[4] == "door" and (r[0], r[1]) != (r[2], r[3])],

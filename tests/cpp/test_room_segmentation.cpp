@@ -483,3 +483,19 @@ TEST_CASE("room segmentation: a room must hold a place the sensor has been, unle
   c.require_visit = false;
   CHECK(FreeSpaceRoomSegmenter(c).run(walls, all_free(0, 0, 8, 4, 0.1), been).rooms.size() == 2);
 }
+
+TEST_CASE("rooms list the doors into them, sorted; a door into no room is an error", "[rooms][doors]") {
+  std::vector<Room> rooms(3);
+  for (int i = 0; i < 3; ++i) rooms[std::size_t(i)].id = 10 + i;
+  rooms[0].door_ids = {99};  // stale: replaced
+  std::vector<Door> doors(3);
+  doors[0].id = 7, doors[0].rooms = {10, 12};
+  doors[1].id = 3, doors[1].rooms = {11, 12};
+  doors[2].id = 5, doors[2].rooms = {10, 11};
+  link_doors_to_rooms(rooms, doors);
+  CHECK(rooms[0].door_ids == std::vector<int>{5, 7});
+  CHECK(rooms[1].door_ids == std::vector<int>{3, 5});
+  CHECK(rooms[2].door_ids == std::vector<int>{3, 7});
+  doors[1].rooms = {11, 42};
+  CHECK_THROWS_WITH(link_doors_to_rooms(rooms, doors), bvt::Contains("room 42"));
+}

@@ -93,7 +93,7 @@ def np_complete_walls(walls, p, sid, tol_m=0.10, resolution_m=0.05, min_length_m
     c = 0.5 * (U.min(axis=0) + U.max(axis=0))
     half = float(np.abs(U - c).max()) + 4 * resolution_m
     grid = _core.BevGrid.centered(resolution_m, half)
-    px = np.floor(np.asarray(grid.metric_to_pixel(U - c))).astype(np.int64)
+    px = np.floor(np.asarray(grid.metric_to_pixel(U - c)) + 0.5).astype(np.int64)  # the nearest pixel centre
     ok = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < grid.width_px) & (px[:, 1] < grid.height_px)
     img = np.zeros((grid.height_px, grid.width_px), np.uint8)
     img[px[ok, 1], px[ok, 0]] = 255

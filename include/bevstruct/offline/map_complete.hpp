@@ -8,8 +8,9 @@
 ///  2. **Unexplained**: those farther than tol_m from every mapped wall
 ///     (WallDistance, wall_distance.hpp). Fewer than 2: nothing is added.
 ///  3. **Raster**: a BevGrid of resolution_m centred on their bounding box
-///     centre c, covering ±(largest |p − c| + 4 px); pixel (floor u, floor v)
-///     of each point's continuous pixel coordinate is occupied.
+///     centre c, covering ±(largest |p − c| + 4 px); the pixel whose centre is
+///     nearest each point, (⌊u + ½⌋, ⌊v + ½⌋) of its continuous pixel
+///     coordinate (pixel centres are integers, bev_grid.hpp), is occupied.
 ///  4. **Lines**: HoughDetector once on that image, `hough` when set, else its
 ///     defaults with threshold = max(2, round(votes_m / resolution_m)) (votes_m
 ///     of occupied pixels along a line: 0.8 m is the frame detector's 40 votes
@@ -153,7 +154,7 @@ class MapCompleter {
     image_.setTo(0);
     for (const Vec2d& p : far_) {
       const Vec2d uv = grid.metric_to_pixel(Vec2d(p - c));
-      const double u = std::floor(uv.x()), v = std::floor(uv.y());
+      const double u = std::floor(uv.x() + 0.5), v = std::floor(uv.y() + 0.5);
       if (u >= 0 && v >= 0 && u < grid.width_px() && v < grid.height_px()) image_.at<std::uint8_t>(int(v), int(u)) = kOccupied;
     }
     // 4. Hough lines of at least min_length_m, back in the map frame

@@ -93,11 +93,7 @@ class PostProcessor {
         if (d.rooms[0] > d.rooms[1]) std::swap(d.rooms[0], d.rooms[1]);
       }
       door_tracker_.assign(doors);
-      for (Room& r : rr.rooms) r.door_ids.clear();
-      std::map<int, std::size_t> at;
-      for (std::size_t i = 0; i < rr.rooms.size(); ++i) at[rr.rooms[i].id] = i;
-      for (const Door& d : doors)
-        for (int r : d.rooms) rr.rooms[at.at(r)].door_ids.push_back(d.id);
+      link_doors_to_rooms(rr.rooms, doors);  // under the tracked ids
       m.rooms = std::move(rr.rooms);
       m.doors = std::move(doors);
       m.relations = std::move(rr.relations);

@@ -117,6 +117,23 @@ inline double polygon_signed_area(const std::vector<Vec2d>& poly) {
 /// Area of a simple polygon [m²], either orientation.
 inline double polygon_area(const std::vector<Vec2d>& poly) { return std::abs(polygon_signed_area(poly)); }
 
+/// Fills each room's door_ids (sorted) from the doors' room pairs. Every
+/// room id a door names must be among `rooms` (bevstruct::Error otherwise).
+inline void link_doors_to_rooms(std::vector<Room>& rooms, const std::vector<Door>& doors) {
+  std::map<int, std::size_t> at;
+  for (std::size_t i = 0; i < rooms.size(); ++i) {
+    rooms[i].door_ids.clear();
+    at[rooms[i].id] = i;
+  }
+  for (const Door& d : doors)
+    for (int r : d.rooms) {
+      const auto it = at.find(r);
+      BEVSTRUCT_CHECK(it != at.end(), "door " << d.id << " names room " << r << ", which is not in the map");
+      rooms[it->second].door_ids.push_back(d.id);
+    }
+  for (Room& r : rooms) std::sort(r.door_ids.begin(), r.door_ids.end());
+}
+
 /// The outer contour of each label 1..max_label of `labels` (CV_32S, row v =
 /// y, column u = x, cell (u, v) centred at origin + (u + ½, v + ½)·cell) as a
 /// counter-clockwise polygon [m] along the outer edges of its boundary
@@ -337,9 +354,7 @@ class FreeSpaceRoomSegmenter {
       door.rooms = {lo, hi};
       out.doors.push_back(door);
     }
-    for (Room& r : out.rooms) r.door_ids.clear();
-    for (const Door& d : out.doors)
-      for (int r : d.rooms) out.rooms[std::size_t(r - 1)].door_ids.push_back(d.id);
+    link_doors_to_rooms(out.rooms, out.doors);
     return out;
   }
 

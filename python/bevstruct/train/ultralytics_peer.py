@@ -119,3 +119,75 @@ def runner_config(onnx_path: PathLike, imgsz: int, nc: int = 2, crop_half_extent
     c.num_classes = int(nc)
     c.crop_half_extent_m = float(crop_half_extent_m)
     return c
+
+
+def train(data_yaml: PathLike, work_dir: PathLike, arch: str = "yolo11n-obb", hours: float = 0.62,
+          imgsz: int = 320, batch: int = 16, threads: int = 1, seed: int = 0) -> Path:
+    """Trains the peer from scratch on ``data_yaml`` (the YOLO generator's
+    Ultralytics-layout dataset, :func:`bevstruct.yolo_data.write_yolo_dataset`)
+    for a wall-clock budget of ``hours`` on ``threads`` CPU threads, offline.
+    Checkpoints go to ``work_dir/runs/<arch>/weights`` (last.pt, best.pt); a
+    rerun with the same ``work_dir`` resumes from last.pt. Returns best.pt
+    (last.pt when no validation ran). The grey BEV carries no hue or
+    saturation, so those augmentations are off; the rest are Ultralytics'
+    defaults."""
+    import torch
+
+    if hours <= 0:
+        raise ValueError(f"hours must be > 0, got {hours}")
+    if not Path(data_yaml).is_file():
+        raise FileNotFoundError(f"data_yaml: {data_yaml} does not exist (bevstruct dataset --out DIR writes one)")
+    work_dir = Path(work_dir).resolve()
+    torch.set_num_threads(int(threads))
+    ul = offline(work_dir / "config")
+    weights = work_dir / "runs" / arch / "weights"
+    common = dict(device="cpu", workers=0, plots=False, amp=False, verbose=False)
+    if (weights / "last.pt").is_file():
+        ul.YOLO(str(weights / "last.pt")).train(resume=True, **common)
+    else:
+        model = ul.YOLO(str(model_yaml(arch, 2, work_dir)), task="obb")
+        model.train(data=str(Path(data_yaml).resolve()), epochs=1000, time=float(hours), imgsz=int(imgsz),
+                    batch=int(batch), seed=int(seed), deterministic=True, pretrained=False,
+                    project=str(work_dir / "runs"), name=arch, exist_ok=True, hsv_h=0.0, hsv_s=0.0,
+                    flipud=0.5, **common)
+    best = weights / "best.pt"
+    return best if best.is_file() else weights / "last.pt"
+
+
+def load(weights: PathLike, config_dir: PathLike) -> Any:
+    """A trained peer (``ultralytics.YOLO``) from its checkpoint, offline."""
+    ul = offline(config_dir)
+    return ul.YOLO(str(weights), task="obb")
+
+
+def main(argv: Any = None) -> int:
+    """``python -m bevstruct.train.ultralytics_peer train|export ...``"""
+    import argparse
+
+    ap = argparse.ArgumentParser(description="the Ultralytics OBB peer, offline")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="train from Ultralytics' yaml on a bevstruct YOLO dataset (resumes)")
+    t.add_argument("--data", required=True, help="data.yaml of bevstruct.yolo_data.write_yolo_dataset")
+    t.add_argument("--work", default="build/ultralytics")
+    t.add_argument("--arch", default="yolo11n-obb", choices=ARCHS)
+    t.add_argument("--hours", type=float, default=0.62, help="wall-clock budget (ours trained in 0.62 h)")
+    t.add_argument("--imgsz", type=int, default=320)
+    t.add_argument("--batch", type=int, default=16)
+    t.add_argument("--threads", type=int, default=1)
+    e = sub.add_parser("export", help="export a checkpoint to ONNX for bevstruct's runner")
+    e.add_argument("--weights", required=True)
+    e.add_argument("--onnx", required=True)
+    e.add_argument("--imgsz", type=int, default=640)
+    e.add_argument("--work", default="build/ultralytics")
+    a = ap.parse_args(argv)
+    if a.cmd == "train":
+        print(train(a.data, a.work, a.arch, a.hours, a.imgsz, a.batch, a.threads))
+    else:
+        print(export_onnx(load(a.weights, Path(a.work) / "config"), a.onnx, a.imgsz))
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
