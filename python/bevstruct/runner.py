@@ -220,7 +220,7 @@ def run_dataset(dataset: Any, cfg: Section, out_dir: PathLike, pipeline: Any = N
         include_candidates = n < cfg.global_.confirm_hits
     map_data = export_map(pipe, out, points=points, include_candidates=include_candidates)
     result = RunResult(out, n, map_data, rows, detector=pipe.detector_name,
-                       detector_backend=(f"{pipe.detector_backend} ({pipe.detector_backend_reason})"
+                       detector_backend=(f"{pipe.detector_backend}; {pipe.detector_backend_reason}"
                                          if pipe.detector_backend else ""))
     if kept_2d == 0:
         fl = cfg.flatten
