@@ -593,7 +593,7 @@ TEST_CASE("a wall seen from both sides is one centre line with its thickness; fr
 
 TEST_CASE("the tracker merges pieces of one wall across a gap up to merge_max_gap_m, never across a door", "[map][merge]") {
   // The one duplicate-merge step of the map (the output stages merge nothing).
-  for (double gap : {0.05, 0.18, 0.9}) {
+  for (double gap : {0.05, 0.09, 0.3, 0.9}) {
     GlobalMapConfig mc;
     GlobalMapper m(mc);
     const int a = m.insert_wall(seg(0, 0, 4, 0), 10, 0);

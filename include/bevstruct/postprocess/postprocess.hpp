@@ -72,13 +72,13 @@ class PostProcessor {
     m = hidden_.run(std::move(m), ev);
     m.dominant_angle_rad = manhattan_.run(m.walls).dominant_angle_rad;
     if (cfg_.rooms.enabled) {
-      RoomsResult rr = rooms_.run(m.walls, m.columns);
       const bool have_free = ev.free_space != nullptr && ev.free_space->tiles() > 0;
       const RoomMethod method = cfg_.rooms.method;
+      const bool use_free = method == RoomMethod::kFreeSpace || (method == RoomMethod::kAuto && have_free);
+      RoomsResult rr = rooms_.run(m.walls, m.columns, /*with_rooms=*/!use_free);  // the relations either way
       std::vector<Door> doors;
-      if (method == RoomMethod::kFreeSpace || (method == RoomMethod::kAuto && have_free)) {
+      if (use_free) {
         m.rooms_method = "free_space";
-        rr.rooms.clear();
         if (have_free) {
           RoomSegmentation seg = segmenter_.run(m.walls, *ev.free_space, ev.observers);
           rr.rooms = std::move(seg.rooms);

@@ -100,12 +100,15 @@ class RoomExtractor {
   explicit RoomExtractor(const RoomConfig& cfg) : cfg_(cfg) { cfg_.validate(); }
   const RoomConfig& config() const { return cfg_; }
 
-  /// Extracts rooms and relations from walls and columns (map frame).
-  RoomsResult run(const std::vector<MapWall>& walls, const std::vector<MapColumn>& columns = {}) {
+  /// Extracts rooms (the closed faces of the wall graph; skipped with
+  /// `with_rooms == false`, when another method makes them) and relations from
+  /// walls and columns (map frame).
+  RoomsResult run(const std::vector<MapWall>& walls, const std::vector<MapColumn>& columns = {},
+                  bool with_rooms = true) {
     RoomsResult res;
     if (!cfg_.enabled) return res;
     build_graph(walls);
-    faces(walls, res);
+    if (with_rooms) faces(walls, res);
     relations(walls, columns, res);
     return res;
   }
