@@ -49,16 +49,6 @@ def frame():
     return bev, _core.BevGrid(0.02, 2048, 2048)
 
 
-def median_ms(fn, repeat: int) -> float:
-    fn()  # warm-up
-    t = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        t.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(t)
-
-
 def models(extra):
     d = resources.model_path().parent
     out = [("xs@640 (default)", d / "yolo_obb.onnx", 640, 1), ("xs@320", d / "yolo_obb_xs.onnx", 320, 1),
@@ -107,7 +97,7 @@ def main() -> int:
         if runs:  # the runner's own input, as a plain session gets it from a user
             feed = {k: np.repeat(next(iter(runs.values()))[1].preprocess(bev, grid)[None, None], ch, axis=1)
                     for k in feed}
-        runs["plain onnxruntime session"] = (lambda: sess.run(None, feed), None)
+        runs["plain onnxruntime session"] = (lambda s=sess, f=feed: s.run(None, f), None)
         # Round-robin over the backends, so that a slow spell of the machine hits all of them.
         inf = {k: [] for k in runs}
         stages = {k: [] for k in runs if runs[k][1] is not None}

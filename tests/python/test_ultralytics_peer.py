@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from bevstruct import _core
 
 if importlib.util.find_spec("ultralytics") is None or importlib.util.find_spec("onnxruntime") is None:
@@ -50,7 +49,7 @@ def _frame():
                               d["sensor_row_px"])
 
 
-def test_export_is_offline_and_writes_nothing_outside_the_work_dir(exported):
+def test_export_is_offline_and_keeps_ultralytics_settings_in_the_work_dir(exported):
     import os
 
     _, onnx, work = exported
