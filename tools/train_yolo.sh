@@ -7,6 +7,8 @@
 #      the runner's default) and MODELS_DIR/yolo_obb_<size>.onnx (320 px).
 # Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~40 min for xs on a free 2-core machine)
 # Env: SIZES="xs" (add s for the larger alternative), N_TRAIN=8000 N_VAL=800 SEED=7 THREADS=1
+#      RECIPE=robust (the domain-randomised data, see step 2; plain = the generator's defaults),
+#      PLANS_PER_FAMILY=100
 #      (THREADS per run; the runs go in parallel); MODELS_DIR (default python/bevstruct/models/), RUNS_DIR
 #      (default build/train_runs); EPOCHS_XS EPOCHS_S1 EPOCHS_S2 LIMIT_S1 to smoke-test it small:
 #      MODELS_DIR=/tmp/m N_TRAIN=64 N_VAL=16 EPOCHS_XS=1 tools/train_yolo.sh /tmp/w
@@ -22,6 +24,8 @@ SIZES="${SIZES:-xs}"
 N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"
 SEED="${SEED:-7}"
+RECIPE="${RECIPE:-robust}"
+PLANS_PER_FAMILY="${PLANS_PER_FAMILY:-100}"
 THREADS="${THREADS:-1}"
 MODELS="${MODELS_DIR:-$ROOT/python/bevstruct/models}"  # where the ONNX files go (shipped in the package)
 RUNS="${RUNS_DIR:-$ROOT/build/train_runs}"    # checkpoints and logs (never committed)
@@ -39,9 +43,18 @@ cmake --build "$WORK/build" --target _core -j2
 cp -r "$ROOT"/python/bevstruct/. "$WORK/pkg/bevstruct/"
 export PYTHONPATH="$WORK/pkg"
 
-# 2. data: the simulator's generator (2 C++ threads); sample i is a pure function of (seed, i)
+# 2. data: the simulator's generator (2 C++ threads); sample i is a pure function of (seed, i).
+#    RECIPE=robust: YoloDataConfig.robust(), with the robustness benchmark's tuning families as
+#    external plans (seeds outside the benchmark's); RECIPE=plain: the generator's defaults.
 if [ ! -f "$WORK/data/dataset.json" ]; then
-  $PY -c "from bevstruct import yolo_data; yolo_data.write_yolo_dataset('$WORK/data', n_train=$N_TRAIN, n_val=$N_VAL, seed=$SEED, threads=2, progress=False)"
+  case $RECIPE in
+    robust)
+      $PY "$ROOT/benchmarks/robustness/training_plans.py" --out "$WORK/plans" --per-family "$PLANS_PER_FAMILY"
+      $PY -c "import glob; from bevstruct import yolo_data as y; y.write_yolo_dataset('$WORK/data', n_train=$N_TRAIN, n_val=$N_VAL, seed=$SEED, threads=2, progress=False, plans=sorted(glob.glob('$WORK/plans/*.json')), config=y.YoloDataConfig.robust(seed=$SEED))" ;;
+    plain)
+      $PY -c "from bevstruct import yolo_data; yolo_data.write_yolo_dataset('$WORK/data', n_train=$N_TRAIN, n_val=$N_VAL, seed=$SEED, threads=2, progress=False)" ;;
+    *) echo "train_yolo.sh: unknown RECIPE $RECIPE (robust or plain)" >&2; exit 1 ;;
+  esac
 fi
 
 # 3. training (resumable with --resume; the runs go to RUNS_DIR/<size>)

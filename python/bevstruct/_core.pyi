@@ -1356,7 +1356,7 @@ class sim:
         def __init__(self) -> None: ...
         @staticmethod
         def preset(name: str) -> sim.LidarConfig:
-            """os2-32, os2-64, os2-128 or laser-2d"""
+            """os2-32, os2-64, os2-128, vlp16, os1-64 or laser-2d"""
         model: SensorModel
         min_range_m: float
         max_range_m: float
@@ -1488,6 +1488,15 @@ class sim:
         garage_prob: float
         external_prob: float
         frames_per_scene: int
+        mount_height_min_m: float
+        mount_height_max_m: float
+        planar_height_min_m: float
+        planar_height_max_m: float
+        floor_band_prob: float
+        band_wide_m: List[float]
+        band_narrow_m: List[float]
+        narrow_up_rad: float
+        ceiling_clearance_m: float
         seed: int
         def validate(self) -> None: ...
 

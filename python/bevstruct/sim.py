@@ -54,7 +54,7 @@ PathLike = Union[str, Path]
 #: The benchmark scenarios.
 SCENARIOS = ("garage", "corridor", "laboratory", "hallway")
 #: Sensor presets (LidarConfig.preset names).
-SENSORS = ("os2-32", "os2-64", "os2-128", "laser-2d")
+SENSORS = ("os2-32", "os2-64", "os2-128", "vlp16", "os1-64", "laser-2d")
 
 # Re-exported C++ types.
 Scene = _sim.Scene
@@ -71,7 +71,8 @@ trajectory_along = _sim.trajectory_along
 
 
 def lidar_config(sensor: str = "os2-64", **overrides: Any) -> "_sim.LidarConfig":
-    """A LidarConfig preset (``os2-32``, ``os2-64``, ``os2-128``, ``laser-2d``),
+    """A LidarConfig preset (``os2-32``, ``os2-64``, ``os2-128``, ``vlp16``,
+    ``os1-64``, ``laser-2d``),
     or an Ouster metadata JSON path, with field overrides, e.g.
     ``lidar_config("os2-128", range_noise_sigma_m=0.03, seed=4)``."""
     if str(sensor).endswith(".json"):

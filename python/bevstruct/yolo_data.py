@@ -28,9 +28,16 @@ form a band (same rule).
 
 Randomised per sample: BEV resolution (``bev_resolutions_m_per_px``), crop
 half extent (``crop_half_extents_m``), rotation, sensor (OS2-32/64/128,
-2D laser), ranging noise σ (thin sharp ↔ thick noisy bands), dropout,
-1-px dilation, speckle, empty azimuth sectors (missing returns), sensor
-height and pose; sample i is a pure function of (seed, i).
+VLP-16, OS1-64, 2D laser), ranging noise σ (thin sharp ↔ thick noisy bands),
+dropout, 1-px dilation, speckle, empty azimuth sectors (missing returns),
+sensor height and pose (level); sample i is a pure function of (seed, i).
+
+The z band is the sensor-frame ``z_band_m`` by default. On a share
+``floor_band_prob`` of the 3D samples it is what :mod:`bevstruct.autoconfig`
+chooses at run time for the sample's sensor and height: relative to the floor, by the highest beam's elevation,
+kept under the ceiling, with the reach-top filter and its ring-step slack,
+so the model sees the images the pipeline gives it. Labels then come from
+the returns that filter keeps.
 
 Layout (Ultralytics)::
 
@@ -84,7 +91,23 @@ class YoloDataConfig:
     min_box_px: float = 2.0                      #: thinnest box side [output px]
     label_glass: bool = True                     #: glass panes are walls (phantoms never are)
     z_band_m: Tuple[float, float] = (-0.3, 1.2)  #: flatten z band, sensor frame [m]
+    mount_height_m: Tuple[float, float] = (0.4, 1.0)  #: 3D sensor height above the floor, drawn per sample [m]
+    planar_mount_height_m: Tuple[float, float] = (0.4, 1.0)  #: 2D laser height above the floor [m]
+    floor_band_prob: float = 0.0                 #: share of 3D samples with the run-time band (autoconfig)
     seed: int = 0                                #: dataset seed
+
+    @classmethod
+    def robust(cls, seed: int = 7) -> "YoloDataConfig":
+        """The domain-randomised recipe: the tuning sensors of the robustness
+        benchmark (VLP-16, OS1-64, 2D laser) beside the OS2s, mounting heights
+        0.3-1.8 m (a 2D laser 0.2-0.5 m), the run-time band on 80 % of the 3D
+        samples, and half the scenes from external plans (tools/train_yolo.sh
+        passes the benchmark's tuning families,
+        benchmarks/robustness/training_plans.py)."""
+        return cls(sensors=("os2-32", "os2-64", "os2-128", "vlp16", "vlp16", "os1-64", "os1-64",
+                            "laser-2d", "laser-2d"),
+                   mount_height_m=(0.3, 1.8), planar_mount_height_m=(0.2, 0.5), floor_band_prob=0.8,
+                   external_prob=0.5, seed=int(seed))
 
     def to_cpp(self) -> "_sim.YoloDatasetConfig":
         c = _sim.YoloDatasetConfig()
@@ -105,6 +128,16 @@ class YoloDataConfig:
         c.garage_prob = float(self.garage_prob)
         c.external_prob = float(self.external_prob)
         c.frames_per_scene = int(self.frames_per_scene)
+        c.mount_height_min_m, c.mount_height_max_m = (float(v) for v in self.mount_height_m)
+        c.planar_height_min_m, c.planar_height_max_m = (float(v) for v in self.planar_mount_height_m)
+        c.floor_band_prob = float(self.floor_band_prob)
+        if self.floor_band_prob > 0:  # the constants autoconfig chooses the run-time band with
+            from . import autoconfig as ac
+
+            c.band_wide_m = [float(v) for v in ac.BAND_ABOVE_FLOOR_M]
+            c.band_narrow_m = [float(v) for v in ac.NARROW_BAND_ABOVE_FLOOR_M]
+            c.narrow_up_rad = float(ac.NARROW_UP_RAD)
+            c.ceiling_clearance_m = float(ac.CEILING_CLEARANCE_M)
         c.seed = int(self.seed)
         c.validate()  # ValueError naming the field
         return c

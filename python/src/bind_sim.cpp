@@ -92,6 +92,8 @@ py::dict info_to_dict(const YoloSampleInfo& d) {
   o["speckle_per_m2"] = d.sample.speckle_per_m2;
   o["sector_dropouts"] = d.sample.sector_dropouts;
   o["image_size_px"] = d.sample.image_size_px;
+  o["z_band_m"] = py::make_tuple(d.sample.flatten.z_min_m, d.sample.flatten.z_max_m);
+  o["reach_top_filter"] = d.sample.flatten.reach_top_filter;
   return o;
 }
 
@@ -238,7 +240,7 @@ void define_sim(py::module_& m) {
 
   py::class_<LidarConfig>(s, "LidarConfig", "Sensor and measurement model (metres, radians).")
       .def(py::init<>())
-      .def_static("preset", &LidarConfig::preset, py::arg("name"), "os2-32, os2-64, os2-128 or laser-2d")
+      .def_static("preset", &LidarConfig::preset, py::arg("name"), "os2-32, os2-64, os2-128, vlp16, os1-64 or laser-2d")
       .def_readwrite("model", &LidarConfig::model)
       .def_readwrite("min_range_m", &LidarConfig::min_range_m)
       .def_readwrite("max_range_m", &LidarConfig::max_range_m)
@@ -377,6 +379,15 @@ void define_sim(py::module_& m) {
       .def_readwrite("garage_prob", &YoloDatasetConfig::garage_prob)
       .def_readwrite("external_prob", &YoloDatasetConfig::external_prob)
       .def_readwrite("frames_per_scene", &YoloDatasetConfig::frames_per_scene)
+      .def_readwrite("mount_height_min_m", &YoloDatasetConfig::mount_height_min_m)
+      .def_readwrite("mount_height_max_m", &YoloDatasetConfig::mount_height_max_m)
+      .def_readwrite("planar_height_min_m", &YoloDatasetConfig::planar_height_min_m)
+      .def_readwrite("planar_height_max_m", &YoloDatasetConfig::planar_height_max_m)
+      .def_readwrite("floor_band_prob", &YoloDatasetConfig::floor_band_prob)
+      .def_readwrite("band_wide_m", &YoloDatasetConfig::band_wide_m)
+      .def_readwrite("band_narrow_m", &YoloDatasetConfig::band_narrow_m)
+      .def_readwrite("narrow_up_rad", &YoloDatasetConfig::narrow_up_rad)
+      .def_readwrite("ceiling_clearance_m", &YoloDatasetConfig::ceiling_clearance_m)
       .def_readwrite("seed", &YoloDatasetConfig::seed)
       .def("validate", &YoloDatasetConfig::validate);
 

@@ -656,6 +656,129 @@ TEST_CASE("the YOLO dataset writer is deterministic and writes the Ultralytics l
   std::filesystem::remove_all(dir);
 }
 
+TEST_CASE("the run-time band: the reach-top filter keeps walls and drops a low cabinet from image and labels",
+          "[sim][yolo]") {
+  FloorPlan plan;  // 12 x 8 m, ceiling 2.8 m
+  auto wall = [&](double x1, double y1, double x2, double y2) {
+    WallSpec w;
+    w.centre = Segment2d(x1, y1, x2, y2);
+    w.thickness_m = 0.2;
+    plan.walls.push_back(w);
+  };
+  wall(0, 0, 12, 0);
+  wall(12, 0, 12, 8);
+  wall(12, 8, 0, 8);
+  wall(0, 8, 0, 0);
+  BoxSpec cab;  // 1.4 m high, 5 m from the sensor
+  cab.center_m = Vec2d(8.0, 4.0);
+  cab.size_m = Vec2d(0.6, 1.2);
+  cab.height_m = 1.4;
+  plan.boxes.push_back(cab);
+  const Scene scene = plan.build_scene();
+  const LidarConfig lc = LidarConfig::preset("os1-64");
+  LidarSimulator sim(lc);
+  const double h = 1.0;
+  const Eigen::Matrix4d T = level_pose(3.0, 4.0, 0.0, h);
+  const SimFrame f = sim(scene, T, 0, 1);
+  BevSampleConfig cfg;
+  cfg.image_size_px = 320;
+  cfg.crop_half_extent_m = 8.0;
+  cfg.bev_resolution_m_per_px = 0.05;  // S = N
+  cfg.flatten.z_min_m = 0.8 - h;
+  cfg.flatten.z_max_m = 2.5 - h;
+  const BevGrid g(0.05, 320, 320, 159.5, 159.5);
+  auto cabinet_pixels = [&](const BevSample& smp) {  // occupied pixels within 0.15 m of the cabinet, sensor frame
+    int n = 0;
+    for (double x = 4.6; x <= 5.4; x += 0.05)
+      for (double y = -0.75; y <= 0.75; y += 0.05) {
+        int col, row;
+        g.pixel_index(x, y, col, row);
+        n += g.contains(col, row) && smp.image.at<std::uint8_t>(row, col) != 0;
+      }
+    return n;
+  };
+  BevSampleRenderer r;
+  BevSample plain, top;
+  r.run(scene, f, T, cfg, 3, plain);
+  cfg.flatten.reach_top_filter = true;
+  cfg.flatten.sensor_fov_up_rad = 22.5 * kPi<double> / 180.0;
+  cfg.flatten.top_tolerance_per_m = std::tan(45.0 / 63.0 * kPi<double> / 180.0);
+  r.run(scene, f, T, cfg, 3, top);
+  CHECK(cabinet_pixels(plain) > 20);  // the band cuts the cabinet's top 0.4 m
+  CHECK(cabinet_pixels(top) == 0);    // its top is 1.1 m under what the sensor sees there
+  int walls = 0, plain_walls = 0;
+  for (const auto& l : top.labels) walls += l.cls == 0;
+  for (const auto& l : plain.labels) plain_walls += l.cls == 0;
+  CHECK(walls == 3);  // the three walls within the ±8 m crop (the far one is 9 m away) ...
+  CHECK(plain_walls == walls);  // ... with the filter or without
+  const cv::Mat wm = label_mask(top, 0);
+  int occ = 0, occ_in = 0;
+  for (int v = 0; v < 320; ++v)
+    for (int u = 0; u < 320; ++u)
+      if (top.image.at<std::uint8_t>(v, u)) {
+        ++occ;
+        occ_in += wm.at<std::uint8_t>(v, u) != 0;
+      }
+  CHECK(occ > 500);
+  CHECK(occ_in >= 0.98 * occ);  // what is left is wall, and labelled
+}
+
+TEST_CASE("the YOLO generator draws heights and the run-time band per sensor", "[sim][yolo]") {
+  YoloDatasetConfig cfg;
+  cfg.sample.image_size_px = 64;
+  cfg.frames_per_scene = 2;
+  cfg.floor_band_prob = 1.0;
+  cfg.mount_height_min_m = cfg.mount_height_max_m = 1.2;
+  cfg.planar_height_min_m = 0.2;
+  cfg.planar_height_max_m = 0.5;
+  const double d = kPi<double> / 180.0;
+  struct Want {
+    std::string sensor;
+    double lo, hi, up;
+    bool reach;
+  };
+  // the procedural scenes' ceilings are >= 2.8 m: the wide band's top 2.6 m stays under ceiling - 0.3
+  for (const Want& w : {Want{"os1-64", 0.8 - 1.2, 2.6 - 1.2, 22.5 * d, true},
+                        Want{"vlp16", 0.8 - 1.2, 2.6 - 1.2, 15.0 * d, true},
+                        Want{"os2-64", 0.4 - 1.2, 1.9 - 1.2, 11.25 * d, true},
+                        Want{"laser-2d", -0.3, 1.2, 0.0, false}}) {
+    CAPTURE(w.sensor);
+    cfg.sensors = {w.sensor};
+    YoloSampleGenerator gen(cfg);
+    BevSample smp;
+    for (std::uint64_t i = 0; i < 4; ++i) {
+      const YoloSampleInfo info = gen.render(i, smp);
+      const FlattenConfig& fc = info.sample.flatten;
+      CHECK(fc.reach_top_filter == w.reach);
+      if (w.reach) {
+        CHECK(info.T_map_sensor(2, 3) == Approx(1.2));
+        CHECK(fc.z_min_m == Approx(w.lo));
+        CHECK(fc.z_max_m <= w.hi + 1e-9);
+        CHECK(fc.z_max_m > w.lo + 0.3);
+        CHECK(fc.sensor_fov_up_rad == Approx(w.up));
+        CHECK(fc.top_tolerance_per_m > 0);
+      } else {
+        CHECK(info.T_map_sensor(2, 3) >= 0.2);
+        CHECK(info.T_map_sensor(2, 3) <= 0.5);
+        CHECK(fc.z_min_m == -0.3);
+        CHECK(fc.z_max_m == 1.2);
+      }
+    }
+  }
+  YoloDatasetConfig bad;
+  bad.mount_height_min_m = 0;
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("mount_height_min_m"));
+  bad = YoloDatasetConfig{};
+  bad.band_wide_m = {2.0, 1.0};
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("band_wide_m"));
+  bad = YoloDatasetConfig{};
+  bad.floor_band_prob = 1.5;
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("floor_band_prob"));
+  bad = YoloDatasetConfig{};
+  bad.sensors = {"hdl-64"};
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("vlp16"));
+}
+
 TEST_CASE("collinear faces drawn either way form one face line", "[sim]") {
   Scene s;
   s.add_wall(Segment2d(0, -0.1, 0, 4.1), 0.2, 0, 2.5);  // along +y

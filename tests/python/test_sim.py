@@ -189,6 +189,53 @@ def test_yolo_labels_line_up_with_the_image():
     assert checked >= 4
 
 
+def test_yolo_robust_recipe_draws_the_run_time_band_of_autoconfig():
+    from bevstruct import autoconfig
+
+    cfg = yolo_data.YoloDataConfig.robust(seed=3)
+    c = cfg.to_cpp()
+    assert tuple(c.band_wide_m) == autoconfig.BAND_ABOVE_FLOOR_M
+    assert tuple(c.band_narrow_m) == autoconfig.NARROW_BAND_ABOVE_FLOOR_M
+    assert c.narrow_up_rad == autoconfig.NARROW_UP_RAD and c.ceiling_clearance_m == autoconfig.CEILING_CLEARANCE_M
+    seen = set()
+    for i in range(0, 400, 5):
+        img, lab, info = yolo_data.render_yolo_sample(i, cfg)
+        h = info["T_map_sensor"][2, 3]
+        lo, hi = info["z_band_m"]
+        seen.add((info["sensor"], info["reach_top_filter"]))
+        if info["sensor"] == "laser-2d":
+            assert 0.2 <= h <= 0.5 and not info["reach_top_filter"] and (lo, hi) == (-0.3, 1.2)
+            continue
+        assert 0.3 <= h <= 1.8
+        if info["reach_top_filter"]:  # the floor-relative band, 0.3 m under the ceiling or lower
+            narrow = info["sensor"].startswith("os2")
+            band = autoconfig.NARROW_BAND_ABOVE_FLOOR_M if narrow else autoconfig.BAND_ABOVE_FLOOR_M
+            assert lo + h == pytest.approx(band[0])
+            assert band[0] + 0.3 <= hi + h <= band[1] + 1e-9
+    sensors = {s for s, _ in seen}
+    assert {"vlp16", "os1-64", "laser-2d"} <= sensors
+    assert any(s != "laser-2d" and not rt for s, rt in seen)  # 20 % keep the sensor-frame band
+    with pytest.raises(ValueError, match="floor_band_prob"):
+        yolo_data.YoloDataConfig(floor_band_prob=2.0).to_cpp()
+
+
+def test_training_plans_are_tuning_families_on_unused_seeds(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "robustness" / "training_plans.py"
+    spec = importlib.util.spec_from_file_location("training_plans", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    paths = mod.write_plans(tmp_path, 2, 1000)
+    assert sorted(p.name for p in paths) == sorted(f"{f}-{s}.json" for f in ("office", "garage", "corridor")
+                                                   for s in (1000, 1001))
+    plan = sim.FloorPlan.from_json(paths[0].read_text())
+    assert plan.num_walls > 3 and json.loads(paths[0].read_text())["units"] == "m"
+    with pytest.raises(ValueError, match="benchmark seeds"):
+        mod.write_plans(tmp_path, 3, 99)  # 100 and 101 are the held-out seeds
+
+
 def test_yolo_dataset_layout_and_determinism(tmp_path):
     y = yolo_data.write_yolo_dataset(tmp_path / "ds", n_train=6, n_val=2, seed=1, progress=False, image_size_px=128)
     text = y.read_text()

@@ -27,6 +27,9 @@
 ///  - everything else is background: furniture, cars, pedestrians, speckle,
 ///    and glass phantoms (kRayReflected). Glass panes are labelled walls when
 ///    label_glass and their sparse returns pass the same gap/length rule.
+/// With a per-cell filter in `flatten` (the reach-top filter), the image and
+/// the labels take only the returns of the cells that the Flattener keeps:
+/// the image the pipeline's own flatten stage gives.
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -39,6 +42,7 @@
 #include <memory>
 #include <mutex>
 #include <thread>
+#include <unordered_set>
 
 #include "bevstruct/bev/bev_grid.hpp"
 #include "bevstruct/bev/rasterize.hpp"
@@ -141,6 +145,16 @@ class BevSampleRenderer {
     hits_.clear();
     col_hits_.clear();
     const FlattenConfig& fc = cfg.flatten;
+    const bool cells = fc.cell_filter();
+    if (cells) {  // the cells the pipeline's flatten stage keeps (the reach-top filter)
+      Flattener<float> flat(fc);
+      pts3_.clear();
+      for (const Eigen::Vector4f& p : frame.points) pts3_.emplace_back(p.x(), p.y(), p.z());
+      flat.run(std::span<const Vec3f>(pts3_), kept2_);
+      kept_.clear();
+      for (const Vec2f& q : kept2_) kept_.insert(flat.cell_key(q.x(), q.y()));
+    }
+    const double inv_cell = 1.0 / fc.vertical_cell_m;
     const Eigen::Matrix3d R = T_map_sensor.block<3, 3>(0, 0);
     const Eigen::Vector3d t = T_map_sensor.block<3, 1>(0, 3);
     for (std::size_t i = 0; i < frame.points.size(); ++i) {
@@ -149,6 +163,7 @@ class BevSampleRenderer {
       if (p.z() < fc.z_min_m || p.z() > fc.z_max_m || rr < fc.min_range_m * fc.min_range_m ||
           rr > fc.max_range_m * fc.max_range_m)
         continue;
+      if (cells && !kept_.contains(grid_cell_key(p.x(), p.y(), inv_cell))) continue;
       if (dropped(p.x(), p.y())) continue;
       const Vec2f q(float(c * p.x() - s * p.y()), float(s * p.x() + c * p.y()));
       if (std::abs(q.x()) > E || std::abs(q.y()) > E) continue;
@@ -285,6 +300,9 @@ class BevSampleRenderer {
   const Scene* bound_ = nullptr;
   std::size_t bound_faces_ = 0;
   std::vector<Vec2f> pts2_;
+  std::vector<Vec3f> pts3_;
+  std::vector<Vec2f> kept2_;
+  std::unordered_set<std::uint64_t> kept_;
   std::vector<Hit> hits_;
   std::vector<int> col_hits_;
   cv::Mat bev_;
@@ -306,6 +324,22 @@ struct YoloDatasetConfig {
   double garage_prob = 0.2;           ///< procedural scenes: probability of a garage (else an office)
   double external_prob = 0.3;         ///< probability of an external plan, when plans are given
   int frames_per_scene = 16;          ///< consecutive samples drawn from one scene (≥ 1)
+  double mount_height_min_m = 0.4;    ///< a 3D sensor's height above the floor, drawn per sample in …
+  double mount_height_max_m = 1.0;    ///< … [min, max] [m]
+  double planar_height_min_m = 0.4;   ///< a 2D laser's height above the floor, drawn in …
+  double planar_height_max_m = 1.0;   ///< … [min, max] [m]
+  /// The run-time band: on a share floor_band_prob of the 3D samples, instead
+  /// of sample.flatten's sensor-frame band, a sensor at height h gets [lo − h, min(hi, ceiling − ceiling_clearance_m) − h]
+  /// with [lo, hi] = band_narrow_m when its highest beam looks up less than
+  /// narrow_up_rad, else band_wide_m, and the reach-top filter with φ_up that
+  /// beam and a slack of one ring step per metre (tan of the gap under it).
+  /// bevstruct.autoconfig chooses the same from the data; a band under 0.3 m
+  /// keeps sample.flatten, as it does. A 2D laser keeps sample.flatten.
+  double floor_band_prob = 0.0;  ///< in [0, 1]
+  std::vector<double> band_wide_m{0.8, 2.6};    ///< [lo, hi] above the floor [m]
+  std::vector<double> band_narrow_m{0.4, 1.9};  ///< [lo, hi] above the floor [m]
+  double narrow_up_rad = 0.22689280275926285;   ///< 13°
+  double ceiling_clearance_m = 0.3;             ///< band top kept under the ceiling [m]
   std::uint64_t seed = 0;             ///< dataset seed
 
   /// Throws bevstruct::Error naming the first bad field.
@@ -319,6 +353,17 @@ struct YoloDatasetConfig {
                     "YoloDatasetConfig: need 0 <= noise_sigma_min_m <= noise_sigma_max_m <= 1");
     BEVSTRUCT_CHECK(dropout_max >= 0 && dropout_max < 1, "YoloDatasetConfig.dropout_max must be in [0, 1)");
     BEVSTRUCT_CHECK(frames_per_scene >= 1, "YoloDatasetConfig.frames_per_scene must be >= 1");
+    BEVSTRUCT_CHECK(mount_height_min_m > 0 && mount_height_max_m >= mount_height_min_m && mount_height_max_m <= 10,
+                    "YoloDatasetConfig: need 0 < mount_height_min_m <= mount_height_max_m <= 10");
+    BEVSTRUCT_CHECK(planar_height_min_m > 0 && planar_height_max_m >= planar_height_min_m && planar_height_max_m <= 10,
+                    "YoloDatasetConfig: need 0 < planar_height_min_m <= planar_height_max_m <= 10");
+    for (const auto* b : {&band_wide_m, &band_narrow_m})
+      BEVSTRUCT_CHECK(b->size() == 2 && std::isfinite((*b)[0]) && std::isfinite((*b)[1]) && (*b)[0] < (*b)[1],
+                      "YoloDatasetConfig: band_wide_m and band_narrow_m must be [lo, hi] with lo < hi");
+    BEVSTRUCT_CHECK(floor_band_prob >= 0 && floor_band_prob <= 1,
+                    "YoloDatasetConfig.floor_band_prob must be in [0, 1]");
+    BEVSTRUCT_CHECK(narrow_up_rad > 0 && narrow_up_rad < 1.5, "YoloDatasetConfig.narrow_up_rad must be in (0, 1.5)");
+    check_non_negative(ceiling_clearance_m, "YoloDatasetConfig.ceiling_clearance_m");
     for (double r : bev_resolutions_m_per_px) {
       check_positive(r, "YoloDatasetConfig.bev_resolutions_m_per_px");
       for (double e : crop_half_extents_m) {
@@ -367,7 +412,10 @@ class YoloSampleGenerator {
     d.sample.dilation_px = rng.uniform() < cfg_.dilation_prob ? 1 : 0;
     d.sample.speckle_per_m2 = rng.uniform() * cfg_.speckle_max_per_m2;
     d.sample.sector_dropouts = rng.uniform() < cfg_.sector_dropout_prob ? 1 + int(rng.uniform() * 3) : 0;
-    d.T_map_sensor = free_pose(rng);
+    d.T_map_sensor = free_pose(rng, planar_ ? cfg_.planar_height_min_m : cfg_.mount_height_min_m,
+                               planar_ ? cfg_.planar_height_max_m : cfg_.mount_height_max_m);
+    if (cfg_.floor_band_prob > 0 && !planar_ && rng.uniform() < cfg_.floor_band_prob)
+      floor_band(d.T_map_sensor(2, 3), d.sample.flatten);
     d.range_noise_sigma_m = cfg_.noise_sigma_min_m + (cfg_.noise_sigma_max_m - cfg_.noise_sigma_min_m) * rng.uniform();
     sim_->set_measurement(d.range_noise_sigma_m, rng.uniform() * cfg_.dropout_max, mix(cfg_.seed, index));
     const double time_s = rng.uniform() * 60.0;
@@ -404,6 +452,7 @@ class YoloSampleGenerator {
       plan = generate_floor_plan(pc);
     }
     scene_ = plan.build_scene();
+    ceiling_m_ = plan.ceiling_height_m;
     lo_ = Vec2d(1e18, 1e18);
     hi_ = -lo_;
     for (const WallSpec& w : plan.walls) {
@@ -414,6 +463,12 @@ class YoloSampleGenerator {
     auto it = sims_.find(sensor_);
     if (it == sims_.end()) it = sims_.emplace(sensor_, std::make_unique<LidarSimulator>(LidarConfig::preset(sensor_))).first;
     sim_ = it->second.get();
+    const auto& alt = sim_->config().model.altitude_rad;
+    planar_ = alt.size() == 1;
+    up_rad_ = *std::max_element(alt.begin(), alt.end());
+    top_gap_rad_ = 0.0;  // the step under the highest beam
+    for (double a : alt)
+      if (a < up_rad_ && (top_gap_rad_ == 0.0 || up_rad_ - a < top_gap_rad_)) top_gap_rad_ = up_rad_ - a;
     scene_id_ = scene_id;
     have_scene_ = true;
   }
@@ -436,7 +491,18 @@ class YoloSampleGenerator {
       plan.boxes.push_back(b);
     }
   }
-  Eigen::Matrix4d free_pose(detail::SplitMix64& rng) {
+  // The run-time band of a 3D sensor `h` above the floor (see YoloDatasetConfig::floor_band_prob).
+  void floor_band(double h, FlattenConfig& fc) const {
+    const std::vector<double>& band = up_rad_ < cfg_.narrow_up_rad ? cfg_.band_narrow_m : cfg_.band_wide_m;
+    const double lo = band[0], hi = std::min(band[1], ceiling_m_ - cfg_.ceiling_clearance_m);
+    if (hi - lo < 0.3 || up_rad_ <= 0.0) return;
+    fc.z_min_m = lo - h;
+    fc.z_max_m = hi - h;
+    fc.reach_top_filter = true;
+    fc.sensor_fov_up_rad = up_rad_;
+    fc.top_tolerance_per_m = std::tan(top_gap_rad_);
+  }
+  Eigen::Matrix4d free_pose(detail::SplitMix64& rng, double h_min, double h_max) {
     const Vec2d lo = lo_ + Vec2d(0.4, 0.4), hi = hi_ - Vec2d(0.4, 0.4);
     Vec2d p = 0.5 * (lo + hi);
     for (int k = 0; k < 200; ++k) {
@@ -446,13 +512,16 @@ class YoloSampleGenerator {
         break;
       }
     }
-    return level_pose(p.x(), p.y(), (rng.uniform() * 2 - 1) * kPi<double>, 0.4 + 0.6 * rng.uniform());
+    return level_pose(p.x(), p.y(), (rng.uniform() * 2 - 1) * kPi<double>, h_min + (h_max - h_min) * rng.uniform());
   }
 
   YoloDatasetConfig cfg_;
   std::vector<FloorPlan> plans_;
   Scene scene_;
   std::string kind_, sensor_;
+  double ceiling_m_ = 2.8;
+  bool planar_ = false;
+  double up_rad_ = 0.0, top_gap_rad_ = 0.0;
   std::uint64_t scene_id_ = 0;
   bool have_scene_ = false;
   Vec2d lo_ = Vec2d::Zero(), hi_ = Vec2d::Zero();

@@ -121,13 +121,26 @@ struct LidarConfig {
     c.dropout_prob = 0.005;
     return c;
   }
-  /// Preset by name: "os2-32", "os2-64", "os2-128", "laser-2d" (also "2d").
+  /// A spinning LiDAR with `beams` uniform beams over [lo, hi] [deg] and 1024
+  /// azimuth steps; the rest as os2() but 0.5–100 m.
+  static LidarConfig spinning(int beams, double lo_deg, double hi_deg) {
+    LidarConfig c = os2(beams);
+    c.model = SensorModel::uniform(beams, 1024, lo_deg * kPi<double> / 180.0, hi_deg * kPi<double> / 180.0);
+    c.max_range_m = 100.0;
+    return c;
+  }
+  static LidarConfig vlp16() { return spinning(16, -15.0, 15.0); }   ///< Velodyne VLP-16-like: 16 beams, ±15°
+  static LidarConfig os1_64() { return spinning(64, -22.5, 22.5); }  ///< Ouster OS1-64-like: 64 beams, ±22.5°
+  /// Preset by name: "os2-32", "os2-64", "os2-128", "vlp16", "os1-64", "laser-2d" (also "2d").
   static LidarConfig preset(const std::string& name) {
     if (name == "os2-32") return os2_32();
     if (name == "os2-64") return os2_64();
     if (name == "os2-128") return os2_128();
+    if (name == "vlp16") return vlp16();
+    if (name == "os1-64") return os1_64();
     if (name == "laser-2d" || name == "2d") return laser_2d();
-    BEVSTRUCT_CHECK(false, "unknown sensor preset '" << name << "' (expected os2-32, os2-64, os2-128 or laser-2d)");
+    BEVSTRUCT_CHECK(false, "unknown sensor preset '" << name
+                                                     << "' (expected os2-32, os2-64, os2-128, vlp16, os1-64 or laser-2d)");
     return {};
   }
 };
