@@ -32,6 +32,20 @@ Per plan:
    map.json.
 Prints one JSON row per plan, then per half the sums (micro) and the
 per-plan medians.
+
+``--source generator`` scores the robustness benchmark's own buildings
+instead (benchmarks/robustness/buildings.py), on that benchmark's split
+(its tuning families, sensors and seeds, or its held-out ones), over the
+very sequences it simulates (cached under --cache):
+
+    .venv/bin/python benchmarks/rooms.py --source generator --half tune --jobs 2 --out build/rooms/gen_tune
+
+The truth there is the plan's (truth_rooms_plan): every wall drawn at its own
+thickness with its openings closed (a door, a gateway and an open corridor
+end alike), the closed 4-connected free components of at least 2 m² that the
+walk entered are the rooms, the other closed ones of at least 1 m² are
+ignore regions; the true doors are the openings 0.6-1.6 m wide whose two
+sides lie in two different scored rooms.
 """
 from __future__ import annotations
 
@@ -131,6 +145,62 @@ def truth_rooms(plan: dict, rows_px: list, walk: np.ndarray) -> Dict[str, Any]:
             "ignore": [p.tolist() for p in ignore]}
 
 
+def truth_rooms_plan(plan: dict, walk: np.ndarray) -> Dict[str, Any]:
+    """A generator plan's rooms, ignore regions and doors (see the module doc)."""
+    from bevstruct import _core
+    from scipy import ndimage
+
+    W = np.array([w["p1"] + w["p2"] for w in plan["walls"]], float)
+    lo = np.minimum(W[:, [0, 1]].min(0), W[:, [2, 3]].min(0)) - 1.0
+    hi = np.maximum(W[:, [0, 1]].max(0), W[:, [2, 3]].max(0)) + 1.0
+    shape = (int((hi[1] - lo[1]) / CELL) + 2, int((hi[0] - lo[0]) / CELL) + 2)
+    wall = np.zeros(shape, bool)
+    by_thickness: Dict[float, np.ndarray] = {}
+    for w in plan["walls"]:  # centre lines, grouped by thickness, each group grown by its own half
+        th = round(max(float(w.get("thickness", 0.0)), CELL), 3)
+        g = by_thickness.setdefault(th, np.zeros(shape, np.uint8))
+        _draw(g, np.subtract(w["p1"], lo), np.subtract(w["p2"], lo), 1)
+    for th, g in by_thickness.items():
+        wall |= ndimage.distance_transform_edt(g == 0) * CELL < 0.5 * th + 1e-9
+    lab, n = ndimage.label(~wall)
+    edge = set(np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))) - {0}
+
+    def comp_at(p) -> int:
+        u, v = int((p[0] - lo[0]) / CELL), int((p[1] - lo[1]) / CELL)
+        return int(lab[v, u]) if 0 <= v < shape[0] and 0 <= u < shape[1] else 0
+
+    entered = {comp_at(p) for p in walk} - {0}
+    closed = np.where(np.isin(lab, list(edge)), 0, lab).astype(np.int32)
+    polys = _core.label_polygons(closed, (float(lo[0]), float(lo[1])), CELL)
+    area = np.bincount(closed.ravel(), minlength=n + 1) * CELL * CELL
+    rooms, ignore, scored = [], [], set()
+    for c in range(1, n + 1):
+        if c in edge or len(polys) < c or len(polys[c - 1]) < 3:
+            continue
+        if c in entered and area[c] >= 2.0:
+            rooms.append(polys[c - 1])
+            scored.add(c)
+        elif area[c] >= 1.0:
+            ignore.append(polys[c - 1])
+    spans = [(np.array(d["p1"], float), np.array(d["p2"], float)) for d in plan.get("doors", [])]
+    for w in plan["walls"]:
+        a, b = np.array(w["p1"], float), np.array(w["p2"], float)
+        t = (b - a) / max(np.hypot(*(b - a)), 1e-9)
+        spans += [(a + o["start"] * t, a + o["end"] * t) for o in w.get("openings", [])]
+    doors = []
+    for a, b in spans:
+        width = float(np.hypot(*(b - a)))
+        if not 0.6 <= width <= 1.6:
+            continue
+        m, t = (a + b) / 2, (b - a) / width
+        nrm = np.array([-t[1], t[0]])
+        ca, cb = comp_at(m + 0.3 * nrm), comp_at(m - 0.3 * nrm)
+        if ca in scored and cb in scored and ca != cb:
+            doors.append({"p1": a.tolist(), "p2": b.tolist()})
+    return {"rooms": [{"polygon": p.tolist()} for p in rooms], "doors": doors,
+            "ignore": [p.tolist() for p in ignore]}
+
+
 def wall_graph_rooms(map_json: Path) -> Dict[str, Any]:
     """The baseline: the faces of the wall graph of the same map's walls."""
     from bevstruct import _core
@@ -145,9 +215,17 @@ def wall_graph_rooms(map_json: Path) -> Dict[str, Any]:
     return {"rooms": [{"polygon": np.asarray(r.polygon).tolist()} for r in out.rooms], "doors": []}
 
 
+def _run(seq: Path, run: Path, sets: List[str]) -> str:
+    """`bevstruct run SEQ --out RUN` with the --set pairs; the error's last line, or ''."""
+    cmd = [sys.executable, "-m", "bevstruct", "run", str(seq), "--out", str(run)]
+    for kv in sets:
+        cmd += ["--set", kv]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    return "" if p.returncode == 0 else (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]
+
+
 def one(task: Dict[str, Any]) -> Dict[str, Any]:
     from bevstruct import r2v, sim
-    from bevstruct.eval import evaluate_rooms
 
     f, out, sensor, sets = Path(task["plan"]), Path(task["out"]), task["sensor"], task["set"]
     row: Dict[str, Any] = {"plan": f.stem, "sensor": sensor}
@@ -161,23 +239,44 @@ def one(task: Dict[str, Any]) -> Dict[str, Any]:
     seq = out / "seq"
     sim.simulate_plan(plan, seq, waypoints=wp, frames=real_r2v.frame_count(path_m, 0, 0.25), sensor=sensor)
     run = out / "run"
-    cmd = [sys.executable, "-m", "bevstruct", "run", str(seq), "--out", str(run)]
-    for kv in sets:
-        cmd += ["--set", kv]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    if p.returncode != 0:
-        return {**row, "error": (p.stderr.strip().splitlines() or [f"rc {p.returncode}"])[-1]}
-    pred = json.loads((run / "map.json").read_text())
+    err = _run(seq, run, sets)
+    if err:
+        return {**row, "error": err}
     # The walk as the sensor went: the simulated poses.
     poses = np.loadtxt(seq / "poses.txt").reshape(-1, 3, 4)[:, :2, 3]
     gt = truth_rooms(plan, rows, np.vstack([wp, poses]))
-    ign = [np.asarray(p) for p in gt["ignore"]]
-    ev = evaluate_rooms(pred, gt, ignore=ign)
-    base = evaluate_rooms(wall_graph_rooms(run / "map.json"), gt, ignore=ign)
     import shutil
 
     shutil.rmtree(seq / "velodyne", ignore_errors=True)
-    return {**row, "frames": int(len(poses)), "rooms_method": pred.get("rooms_method"),
+    return {**row, **score(run / "map.json", gt, len(poses)), "s": round(time.time() - t0, 1)}
+
+
+def one_generator(task: Dict[str, Any]) -> Dict[str, Any]:
+    import robustness as rb
+
+    family, sensor, seed, out = task["family"], task["sensor"], int(task["seed"]), Path(task["out"])
+    row: Dict[str, Any] = {"plan": f"{family}-{seed}", "family": family, "sensor": sensor}
+    t0 = time.time()
+    seq = rb.simulate(family, sensor, seed, Path(task["cache"]))
+    run = out / "run"
+    err = _run(seq, run, task["set"])
+    if err:
+        return {**row, "error": err}
+    b = rb.bl.building(family, seed)
+    poses = np.loadtxt(seq / "poses.txt").reshape(-1, 3, 4)[:, :2, 3]
+    gt = truth_rooms_plan(b.plan, np.vstack([np.asarray(b.waypoints, float), poses]))
+    return {**row, **score(run / "map.json", gt, len(poses)), "s": round(time.time() - t0, 1)}
+
+
+def score(map_json: Path, gt: Dict[str, Any], frames: int) -> Dict[str, Any]:
+    """One map's room and door scores, and the wall-graph baseline's of the same map."""
+    from bevstruct.eval import evaluate_rooms
+
+    pred = json.loads(map_json.read_text())
+    ign = [np.asarray(p) for p in gt["ignore"]]
+    ev = evaluate_rooms(pred, gt, ignore=ign)
+    base = evaluate_rooms(wall_graph_rooms(map_json), gt, ignore=ign)
+    return {"frames": int(frames), "rooms_method": pred.get("rooms_method"),
             "true_rooms": ev["rooms"]["truth"], "pred_rooms": ev["rooms"]["predicted"],
             "matched": ev["rooms"]["matched"], "room_f1": ev["rooms"]["f1"],
             "room_precision": ev["rooms"]["precision"], "room_recall": ev["rooms"]["recall"],
@@ -185,7 +284,7 @@ def one(task: Dict[str, Any]) -> Dict[str, Any]:
             "doors_matched": ev["doors"]["matched"], "door_precision": ev["doors"]["precision"],
             "door_recall": ev["doors"]["recall"], "ignored": len(ev["ignored"]),
             "graph_pred_rooms": base["rooms"]["predicted"], "graph_matched": base["rooms"]["matched"],
-            "graph_room_f1": base["rooms"]["f1"], "graph_mean_iou": base["mean_iou"], "s": round(time.time() - t0, 1)}
+            "graph_room_f1": base["rooms"]["f1"], "graph_mean_iou": base["mean_iou"]}
 
 
 def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
@@ -215,11 +314,16 @@ def summarise(rows: List[Dict[str, Any]]) -> Dict[str, Any]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--half", choices=["tune", "held_out"], required=True)
+    ap.add_argument("--source", choices=["r2v", "generator"], default="r2v",
+                    help="the r2v plans (default) or the robustness benchmark's buildings")
+    ap.add_argument("--cache", default="build/robustness/cache", help="--source generator: the sequence cache")
     ap.add_argument("--plans", type=int, help="only the first N plans of the half")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default="build/rooms")
     ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE passed to bevstruct run --set")
     a = ap.parse_args()
+    if a.source == "generator":
+        return main_generator(a)
     sp = load_split(a.half)
     files = sorted((DATA / "r2v" / "plans").glob("*.txt"))[sp["first"]:sp["first"] + sp["plans"]]
     if a.plans:
@@ -241,6 +345,34 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps({**summary, "rows": rows}, indent=1))
     print(json.dumps(summary, indent=1))
+    return 0
+
+
+def main_generator(a: argparse.Namespace) -> int:
+    import robustness as rb
+
+    sp = rb.load_split()[a.half]
+    tasks = [{"family": f, "sensor": s, "seed": seed, "cache": a.cache, "set": a.set,
+              "out": str(Path(a.out) / f"{f}_{s}_{seed}")}
+             for f in sp["families"] for s in sp["sensors"] for seed in sp["seeds"]]
+    if a.plans:
+        tasks = tasks[:a.plans]
+    rows = []
+    with ProcessPoolExecutor(max_workers=max(1, a.jobs)) as ex:
+        for row in ex.map(one_generator, tasks):
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    summary: Dict[str, Any] = {"source": "generator", "half": a.half, "set": a.set, **summarise(rows)}
+    summary["by_family"] = {f: summarise([r for r in rows if r["family"] == f]) for f in sp["families"]}
+    summary["by_sensor"] = {s: summarise([r for r in rows if r["sensor"] == s]) for s in sp["sensors"]}
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps({**summary, "rows": rows}, indent=1))
+    print(json.dumps({k: v for k, v in summary.items() if k not in ("by_family", "by_sensor")}, indent=1))
+    for key in ("by_family", "by_sensor"):
+        for name, v in summary[key].items():
+            print(f"{name:10s} room F1 {v['rooms']['f1']:.3f}  IoU {v['matched_mean_iou']:.3f}  "
+                  f"door recall {v['doors']['recall']:.3f}  wall-graph F1 {v['wall_graph_rooms']['f1']:.3f}")
     return 0
 
 

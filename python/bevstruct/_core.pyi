@@ -248,6 +248,7 @@ class FreeSpaceConfig:
     tile_cells: int
     max_tiles: int
     max_extent_m: float
+    clear_occupied: bool
     def validate(self) -> None: ...
 
 class FreeSpaceGrid:
@@ -903,6 +904,7 @@ class RoomSegmentationConfig:
     door_offset_m: float
     door_parallel_rad: float
     door_cross_min_rad: float
+    junction_m: float
     door_probe_m: float
     wall_extend_m: float
     min_room_area_m2: float

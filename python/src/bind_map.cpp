@@ -165,6 +165,7 @@ void define_map(py::module_& m) {
       BS_RW(FreeSpaceConfig, tile_cells, "tile side [cells]")
       BS_RW(FreeSpaceConfig, max_tiles, "memory bound: tiles kept at most (2 * tile_cells^2 bytes each)")
       BS_RW(FreeSpaceConfig, max_extent_m, "tiles farther than this from the first one are refused [m]")
+      BS_RW(FreeSpaceConfig, clear_occupied, "a cell a later frame sees free is no longer occupied")
       .def("validate", &FreeSpaceConfig::validate);
   py::class_<RoomSegmentationConfig>(m, "RoomSegmentationConfig",
                                      "Rooms from the free space and the walls (postprocess/room_segmentation.hpp).")
@@ -175,6 +176,7 @@ void define_map(py::module_& m) {
       BS_RW(RoomSegmentationConfig, door_offset_m, "collinear jambs: the far wall's end within this of the line [m]")
       BS_RW(RoomSegmentationConfig, door_parallel_rad, "collinear jambs: |dtheta| at most this [rad]")
       BS_RW(RoomSegmentationConfig, door_cross_min_rad, "a side wall across the ray at this angle or more [rad]")
+      BS_RW(RoomSegmentationConfig, junction_m, "a wall end this near a crossing wall is a junction, not a jamb [m]; 0 = off")
       BS_RW(RoomSegmentationConfig, door_probe_m, "how far off a door's midpoint its two rooms are looked for [m]")
       BS_RW(RoomSegmentationConfig, wall_extend_m, "walls are drawn this much longer at each end [m]")
       BS_RW(RoomSegmentationConfig, min_room_area_m2, "smaller components are not rooms [m^2]")

@@ -89,6 +89,38 @@ TEST_CASE("free space: a scan in a closed room marks its inside free and nothing
   CHECK(g.free_area_m2() == Approx(a));
 }
 
+TEST_CASE("free space: a person who walked on leaves no occupied cells; the walls keep theirs", "[free_space]") {
+  const std::vector<MapWall> walls = two_rooms_and_a_closed_one();
+  std::vector<MapWall> with_person = walls;
+  with_person.push_back(seg_wall(99, 2.9, 1.0, 3.2, 1.0));  // a person's front, seen in the first scan only
+  for (bool clear : {true, false}) {
+    CAPTURE(clear);
+    FreeSpaceConfig cfg;
+    cfg.clear_occupied = clear;
+    FreeSpaceGrid g(cfg);
+    g.integrate(cast_scan(with_person, Vec2d(2, 2)), SE2d(2, 2, 0));
+    for (const Vec2d& s : {Vec2d(1, 3), Vec2d(2.5, 2.8), Vec2d(3.5, 0.5)})
+      g.integrate(cast_scan(walls, s), SE2d(s.x(), s.y(), 0));
+    const FreeRaster fr = g.raster(1);
+    auto occupied_near = [&](double x, double y) {  // any occupied cell within one cell of (x, y)
+      const int u0 = int(std::floor((x - fr.origin_m.x()) / fr.cell_m)), v0 = int(std::floor((y - fr.origin_m.y()) / fr.cell_m));
+      for (int v = v0 - 1; v <= v0 + 1; ++v)
+        for (int u = u0 - 1; u <= u0 + 1; ++u)
+          if (u >= 0 && v >= 0 && u < fr.occupied.cols && v < fr.occupied.rows && fr.occupied.at<std::uint8_t>(v, u))
+            return true;
+      return false;
+    };
+    int person = 0, wall = 0, n = 0;
+    for (double x = 2.95; x <= 3.15; x += 0.05) person += occupied_near(x, 1.0);
+    for (double x = 0.5; x <= 3.5; x += 0.05, ++n) wall += occupied_near(x, 0.0);
+    if (clear)
+      CHECK(person == 0);
+    else
+      CHECK(person >= 4);
+    CHECK(wall >= 0.95 * n);  // the outer wall at y = 0, hit by every scan
+  }
+}
+
 TEST_CASE("free space: the sensor's rotation is applied", "[free_space]") {
   const std::vector<MapWall> walls = two_rooms_and_a_closed_one();
   FreeSpaceGrid a, b;
@@ -415,6 +447,45 @@ TEST_CASE("room segmentation: two doorways between the same two rooms are two do
     CHECK(d.segment.midpoint().x() == Approx(4.05).margin(0.15));
     CHECK(d.width_m < 1.0);
   }
+}
+
+TEST_CASE("room segmentation: partitions meeting a corridor are junctions, not jambs of a door across it",
+          "[rooms][free_space]") {
+  // A 2 m corridor (y in [4, 6]) along a 12 x 10 m outline, three 4 x 4 m rooms on each side; the partitions
+  // (x = 4, 8) end on the corridor walls; each room has a 0.9 m door onto the corridor.
+  std::vector<MapWall> walls = {seg_wall(1, 0, 0, 12, 0), seg_wall(2, 12, 0, 12, 10), seg_wall(3, 12, 10, 0, 10),
+                                seg_wall(4, 0, 10, 0, 0)};
+  int id = 5;
+  for (double y : {4.0, 6.0}) {
+    walls.push_back(seg_wall(id++, 0, y, 1.5, y));
+    walls.push_back(seg_wall(id++, 2.4, y, 5.5, y));
+    walls.push_back(seg_wall(id++, 6.4, y, 9.5, y));
+    walls.push_back(seg_wall(id++, 10.4, y, 12, y));
+  }
+  for (double x : {4.0, 8.0}) {
+    walls.push_back(seg_wall(id++, x, 0, x, 4));
+    walls.push_back(seg_wall(id++, x, 6, x, 10));
+  }
+  const FreeRaster fr = all_free(0, 0, 12, 10, 0.1);
+  const RoomSegmentation r = FreeSpaceRoomSegmenter().run(walls, fr);
+  CHECK(r.rooms.size() == 7);  // six rooms and the corridor, whole
+  CHECK(r.doors.size() == 6);
+  for (const WallGap& g : r.gaps) {  // every gap is a doorway in a corridor wall, none across the corridor
+    const Vec2d m = g.segment.midpoint();
+    CHECK((std::abs(m.y() - 4.0) < 0.05 || std::abs(m.y() - 6.0) < 0.05));
+  }
+  for (const Door& d : r.doors) CHECK(d.width_m == Approx(0.9).margin(0.05));
+  // Without the junction test the partitions' ends on either side look at each other across the corridor
+  // (2 m, a door's width under door_max_m): the corridor falls into pieces.
+  RoomSegmentationConfig off;
+  off.junction_m = 0;
+  const RoomSegmentation split = FreeSpaceRoomSegmenter(off).run(walls, fr);
+  int across = 0;
+  for (const WallGap& g : split.gaps) across += std::abs(g.segment.midpoint().y() - 5.0) < 0.5;
+  CHECK(across >= 2);
+  CHECK(split.rooms.size() > 7);
+  off.junction_m = -1;
+  CHECK_THROWS_WITH(off.validate(), bvt::Contains("junction_m"));
 }
 
 TEST_CASE("free space: a single return still marks its cell; config bounds", "[free_space]") {

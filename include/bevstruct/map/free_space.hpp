@@ -13,7 +13,10 @@
 /// The nearest return of each bearing bin also marks its own cell occupied:
 /// the walls the sensor hit, mapped or not, so that the rooms on either side
 /// of a thin wall stay apart (one cell per bin, not per point: the cost stays
-/// flat with the sensor's point count).
+/// flat with the sensor's point count). With `clear_occupied`, a cell that a
+/// later frame sees free is no longer occupied (a person who walked on, a
+/// return that noise put in front of its wall); the frame's own returns are
+/// marked after its free polygon, so a wall the sensor still hits stays.
 ///
 /// The polygon is filled with OpenCV (cv::fillPoly) into a reused scratch
 /// image and OR-ed into square tiles that are allocated where the sensor
@@ -54,6 +57,7 @@ struct FreeSpaceConfig {
   int tile_cells = 128;                    ///< tile side [cells]
   int max_tiles = 1024;                    ///< memory bound: tiles kept at most (2·tile_cells² bytes each)
   double max_extent_m = 300.0;             ///< tiles farther than this from the first one are refused [m]
+  bool clear_occupied = true;              ///< a cell a later frame sees free is no longer occupied
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -200,9 +204,14 @@ class FreeSpaceGrid {
         if (cv::countNonZero(part) == 0) continue;
         const std::ptrdiff_t t = tile_at(tx, ty);
         if (t < 0) continue;
+        const cv::Rect at(x0 - tx * T, y0 - ty * T, src.width, src.height);
         cv::Mat dst(T, T, CV_8UC1, cells_.data() + std::size_t(t) * std::size_t(T) * T);
-        cv::Mat d = dst(cv::Rect(x0 - tx * T, y0 - ty * T, src.width, src.height));
+        cv::Mat d = dst(at);
         cv::bitwise_or(d, part, d);
+        if (cfg_.clear_occupied) {
+          cv::Mat occ(T, T, CV_8UC1, occ_.data() + std::size_t(t) * std::size_t(T) * T);
+          occ(at).setTo(0, part);
+        }
       }
   }
 

@@ -8,7 +8,11 @@
 ///     so that corners the map leaves a few centimetres open close; every
 ///     cell a return landed in is one too (`use_occupied`: the walls the map
 ///     lacks still part the rooms).
-///  2. Doorways: from each wall end, looking on along the wall, the nearest
+///  2. Doorways: from each free wall end (one that is not a junction: no other
+///     wall that crosses its line lies within `junction_m` of it, beyond half
+///     that wall's thickness, so the T-junctions of partitions on a corridor
+///     wall are never the jambs of a door across the corridor), looking on
+///     along the wall, the nearest
 ///     other wall within `door_max_m` closes the gap: a collinear wall whose
 ///     near end lies within `door_offset_m` of the line (a gap in a wall), or
 ///     a wall across the ray at `door_cross_min_rad` or more (a door beside a
@@ -73,6 +77,7 @@ struct RoomSegmentationConfig {
   double door_cross_min_rad = deg2rad(60.0);  ///< a side wall across the ray at this angle or more [rad]
   double door_probe_m = 0.8;               ///< how far off a door's midpoint its two rooms are looked for [m]
   double wall_extend_m = 0.15;             ///< walls are drawn this much longer at each end [m]
+  double junction_m = 0.25;                ///< a wall end this near a crossing wall is a junction, not a jamb [m]; 0 = off
   double min_room_area_m2 = 1.0;           ///< smaller components are not rooms [m²]
   double min_room_width_m = 0.6;           ///< components whose inscribed circle is narrower are not rooms [m]
   double grow_m = 0.20;                    ///< rooms grow this far into the cells around them (wall, unseen rim) [m]
@@ -96,6 +101,8 @@ struct RoomSegmentationConfig {
                         << door_cross_min_rad);
     check_positive(door_probe_m, "RoomSegmentationConfig.door_probe_m");
     check_non_negative(wall_extend_m, "RoomSegmentationConfig.wall_extend_m");
+    BEVSTRUCT_CHECK(std::isfinite(junction_m) && junction_m >= 0 && junction_m <= 2,
+                    "RoomSegmentationConfig.junction_m must be in [0, 2] m, got " << junction_m);
     check_non_negative(min_room_area_m2, "RoomSegmentationConfig.min_room_area_m2");
     check_non_negative(min_room_width_m, "RoomSegmentationConfig.min_room_width_m");
     check_non_negative(grow_m, "RoomSegmentationConfig.grow_m");
@@ -641,6 +648,7 @@ class FreeSpaceRoomSegmenter {
       for (int e = 0; e < 2; ++e) {
         const Vec2d p = e == 0 ? S.p2 : S.p1;
         const Vec2d d = e == 0 ? u : Vec2d(-u);
+        if (junction(walls, i, p)) continue;
         const Segment2d ray(p, p + cfg_.door_max_m * d);
         near_.clear();
         grid_.query_segment(ray, cfg_.door_offset_m + 0.1, near_);
@@ -697,6 +705,23 @@ class FreeSpaceRoomSegmenter {
     }
   }
 
+  // True when the end p of wall i lies within junction_m (beyond half its thickness) of another wall that crosses
+  // wall i's line at door_cross_min_rad or more: a T or L junction.
+  bool junction(const std::vector<MapWall>& walls, int i, const Vec2d& p) {
+    if (cfg_.junction_m <= 0) return false;
+    junction_near_.clear();
+    grid_.query_segment(Segment2d(p, p), cfg_.junction_m + 0.5, junction_near_);
+    for (int j : junction_near_) {
+      if (j == i) continue;
+      const Segment2d& R = walls[j].segment;
+      if (!R.is_finite() || R.length() <= 0) continue;
+      if (line_angle_diff(walls[i].line.alpha, walls[j].line.alpha) < cfg_.door_cross_min_rad) continue;
+      const double half = std::isfinite(walls[j].thickness_m) ? 0.5 * std::max(0.0, walls[j].thickness_m) : 0.0;
+      if (point_segment_distance(p, R) <= half + cfg_.junction_m) return true;
+    }
+    return false;
+  }
+
   void wall_lists(const std::vector<MapWall>& walls, RoomSegmentation& out) const {
     std::vector<std::set<int>> of(out.rooms.size() + 1);
     for (const MapWall& w : walls) {
@@ -720,7 +745,7 @@ class FreeSpaceRoomSegmenter {
   Vec2d origin_ = Vec2d::Zero();
   double cell_ = 0.1;
   detail::SegmentGrid grid_;
-  std::vector<int> near_;
+  std::vector<int> near_, junction_near_;
   cv::Mat barrier_, lines_, open_, comp_, dist_, grown_, core_, markers_;
   std::vector<char> queued_;
 };
