@@ -7,8 +7,8 @@
 #      the runner's default) and MODELS_DIR/yolo_obb_<size>.onnx (320 px).
 # Usage: tools/train_yolo.sh [WORK_DIR]   (default /tmp/bevstruct_yolo; ~40 min for xs on a free 2-core machine)
 # Env: SIZES="xs" (add s for the larger alternative), N_TRAIN=8000 N_VAL=800 SEED=7 THREADS=1
-#      RECIPE=robust (the domain-randomised data, see step 2; plain = the generator's defaults),
-#      PLANS_PER_FAMILY=100
+#      RECIPE=plain (the generator's defaults: the shipped models) or robust (the domain-randomised
+#      data of step 2, measured and not shipped: MODEL_CARD.md), PLANS_PER_FAMILY=100
 #      (THREADS per run; the runs go in parallel); MODELS_DIR (default python/bevstruct/models/), RUNS_DIR
 #      (default build/train_runs); EPOCHS_XS EPOCHS_S1 EPOCHS_S2 LIMIT_S1 to smoke-test it small:
 #      MODELS_DIR=/tmp/m N_TRAIN=64 N_VAL=16 EPOCHS_XS=1 tools/train_yolo.sh /tmp/w
@@ -24,7 +24,7 @@ SIZES="${SIZES:-xs}"
 N_TRAIN="${N_TRAIN:-8000}"
 N_VAL="${N_VAL:-800}"
 SEED="${SEED:-7}"
-RECIPE="${RECIPE:-robust}"
+RECIPE="${RECIPE:-plain}"
 PLANS_PER_FAMILY="${PLANS_PER_FAMILY:-100}"
 THREADS="${THREADS:-1}"
 MODELS="${MODELS_DIR:-$ROOT/python/bevstruct/models}"  # where the ONNX files go (shipped in the package)
