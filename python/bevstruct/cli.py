@@ -474,7 +474,7 @@ def build_parser(version: str) -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, metavar="DIR", help="the recording's folder (KITTI layout + gt.json)")
     sp.add_argument("--frames", type=pos, help="frames to simulate (default: the scenario's own)")
     sp.add_argument("--seed", type=_int_at_least(0), help="random seed (default: 0)")
-    sp.add_argument("--sensor", help="sensor preset (e.g. os2-64, os2-128, laser-2d) or an Ouster metadata JSON "
+    sp.add_argument("--sensor", help="sensor preset (e.g. os2-64, os2-128, vlp16, os1-64, laser-2d) or an Ouster metadata JSON "
                                      "(default: os2-64)")
     sp.set_defaults(func=cmd_simulate)
 
