@@ -34,8 +34,9 @@ sensor height and pose (level); sample i is a pure function of (seed, i).
 
 The z band is the sensor-frame ``z_band_m`` by default. On a share
 ``floor_band_prob`` of the 3D samples it is what :mod:`bevstruct.autoconfig`
-chooses at run time for the sample's sensor and height: relative to the floor, by the highest beam's elevation,
-kept under the ceiling, with the reach-top filter and its ring-step slack,
+chooses at run time for the sample's sensor and height: relative to the
+floor, by the highest beam's elevation, kept under the ceiling, with the
+reach-top filter and its ring-step slack,
 so the model sees the images the pipeline gives it. Labels then come from
 the returns that filter keeps.
 

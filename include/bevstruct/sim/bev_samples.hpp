@@ -329,12 +329,14 @@ struct YoloDatasetConfig {
   double planar_height_min_m = 0.4;   ///< a 2D laser's height above the floor, drawn in …
   double planar_height_max_m = 1.0;   ///< … [min, max] [m]
   /// The run-time band: on a share floor_band_prob of the 3D samples, instead
-  /// of sample.flatten's sensor-frame band, a sensor at height h gets [lo − h, min(hi, ceiling − ceiling_clearance_m) − h]
-  /// with [lo, hi] = band_narrow_m when its highest beam looks up less than
+  /// of sample.flatten's sensor-frame band, a sensor at height h gets
+  /// [lo − h, min(hi, ceiling − ceiling_clearance_m) − h] with [lo, hi] = band_narrow_m when its highest beam looks up less than
   /// narrow_up_rad, else band_wide_m, and the reach-top filter with φ_up that
   /// beam and a slack of one ring step per metre (tan of the gap under it).
   /// bevstruct.autoconfig chooses the same from the data; a band under 0.3 m
   /// keeps sample.flatten, as it does. A 2D laser keeps sample.flatten.
+  /// The defaults below are autoconfig's; bevstruct.yolo_data passes its
+  /// constants (python/bevstruct/autoconfig.py), which are the source.
   double floor_band_prob = 0.0;  ///< in [0, 1]
   std::vector<double> band_wide_m{0.8, 2.6};    ///< [lo, hi] above the floor [m]
   std::vector<double> band_narrow_m{0.4, 1.9};  ///< [lo, hi] above the floor [m]
