@@ -100,8 +100,8 @@ def simulate(family: str, sensor: str, seed: int, cache: Path) -> Path:
     vis = sim.VisibilityConfig()
     ceiling = float(b.plan["ceiling_height"])
     vis.z_min_m = GT_BAND_M[0] - m.height_m
-    if sensor == "laser-2d":  # the faces its one plane saw (under a tilt, near the floor too)
-        vis.z_min_m = min(vis.z_min_m, -0.05)
+    if sensor == "laser-2d":  # the faces its one plane saw (tilted, it reaches down to the floor)
+        vis.z_min_m = -m.height_m
     vis.z_max_m = min(GT_BAND_M[1], ceiling - 0.2) - m.height_m
     sc = sim._sim.custom_scenario(plan, np.ascontiguousarray(poses), f"{family}-{seed}")
     tmp = out.with_name(out.name + f".tmp{os.getpid()}")

@@ -26,7 +26,7 @@ Sequence folder (shared/CONTRACTS.md)::
     SEQ/sim.json              scenario, sensor and the ground-truth rule
 
 Ground truth = the wall faces the sensor saw: faces of wall prisms hit by
-direct (non-phantom) returns inside the flatten z band [-0.3, 1.2] m (sensor
+direct (non-phantom) returns inside the flatten z band [-0.3, 1.2] m (levelled sensor
 frame), binned at 5 cm along each face line, gaps ≤ 0.25 m closed, pieces
 < 0.3 m dropped; columns hit by ≥ 5 such returns (radius = half side for
 square columns). ``normal`` points to the side the sensor saw.

@@ -334,6 +334,42 @@ TEST_CASE("ground truth leaves out what the sensor cannot see", "[sim]") {
   }
 }
 
+TEST_CASE("ground truth takes the band in the levelled frame: a tilted sensor leaves a door's lintel out", "[sim]") {
+  FloorPlan plan;
+  WallSpec w;
+  w.centre = Segment2d(0, 3, 10, 3);
+  w.thickness_m = 0.2;
+  w.openings.push_back({4.5, 5.5, 2.05, 0.0});
+  plan.walls.push_back(w);
+  plan.ceiling_height_m = 3.0;
+  const Scene scene = plan.build_scene();
+  LidarConfig lc = LidarConfig::os1_64();
+  lc.range_noise_sigma_m = 0.0;
+  lc.dropout_prob = 0.0;
+  LidarSimulator sim(lc);
+  VisibilityConfig vis;  // the robustness benchmark's band, 0.3-2.0 m above the floor, for a sensor 1.3 m up
+  vis.z_min_m = 0.3 - 1.3;
+  vis.z_max_m = 2.0 - 1.3;
+  for (const double tilt_deg : {-3.0, 0.0, 3.0}) {
+    CAPTURE(tilt_deg);
+    // Facing +y (the sensor's x axis); a pitch about its y axis lifts or lowers what it sees ahead by r·sin(tilt).
+    Eigen::Matrix4d T = level_pose(5, 0, kPi<double> / 2, 1.3);
+    Eigen::Matrix4d Ry = Eigen::Matrix4d::Identity();
+    Ry.block<3, 3>(0, 0) = Eigen::AngleAxisd(tilt_deg * kPi<double> / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    T = T * Ry;
+    VisibilityAccumulator acc(scene, vis);
+    acc.add(sim(scene, T), T);
+    const GroundTruth gt = acc.result();
+    // The lintel (from 2.05 m) is above the band at every tilt: the door stays a gap.
+    REQUIRE(gt.walls.size() == 2);
+    for (const GtWall& g : gt.walls) {
+      CHECK(g.segment.p1.y() == Approx(2.9));
+      const double lo = std::min(g.segment.p1.x(), g.segment.p2.x()), hi = std::max(g.segment.p1.x(), g.segment.p2.x());
+      CHECK((hi <= 4.5 + 1e-6 || lo >= 5.5 - 1e-6));
+    }
+  }
+}
+
 TEST_CASE("a sequence survives a write then read round trip", "[sim][io]") {
   const auto dir = temp_dir("roundtrip");
   const Scenario sc = make_scenario("hallway", 1, 4);

@@ -8,8 +8,10 @@
 ///     collinear end of the wall it meets in a corner.
 ///  2. A return counts for a face when it is direct (not a glass phantom,
 ///     kRayReflected), hit the side of a wall prism (the face), and its
-///     sensor-frame point lies inside the flatten z band [z_min_m, z_max_m]
-///     and within max_range_m. Returns that passed through glass count.
+///     levelled sensor-frame point (the pose's roll and pitch removed, as the
+///     pipeline levels a cloud before its z band) lies inside the flatten z
+///     band [z_min_m, z_max_m] and within max_range_m. Returns that passed
+///     through glass count.
 ///  3. Each face line is cut into bins of bin_m along its direction; a bin is
 ///     seen when ≥ min_hits_per_bin counted returns fall in it over the whole
 ///     trajectory. Runs of seen bins separated by ≤ max_gap_m are joined; a
@@ -141,13 +143,15 @@ class FaceLineIndex {
 };
 
 /// True when a return counts for the ground truth (rule 2): direct, from a
-/// prism side, within range and inside the z band.
-inline bool counts_for_ground_truth(const SimFrame& f, std::size_t point, const VisibilityConfig& cfg) {
+/// prism side, within range and inside the z band of the levelled sensor
+/// frame. R_map_sensor: the pose's rotation (its yaw leaves z unchanged).
+inline bool counts_for_ground_truth(const SimFrame& f, std::size_t point, const VisibilityConfig& cfg,
+                                    const Eigen::Matrix3d& R_map_sensor = Eigen::Matrix3d::Identity()) {
   const std::size_t k = std::size_t(f.point_pixel[point]);
   if (f.flags[k] & kRayReflected) return false;
-  const Eigen::Vector4f& p = f.points[point];
+  const Eigen::Vector3d p = R_map_sensor * f.points[point].head<3>().cast<double>();
   if (p.z() < cfg.z_min_m || p.z() > cfg.z_max_m) return false;
-  return double(p.x()) * p.x() + double(p.y()) * p.y() <= cfg.max_range_m * cfg.max_range_m;
+  return p.x() * p.x() + p.y() * p.y() <= cfg.max_range_m * cfg.max_range_m;
 }
 
 /// Accumulates counted returns over a trajectory and applies the rule.
@@ -173,7 +177,7 @@ class VisibilityAccumulator {
     const Eigen::Matrix3d R = T_map_sensor.block<3, 3>(0, 0);
     const Eigen::Vector3d t = T_map_sensor.block<3, 1>(0, 3);
     for (std::size_t i = 0; i < f.points.size(); ++i) {
-      if (!counts_for_ground_truth(f, i, cfg_)) continue;
+      if (!counts_for_ground_truth(f, i, cfg_, R)) continue;
       const std::size_t k = std::size_t(f.point_pixel[i]);
       const int prism = f.prism[k];
       if (prism < 0) continue;
