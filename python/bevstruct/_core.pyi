@@ -202,6 +202,9 @@ class FlattenConfig:
     sensor_fov_up_rad: float
     top_tolerance_m: float
     top_tolerance_per_m: float
+    overhang_filter: bool
+    overhang_clear_m: float
+    overhang_gap_m: float
     def validate(self) -> None: ...
 
 class Flattener:

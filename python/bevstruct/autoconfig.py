@@ -12,8 +12,10 @@ The rules (chosen on the tuning half of benchmarks/robustness.py only):
   floor and kept 0.3 m under a ceiling when one is in view. The reach-top
   filter runs, with the highest beam's elevation measured and a slack of one
   ring step per metre of range (``top_tolerance_per_m``), so that sparse
-  rings do not make walls look low. How high the band reaches depends on how
-  far up the sensor looks:
+  rings do not make walls look low. So does the overhang filter: a cell high
+  in the band with see-through space under it (a door's lintel, a shelf's
+  top board) leaves the band, so that a doorway stays open. How high the band
+  reaches depends on how far up the sensor looks:
 
   - a sensor whose highest beam looks up 13 deg or more (VLP-16, OS1, OS0,
     a Livox): ``[floor + 0.8, floor + 2.6]`` m, above desks, chairs and
@@ -210,6 +212,8 @@ def _choose_3d(p: Any) -> List[Choice]:
     slack = round(math.tan(gap), 4) if gap > 0 else 0.0
     out.append(Choice("flatten.reach_top_filter", True, "a 3D sensor and a floor: clutter that stops short of "
                                                          "the visible top leaves the band"))
+    out.append(Choice("flatten.overhang_filter", True, "a 3D sensor and a floor: what hangs over space the sensor "
+                                                        "saw through (a door's lintel, a shelf's board) leaves the band"))
     if 0.0 < up < 1.5:
         out.append(Choice("flatten.sensor_fov_up_rad", round(up, 5),
                           f"the highest ring is at {math.degrees(up):+.2f} deg"))

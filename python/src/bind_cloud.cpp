@@ -65,6 +65,12 @@ void define_cloud(py::module_& m) {
       .def_readwrite("top_tolerance_m", &FlattenConfig::top_tolerance_m, "slack of the reach-top test [m]")
       .def_readwrite("top_tolerance_per_m", &FlattenConfig::top_tolerance_per_m,
                      "more slack per metre of range [m/m]: one ring step under the band's top")
+      .def_readwrite("overhang_filter", &FlattenConfig::overhang_filter,
+                     "drop cells with free space seen under them (lintels, shelf boards, ducts)")
+      .def_readwrite("overhang_clear_m", &FlattenConfig::overhang_clear_m,
+                     "a cell is tested when its lowest band return is this far above z_min_m [m]")
+      .def_readwrite("overhang_gap_m", &FlattenConfig::overhang_gap_m,
+                     "how much farther than the cell the returns under it must be [m]")
       .def("validate", &FlattenConfig::validate);
 
   py::class_<SceneProbeConfig>(m, "SceneProbeConfig", "Parameters of the scene probe (cloud/scene_probe.hpp).")

@@ -6,6 +6,9 @@
 
 #include "bevstruct/cloud/flatten.hpp"
 #include "bevstruct/cloud/sensor_model.hpp"
+#include "bevstruct/sim/lidar.hpp"
+#include "bevstruct/sim/scenarios.hpp"
+#include "bevstruct/sim/scene.hpp"
 
 using namespace bevstruct;
 
@@ -152,4 +155,134 @@ TEST_CASE("Ouster metadata JSON is parsed, and corrupt metadata is named", "[fla
   } else {
     WARN("../shared/data absent: skipped the real Ouster metadata check");
   }
+}
+
+namespace {
+// A 2.8 m room face at x = 4 with a 1 m door (lintel from 2.05 m) at |y| < 0.5,
+// a 1.4 m cabinet in front of it at y in [2, 3], and a back wall at x = 8
+// that the door shows; an OS1-64-like scan from (0, 0, 1.0), noise-free.
+struct DoorScan {
+  std::vector<Vec3f> pts;
+  std::vector<float> range;
+  sim::LidarConfig lidar = sim::LidarConfig::os1_64();
+};
+DoorScan door_scan() {
+  sim::Scene s;
+  s.ceiling_z_m = 2.8;
+  s.add_wall(Segment2d(4.1, -6, 4.1, -0.5), 0.2, 0.0, 2.8);
+  s.add_wall(Segment2d(4.1, -0.5, 4.1, 0.5), 0.2, 2.05, 2.8);  // the lintel
+  s.add_wall(Segment2d(4.1, 0.5, 4.1, 6), 0.2, 0.0, 2.8);
+  s.add_wall(Segment2d(8.1, -6, 8.1, 6), 0.2, 0.0, 2.8);
+  s.add_box(Vec2d(3.5, 2.5), Vec2d(0.3, 0.5), 0.0, 0.0, 1.4, sim::PrimitiveKind::kOther);
+  s.build_index();
+  DoorScan d;
+  d.lidar.range_noise_sigma_m = 0.0;
+  d.lidar.dropout_prob = 0.0;
+  sim::LidarSimulator lidar(d.lidar);
+  const sim::SimFrame f = lidar(s, sim::level_pose(0, 0, 0, 1.0));
+  for (const auto& p : f.points) d.pts.emplace_back(p.head<3>());
+  d.range = f.range_m;
+  return d;
+}
+// The wide band of a sensor 1.0 m up: [0.8, 2.6] m above the floor.
+FlattenConfig door_band(bool overhang) {
+  FlattenConfig c;
+  c.z_min_m = -0.2;
+  c.z_max_m = 1.6;
+  c.overhang_filter = overhang;
+  return c;
+}
+int count_in(const std::vector<Vec2f>& out, float x0, float x1, float y0, float y1) {
+  return int(std::count_if(out.begin(), out.end(), [&](const Vec2f& p) {
+    return p.x() >= x0 && p.x() <= x1 && p.y() >= y0 && p.y() <= y1;
+  }));
+}
+}  // namespace
+
+TEST_CASE("overhang filter: a door's lintel leaves the band, the wall, a wall behind a cabinet and the far wall stay",
+          "[flatten]") {
+  const DoorScan d = door_scan();
+  std::vector<Vec2f> off, on;
+  Flattener<float>(door_band(false)).run(std::span<const Vec3f>(d.pts), off);
+  Flattener<float> fl(door_band(true));
+  fl.run(std::span<const Vec3f>(d.pts), on);
+  // Without the filter the lintel draws the wall across the door.
+  CHECK(count_in(off, 3.9f, 4.3f, -0.4f, 0.4f) > 20);
+  CHECK(count_in(on, 3.9f, 4.3f, -0.4f, 0.4f) == 0);
+  // Everything else is kept, point for point: the wall on both sides of the
+  // door, the wall above the cabinet (what is under it is nearer), the
+  // cabinet's top board (its lowest return is at the band's bottom) and the
+  // far wall seen through the door.
+  for (const auto& [x0, x1, y0, y1] : {std::array<float, 4>{3.9f, 4.3f, -6.0f, -0.7f},
+                                       std::array<float, 4>{3.9f, 4.3f, 0.7f, 1.9f},
+                                       std::array<float, 4>{3.9f, 4.3f, 2.1f, 2.9f},
+                                       std::array<float, 4>{3.1f, 3.9f, 1.9f, 3.1f},
+                                       std::array<float, 4>{7.9f, 8.3f, -1.0f, 1.0f}}) {
+    CAPTURE(x0, y0);
+    const int n = count_in(off, x0, x1, y0, y1);
+    CHECK(n > 10);
+    CHECK(count_in(on, x0, x1, y0, y1) == n);
+  }
+  CHECK(off.size() - on.size() == std::size_t(count_in(off, 3.9f, 4.3f, -0.55f, 0.55f) -
+                                               count_in(on, 3.9f, 4.3f, -0.55f, 0.55f)));
+  // The range-image path drops the same points as the cloud path on the
+  // same points (the simulator's own points differ from the table's by 1e-5 m,
+  // which moves returns on a cell edge into the next cell).
+  BeamLut<float> lut(d.lidar.model);
+  std::vector<Vec3f> table_pts;
+  Flattener<float>::unproject(lut, std::span<const float>(d.range), 1.0, table_pts);
+  std::vector<Vec2f> img, cloud;
+  fl.run_range_image(lut, std::span<const float>(d.range), lut.rows(), lut.cols(), 1.0, img);
+  fl.run(std::span<const Vec3f>(table_pts), cloud);
+  REQUIRE(img.size() == cloud.size());
+  for (std::size_t i = 0; i < img.size(); ++i) REQUIRE((img[i] - cloud[i]).norm() < 1e-6f);
+  CHECK(count_in(img, 3.9f, 4.3f, -0.4f, 0.4f) == 0);
+  // A lintel whose lowest return is within overhang_clear_m of the band's
+  // bottom is not tested: with the bottom at 1.9 m above the floor it stays.
+  FlattenConfig high = door_band(true);
+  high.z_min_m = 0.9;
+  std::vector<Vec2f> kept;
+  Flattener<float>(high).run(std::span<const Vec3f>(d.pts), kept);
+  CHECK(count_in(kept, 3.9f, 4.3f, -0.4f, 0.4f) > 20);
+  // Bad parameters are named.
+  FlattenConfig bad = door_band(true);
+  bad.overhang_gap_m = 0.0;
+  CHECK_THROWS_WITH(Flattener<float>(bad), bvt::Contains("overhang_gap_m"));
+  bad = door_band(true);
+  bad.overhang_clear_m = -1.0;
+  CHECK_THROWS_WITH(Flattener<float>(bad), bvt::Contains("overhang_clear_m"));
+}
+
+TEST_CASE("overhang filter: empty clouds, a lone lintel with nothing under it, and a cloud without the filter's cells",
+          "[flatten]") {
+  Flattener<float> fl(door_band(true));
+  std::vector<Vec2f> out;
+  std::vector<Vec3f> none;
+  fl.run(std::span<const Vec3f>(none), out);
+  CHECK(out.empty());
+  // A return high in the band with no return under it in its direction: unknown, kept.
+  std::vector<Vec3f> lone{{3.0f, 0.0f, 1.2f}, {3.0f, 0.01f, 1.3f}};
+  fl.run(std::span<const Vec3f>(lone), out);
+  CHECK(out.size() == 2);
+  // The same with a return under it 2 m farther (seen through): dropped.
+  lone.push_back({5.0f, 0.0f, 0.3f});
+  fl.run(std::span<const Vec3f>(lone), out);
+  REQUIRE(out.size() == 1);
+  CHECK(out[0].x() == Approx(5.0f));
+  // The first bin under it decides: the same surface again lower down (a
+  // glass pane that the beam above passed) does not bring it back ...
+  // (3.07 m: another cell, the same surface) ...
+  lone.push_back({3.07f, 0.0f, -0.1f});
+  fl.run(std::span<const Vec3f>(lone), out);
+  CHECK(out.size() == 2);
+  // ... and a nearer post between it and the far one keeps it.
+  lone.push_back({2.0f, 0.0f, 0.5f});
+  lone.push_back({2.0f, 0.0f, -0.1f});
+  fl.run(std::span<const Vec3f>(lone), out);
+  CHECK(out.size() == 6);
+  lone.resize(3);
+  // A return under it only 0.1 m farther (the same wall, a little slanted): kept.
+  lone.back() = {3.1f, 0.0f, 0.3f};
+  fl.run(std::span<const Vec3f>(lone), out);
+  CHECK(out.size() == 3);
 }

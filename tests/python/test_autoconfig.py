@@ -54,6 +54,7 @@ def test_a_3d_sequence_gets_a_floor_relative_band_and_the_ring_step_slack(garage
     expect_hi = -0.9 + hi if ceiling is None else min(-0.9 + hi, ceiling - autoconfig.CEILING_CLEARANCE_M)
     assert ov["flatten.z_max_m"] == pytest.approx(expect_hi, abs=0.02)
     assert ov["flatten.reach_top_filter"] is True
+    assert ov["flatten.overhang_filter"] is True
     # the OS2-64 preset: 64 beams over 22.5 deg, one step = 22.5/63 deg
     assert ov["flatten.top_tolerance_per_m"] == pytest.approx(math.tan(math.radians(22.5 / 63)), rel=0.05)
     assert ov["flatten.sensor_fov_up_rad"] == pytest.approx(math.radians(11.25), abs=1e-3)

@@ -25,6 +25,19 @@
 ///         tolerance absorbs at short range). Close up (r·tan φ_up below a low
 ///         object's top) the test cannot tell clutter from walls and keeps both;
 ///         global fusion sees such clutter again from farther away;
+///       - overhang filter: drop a cell whose lowest band return lies at least
+///         overhang_clear_m above z_min_m when the sensor saw through the band
+///         under it. In the cell's direction (1024 azimuth bins: the cell's
+///         and its two neighbours) the elevation bins are read downward from
+///         that return to the beam that crosses the cell's range r at z_min_m;
+///         each holds the nearest return of the frame, of any height (the
+///         floor beyond included). A bin within overhang_gap_m of r is the same
+///         surface further down and the walk goes on; a nearer one (something
+///         stands under it) keeps the cell; one only farther drops it (the
+///         sensor saw through). A door's lintel, a shelf's top board and a duct
+///         hang over free space; a wall reaches the band's bottom, or stands
+///         behind something nearer. A cell with nothing seen under it is kept.
+///         A glass pane that some beams pass is cut where they pass;
 ///  4. project to (x, y).
 /// Height cells (HeightCellsConfig, cloud/height_cells.hpp; read by the height
 /// stage, height/height_stage.hpp): the same XY grid, over a taller band
@@ -64,6 +77,9 @@ struct FlattenConfig {
   double top_tolerance_m = 0.10;      ///< slack of the reach-top test [m], ≥ 0
   double top_tolerance_per_m = 0.0;   ///< more slack per metre of range [m/m], ≥ 0: a wall's highest return in
                                       ///< the band can sit one ring step (≈ r·Δφ) under the band's top
+  bool overhang_filter = false;       ///< drop cells with free space seen under them (see file comment)
+  double overhang_clear_m = 0.3;      ///< a cell is tested when its lowest band return is this far above z_min_m [m]
+  double overhang_gap_m = 0.3;        ///< how much farther the returns under it must be [m], > 0
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -81,9 +97,11 @@ struct FlattenConfig {
     check_non_negative(top_tolerance_m, "FlattenConfig.top_tolerance_m");
     BEVSTRUCT_CHECK(std::isfinite(top_tolerance_per_m) && top_tolerance_per_m >= 0 && top_tolerance_per_m <= 1,
                     "FlattenConfig.top_tolerance_per_m must be in [0, 1], got " << top_tolerance_per_m);
+    check_non_negative(overhang_clear_m, "FlattenConfig.overhang_clear_m");
+    check_positive(overhang_gap_m, "FlattenConfig.overhang_gap_m");
   }
   /// True when any per-cell filter is on.
-  bool cell_filter() const { return vertical_filter || reach_top_filter; }
+  bool cell_filter() const { return vertical_filter || reach_top_filter || overhang_filter; }
 };
 
 /// The first index e in [e0, e1] with bins[e] < near, or -1. blocks[b] is the
@@ -159,10 +177,12 @@ class Flattener {
     const double rmin2 = std::max(cfg_.min_range_m * cfg_.min_range_m, 1e-6);
     double tan_up = auto_up ? 0.0 : std::tan(cfg_.sensor_fov_up_rad);
     const double zhi = band_top();
+    if (cfg_.overhang_filter) clear_under();
     for (std::size_t i = 0; i < points.size(); ++i) {
       const Vec3<T>& p = points[i];
       BEVSTRUCT_CHECK(p.allFinite(), "flatten: point " << i << " is not finite");
       if (keep(p, zhi)) band_.push_back(p);
+      if (cfg_.overhang_filter) add_under(p);
       if (auto_up) {  // highest elevation: z / r > tan_up  ⇔  z > tan_up · r (no division, r > 0)
         const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
         if (rr >= rmin2 && double(p.z()) > 0.0 && double(p.z()) * double(p.z()) > tan_up * tan_up * rr)
@@ -196,10 +216,12 @@ class Flattener {
     const T rmin2 = T(cfg_.min_range_m * cfg_.min_range_m), rmax2 = T(cfg_.max_range_m * cfg_.max_range_m);
     const bool vf = cfg_.cell_filter() || collect_;
     if (!vf) out.reserve(range.size());
+    if (cfg_.overhang_filter) clear_under();
     for (std::size_t k = 0; k < range.size(); ++k) {
       const T r = T(range[k]) * scale;
       if (!(r > T(0)) || !std::isfinite(r)) continue;  // no return
       const Vec3<T> p = r * lut.dir(k) + lut.offset(k);
+      if (cfg_.overhang_filter) add_under(p);
       const T rr = p.x() * p.x() + p.y() * p.y();
       if (p.z() < zmin || p.z() > zmax || rr < rmin2 || rr > rmax2) continue;
       if (vf)
@@ -282,6 +304,7 @@ class Flattener {
       if (keep_cell && cfg_.vertical_filter) keep_cell = double(hi - lo) >= cfg_.min_vertical_span_m;
       if (keep_cell && cfg_.reach_top_filter)
         keep_cell = double(hi) >= std::min(cfg_.z_max_m, r * tan_up) - cfg_.top_tolerance_m - r * cfg_.top_tolerance_per_m;
+      if (keep_cell && cfg_.overhang_filter) keep_cell = !overhang(q, double(lo), r);
       if (keep_cell)
         for (std::size_t k = a; k < b; ++k) {
           const Vec3<T>& p = band_[keyed_[k].second];
@@ -344,6 +367,40 @@ class Flattener {
     const int e0 = std::max(0, el_bin(top / r) + 1), e1 = std::min(kElBins - 1, el_bin(tan_vis));
     const int e = first_below(occ_.data() + row, occ_blk_.data() + brow, kBlock, e0, e1, float(r - hc_.occluder_gap_m));
     return e < 0 ? std::numeric_limits<double>::infinity() : r * (kTanLo + e * kTanStep);
+  }
+
+  // The overhang filter's view: the nearest planar range per (azimuth,
+  // elevation) bin over every return of the frame, in or out of the band.
+  void clear_under() { under_.assign(std::size_t(kAzBins) * kElBins, std::numeric_limits<float>::infinity()); }
+  void add_under(const Vec3<T>& p) {
+    const double r = planar_range(p);
+    if (!(r > 1e-6) || r > cfg_.max_range_m) return;
+    const int e = el_bin(double(p.z()) / r);
+    if (e < 0 || e >= kElBins) return;
+    float& slot = under_[std::size_t(az_bin(p.x(), p.y())) * kElBins + std::size_t(e)];
+    slot = std::min(slot, float(r));
+  }
+  // True when the band under a cell at range r, whose lowest band return is
+  // `lo`, was seen through (the walk down the elevation bins of the file
+  // comment).
+  // The cell's azimuth bin and its two neighbours are read together: a
+  // sensor's columns can sit on the bins' edges (1024 columns, 1024 bins), so
+  // a beam and the one under it may fall in adjacent bins.
+  bool overhang(const Vec3<T>& q, double lo, double r) const {
+    if (lo < cfg_.z_min_m + cfg_.overhang_clear_m || !(r > 1e-6)) return false;
+    const int az = az_bin(q.x(), q.y());
+    const std::size_t rows[3] = {std::size_t((az + kAzBins - 1) % kAzBins) * kElBins, std::size_t(az) * kElBins,
+                                 std::size_t((az + 1) % kAzBins) * kElBins};
+    const int top = std::min(el_bin(lo / r) - 1, kElBins - 1), bottom = std::max(0, el_bin(cfg_.z_min_m / r));
+    for (int e = top; e >= bottom; --e) {
+      const float n = std::min({under_[rows[0] + std::size_t(e)], under_[rows[1] + std::size_t(e)],
+                                under_[rows[2] + std::size_t(e)]});
+      if (!(n < std::numeric_limits<float>::infinity())) continue;  // no return in this bin
+      if (double(n) <= r - cfg_.overhang_gap_m) return false;         // something nearer stands under it
+      if (double(n) < r + cfg_.overhang_gap_m) continue;              // the same surface, lower down
+      return true;                                                    // only farther returns: seen through
+    }
+    return false;  // the surface reaches the band's bottom (or nothing was seen under it)
   }
 
   // Column index of cells_ (skipped for absurd spans: lookups then search all cells).
@@ -420,6 +477,7 @@ class Flattener {
   bool collect_ = false;
   std::vector<float> occ_;  // kAzBins × kElBins nearest ranges (fill_occluders)
   std::vector<float> occ_blk_;  // kAzBins × kBlocks: the minimum of each block of occ_
+  std::vector<float> under_;    // kAzBins × kElBins nearest ranges of every return (overhang filter)
   double last_tan_up_ = 0.0;
   std::vector<HeightCell> cells_;
   std::int32_t col_x0_ = 0;
