@@ -2,6 +2,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <filesystem>
+#include <map>
 #include <random>
 
 #include "bevstruct/cloud/flatten.hpp"
@@ -285,4 +286,111 @@ TEST_CASE("overhang filter: empty clouds, a lone lintel with nothing under it, a
   lone.back() = {3.1f, 0.0f, 0.3f};
   fl.run(std::span<const Vec3f>(lone), out);
   CHECK(out.size() == 3);
+}
+
+namespace {
+// The overhang rule of flatten.hpp, by brute force over every return: the
+// diamond-angle azimuth bins (1024) and tan-elevation bins (1/128 from −0.5),
+// the cell's first band point (in input order) as its position.
+int oracle_az(double x, double y) {
+  double d;
+  if (y >= 0)
+    d = x >= 0 ? y / (x + y) : 1.0 - x / (-x + y);
+  else
+    d = x < 0 ? 2.0 - y / (-x - y) : 3.0 + x / (x - y);
+  return std::clamp(int(d * 256.0), 0, 1023);
+}
+int oracle_el(double t) {
+  const double v = std::floor((t + 0.5) * 128.0);
+  return !(v >= 0.0) ? -1 : (v >= 192.0 ? 192 : int(v));
+}
+std::vector<Vec2d> oracle_overhang(const std::vector<Vec3d>& pts, const FlattenConfig& c) {
+  std::map<std::uint64_t, std::vector<std::size_t>> cells;  // key → band indices, in input order
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const Vec3d& p = pts[i];
+    const double rr = p.x() * p.x() + p.y() * p.y();
+    if (p.z() < c.z_min_m || p.z() > c.z_max_m || rr < c.min_range_m * c.min_range_m ||
+        rr > c.max_range_m * c.max_range_m)
+      continue;
+    cells[grid_cell_key(p.x(), p.y(), 1.0 / c.vertical_cell_m)].push_back(i);
+  }
+  std::vector<Vec2d> out;
+  for (const auto& [key, idx] : cells) {
+    double lo = std::numeric_limits<double>::infinity();
+    for (std::size_t i : idx) lo = std::min(lo, pts[i].z());
+    const Vec3d& q = pts[idx.front()];
+    const double r = std::hypot(q.x(), q.y());
+    bool drop = false;
+    if (lo >= c.z_min_m + c.overhang_clear_m && r > 1e-6) {
+      const int az = oracle_az(q.x(), q.y());
+      const int top = std::min(oracle_el(lo / r) - 1, 191), bottom = std::max(0, oracle_el(c.z_min_m / r));
+      for (int e = top; e >= bottom; --e) {
+        double n = std::numeric_limits<double>::infinity();
+        for (const Vec3d& p : pts) {
+          const double rp = std::hypot(p.x(), p.y());
+          if (!(rp > 1e-6) || rp > c.max_range_m || oracle_el(p.z() / rp) != e) continue;
+          const int pa = oracle_az(p.x(), p.y());
+          if (pa == az || pa == (az + 1) % 1024 || pa == (az + 1023) % 1024) n = std::min(n, double(float(rp)));
+        }
+        if (!std::isfinite(n)) continue;
+        if (n <= r - c.overhang_gap_m) break;
+        if (n < r + c.overhang_gap_m) continue;
+        drop = true;
+        break;
+      }
+    }
+    if (!drop)
+      for (std::size_t i : idx) out.emplace_back(pts[i].x(), pts[i].y());
+  }
+  return out;
+}
+}  // namespace
+
+TEST_CASE("overhang filter equals the brute-force rule on random scenes", "[flatten][property]") {
+  FlattenConfig c;
+  c.z_min_m = -0.5;
+  c.z_max_m = 1.3;
+  c.overhang_filter = true;
+  Flattener<double> fl(c);
+  std::vector<Vec2d> out;
+  int dropped_total = 0, tested_scenes = 0;
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> U(0.0, 1.0);
+    std::vector<Vec3d> pts;
+    auto ray = [&](double th, double d, double z) { pts.emplace_back(d * std::cos(th), d * std::sin(th), z); };
+    for (int k = 0; k < 25; ++k) {  // walls, lintels and posts at random bearings, with what lies behind them
+      const double th = U(rng) * 6.283, d = 1.0 + 9.0 * U(rng), far = d + 0.1 + 6.0 * U(rng);
+      const int kind = int(U(rng) * 3);
+      for (int j = 0; j < 6; ++j) {
+        const double t = th + (U(rng) - 0.5) * 0.01;
+        for (double z = -0.9; z <= 1.6; z += 0.12) {
+          const bool high = z > 0.4;
+          if (kind == 0 || (kind == 1 && high) || (kind == 2 && !high && U(rng) < 0.5))
+            ray(t, d + 0.02 * (U(rng) - 0.5), z);
+          else
+            ray(t, far, z * far / d);  // the beam went on
+        }
+      }
+    }
+    for (int k = 0; k < 300; ++k) ray(U(rng) * 6.283, 0.5 + 15 * U(rng), -1.0 + 3.0 * U(rng));
+    fl.run(std::span<const Vec3d>(pts), out);
+    std::vector<Vec2d> want = oracle_overhang(pts, c);
+    auto less = [](const Vec2d& a, const Vec2d& b) { return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y()); };
+    std::sort(out.begin(), out.end(), less);
+    std::sort(want.begin(), want.end(), less);
+    CAPTURE(seed);
+    REQUIRE(out.size() == want.size());
+    for (std::size_t i = 0; i < out.size(); ++i) REQUIRE(out[i] == want[i]);
+    std::vector<Vec2d> plain;
+    FlattenConfig off = c;
+    off.overhang_filter = false;
+    off.vertical_filter = true;  // the cell path with a filter that keeps everything
+    off.min_vertical_span_m = 0.0;
+    Flattener<double>(off).run(std::span<const Vec3d>(pts), plain);
+    dropped_total += int(plain.size() - out.size());
+    tested_scenes += plain.size() > out.size();
+  }
+  CHECK(tested_scenes == 12);  // every scene had lintels dropped ...
+  CHECK(dropped_total > 100);  // ... and kept the rest exactly as the rule says
 }

@@ -177,19 +177,19 @@ class Flattener {
     const double rmin2 = std::max(cfg_.min_range_m * cfg_.min_range_m, 1e-6);
     double tan_up = auto_up ? 0.0 : std::tan(cfg_.sensor_fov_up_rad);
     const double zhi = band_top();
-    if (cfg_.overhang_filter) clear_under();
     for (std::size_t i = 0; i < points.size(); ++i) {
       const Vec3<T>& p = points[i];
       BEVSTRUCT_CHECK(p.allFinite(), "flatten: point " << i << " is not finite");
       if (keep(p, zhi)) band_.push_back(p);
-      if (cfg_.overhang_filter) add_under(p);
       if (auto_up) {  // highest elevation: z / r > tan_up  ⇔  z > tan_up · r (no division, r > 0)
         const double rr = double(p.x()) * p.x() + double(p.y()) * p.y();
         if (rr >= rmin2 && double(p.z()) > 0.0 && double(p.z()) * double(p.z()) > tan_up * tan_up * rr)
           tan_up = double(p.z()) / std::sqrt(rr);
       }
     }
-    vertical_filter(out, tan_up);
+    vertical_filter(out, tan_up, [&](auto&& sink) {
+      for (const Vec3<T>& p : points) sink(p);
+    });
     return output(out);
   }
 
@@ -216,12 +216,10 @@ class Flattener {
     const T rmin2 = T(cfg_.min_range_m * cfg_.min_range_m), rmax2 = T(cfg_.max_range_m * cfg_.max_range_m);
     const bool vf = cfg_.cell_filter() || collect_;
     if (!vf) out.reserve(range.size());
-    if (cfg_.overhang_filter) clear_under();
     for (std::size_t k = 0; k < range.size(); ++k) {
       const T r = T(range[k]) * scale;
       if (!(r > T(0)) || !std::isfinite(r)) continue;  // no return
       const Vec3<T> p = r * lut.dir(k) + lut.offset(k);
-      if (cfg_.overhang_filter) add_under(p);
       const T rr = p.x() * p.x() + p.y() * p.y();
       if (p.z() < zmin || p.z() > zmax || rr < rmin2 || rr > rmax2) continue;
       if (vf)
@@ -233,7 +231,12 @@ class Flattener {
       double tan_up = std::tan(cfg_.sensor_fov_up_rad);
       // auto: the table's highest beam (computed once, when the table is built)
       if ((cfg_.reach_top_filter || collect_) && cfg_.sensor_fov_up_rad == 0.0) tan_up = lut.max_tan_up();
-      vertical_filter(out, tan_up);
+      vertical_filter(out, tan_up, [&](auto&& sink) {  // every return again, for the overhang filter
+        for (std::size_t k = 0; k < range.size(); ++k) {
+          const T r = T(range[k]) * scale;
+          if (r > T(0) && std::isfinite(r)) sink(Vec3<T>(r * lut.dir(k) + lut.offset(k)));
+        }
+      });
     } else {
       last_tan_up_ = 0.0;
     }
@@ -273,12 +276,16 @@ class Flattener {
   // Sort the band points by XY cell; keep the cells that pass the filters.
   // tan_up = tan φ_up of the reach-top test (≤ 0: no beam looks up, the
   // visible top is the sensor's height, every cell reaches it).
-  void vertical_filter(std::vector<Vec2<T>>& out, double tan_up) {
+  // `each_point(sink)` calls sink(p) for every return of the frame, in the
+  // band or not (the overhang filter's view under a cell).
+  template <class EachPoint>
+  void vertical_filter(std::vector<Vec2<T>>& out, double tan_up, EachPoint&& each_point) {
     last_tan_up_ = tan_up;
     const double inv = 1.0 / cfg_.vertical_cell_m;
     sort_by_cell(inv);
     const bool occl = collect_ && hc_.occluder_gap_m > 0.0;
     if (occl) fill_occluders();
+    if (cfg_.overhang_filter) fill_under(each_point);
     const T zmax = T(cfg_.z_max_m);
     for (std::size_t a = 0; a < keyed_.size();) {
       std::size_t b = a;
@@ -370,15 +377,48 @@ class Flattener {
   }
 
   // The overhang filter's view: the nearest planar range per (azimuth,
-  // elevation) bin over every return of the frame, in or out of the band.
-  void clear_under() { under_.assign(std::size_t(kAzBins) * kElBins, std::numeric_limits<float>::infinity()); }
-  void add_under(const Vec3<T>& p) {
-    const double r = planar_range(p);
-    if (!(r > 1e-6) || r > cfg_.max_range_m) return;
-    const int e = el_bin(double(p.z()) / r);
-    if (e < 0 || e >= kElBins) return;
-    float& slot = under_[std::size_t(az_bin(p.x(), p.y())) * kElBins + std::size_t(e)];
-    slot = std::min(slot, float(r));
+  // elevation) bin over every return of the frame, in or out of the band,
+  // kept only in the azimuths of the cells the filter will test (a cell's
+  // lowest band return at least overhang_clear_m above z_min_m) and their
+  // neighbours: the walk reads nothing else, and most returns are skipped
+  // after one azimuth bin.
+  template <class EachPoint>
+  void fill_under(EachPoint&& each_point) {
+    need_az_.assign(std::size_t(kAzBins), 0);  // reuses capacity
+    const double clear = cfg_.z_min_m + cfg_.overhang_clear_m;
+    const T zmax = T(cfg_.z_max_m);  // lo as vertical_filter computes it, so the tested cells are the same
+    bool any = false;
+    for (std::size_t a = 0; a < keyed_.size();) {
+      std::size_t b = a;
+      T lo = std::numeric_limits<T>::infinity();
+      while (b < keyed_.size() && keyed_[b].first == keyed_[a].first) {
+        const T z = band_[keyed_[b].second].z();
+        if (z <= zmax) lo = std::min(lo, z);
+        ++b;
+      }
+      if (std::isfinite(lo) && double(lo) >= clear) {
+        const Vec3<T>& q = band_[keyed_[a].second];
+        const int az = az_bin(q.x(), q.y());
+        for (int d = -1; d <= 1; ++d) need_az_[std::size_t((az + d + kAzBins) % kAzBins)] = 1;
+        any = true;
+      }
+      a = b;
+    }
+    if (under_.size() != std::size_t(kAzBins) * kElBins) under_.resize(std::size_t(kAzBins) * kElBins);
+    constexpr float inf = std::numeric_limits<float>::infinity();
+    for (int az = 0; az < kAzBins; ++az)
+      if (need_az_[std::size_t(az)]) std::fill_n(under_.begin() + std::ptrdiff_t(az) * kElBins, kElBins, inf);
+    if (!any) return;
+    each_point([&](const Vec3<T>& p) {
+      const std::size_t az = std::size_t(az_bin(p.x(), p.y()));
+      if (!need_az_[az]) return;
+      const double r = planar_range(p);
+      if (!(r > 1e-6) || r > cfg_.max_range_m) return;
+      const int e = el_bin(double(p.z()) / r);
+      if (e < 0 || e >= kElBins) return;
+      float& slot = under_[az * kElBins + std::size_t(e)];
+      slot = std::min(slot, float(r));
+    });
   }
   // True when the band under a cell at range r, whose lowest band return is
   // `lo`, was seen through (the walk down the elevation bins of the file
@@ -478,6 +518,7 @@ class Flattener {
   std::vector<float> occ_;  // kAzBins × kElBins nearest ranges (fill_occluders)
   std::vector<float> occ_blk_;  // kAzBins × kBlocks: the minimum of each block of occ_
   std::vector<float> under_;    // kAzBins × kElBins nearest ranges of every return (overhang filter)
+  std::vector<std::uint8_t> need_az_;  // the azimuth bins under_ holds this frame
   double last_tan_up_ = 0.0;
   std::vector<HeightCell> cells_;
   std::int32_t col_x0_ = 0;
