@@ -347,7 +347,7 @@ TEST_CASE("ground truth takes the band in the levelled frame: a tilted sensor le
   lc.range_noise_sigma_m = 0.0;
   lc.dropout_prob = 0.0;
   LidarSimulator sim(lc);
-  VisibilityConfig vis;  // the robustness benchmark's band, 0.3-2.0 m above the floor, for a sensor 1.3 m up
+  sim::VisibilityConfig vis;  // the robustness benchmark's band, 0.3-2.0 m above the floor, for a sensor 1.3 m up
   vis.z_min_m = 0.3 - 1.3;
   vis.z_max_m = 2.0 - 1.3;
   for (const double tilt_deg : {-3.0, 0.0, 3.0}) {
