@@ -314,6 +314,15 @@ std::vector<Vec2d> oracle_overhang(const std::vector<Vec3d>& pts, const FlattenC
       continue;
     cells[grid_cell_key(p.x(), p.y(), 1.0 / c.vertical_cell_m)].push_back(i);
   }
+  struct Bin {
+    int az, el;
+    double r;
+  };
+  std::vector<Bin> bins;  // every return's bins, once (the walk below still scans them all)
+  for (const Vec3d& p : pts) {
+    const double rp = std::hypot(p.x(), p.y());
+    if (rp > 1e-6 && rp <= c.max_range_m) bins.push_back({oracle_az(p.x(), p.y()), oracle_el(p.z() / rp), double(float(rp))});
+  }
   std::vector<Vec2d> out;
   for (const auto& [key, idx] : cells) {
     double lo = std::numeric_limits<double>::infinity();
@@ -326,12 +335,8 @@ std::vector<Vec2d> oracle_overhang(const std::vector<Vec3d>& pts, const FlattenC
       const int top = std::min(oracle_el(lo / r) - 1, 191), bottom = std::max(0, oracle_el(c.z_min_m / r));
       for (int e = top; e >= bottom; --e) {
         double n = std::numeric_limits<double>::infinity();
-        for (const Vec3d& p : pts) {
-          const double rp = std::hypot(p.x(), p.y());
-          if (!(rp > 1e-6) || rp > c.max_range_m || oracle_el(p.z() / rp) != e) continue;
-          const int pa = oracle_az(p.x(), p.y());
-          if (pa == az || pa == (az + 1) % 1024 || pa == (az + 1023) % 1024) n = std::min(n, double(float(rp)));
-        }
+        for (const Bin& q : bins)
+          if (q.el == e && (q.az == az || q.az == (az + 1) % 1024 || q.az == (az + 1023) % 1024)) n = std::min(n, q.r);
         if (!std::isfinite(n)) continue;
         if (n <= r - c.overhang_gap_m) break;
         if (n < r + c.overhang_gap_m) continue;
