@@ -422,10 +422,9 @@ class Flattener {
   }
   // True when the band under a cell at range r, whose lowest band return is
   // `lo`, was seen through (the walk down the elevation bins of the file
-  // comment).
-  // The cell's azimuth bin and its two neighbours are read together: a
-  // sensor's columns can sit on the bins' edges (1024 columns, 1024 bins), so
-  // a beam and the one under it may fall in adjacent bins.
+  // comment). The cell's azimuth bin and its two neighbours are read
+  // together: a sensor's columns can sit on the bins' edges (1024 columns,
+  // 1024 bins), so a beam and the one under it may fall in adjacent bins.
   bool overhang(const Vec3<T>& q, double lo, double r) const {
     if (lo < cfg_.z_min_m + cfg_.overhang_clear_m || !(r > 1e-6)) return false;
     const int az = az_bin(q.x(), q.y());

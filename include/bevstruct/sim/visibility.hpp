@@ -146,7 +146,7 @@ class FaceLineIndex {
 /// prism side, within range and inside the z band of the levelled sensor
 /// frame. R_map_sensor: the pose's rotation (its yaw leaves z unchanged).
 inline bool counts_for_ground_truth(const SimFrame& f, std::size_t point, const VisibilityConfig& cfg,
-                                    const Eigen::Matrix3d& R_map_sensor = Eigen::Matrix3d::Identity()) {
+                                    const Eigen::Matrix3d& R_map_sensor) {
   const std::size_t k = std::size_t(f.point_pixel[point]);
   if (f.flags[k] & kRayReflected) return false;
   const Eigen::Vector3d p = R_map_sensor * f.points[point].head<3>().cast<double>();
