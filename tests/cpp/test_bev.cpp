@@ -91,3 +91,27 @@ TEST_CASE("rasterize: empty input, dilation, non-finite points", "[bev]") {
   badcfg.dilation_px = -1;
   CHECK_THROWS_AS(Rasterizer(badcfg), Error);
 }
+
+TEST_CASE("occupied pixels and bounds equal OpenCV's on random images, odd widths and views", "[bev][property]") {
+  // for_each_occupied skips 32-byte zero blocks; the oracle is cv::findNonZero
+  // (row-major too) and cv::boundingRect, on whole images and on views into a
+  // larger one (rows not contiguous), with widths that are not whole blocks.
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int rows = 1 + int(rng() % 90), cols = 1 + int(rng() % 150);
+    cv::Mat big = cv::Mat::zeros(rows + 6, cols + 9, CV_8UC1);
+    cv::Mat img = trial % 2 ? big(cv::Rect(5, 3, cols, rows)) : cv::Mat(cv::Mat::zeros(rows, cols, CV_8UC1));
+    const int n = trial % 5 == 0 ? 0 : 1 + int(rng() % 40);
+    for (int k = 0; k < n; ++k) img.at<std::uint8_t>(int(rng() % unsigned(rows)), int(rng() % unsigned(cols))) = 255;
+    if (trial % 2) big.at<std::uint8_t>(0, 0) = 255;  // outside the view: must not count
+    std::vector<cv::Point> got, expect;
+    for_each_occupied(img, [&](int u, int v) { got.emplace_back(u, v); });
+    if (cv::countNonZero(img) > 0) cv::findNonZero(img, expect);
+    INFO("trial " << trial << " " << rows << "x" << cols);
+    CHECK(got == expect);
+    const cv::Rect r = cv::boundingRect(img);
+    CHECK(occupied_bounds(img) == (r.area() ? r : cv::Rect()));
+    const cv::Rect g = occupied_bounds(img, 3);
+    CHECK(g == (r.area() ? cv::Rect(r.x - 3, r.y - 3, r.width + 6, r.height + 6) & cv::Rect(0, 0, cols, rows) : cv::Rect()));
+  }
+}

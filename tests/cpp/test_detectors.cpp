@@ -495,3 +495,66 @@ TEST_CASE("RANSAC config errors name the field", "[detect]") {
   CHECK_THROWS_WITH(with([](RansacConfig& c) { c.voxel_m = std::nan(""); }), bvt::Contains("voxel_m"));
   CHECK_THROWS_AS(with([](RansacConfig& c) { c.min_wall_length_m = -0.5; }), Error);
 }
+
+TEST_CASE("image columns: the boxes equal a flood-fill oracle on random sparse images", "[detect][property]") {
+  // find_columns labels the dilated crop and takes each component's box from
+  // its pixels. The oracle floods every 8-connected component of the dilated
+  // image by brute force and applies the same size and pixel-count rule.
+  const BevGrid grid(0.02, 200, 160);
+  detail::ImageColumnConfig cfg;
+  cfg.min_pixels = 6;
+  const double max_side_px = 2.0 * cfg.max_radius_m / grid.resolution_m_per_px();
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    std::mt19937 rng(seed);
+    cv::Mat img = cv::Mat::zeros(grid.height_px(), grid.width_px(), CV_8UC1);
+    std::uniform_int_distribution<int> u(0, grid.width_px() - 1), v(0, grid.height_px() - 1), side(1, 60), kind(0, 2);
+    for (int k = 0; k < 40; ++k) {
+      const int x = u(rng), y = v(rng), s = side(rng);
+      if (kind(rng) == 0) img.at<std::uint8_t>(y, x) = kOccupied;                                   // a dot
+      else if (kind(rng) == 1) cv::rectangle(img, {x, y}, {x + s / 4, y + s / 4}, kOccupied, 1);  // a ring
+      else cv::line(img, {x, y}, {x + s, y + s / 3}, kOccupied, 1);                                // a stroke
+    }
+    const cv::Rect crop = occupied_bounds(img, 2);
+    detail::ColumnBuffers buf;
+    Detections out;
+    detail::find_columns(img(crop), crop, grid, cfg, buf, out);
+
+    cv::Mat dil;
+    cv::dilate(img, dil, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    cv::Mat seen = cv::Mat::zeros(img.size(), CV_8UC1);
+    std::vector<std::array<int, 4>> expect;  // x, y, w, h of the column boxes, full image
+    for (int y0 = 0; y0 < img.rows; ++y0)
+      for (int x0 = 0; x0 < img.cols; ++x0) {
+        if (dil.at<std::uint8_t>(y0, x0) == 0 || seen.at<std::uint8_t>(y0, x0)) continue;
+        int x1 = x0, x2 = x0, y1 = y0, y2 = y0;
+        std::vector<cv::Point> stack{{x0, y0}};
+        seen.at<std::uint8_t>(y0, x0) = 1;
+        while (!stack.empty()) {
+          const cv::Point p = stack.back();
+          stack.pop_back();
+          x1 = std::min(x1, p.x), x2 = std::max(x2, p.x), y1 = std::min(y1, p.y), y2 = std::max(y2, p.y);
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const cv::Point q(p.x + dx, p.y + dy);
+              if (q.x < 0 || q.y < 0 || q.x >= img.cols || q.y >= img.rows) continue;
+              if (dil.at<std::uint8_t>(q) == 0 || seen.at<std::uint8_t>(q)) continue;
+              seen.at<std::uint8_t>(q) = 1;
+              stack.push_back(q);
+            }
+        }
+        const int w = std::max(1, x2 - x1 - 1), h = std::max(1, y2 - y1 - 1);  // less the dilation's pixel
+        if (double(std::max(w, h)) > max_side_px) continue;
+        if (cv::countNonZero(img(cv::Rect(x1 + 1, y1 + 1, w, h) & cv::Rect(0, 0, img.cols, img.rows))) < cfg.min_pixels)
+          continue;
+        expect.push_back({x1 + 1, y1 + 1, w, h});
+      }
+    std::vector<std::array<int, 4>> got;
+    for (const cv::Rect& r : buf.boxes_px) got.push_back({r.x, r.y, r.width, r.height});
+    std::sort(expect.begin(), expect.end());
+    std::sort(got.begin(), got.end());
+    INFO("seed " << seed);
+    CHECK(got.size() > 0);
+    CHECK(got == expect);
+    CHECK(out.columns.size() == got.size());
+  }
+}

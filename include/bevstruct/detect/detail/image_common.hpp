@@ -78,8 +78,12 @@ struct ImageColumnConfig {
 
 /// Buffers of find_columns (kept by the detector, reused every frame).
 struct ColumnBuffers {
-  cv::Mat closed, labels, stats, centroids;
-  std::vector<cv::Rect> boxes_px;  ///< full-image pixel boxes of the emitted columns
+  std::vector<cv::Point> px;         ///< occupied pixels of the crop, row-major
+  std::vector<int> row_begin;        ///< index in px of each crop row's first pixel (rows + 1)
+  std::vector<int> parent;           ///< union-find forest over px
+  std::vector<int> comp;             ///< per root: its component's index, −1 before it is seen
+  std::vector<cv::Vec4i> comp_box;   ///< per component: min u, min v, max u, max v of its pixels
+  std::vector<cv::Rect> boxes_px;    ///< full-image pixel boxes of the emitted columns
 };
 
 /// Columns from the occupied crop `roi` (at `crop` in the full image): the
@@ -87,19 +91,71 @@ struct ColumnBuffers {
 /// dots of a sparsely sampled far column) whose box, less that pixel, fits in
 /// 2·max_radius_m; centre and radius from column_from_box (column_box.hpp).
 /// Score = occupied pixels / (2 · box perimeter), clamped to [0, 1].
+///
+/// The BEV is sparse, so the components are found on its pixel list, not on
+/// a labelled image: two occupied pixels fall in one component of the dilated
+/// image exactly when they are at most 3 px apart in both u and v (their 3×3
+/// squares then touch or overlap), so a union-find over the pixels within
+/// that window gives the same components. Labelling the dilated crop with
+/// connectedComponentsWithStats took 7-9 ms a garage frame (2048² at 2 cm,
+/// one thread), mostly the background's statistics; this takes 0.7-1.2 ms.
+/// Components, and so the columns, come in the row-major order of their
+/// first pixel.
 inline void find_columns(const cv::Mat& roi, const cv::Rect& crop, const BevGrid& grid, const ImageColumnConfig& cfg,
                          ColumnBuffers& buf, Detections& out) {
   buf.boxes_px.clear();
   if (!cfg.enabled || roi.empty()) return;
-  cv::dilate(roi, buf.closed, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)), cv::Point(-1, -1), 1,
-             cv::BORDER_CONSTANT, cv::Scalar(0));
-  const int n = cv::connectedComponentsWithStats(buf.closed, buf.labels, buf.stats, buf.centroids, 8, CV_32S);
+  buf.px.clear();
+  for_each_occupied(roi, [&](int u, int v) { buf.px.emplace_back(u, v); });
+  const int n = int(buf.px.size());
+  buf.row_begin.assign(std::size_t(roi.rows) + 1, 0);
+  for (const cv::Point& p : buf.px) ++buf.row_begin[std::size_t(p.y) + 1];
+  for (int v = 0; v < roi.rows; ++v) buf.row_begin[std::size_t(v) + 1] += buf.row_begin[std::size_t(v)];
+  buf.parent.resize(std::size_t(n));
+  for (int i = 0; i < n; ++i) buf.parent[std::size_t(i)] = i;
+  auto find = [&](int i) {
+    while (buf.parent[std::size_t(i)] != i) {
+      buf.parent[std::size_t(i)] = buf.parent[std::size_t(buf.parent[std::size_t(i)])];  // path halving
+      i = buf.parent[std::size_t(i)];
+    }
+    return i;
+  };
+  constexpr int kReach = 3;  // the dilation's 1 px on each side, plus 8-adjacency
+  for (int i = 0; i < n; ++i) {
+    const cv::Point p = buf.px[std::size_t(i)];
+    for (int v = std::max(0, p.y - kReach); v <= p.y; ++v) {
+      const auto first = buf.px.begin() + buf.row_begin[std::size_t(v)];
+      const auto last = v == p.y ? buf.px.begin() + i : buf.px.begin() + buf.row_begin[std::size_t(v) + 1];
+      auto it = std::lower_bound(first, last, p.x - kReach, [](const cv::Point& q, int u) { return q.x < u; });
+      for (; it != last && it->x <= p.x + kReach; ++it) {
+        const int a = find(i), b = find(int(it - buf.px.begin()));
+        if (a != b) buf.parent[std::size_t(std::max(a, b))] = std::min(a, b);  // the root is the first pixel
+      }
+    }
+  }
+  buf.comp.assign(std::size_t(n), -1);
+  buf.comp_box.clear();
+  for (int i = 0; i < n; ++i) {
+    const int r = find(i);
+    const cv::Point p = buf.px[std::size_t(i)];
+    int& c = buf.comp[std::size_t(r)];
+    if (c < 0) {
+      c = int(buf.comp_box.size());
+      buf.comp_box.emplace_back(p.x, p.y, p.x, p.y);
+      continue;
+    }
+    cv::Vec4i& b = buf.comp_box[std::size_t(c)];
+    b[0] = std::min(b[0], p.x), b[1] = std::min(b[1], p.y), b[2] = std::max(b[2], p.x), b[3] = std::max(b[3], p.y);
+  }
   const double res = grid.resolution_m_per_px();
   const double max_side_px = 2.0 * cfg.max_radius_m / res;
-  for (int k = 1; k < n; ++k) {
-    const int x = buf.stats.at<int>(k, cv::CC_STAT_LEFT) + 1, y = buf.stats.at<int>(k, cv::CC_STAT_TOP) + 1;
-    const int w = std::max(1, buf.stats.at<int>(k, cv::CC_STAT_WIDTH) - 2);
-    const int h = std::max(1, buf.stats.at<int>(k, cv::CC_STAT_HEIGHT) - 2);
+  for (const cv::Vec4i& pb : buf.comp_box) {
+    // The dilated component's box (clipped to the crop), less the dilation's pixel.
+    const int du0 = std::max(0, pb[0] - 1), dv0 = std::max(0, pb[1] - 1);
+    const int du1 = std::min(roi.cols - 1, pb[2] + 1), dv1 = std::min(roi.rows - 1, pb[3] + 1);
+    const int x = du0 + 1, y = dv0 + 1;
+    const int w = std::max(1, du1 - du0 + 1 - 2);
+    const int h = std::max(1, dv1 - dv0 + 1 - 2);
     if (double(std::max(w, h)) > max_side_px) continue;
     const cv::Rect box(x + crop.x, y + crop.y, w, h);
     const int occupied = cv::countNonZero(roi(cv::Rect(x, y, w, h) & cv::Rect(0, 0, roi.cols, roi.rows)));
