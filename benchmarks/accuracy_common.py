@@ -126,15 +126,19 @@ def run_pipeline(seq_dir: Path, detector: str, max_frames: Optional[int] = None,
 
     ds = open_dataset(seq_dir)
     n = len(ds) if max_frames is None else min(len(ds), max_frames)
-    frames = [ds[i] for i in range(n)]  # load first: I/O is not part of the timings
     pipe = make_pipeline(detector, overrides)
     out = RunOutput(map_doc={})
-    c0, t0 = time.process_time(), time.perf_counter()
-    for f in frames:
+    # One frame in memory at a time, as `bevstruct run` streams them, so that a
+    # peak RSS is the pipeline's and not the sequence's; reading a frame is
+    # outside the timed calls.
+    for i in range(n):
+        f = ds[i]
+        c0, t0 = time.process_time(), time.perf_counter()
         res = pipe.process(f.points, f.pose)
+        out.wall_s += time.perf_counter() - t0
+        out.cpu_s += time.process_time() - c0
         out.timings.append(frame_timings(res))
-    out.wall_s = time.perf_counter() - t0
-    out.cpu_s = time.process_time() - c0
+        del f
     out.frames = n
     t1 = time.perf_counter()
     out.map_doc = pipeline_map(pipe)  # the output stages, rooms included, and the JSON text
