@@ -30,7 +30,12 @@ The rules (chosen on the tuning half of benchmarks/robustness.py only):
   and the reach-top filter stays off (nothing says where the floor is).
 - **2D scans** (every z = 0): the visibility model's field of view is the
   scanner's own azimuth coverage, so walls behind a half-plane scanner are
-  not "expected but missed". A sparse scanner (beams more than 0.35 deg
+  not "expected but missed". The Hough detector needs ``HOUGH_VOTES_2D``
+  votes instead of 40: a scan puts one return per beam on a wall, where a
+  multi-ring sensor puts one per ring, so a wall gets a fraction of the
+  votes and whole walls went unseen (on the tuning half the 2D laser's
+  Hough F1 rose 0.594 -> 0.671, and the tuning logs' explained endpoints
+  78.6/81.2/83.7 -> 86.2/86.6/90.3 %). A sparse scanner (beams more than 0.35 deg
   apart) draws dotted lines, which a 2 px dilation joins, and puts few
   returns on each wall per scan, so walls are confirmed after 3 hits,
   forgive 10 misses and may be 0.4 m long; and its image detectors look for
@@ -63,6 +68,9 @@ NARROW_HEIGHT_TOP_M = 2.3
 #: A 2D scanner with beams farther apart than this [rad] is sparse: at 5 m
 #: its returns are over 1.5 px (3 cm) apart in the 2 cm BEV.
 SPARSE_STEP_RAD = math.radians(0.35)
+#: Votes the Hough detector needs on a 2D scan (the default, 40, suits the
+#: dense multi-ring bands).
+HOUGH_VOTES_2D = 15
 #: Clearance kept under a ceiling that the probe found [m].
 CEILING_CLEARANCE_M = 0.3
 #: Frames probed, spread over the first PROBE_WINDOW frames.
@@ -179,6 +187,8 @@ def _choose_2d(p: Any) -> List[Choice]:
     if cov < 2 * math.pi - math.radians(5):
         out.append(Choice("global_.visibility.fov_rad", round(cov, 4),
                           f"the scanner sees {math.degrees(cov):.0f} deg of azimuth"))
+    out.append(Choice("hough.threshold", HOUGH_VOTES_2D, "a 2D scan puts one return per beam on a wall (a "
+                                                        "multi-ring sensor one per ring): fewer votes per wall"))
     step = float(p.azimuth_step_rad)
     if step > SPARSE_STEP_RAD:
         why = f"returns {math.degrees(step):.2f} deg apart"

@@ -90,15 +90,18 @@ def test_a_sparse_half_plane_scanner_gets_its_field_of_view_and_the_sparse_setti
     assert ov["bev.dilation_px"] == 2
     assert ov["global_.confirm_hits"] == 3
     assert ov["hough.columns.enabled"] is False and ov["lsd.columns.enabled"] is False
+    assert ov["hough.threshold"] == autoconfig.HOUGH_VOTES_2D
     assert math.degrees(ac.probe.azimuth_step_rad) == pytest.approx(1.0, abs=1e-3)
 
 
-def test_a_dense_360_scanner_keeps_the_defaults():
+def test_a_dense_360_scanner_gets_only_the_2d_vote_threshold():
     a = np.radians(np.arange(0.0, 360.0, 0.25))
     pts = np.stack([5 * np.cos(a), 5 * np.sin(a)], axis=1).astype(np.float32)
     ac = autoconfig.auto_config(_Frames([(pts, np.eye(4))] * 2))
     assert ac.kind == "2d"
-    assert ac.overrides() == {}
+    assert ac.overrides() == {"hough.threshold": autoconfig.HOUGH_VOTES_2D}
+    cfg = ac.base_config()
+    assert cfg.hough.threshold == autoconfig.HOUGH_VOTES_2D < 40
 
 
 def test_unposed_frames_are_warned_about_and_a_floorless_cloud_keeps_the_sensor_band():
