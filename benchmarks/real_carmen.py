@@ -227,6 +227,9 @@ def main() -> int:
         print(table(out))
         return 0
     if a.refine:
+        if not any((out / log / det / "map.json").is_file() for log in a.logs for det in a.detectors):
+            ap.error(f"--refine post-processes the maps of an earlier run: {out} holds none for these logs and "
+                     f"detectors (run the same command without --refine/--complete first)")
         refine(out, a.logs, a.detectors, a.every, sets, complete=a.complete)
         return 0
     if a.rescore:
