@@ -11,13 +11,13 @@
 /// BENCHMARKS.md "Detectors"). The image is already binary; the default is
 /// `kNone`:
 ///                         hall: time, coverage   8 cluttered halls: coverage, time
-///   kNone  (binary)       2.3 ms, 82.2 %         41.2 %, 3.1 ms
-///   kEdges (img − erode)  2.4 ms, 83.9 %         41.0 %, 3.2 ms   (no gain)
-///   kThin  (Zhang–Suen)   7.4 ms, 75.1 %         35.4 %, 8.3 ms   (worse: the
+///   kNone  (binary)       5.2 ms, 82.2 %         41.1 %, 7.5 ms
+///   kEdges (img − erode)  5.2 ms, 83.9 %         40.9 %, 6.9 ms   (no gain)
+///   kThin  (Zhang–Suen)  10.8 ms, 75.1 %         35.2 %, 13.0 ms  (worse: the
 ///                                                skeleton of a noisy band breaks up)
 /// Angle and offset errors are the same for all three (≤ 0.09°, ≤ 2.6 mm).
-/// Both alternatives stay available. θ = 1° instead of 0.5° halves the time
-/// (4.4 → 2.3 ms) at the same accuracy on the hall, because merged walls are
+/// Both alternatives stay available. θ = 1° instead of 0.5° cuts the time
+/// (8.1 → 5.2 ms) at the same accuracy on the hall, because merged walls are
 /// refit on their band pixels anyway.
 
 #include <opencv2/imgproc.hpp>
