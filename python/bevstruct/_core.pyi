@@ -915,6 +915,7 @@ class RoomSegmentationConfig:
     grow_m: float
     split_width_m: float
     use_occupied: bool
+    obstacle_max_m: float
     require_visit: bool
     def validate(self) -> None: ...
 

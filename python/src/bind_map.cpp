@@ -184,6 +184,8 @@ void define_map(py::module_& m) {
       BS_RW(RoomSegmentationConfig, grow_m, "rooms grow this far into the wall cells around them [m]")
       BS_RW(RoomSegmentationConfig, split_width_m, "free-space passages narrower than this split rooms [m]; 0 = off")
       BS_RW(RoomSegmentationConfig, use_occupied, "cells a return landed in are barriers too")
+      BS_RW(RoomSegmentationConfig, obstacle_max_m,
+            "an occupied blob at most this across, clear of the walls, is an object in the room [m]; 0 = off")
       BS_RW(RoomSegmentationConfig, require_visit, "a room must hold a place the sensor has been (when given)")
       .def("validate", &RoomSegmentationConfig::validate);
   py::class_<RoomConfig>(m, "RoomConfig", "Rooms (free-space segmentation or wall-graph faces) and relations.")

@@ -570,3 +570,38 @@ TEST_CASE("rooms list the doors into them, sorted; a door into no room is an err
   doors[1].rooms = {11, 42};
   CHECK_THROWS_WITH(link_doors_to_rooms(rooms, doors), bvt::Contains("room 42"));
 }
+
+TEST_CASE("room segmentation: a person standing in a corridor does not split it; a blob on a wall still does",
+          "[rooms][free_space]") {
+  // A 10 × 0.8 m corridor, closed at both ends. A 0.4 m blob of occupied cells (never seen through)
+  // in its middle leaves two 0.2 m passages, narrower than split_width_m: as a barrier it splits the
+  // corridor in two. The same blob on a wall leaves one 0.4 m passage.
+  const std::vector<MapWall> walls = {seg_wall(1, 0, 0, 10, 0), seg_wall(2, 10, 0, 10, 0.8),
+                                      seg_wall(3, 10, 0.8, 0, 0.8), seg_wall(4, 0, 0.8, 0, 0)};
+  auto with_blob = [](int v0, int rows) {  // v0: the blob's first row above the corridor's floor wall
+    FreeRaster fr = all_free(-0.5, -0.5, 10.5, 1.3, 0.1);  // a 0.5 m rim around the corridor, unseen
+    fr.free.setTo(0);
+    fr.free(cv::Rect(5, 5, 100, 8)).setTo(255);  // x 0-10, y 0-0.8
+    fr.occupied = cv::Mat::zeros(fr.free.size(), CV_8UC1);
+    fr.occupied(cv::Rect(53, 5 + v0, 4, rows)).setTo(255);  // x 4.8-5.2
+    fr.free(cv::Rect(53, 5 + v0, 4, rows)).setTo(0);
+    return fr;
+  };
+  RoomSegmentationConfig off, on;  // on: the default
+  off.obstacle_max_m = 0;
+  CHECK(on.obstacle_max_m == Approx(0.6));
+  const FreeRaster middle = with_blob(2, 4), on_wall = with_blob(0, 4);
+  CHECK(FreeSpaceRoomSegmenter(off).run(walls, middle).rooms.size() == 2);
+  const RoomSegmentation one = FreeSpaceRoomSegmenter(on).run(walls, middle);
+  REQUIRE(one.rooms.size() == 1);
+  CHECK(one.doors.empty());
+  // Touching the wall, the blob is taken for part of it (a wall the map lacks a piece of): still a barrier.
+  CHECK(FreeSpaceRoomSegmenter(off).run(walls, on_wall).rooms.size() == 2);
+  CHECK(FreeSpaceRoomSegmenter(on).run(walls, on_wall).rooms.size() == 2);
+  RoomSegmentationConfig small = on;
+  small.obstacle_max_m = 0.3;  // the blob is larger than this: a barrier
+  CHECK(FreeSpaceRoomSegmenter(small).run(walls, middle).rooms.size() == 2);
+  RoomSegmentationConfig bad;
+  bad.obstacle_max_m = -1;
+  CHECK_THROWS_WITH(bad.validate(), bvt::Contains("obstacle_max_m"));
+}

@@ -45,6 +45,7 @@
 /// Cost: linear in the raster's cells plus the walls' neighbourhood queries.
 
 #include <algorithm>
+#include <cstdint>
 #include <array>
 #include <cmath>
 #include <map>
@@ -83,6 +84,15 @@ struct RoomSegmentationConfig {
   double grow_m = 0.20;                    ///< rooms grow this far into the cells around them (wall, unseen rim) [m]
   double split_width_m = 0.9;              ///< free-space passages narrower than this split rooms (watershed) [m]; 0 = off
   bool use_occupied = true;                ///< cells a return landed in are barriers too (walls the map lacks)
+  /// An 8-connected blob of occupied cells at most this across, none of its
+  /// cells within one cell of a mapped wall's line, is an object standing in
+  /// the room (a person who stood still, a bin, a chair): it is neither a
+  /// barrier nor a narrowing of the free space [m]; 0 = every occupied cell
+  /// is a barrier. Chosen on the tuning halves of benchmarks/rooms.py: the
+  /// generator's buildings 0.623 → 0.714 room F1 (0.4: 0.676, 0.8: 0.735),
+  /// where people who stood still split corridors; r2v 0.615 → 0.611 (0.8:
+  /// 0.599).
+  double obstacle_max_m = 0.6;
   bool require_visit = true;               ///< a room must hold a place the sensor has been (when they are given)
 
   /// Throws bevstruct::Error naming the first bad field.
@@ -108,6 +118,8 @@ struct RoomSegmentationConfig {
     check_non_negative(grow_m, "RoomSegmentationConfig.grow_m");
     BEVSTRUCT_CHECK(std::isfinite(split_width_m) && split_width_m >= 0 && split_width_m <= 10,
                     "RoomSegmentationConfig.split_width_m must be in [0, 10] m, got " << split_width_m);
+    BEVSTRUCT_CHECK(std::isfinite(obstacle_max_m) && obstacle_max_m >= 0 && obstacle_max_m <= 5,
+                    "RoomSegmentationConfig.obstacle_max_m must be in [0, 5] m, got " << obstacle_max_m);
   }
 };
 
@@ -278,10 +290,20 @@ class FreeSpaceRoomSegmenter {
     if (cfg_.use_occupied && !fr.occupied.empty()) {
       BEVSTRUCT_CHECK(fr.occupied.size() == fr.free.size() && fr.occupied.type() == CV_8UC1,
                       "FreeSpaceRoomSegmenter: the occupied raster must be CV_8UC1 of the free raster's size");
-      cv::bitwise_or(barrier_, fr.occupied, barrier_);
+      if (cfg_.obstacle_max_m > 0) {
+        mark_obstacles(fr.occupied);
+        cv::bitwise_and(fr.occupied, ~obstacles_, occ_kept_);
+        cv::bitwise_or(barrier_, occ_kept_, barrier_);
+      } else {
+        cv::bitwise_or(barrier_, fr.occupied, barrier_);
+      }
     }
-    // 3: regions of free, non-barrier cells.
+    // 3: regions of free, non-barrier cells (an object standing in a room counts as free).
     cv::bitwise_and(fr.free, ~barrier_, open_);
+    if (cfg_.use_occupied && cfg_.obstacle_max_m > 0 && !fr.occupied.empty()) {
+      cv::bitwise_and(obstacles_, ~barrier_, occ_kept_);
+      cv::bitwise_or(open_, occ_kept_, open_);
+    }
     cv::distanceTransform(open_, dist_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
     const int n = cfg_.split_width_m > 0 ? watershed_regions(out.gaps) : cv::connectedComponents(open_, comp_, 4, CV_32S);
     std::vector<float> inradius(std::size_t(std::max(n, 1)), 0.f);
@@ -705,6 +727,30 @@ class FreeSpaceRoomSegmenter {
     }
   }
 
+  // obstacles_ = the cells of the occupied blobs at most obstacle_max_m across (box side) that keep one cell
+  // clear of the map's wall lines (lines_).
+  void mark_obstacles(const cv::Mat& occupied) {
+    const int n = cv::connectedComponentsWithStats(occupied, obst_lab_, obst_stats_, obst_cent_, 8, CV_32S);
+    cv::dilate(lines_, obst_near_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    const double max_px = cfg_.obstacle_max_m / cell_;
+    obst_keep_.assign(std::size_t(std::max(n, 1)), 0);
+    for (int k = 1; k < n; ++k)
+      obst_keep_[std::size_t(k)] = std::max(obst_stats_.at<int>(k, cv::CC_STAT_WIDTH),
+                                            obst_stats_.at<int>(k, cv::CC_STAT_HEIGHT)) <= max_px;
+    for (int v = 0; v < obst_lab_.rows; ++v) {
+      const int* l = obst_lab_.ptr<int>(v);
+      const std::uint8_t* near = obst_near_.ptr<std::uint8_t>(v);
+      for (int u = 0; u < obst_lab_.cols; ++u)
+        if (l[u] > 0 && near[u] != 0) obst_keep_[std::size_t(l[u])] = 0;  // touches a wall: part of it
+    }
+    obstacles_.create(occupied.size(), CV_8UC1);
+    for (int v = 0; v < obst_lab_.rows; ++v) {
+      const int* l = obst_lab_.ptr<int>(v);
+      std::uint8_t* o = obstacles_.ptr<std::uint8_t>(v);
+      for (int u = 0; u < obst_lab_.cols; ++u) o[u] = l[u] > 0 && obst_keep_[std::size_t(l[u])] ? 255 : 0;
+    }
+  }
+
   // True when the end p of wall i lies within junction_m (beyond half its thickness) of another wall that crosses
   // wall i's line at door_cross_min_rad or more: a T or L junction.
   bool junction(const std::vector<MapWall>& walls, int i, const Vec2d& p) {
@@ -746,6 +792,8 @@ class FreeSpaceRoomSegmenter {
   double cell_ = 0.1;
   detail::SegmentGrid grid_;
   std::vector<int> near_, junction_near_;
+  cv::Mat obstacles_, occ_kept_, obst_lab_, obst_stats_, obst_cent_, obst_near_;
+  std::vector<std::uint8_t> obst_keep_;
   cv::Mat barrier_, lines_, open_, comp_, dist_, grown_, core_, markers_;
   std::vector<char> queued_;
 };
