@@ -287,22 +287,24 @@ class FreeSpaceRoomSegmenter {
     }
     for (const WallGap& g : out.gaps) draw(barrier_, g.segment.p1, g.segment.p2, 1);
     barrier_.copyTo(lines_);  // the map's own lines: rooms grow onto them, not past them
-    if (cfg_.use_occupied && !fr.occupied.empty()) {
+    const bool occupied = cfg_.use_occupied && !fr.occupied.empty();
+    const bool objects = occupied && cfg_.obstacle_max_m > 0;  // small blobs apart from the walls are open space
+    if (occupied) {
       BEVSTRUCT_CHECK(fr.occupied.size() == fr.free.size() && fr.occupied.type() == CV_8UC1,
                       "FreeSpaceRoomSegmenter: the occupied raster must be CV_8UC1 of the free raster's size");
-      if (cfg_.obstacle_max_m > 0) {
+      if (objects) {
         mark_obstacles(fr.occupied);
-        cv::bitwise_and(fr.occupied, ~obstacles_, occ_kept_);
-        cv::bitwise_or(barrier_, occ_kept_, barrier_);
+        cv::bitwise_and(fr.occupied, ~obstacles_, scratch_);
+        cv::bitwise_or(barrier_, scratch_, barrier_);
       } else {
         cv::bitwise_or(barrier_, fr.occupied, barrier_);
       }
     }
     // 3: regions of free, non-barrier cells (an object standing in a room counts as free).
     cv::bitwise_and(fr.free, ~barrier_, open_);
-    if (cfg_.use_occupied && cfg_.obstacle_max_m > 0 && !fr.occupied.empty()) {
-      cv::bitwise_and(obstacles_, ~barrier_, occ_kept_);
-      cv::bitwise_or(open_, occ_kept_, open_);
+    if (objects) {
+      cv::bitwise_and(obstacles_, ~barrier_, scratch_);
+      cv::bitwise_or(open_, scratch_, open_);
     }
     cv::distanceTransform(open_, dist_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
     const int n = cfg_.split_width_m > 0 ? watershed_regions(out.gaps) : cv::connectedComponents(open_, comp_, 4, CV_32S);
@@ -728,7 +730,7 @@ class FreeSpaceRoomSegmenter {
   }
 
   // obstacles_ = the cells of the occupied blobs at most obstacle_max_m across (box side) that keep one cell
-  // clear of the map's wall lines (lines_).
+  // clear of the map's lines (lines_: the walls and the gaps closed between them).
   void mark_obstacles(const cv::Mat& occupied) {
     const int n = cv::connectedComponentsWithStats(occupied, obst_lab_, obst_stats_, obst_cent_, 8, CV_32S);
     cv::dilate(lines_, obst_near_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
@@ -792,7 +794,7 @@ class FreeSpaceRoomSegmenter {
   double cell_ = 0.1;
   detail::SegmentGrid grid_;
   std::vector<int> near_, junction_near_;
-  cv::Mat obstacles_, occ_kept_, obst_lab_, obst_stats_, obst_cent_, obst_near_;
+  cv::Mat obstacles_, scratch_, obst_lab_, obst_stats_, obst_cent_, obst_near_;
   std::vector<std::uint8_t> obst_keep_;
   cv::Mat barrier_, lines_, open_, comp_, dist_, grown_, core_, markers_;
   std::vector<char> queued_;
