@@ -81,7 +81,10 @@ struct RoomSegmentationConfig {
   double junction_m = 0.25;                ///< a wall end this near a crossing wall is a junction, not a jamb [m]; 0 = off
   double min_room_area_m2 = 1.0;           ///< smaller components are not rooms [m²]
   double min_room_width_m = 0.6;           ///< components whose inscribed circle is narrower are not rooms [m]
-  double grow_m = 0.20;                    ///< rooms grow this far into the cells around them (wall, unseen rim) [m]
+  /// Rooms grow this far into the cells around them (the unseen rim, the occupied cells of a wall) [m].
+  /// Chosen on the tuning halves of benchmarks/rooms.py, where the truth ends at the wall faces: r2v
+  /// 0.611 → 0.616 room F1 (matched IoU 0.755 → 0.768) against 0.2; the generator's buildings equal.
+  double grow_m = 0.10;
   double split_width_m = 0.9;              ///< free-space passages narrower than this split rooms (watershed) [m]; 0 = off
   bool use_occupied = true;                ///< cells a return landed in are barriers too (walls the map lacks)
   /// An 8-connected blob of occupied cells at most this across, none of its
