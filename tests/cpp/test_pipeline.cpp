@@ -56,7 +56,11 @@ TEST_CASE("pipeline maps a synthetic room with each classic detector", "[pipelin
     for (const auto& w : m.walls) total += w.length_m();
     CHECK(total == Approx(20.0).margin(1.0));
     CHECK(m.rooms.size() == 1);
-    if (!m.rooms.empty()) CHECK(m.rooms[0].area_m2 == Approx(24.0).epsilon(0.03));
+    // Its edges within 0.15 m of the 6 × 4 m walls (rooms are cut from a 10 cm raster).
+    if (!m.rooms.empty()) {
+      CHECK(m.rooms[0].area_m2 > 5.85 * 3.85);
+      CHECK(m.rooms[0].area_m2 < 6.15 * 4.15);
+    }
   }
 }
 
