@@ -47,7 +47,8 @@ BASELINE = "offline-hough"
 #: plane saw.
 GT_BAND_M = (0.3, 2.0)
 FIELDS = ("half", "family", "sensor", "seed", "detector", "frames", "f1", "precision", "recall", "distance_error_m",
-          "angle_error_deg", "loose_f1", "n_gt", "n_map", "ms_per_frame", "auto")
+          "angle_error_deg", "loose_f1", "n_gt", "n_map", "ms_per_frame", "auto",
+          "columns_gt", "columns_map", "columns_matched")
 
 
 def _limit_threads() -> None:
@@ -125,8 +126,10 @@ def _score(map_doc: Any, gt: Path) -> Dict[str, float]:
 
     rep = beval.evaluate(map_doc, gt)
     s, lo = rep.strict.walls, rep.loose.walls
+    c = rep.loose.columns  # a column is right within 0.30 m of a true one (the method's tolerance)
     return {"f1": s.f1, "precision": s.precision, "recall": s.recall, "distance_error_m": s.distance_error_m,
-            "angle_error_deg": math.degrees(s.angle_error_rad), "loose_f1": lo.f1, "n_gt": s.n_gt, "n_map": s.n_pred}
+            "angle_error_deg": math.degrees(s.angle_error_rad), "loose_f1": lo.f1, "n_gt": s.n_gt, "n_map": s.n_pred,
+            "columns_gt": c.n_gt, "columns_map": c.n_pred, "columns_matched": c.n_matched}
 
 
 def run_detector(ds: Any, detector: str, ac: Any, sets: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
@@ -232,16 +235,25 @@ def matrix(rows: List[Dict[str, Any]], metric: str = "f1") -> str:
 
 def errors(rows: List[Dict[str, Any]]) -> str:
     dets = [d for d in (*DETECTORS, BASELINE) if any(r["detector"] == d for r in rows)]
-    out = ["| half | detector | strict F1 | P | R | distance error [cm] | angle error [deg] | ms/frame |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = ["| half | detector | strict F1 | P | R | distance error [cm] | angle error [deg] | ms/frame | columns P / R |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for half in sorted({r["half"] for r in rows}):
         for d in dets:
             rs = [r for r in rows if r["half"] == half and r["detector"] == d]
             out.append(f"| {half} | {d} | {_mean([r['f1'] for r in rs]):.3f} | {_mean([r['precision'] for r in rs]):.3f} | "
                        f"{_mean([r['recall'] for r in rs]):.3f} | {100 * _mean([r['distance_error_m'] for r in rs]):.1f} | "
                        f"{_mean([r['angle_error_deg'] for r in rs]):.2f} | "
-                       f"{float(np.median([r['ms_per_frame'] for r in rs])):.1f} |")
+                       f"{float(np.median([r['ms_per_frame'] for r in rs])):.1f} | {_column_pr(rs)} |")
     return "\n".join(out)
+
+
+def _column_pr(rows: Sequence[Dict[str, Any]]) -> str:
+    """Column precision / recall over the rows (sums; within 0.30 m); '' for rows written without them."""
+    try:
+        gt, mp, ok = (sum(int(r[k]) for r in rows) for k in ("columns_gt", "columns_map", "columns_matched"))
+    except (KeyError, ValueError):
+        return ""
+    return f"{ok / mp if mp else 1.0:.2f} / {ok / gt if gt else 1.0:.2f} ({mp} mapped, {gt} true)"
 
 
 def compare(a: Path, b: Path) -> str:

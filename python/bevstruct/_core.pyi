@@ -97,6 +97,17 @@ class ClutterConfig:
     corner_min_angle_rad: float
     def validate(self) -> None: ...
 
+class ColumnFilterConfig:
+    """Withholds columns on a wall and columns the sensor saw through (see postprocess/column_filter.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    on_wall_fraction: float
+    seen_through: bool
+    core_fraction: float
+    min_free_fraction: float
+    face_margin_m: float
+    def validate(self) -> None: ...
+
 class ColumnRelation:
     """A column and its nearest wall."""
     @property
@@ -744,10 +755,11 @@ class PipelineConfig:
     free_space: FreeSpaceConfig
 
 class PostProcessConfig:
-    """The output stages, in order: reflections, clutter, hidden stretches, Manhattan, rooms (see postprocess/postprocess.hpp)."""
+    """The output stages, in order: reflections, clutter, columns, hidden stretches, Manhattan, rooms (see postprocess/postprocess.hpp)."""
     def __init__(self) -> None: ...
     reflections: ReflectionConfig
     clutter: ClutterConfig
+    columns: ColumnFilterConfig
     hidden: HiddenStretchConfig
     manhattan: ManhattanConfig
     rooms: RoomConfig
@@ -755,7 +767,7 @@ class PostProcessConfig:
         """Raise ValueError naming the first bad field."""
 
 class PostProcessor:
-    """The output stages over a tracked map: reflections, clutter, hidden stretches, Manhattan, rooms. Keeps room ids stable from one run to the next."""
+    """The output stages over a tracked map: reflections, clutter, columns, hidden stretches, Manhattan, rooms. Keeps room ids stable from one run to the next."""
     def __init__(self, config: PostProcessConfig = ...) -> None: ...
     @property
     def config(self) -> PostProcessConfig:
@@ -1135,6 +1147,10 @@ class StructuralMap:
     def reflection_ids(self) -> List[int]: ...
     @property
     def clutter_ids(self) -> List[int]: ...
+    @property
+    def on_wall_column_ids(self) -> List[int]: ...
+    @property
+    def seen_through_ids(self) -> List[int]: ...
     @property
     def dominant_angle_rad(self) -> float: ...
     def wall_array(self) -> numpy.ndarray:

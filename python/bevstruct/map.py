@@ -2,7 +2,7 @@
 
 The work is done in C++: ``GlobalMapper`` tracks (``include/bevstruct/map/``)
 and ``PostProcessor`` runs the output stages over the tracked map
-(``include/bevstruct/postprocess/``: reflections, clutter, hidden stretches,
+(``include/bevstruct/postprocess/``: reflections, clutter, columns, hidden stretches,
 Manhattan, rooms). This module adds the conveniences around them::
 
     >>> import bevstruct as bs

@@ -270,6 +270,16 @@ void define_map(py::module_& m) {
       BS_RW(ClutterConfig, corner_max_length_m, "longer walls are never withheld by the corner rule [m]")
       BS_RW(ClutterConfig, corner_min_angle_rad, "smallest angle between the two walls at such a corner [rad]")
       .def("validate", &ClutterConfig::validate);
+  py::class_<ColumnFilterConfig>(m, "ColumnFilterConfig",
+                                 "Withholds columns on a wall and columns the sensor saw through (see postprocess/column_filter.hpp).")
+      .def(py::init<>())
+      BS_RW(ColumnFilterConfig, enabled, "False = keep every column")
+      BS_RW(ColumnFilterConfig, on_wall_fraction, "withheld when its centre is this share of its radius or less from a wall; 0 = off")
+      BS_RW(ColumnFilterConfig, seen_through, "the seen-through test (needs the free-space grid)")
+      BS_RW(ColumnFilterConfig, core_fraction, "the core: cells within this share of the radius of the centre, in [0, 1]")
+      BS_RW(ColumnFilterConfig, min_free_fraction, "seen through when this share of the core was seen free, in (0, 1]")
+      BS_RW(ColumnFilterConfig, face_margin_m, "the face ring reaches radius + this [m]; an occupied cell in it keeps the column")
+      .def("validate", &ColumnFilterConfig::validate);
   py::class_<HiddenStretchConfig>(m, "HiddenStretchConfig",
                                   "Trims wall stretches seen only through several mapped walls (see postprocess/hidden_stretch.hpp).")
       .def(py::init<>())
@@ -319,11 +329,12 @@ void define_map(py::module_& m) {
       BS_RW(GlobalMapConfig, include_candidates, "tracked_map() lists candidates too")
       .def("validate", &GlobalMapConfig::validate, "Raise ValueError naming the first bad field.");
   py::class_<PostProcessConfig>(m, "PostProcessConfig",
-                                "The output stages, in order: reflections, clutter, hidden stretches, Manhattan, rooms "
+                                "The output stages, in order: reflections, clutter, columns, hidden stretches, Manhattan, rooms "
                                 "(see postprocess/postprocess.hpp).")
       .def(py::init<>())
       BS_RW(PostProcessConfig, reflections, "ReflectionConfig")
       BS_RW(PostProcessConfig, clutter, "ClutterConfig")
+      BS_RW(PostProcessConfig, columns, "ColumnFilterConfig")
       BS_RW(PostProcessConfig, hidden, "HiddenStretchConfig")
       BS_RW(PostProcessConfig, manhattan, "ManhattanConfig")
       BS_RW(PostProcessConfig, rooms, "RoomConfig")
@@ -541,6 +552,10 @@ void define_map(py::module_& m) {
                     "ids of walls withheld as mirror images behind glass (GlobalMapConfig.reflections)")
       .def_readonly("clutter_ids", &StructuralMap::clutter_ids,
                     "ids of walls withheld as low clutter by their height evidence (GlobalMapConfig.clutter)")
+      .def_readonly("on_wall_column_ids", &StructuralMap::on_wall_column_ids,
+                    "ids of columns withheld: a piece of a mapped wall (PostProcessConfig.columns)")
+      .def_readonly("seen_through_ids", &StructuralMap::seen_through_ids,
+                    "ids of columns withheld: the sensor saw free space in their core (PostProcessConfig.columns)")
       .def_readonly("dominant_angle_rad", &StructuralMap::dominant_angle_rad, "Manhattan axis in [0, pi/2), NaN = none")
       .def("wall_array", &wall_array, "(N, 9) float64: id x1 y1 x2 y2 rho alpha hits misses")
       .def("column_array", &column_array, "(M, 4) float64: id cx cy r")
@@ -651,7 +666,7 @@ void define_map(py::module_& m) {
       .def("reset", &GlobalMapper::reset, "Forget the map (ids restart at 1).");
 
   py::class_<PostProcessor>(m, "PostProcessor",
-                            "The output stages over a tracked map: reflections, clutter, hidden stretches, "
+                            "The output stages over a tracked map: reflections, clutter, columns, hidden stretches, "
                             "Manhattan, rooms. Keeps room ids stable from one run to the next.")
       .def(py::init<const PostProcessConfig&>(), py::arg("config") = PostProcessConfig{})
       .def_property_readonly("config", [](const PostProcessor& p) { return p.config(); }, "A copy of the config.")

@@ -17,7 +17,8 @@
 /// "width", "rooms": [a, b]}], the room graph's edges),
 /// dominant_angle (null = none), relations, column_relations, reflections
 /// (ids of walls withheld as mirror images behind glass), clutter (ids of walls
-/// withheld as low clutter); walls also get tall and low (summed height
+/// withheld as low clutter), columns_on_walls and seen_through (ids of columns
+/// withheld: a piece of a wall; their core was seen free); walls also get tall and low (summed height
 /// evidence [m], 0 when not measured),
 /// observer and nearest_observer (sensor positions, when known).
 /// The reader needs only the contract fields; extras default when absent.
@@ -192,6 +193,8 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
     j["column_relations"].push_back({{"column", r.column}, {"wall", r.wall}, {"distance", r.distance_m}});
   j["reflections"] = m.reflection_ids;
   j["clutter"] = m.clutter_ids;
+  j["columns_on_walls"] = m.on_wall_column_ids;
+  j["seen_through"] = m.seen_through_ids;
   return j;
 }
 
@@ -312,6 +315,11 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     }
   if (j.contains("clutter") && j["clutter"].is_array())
     for (const auto& v : j["clutter"]) m.clutter_ids.push_back(detail::get_int(v, "top level", "clutter"));
+  if (j.contains("columns_on_walls") && j["columns_on_walls"].is_array())
+    for (const auto& v : j["columns_on_walls"])
+      m.on_wall_column_ids.push_back(detail::get_int(v, "top level", "columns_on_walls"));
+  if (j.contains("seen_through") && j["seen_through"].is_array())
+    for (const auto& v : j["seen_through"]) m.seen_through_ids.push_back(detail::get_int(v, "top level", "seen_through"));
   if (j.contains("relations") && j["relations"].is_array())
     for (const auto& o : j["relations"]) {
       WallRelation r;

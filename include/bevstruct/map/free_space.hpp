@@ -264,6 +264,21 @@ class FreeSpaceGrid {
     return out;
   }
 
+  /// Whether the cell that holds `p` (map frame) was seen free and, with
+  /// clear_occupied, holds no return since (without it: no return ever);
+  /// false in cells no kept tile covers. O(1): one hash lookup.
+  bool seen_free(const Vec2d& p) const {
+    const std::ptrdiff_t at = cell_index(p);
+    return at >= 0 && cells_[std::size_t(at)] != 0 && occ_[std::size_t(at)] == 0;
+  }
+  /// Whether the cell that holds `p` is occupied (a return landed there and,
+  /// with clear_occupied, no later frame saw it free); false in cells no kept
+  /// tile covers. O(1).
+  bool occupied(const Vec2d& p) const {
+    const std::ptrdiff_t at = cell_index(p);
+    return at >= 0 && occ_[std::size_t(at)] != 0;
+  }
+
   /// Seen-free area [m²].
   double free_area_m2() const {
     std::size_t n = 0;
@@ -316,6 +331,18 @@ class FreeSpaceGrid {
   struct Tile {
     int tx, ty;
   };
+  // The index into cells_ / occ_ of the cell that holds `p`, or −1 outside the kept tiles.
+  std::ptrdiff_t cell_index(const Vec2d& p) const {
+    if (!p.allFinite() || tiles_.empty()) return -1;
+    const double inv = 1.0 / cfg_.cell_m, lim = double(1 << 30);
+    if (std::abs(p.x() * inv) > lim || std::abs(p.y() * inv) > lim) return -1;
+    const int T = cfg_.tile_cells;
+    const std::int32_t cx = grid_cell_of(p.x(), inv), cy = grid_cell_of(p.y(), inv);
+    const int tx = floor_div(cx, T), ty = floor_div(cy, T);
+    const auto it = index_.find(grid_cell_pack(tx, ty));
+    if (it == index_.end()) return -1;
+    return std::ptrdiff_t(it->second * std::size_t(T) * T + std::size_t(cy - ty * T) * T + std::size_t(cx - tx * T));
+  }
   static int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
   // The tile's index (allocated on first use), or −1 when the cap refuses it.

@@ -2,13 +2,15 @@
 /// @file Post-processing of the tracked map into the output map.
 ///
 /// Global fusion (map/global_map.hpp) tracks walls and columns. What a user
-/// sees is that tracked map after five stages, each `{Config, run(map, …) → map}`:
+/// sees is that tracked map after six stages, each `{Config, run(map, …) → map}`:
 ///  1. ReflectionFilter   (reflection_filter.hpp): mirror phantoms behind glass → reflection_ids;
 ///     first, because it needs the glass walls whatever their height evidence;
 ///  2. ClutterFilter      (clutter_filter.hpp): furniture and vehicles by height evidence → clutter_ids;
-///  3. HiddenStretchTrimmer (hidden_stretch.hpp): end stretches no observer saw directly;
-///  4. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, corners;
-///  5. Rooms (rooms.hpp): from the free space the sensor saw and the walls
+///  3. ColumnFilter       (column_filter.hpp): columns on a wall → on_wall_column_ids, columns whose
+///     core the sensor saw free → seen_through_ids;
+///  4. HiddenStretchTrimmer (hidden_stretch.hpp): end stretches no observer saw directly;
+///  5. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, corners;
+///  6. Rooms (rooms.hpp): from the free space the sensor saw and the walls
 ///     (room_segmentation.hpp, with doors) when the evidence holds a free-space
 ///     grid, else the wall graph's faces (RoomConfig.method); RoomTracker and
 ///     DoorTracker keep the ids stable across outputs. Relations always come
@@ -29,6 +31,7 @@
 #include "bevstruct/postprocess/manhattan.hpp"
 #include "bevstruct/postprocess/reflection_filter.hpp"
 #include "bevstruct/postprocess/rooms.hpp"
+#include "bevstruct/postprocess/column_filter.hpp"
 
 namespace bevstruct {
 
@@ -36,6 +39,7 @@ namespace bevstruct {
 struct PostProcessConfig {
   ReflectionConfig reflections{};  ///< withholds mirror phantoms behind glass
   ClutterConfig clutter{};         ///< withholds low clutter by its height evidence
+  ColumnFilterConfig columns{};    ///< withholds columns on a wall and columns the sensor saw through
   HiddenStretchConfig hidden{};    ///< trims stretches seen only through several mapped walls
   ManhattanConfig manhattan{};     ///< dominant direction, snapping, corner closure
   RoomConfig rooms{};              ///< rooms and relations (rooms.enabled = false: none)
@@ -43,6 +47,7 @@ struct PostProcessConfig {
   void validate() const {
     reflections.validate();
     clutter.validate();
+    columns.validate();
     hidden.validate();
     manhattan.validate();
     rooms.validate();
@@ -59,6 +64,7 @@ class PostProcessor {
       : cfg_((cfg.validate(), cfg)),
         reflections_(cfg_.reflections),
         clutter_(cfg_.clutter),
+        columns_(cfg_.columns),
         hidden_(cfg_.hidden),
         manhattan_(cfg_.manhattan),
         rooms_(cfg_.rooms),
@@ -69,6 +75,7 @@ class PostProcessor {
   StructuralMap run(StructuralMap tracked, const MapEvidence& ev = {}) {
     StructuralMap m = reflections_.run(std::move(tracked));
     m = clutter_.run(std::move(m), ev);
+    m = columns_.run(std::move(m), ev);
     m = hidden_.run(std::move(m), ev);
     m.dominant_angle_rad = manhattan_.run(m.walls).dominant_angle_rad;
     if (cfg_.rooms.enabled) {
@@ -113,6 +120,7 @@ class PostProcessor {
   PostProcessConfig cfg_{};
   ReflectionFilter reflections_{};
   ClutterFilter clutter_{};
+  ColumnFilter columns_{};
   HiddenStretchTrimmer hidden_{};
   ManhattanOptimizer manhattan_{};
   RoomExtractor rooms_{};

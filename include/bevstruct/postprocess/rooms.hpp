@@ -23,6 +23,7 @@
 #include <vector>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>  // determinant()
 
 #include "bevstruct/core/error.hpp"
 #include "bevstruct/geometry/angles.hpp"
