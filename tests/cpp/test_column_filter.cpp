@@ -61,7 +61,7 @@ TEST_CASE("column filter: a person who stood still and walked on is no column; a
   m.columns = {column(1, person.x(), person.y(), 0.2), column(2, pillar.x(), pillar.y(), 0.25)};
   MapEvidence ev;
   ev.free_space = &free;
-  const ColumnFilter filter;
+  ColumnFilter filter;
   // While the person stood there, neither core was seen free.
   CHECK(filter.free_fraction(m.columns[0], free) == 0.0);
   CHECK(filter.run(m, ev).columns.size() == 2);
@@ -136,7 +136,7 @@ TEST_CASE("column filter: a real column whose returns one far frame dropped is k
   free.integrate(without_pillar(Vec2d(0, 0)), SE2d());                       // far: returns dropped
   MapEvidence ev;
   ev.free_space = &free;
-  const ColumnFilter filter;
+  ColumnFilter filter;
   CHECK(filter.free_fraction(m.columns[0], free) >= 0.5);  // the bridge claimed the core
   CHECK_FALSE(filter.face_occupied(m.columns[0], free));   // and cleared the face: withheld
   CHECK(filter.run(m, ev).seen_through_ids == std::vector<int>{4});
@@ -155,7 +155,7 @@ TEST_CASE("column filter: a column centred on a wall is a piece of it; one besid
   m.walls = {w};
   // On the wall (a jamb at its end, a bump on its face); beside it (0.3 m off, radius 0.25); far.
   m.columns = {column(1, 4.05, 0.0, 0.2), column(2, 2.0, 0.09, 0.2), column(3, 2.0, 0.3, 0.25), column(4, 9, 9, 0.3)};
-  const ColumnFilter filter;
+  ColumnFilter filter;
   const StructuralMap out = filter.run(m);  // no free space: only the wall test runs
   CHECK(out.on_wall_column_ids == std::vector<int>{1, 2});
   REQUIRE(out.columns.size() == 2);

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "bevstruct/core/error.hpp"
+#include "bevstruct/map/detail/segment_grid.hpp"
 #include "bevstruct/map/evidence.hpp"
 #include "bevstruct/map/structural_map.hpp"
 
@@ -59,70 +60,45 @@ class ColumnFilter {
   explicit ColumnFilter(const ColumnFilterConfig& cfg) : cfg_((cfg.validate(), cfg)) {}
   const ColumnFilterConfig& config() const { return cfg_; }
 
-  /// Whether the column's centre lies within on_wall_fraction · radius of one
-  /// of `walls` (false when the test is off). O(walls).
-  bool on_wall(const MapColumn& c, const std::vector<MapWall>& walls) const {
-    const double r = std::isfinite(c.radius_m) ? std::max(0.0, c.radius_m) : 0.0;
-    const double tol = cfg_.on_wall_fraction * r;
-    if (!(tol > 0) || !c.center_m.allFinite()) return false;
-    for (const MapWall& w : walls)
-      if (w.segment.is_finite() && point_segment_distance(c.center_m, w.segment) <= tol) return true;
-    return false;
-  }
-
   /// The share of the cells of a column's core that `free` saw free (see
   /// FreeSpaceGrid::seen_free): cells whose centre lies within
   /// core_fraction · radius of the column's centre, or the centre's cell alone.
   double free_fraction(const MapColumn& c, const FreeSpaceGrid& free) const {
-    const double cell = free.config().cell_m;
-    const double r = cfg_.core_fraction * (std::isfinite(c.radius_m) ? std::max(0.0, c.radius_m) : 0.0);
-    const Vec2d& o = c.center_m;
-    if (!o.allFinite()) return 0.0;
-    const int k = int(std::ceil(r / cell));
-    // Cell centres on the grid: the centre's cell, then whole-cell steps from it.
-    const Vec2d base((std::floor(o.x() / cell) + 0.5) * cell, (std::floor(o.y() / cell) + 0.5) * cell);
     int n = 0, f = 0;
-    for (int j = -k; j <= k; ++j)
-      for (int i = -k; i <= k; ++i) {
-        const Vec2d q = base + Vec2d(i * cell, j * cell);
-        if ((i != 0 || j != 0) && (q - o).squaredNorm() > r * r) continue;
-        ++n;
-        f += free.seen_free(q) ? 1 : 0;
-      }
-    return double(f) / double(n);
+    for_each_cell(c, free.config().cell_m, -1.0, cfg_.core_fraction * radius(c), [&](const Vec2d& q) {
+      ++n;
+      f += free.seen_free(q) ? 1 : 0;
+      return false;
+    });
+    return n > 0 ? double(f) / double(n) : 0.0;
   }
 
   /// Whether a cell of the column's face ring (centre distance above the
   /// core's radius, at most radius + face_margin_m) is occupied in `free`.
   bool face_occupied(const MapColumn& c, const FreeSpaceGrid& free) const {
-    const double cell = free.config().cell_m;
-    const double r = std::isfinite(c.radius_m) ? std::max(0.0, c.radius_m) : 0.0;
-    const double r_in = cfg_.core_fraction * r, r_out = r + cfg_.face_margin_m;
-    const Vec2d& o = c.center_m;
-    if (!o.allFinite()) return false;
-    const int k = int(std::ceil(r_out / cell));
-    const Vec2d base((std::floor(o.x() / cell) + 0.5) * cell, (std::floor(o.y() / cell) + 0.5) * cell);
-    for (int j = -k; j <= k; ++j)
-      for (int i = -k; i <= k; ++i) {
-        const Vec2d q = base + Vec2d(i * cell, j * cell);
-        const double d2 = (q - o).squaredNorm();
-        if (d2 <= r_in * r_in || d2 > r_out * r_out) continue;
-        if (free.occupied(q)) return true;
-      }
-    return false;
+    const double r = radius(c);
+    return for_each_cell(c, free.config().cell_m, cfg_.core_fraction * r, r + cfg_.face_margin_m,
+                         [&](const Vec2d& q) { return free.occupied(q); });
   }
 
   /// Moves the columns of `m` on one of its walls to m.on_wall_column_ids,
   /// then those whose core was seen free and whose face ring holds no
   /// occupied cell to m.seen_through_ids (both sorted). Without a free-space
-  /// grid in `ev` the seen-through test withholds nothing.
-  StructuralMap run(StructuralMap m, const MapEvidence& ev = {}) const {
+  /// grid in `ev` the seen-through test withholds nothing. Cost: the walls
+  /// go into a SegmentGrid once; each column queries its neighbourhood.
+  StructuralMap run(StructuralMap m, const MapEvidence& ev = {}) {
     if (!cfg_.enabled) return m;
     const FreeSpaceGrid* free = cfg_.seen_through && ev.free_space != nullptr && ev.free_space->tiles() > 0 ? ev.free_space : nullptr;
+    const bool walls = cfg_.on_wall_fraction > 0 && !m.columns.empty() && !m.walls.empty();
+    if (walls) {
+      grid_.reset(kIndexCellM);
+      for (std::size_t i = 0; i < m.walls.size(); ++i)
+        if (m.walls[i].segment.is_finite()) grid_.set(int(i), m.walls[i].segment);
+    }
     std::size_t k = 0;
     for (std::size_t i = 0; i < m.columns.size(); ++i) {
       const MapColumn& c = m.columns[i];
-      if (on_wall(c, m.walls)) {
+      if (walls && on_wall(c, m.walls)) {
         m.on_wall_column_ids.push_back(c.id);
       } else if (free && free_fraction(c, *free) >= cfg_.min_free_fraction && !face_occupied(c, *free)) {
         m.seen_through_ids.push_back(c.id);
@@ -138,7 +114,44 @@ class ColumnFilter {
   }
 
  private:
+  static constexpr double kIndexCellM = 2.0;  // the wall index's cell [m]
+
+  static double radius(const MapColumn& c) { return std::isfinite(c.radius_m) ? std::max(0.0, c.radius_m) : 0.0; }
+
+  // Whether the column's centre lies within on_wall_fraction · radius of one of `walls` (indexed in grid_).
+  bool on_wall(const MapColumn& c, const std::vector<MapWall>& walls) {
+    const double tol = cfg_.on_wall_fraction * radius(c);
+    if (!(tol > 0) || !c.center_m.allFinite()) return false;
+    near_.clear();
+    grid_.query(c.center_m - Vec2d::Constant(tol), c.center_m + Vec2d::Constant(tol), near_);
+    for (int w : near_)
+      if (point_segment_distance(c.center_m, walls[std::size_t(w)].segment) <= tol) return true;
+    return false;
+  }
+
+  // Calls f(q) on the centres q of the grid cells (of side `cell`) whose distance d from the column's
+  // centre has r_lo < d ≤ r_hi, and on the centre's own cell when r_lo < 0; true as soon as f is.
+  template <class F>
+  static bool for_each_cell(const MapColumn& c, double cell, double r_lo, double r_hi, F&& f) {
+    const Vec2d& o = c.center_m;
+    if (!o.allFinite()) return false;
+    const int k = int(std::ceil(std::max(0.0, r_hi) / cell));
+    const Vec2d base((std::floor(o.x() / cell) + 0.5) * cell, (std::floor(o.y() / cell) + 0.5) * cell);
+    const double lo2 = r_lo < 0 ? -1.0 : r_lo * r_lo, hi2 = r_hi * r_hi;
+    for (int j = -k; j <= k; ++j)
+      for (int i = -k; i <= k; ++i) {
+        const Vec2d q = base + Vec2d(i * cell, j * cell);
+        const double d2 = (q - o).squaredNorm();
+        const bool own = i == 0 && j == 0 && r_lo < 0;
+        if (!own && (d2 <= lo2 || d2 > hi2)) continue;
+        if (f(q)) return true;
+      }
+    return false;
+  }
+
   ColumnFilterConfig cfg_{};
+  detail::SegmentGrid grid_;  // the walls of the map being filtered (reused)
+  std::vector<int> near_;     // a query's walls (reused)
 };
 
 }  // namespace bevstruct
