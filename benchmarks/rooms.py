@@ -320,7 +320,7 @@ def main() -> int:
     ap.add_argument("--plans", type=int, help="only the first N plans of the half")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default="build/rooms")
-    ap.add_argument("--set", nargs="*", default=[], help="KEY=VALUE passed to bevstruct run --set")
+    ap.add_argument("--set", action="extend", nargs="+", default=[], help="KEY=VALUE passed to bevstruct run --set")
     a = ap.parse_args()
     if a.source == "generator":
         return main_generator(a)

@@ -301,6 +301,7 @@ class GlobalMapConfig:
     max_drift_m: float
     min_wall_length_m: float
     min_confirm_length_m: float
+    min_short_length_m: float
     min_visible_length_m: float
     min_visible_column_rays: int
     wall_filter: WallFilterModel

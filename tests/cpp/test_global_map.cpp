@@ -613,3 +613,50 @@ TEST_CASE("the tracker merges pieces of one wall across a gap up to merge_max_ga
     }
   }
 }
+
+TEST_CASE("a short wall (a door jamb) is kept for the room stage, left out of the output, and shown once long enough",
+          "[map][lifecycle][short]") {
+  GlobalMapConfig cfg;  // confirm_hits 5, min_confirm_length_m 0.8, min_short_length_m 0.3
+  REQUIRE(cfg.min_short_length_m < cfg.min_confirm_length_m);
+  LocalFusionResult jamb, stub, whole;
+  jamb.walls = {local_wall(2, -0.25, 2, 0.25)};  // 0.5 m
+  stub.walls = {local_wall(2, -0.12, 2, 0.12)};  // 0.24 m: under min_short_length_m
+  whole.walls = {local_wall(2, -0.6, 2, 0.6)};   // 1.2 m, the same line
+  GlobalMapper m(cfg);
+  int k = 0, confirmed = 0;
+  for (; k < 4; ++k) confirmed += m.run(jamb, SE2d(), k).walls_confirmed;
+  CHECK(m.tracked_map().short_walls.empty());  // 4 hits: a candidate still
+  for (; k < 8; ++k) confirmed += m.run(jamb, SE2d(), k).walls_confirmed;
+  StructuralMap t = m.tracked_map();
+  CHECK(t.walls.empty());
+  REQUIRE(t.short_walls.size() == 1);
+  const int id = t.short_walls[0].id;
+  CHECK(t.short_walls[0].status == ElementStatus::kConfirmed);
+  CHECK(t.short_walls[0].segment.length() == Approx(0.5).margin(0.02));
+  CHECK(confirmed == 0);  // not counted as confirmed: it is not shown
+  CHECK(test::output_map(m, test::without_rooms()).walls.empty());
+  // Listed with the candidates (and then not handed over twice).
+  t = m.tracked_map(true);
+  REQUIRE(t.walls.size() == 1);
+  CHECK(t.walls[0].status == ElementStatus::kCandidate);
+  CHECK(t.short_walls.empty());
+  // Seen whole, it is shown under its id, once.
+  for (; k < 11; ++k) confirmed += m.run(whole, SE2d(), k).walls_confirmed;
+  t = m.tracked_map();
+  CHECK(t.short_walls.empty());
+  REQUIRE(t.walls.size() == 1);
+  CHECK(t.walls[0].id == id);
+  CHECK(t.walls[0].segment.length() == Approx(1.2).margin(0.05));
+  CHECK(confirmed == 1);
+  // Under min_short_length_m nothing is kept; min_short_length_m >= min_confirm_length_m turns short walls off.
+  GlobalMapper s(cfg);
+  for (int f = 0; f < 10; ++f) s.run(stub, SE2d(), f);
+  CHECK(s.tracked_map().short_walls.empty());
+  cfg.min_short_length_m = cfg.min_confirm_length_m;
+  GlobalMapper off(cfg);
+  for (int f = 0; f < 10; ++f) off.run(jamb, SE2d(), f);
+  CHECK(off.tracked_map().short_walls.empty());
+  CHECK(off.tracked_map(true).walls.size() == 1);
+  cfg.min_short_length_m = -0.1;
+  CHECK_THROWS_WITH(GlobalMapper(cfg), Catch::Contains("min_short_length_m"));
+}

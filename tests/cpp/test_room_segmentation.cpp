@@ -605,3 +605,40 @@ TEST_CASE("room segmentation: a person standing in a corridor does not split it;
   bad.obstacle_max_m = -1;
   CHECK_THROWS_WITH(bad.validate(), bvt::Contains("obstacle_max_m"));
 }
+
+TEST_CASE("post-processing: a short wall closes a doorway at its end; the rooms list only the shown walls",
+          "[rooms][free_space][short]") {
+  // Two 4 × 4 m rooms; the shared wall at x = 4 is a long piece (y 0 → 2), a
+  // 0.9 m doorway, then a 0.6 m jamb (y 2.9 → 3.5) too short to be shown, and
+  // a 0.5 m gap to the outer wall, narrower than a door.
+  std::vector<MapWall> walls = {seg_wall(1, 0, 0, 8, 0), seg_wall(2, 8, 0, 8, 4), seg_wall(3, 8, 4, 0, 4),
+                                seg_wall(4, 0, 4, 0, 0), seg_wall(5, 4, 0, 4, 2.0)};
+  const MapWall jamb = seg_wall(6, 4, 2.9, 4, 3.5);
+  std::vector<MapWall> world = walls;
+  world.push_back(jamb);
+  FreeSpaceGrid g;
+  for (const Vec2d& s : {Vec2d(2, 2), Vec2d(6, 2), Vec2d(3.2, 2.4), Vec2d(4.8, 2.4)})
+    g.integrate(cast_scan(world, s), SE2d(s.x(), s.y(), 0));
+  PostProcessConfig pc;
+  pc.manhattan.enabled = false;
+  MapEvidence ev;
+  ev.free_space = &g;
+  StructuralMap m;
+  m.walls = walls;
+  // Without the jamb, the doorway reaches from the long piece to the outer wall (2 m).
+  const StructuralMap without = PostProcessor(pc).run(m, ev);
+  REQUIRE(without.doors.size() == 1);
+  CHECK(without.doors[0].width_m == Approx(2.0).margin(0.15));
+  m.short_walls = {jamb};
+  const StructuralMap with = PostProcessor(pc).run(m, ev);
+  CHECK(with.walls.size() == walls.size());
+  REQUIRE(with.rooms.size() == 2);
+  REQUIRE(with.doors.size() == 1);
+  CHECK(with.doors[0].width_m == Approx(0.9).margin(0.1));
+  CHECK(with.doors[0].segment.midpoint().y() == Approx(2.45).margin(0.1));
+  for (const Room& r : with.rooms) {
+    CHECK(r.area_m2 == Approx(16.0).margin(1.5));
+    CHECK(std::find(r.wall_ids.begin(), r.wall_ids.end(), 6) == r.wall_ids.end());
+    CHECK(std::find(r.wall_ids.begin(), r.wall_ids.end(), 5) != r.wall_ids.end());
+  }
+}

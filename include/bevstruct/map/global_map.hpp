@@ -90,6 +90,13 @@ struct GlobalMapConfig {
   double max_drift_m = 0.25;                 ///< an element observed this far from its first observation is dynamic and removed [m]
   double min_wall_length_m = 0.20;           ///< shorter local walls are ignored [m]
   double min_confirm_length_m = 0.80;        ///< a wall must be at least this long to be confirmed [m]
+  /// A candidate with confirm_hits hits that is at least this long but
+  /// shorter than min_confirm_length_m is kept as a *short wall* (a door
+  /// jamb, a stub): confirmed for the life cycle, left out of the output
+  /// walls until it reaches min_confirm_length_m, and handed to the room
+  /// stage (StructuralMap::short_walls), which closes doorways at its ends.
+  /// ≥ min_confirm_length_m turns short walls off [m].
+  double min_short_length_m = 0.30;
   double min_visible_length_m = 0.80;        ///< a wall is missed only when at least this much of it is visible [m]
   int min_visible_column_rays = 2;           ///< a column is missed only when this many rays reach it
 
@@ -142,6 +149,7 @@ struct GlobalMapConfig {
     check_positive(max_drift_m, "GlobalMapConfig.max_drift_m");
     check_non_negative(min_wall_length_m, "GlobalMapConfig.min_wall_length_m");
     check_non_negative(min_confirm_length_m, "GlobalMapConfig.min_confirm_length_m");
+    check_non_negative(min_short_length_m, "GlobalMapConfig.min_short_length_m");
     check_non_negative(min_visible_length_m, "GlobalMapConfig.min_visible_length_m");
     BEVSTRUCT_CHECK(min_visible_column_rays >= 1,
                     "GlobalMapConfig.min_visible_column_rays must be >= 1, got " << min_visible_column_rays);
@@ -306,9 +314,18 @@ class GlobalMapper {
         o.observer_m = w.observer_sum / double(w.observer_n);
         o.nearest_observer_m = w.nearest_observer;
       }
+      // A short wall (confirmed, not yet shown) goes to the room stage, or with
+      // the candidates when they are listed.
+      const bool short_wall = w.status == ElementStatus::kConfirmed && !w.shown;
+      if (short_wall && !include_candidates) {
+        m.short_walls.push_back(std::move(o));
+        continue;
+      }
+      if (short_wall) o.status = ElementStatus::kCandidate;
       m.walls.push_back(std::move(o));
     }
     std::sort(m.walls.begin(), m.walls.end(), [](const MapWall& a, const MapWall& b) { return a.id < b.id; });
+    std::sort(m.short_walls.begin(), m.short_walls.end(), [](const MapWall& a, const MapWall& b) { return a.id < b.id; });
     for (const auto& c : columns_) {
       if (!c.alive || (!include_candidates && c.status != ElementStatus::kConfirmed)) continue;
       MapColumn o;
@@ -365,6 +382,7 @@ class GlobalMapper {
     const int s = new_wall(z, frame_index);
     walls_[s].hits = std::max(1, hits);
     walls_[s].status = walls_[s].hits >= cfg_.confirm_hits ? ElementStatus::kConfirmed : ElementStatus::kCandidate;
+    walls_[s].shown = walls_[s].status == ElementStatus::kConfirmed;
     if (walls_[s].status == ElementStatus::kConfirmed) walls_[s].confirmed_frame = frame_index;
     return walls_[s].id;
   }
@@ -383,7 +401,8 @@ class GlobalMapper {
     int first_frame = -1;
     PolarSegmentd first_line;  // first observation: a static wall's observations stay on it
     double drift_m = 0;        // max overlap_drift / settled_drift over the observations [m]
-    int confirmed_frame = -1;
+    int confirmed_frame = -1;  // the frame it entered the output (was shown)
+    bool shown = false;        // confirmed and long enough for the output walls (min_confirm_length_m)
     Vec2d observer_sum = Vec2d::Zero();  // summed sensor positions of the frames that created or matched it [m]
     int observer_n = 0;
     Vec2d nearest_observer = Vec2d::Zero();  // the sensor position of those closest to the wall [m]
@@ -642,9 +661,10 @@ class GlobalMapper {
     w.first_frame = w.last_frame = frame;
     w.seen_frame = frame;
     w.first_line = z.line;
-    w.status = cfg_.confirm_hits <= 1 && z.line.length() >= cfg_.min_confirm_length_m ? ElementStatus::kConfirmed
-                                                                                     : ElementStatus::kCandidate;
-    if (w.status == ElementStatus::kConfirmed) w.confirmed_frame = frame;
+    w.status = cfg_.confirm_hits <= 1 && z.line.length() >= confirm_length() ? ElementStatus::kConfirmed
+                                                                            : ElementStatus::kCandidate;
+    w.shown = w.status == ElementStatus::kConfirmed && z.line.length() >= cfg_.min_confirm_length_m;
+    if (w.shown) w.confirmed_frame = frame;
     grid_.set(s, w.line.to_segment());
     return s;
   }
@@ -937,6 +957,9 @@ class GlobalMapper {
   // The first observation's midpoint against the wall's current (fused) line:
   // a track that followed something moving has left the place it was first
   // seen; a wall's fused line still passes through it.
+  // The shortest wall that is confirmed: short walls included when on.
+  double confirm_length() const { return std::min(cfg_.min_confirm_length_m, cfg_.min_short_length_m); }
+
   static double settled_drift(const WallTrack& w) {
     return point_line_distance(w.first_line.to_segment().midpoint(), w.line);
   }
@@ -968,11 +991,14 @@ class GlobalMapper {
         w.drift_m = std::max(w.drift_m, settled_drift(w));
         if (w.drift_m > cfg_.max_drift_m) remove = true;
         if (!remove && w.status == ElementStatus::kCandidate && w.hits >= cfg_.confirm_hits &&
-            w.line.length() >= cfg_.min_confirm_length_m) {
+            w.line.length() >= confirm_length())
           w.status = ElementStatus::kConfirmed;
-          w.confirmed_frame = last_frame_;
-          ++st.walls_confirmed;
-        }
+      }
+      // A short wall (or one confirmed by a merge) enters the output once it is long enough.
+      if (!remove && w.status == ElementStatus::kConfirmed && !w.shown && w.line.length() >= cfg_.min_confirm_length_m) {
+        w.shown = true;
+        w.confirmed_frame = last_frame_;
+        ++st.walls_confirmed;
       }
       if (remove || expired(w)) {
         removed_.push_back(w.id);
@@ -1080,6 +1106,7 @@ class GlobalMapper {
     a.last_frame = std::max(a.last_frame, b.last_frame);
     a.seen_frame = std::max(a.seen_frame, b.seen_frame);
     if (b.status == ElementStatus::kConfirmed) a.status = ElementStatus::kConfirmed;
+    a.shown = a.shown || b.shown;
     if (a.confirmed_frame < 0) a.confirmed_frame = b.confirmed_frame;
     a.drift_m = std::max({a.drift_m, overlap_drift(a.first_line, b.first_line),
                           point_line_distance(b.first_line.to_segment().midpoint(), a.line)});

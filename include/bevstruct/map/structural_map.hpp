@@ -121,6 +121,10 @@ struct StructuralMap {
   std::string frame = "map";                 ///< coordinate frame name
   int frame_index = -1;                      ///< last frame integrated
   std::vector<MapWall> walls;                ///< sorted by id
+  /// Short walls (GlobalMapConfig::min_short_length_m): confirmed, shorter
+  /// than a wall the output shows; the room stage closes doorways at their
+  /// ends. Not written to map.json. Sorted by id.
+  std::vector<MapWall> short_walls;
   std::vector<MapColumn> columns;            ///< sorted by id
   std::vector<Room> rooms;                   ///< sorted by id
   std::vector<Door> doors;                   ///< sorted by id; the room graph's edges
