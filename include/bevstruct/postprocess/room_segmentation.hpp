@@ -45,12 +45,13 @@
 /// Cost: linear in the raster's cells plus the walls' neighbourhood queries.
 
 #include <algorithm>
-#include <cstdint>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <map>
 #include <numeric>
-#include <queue>
+#include <utility>
 #include <span>
 #include <unordered_map>
 #include <set>
@@ -593,51 +594,60 @@ class FreeSpaceRoomSegmenter {
   // label or −1 (where two meet), every closed cell `bg`.
   void flood(int bg) {
     const int W = markers_.cols, H = markers_.rows;
-    using Item = std::pair<float, int>;
-    std::priority_queue<Item> pq;
-    auto open = [&](int x, int y) { return x >= 0 && y >= 0 && x < W && y < H && open_.at<std::uint8_t>(y, x) != 0; };
-    const int dx[4] = {1, -1, 0, 0}, dy[4] = {0, 0, 1, -1};
+    // Contiguous rasters (cv::Mat::create allocates them so): cell i = y·W + x.
+    BEVSTRUCT_CHECK(markers_.isContinuous() && open_.isContinuous() && dist_.isContinuous(),
+                    "FreeSpaceRoomSegmenter: rasters must be contiguous");
+    int* mk = markers_.ptr<int>(0);
+    const std::uint8_t* op = open_.ptr<std::uint8_t>(0);
+    const float* ds = dist_.ptr<float>(0);
+    // A max-heap of (distance, cell), the larger cell index first among equal distances, in a buffer
+    // kept between runs: one 64-bit key each, the distance's bits (a float ≥ 0 orders as its bit
+    // pattern) over the cell index.
+    heap_.clear();
+    auto key = [](float d, int j) {
+      std::uint32_t b;
+      std::memcpy(&b, &d, sizeof b);
+      return (std::uint64_t(b) << 32) | std::uint32_t(j);
+    };
     queued_.assign(std::size_t(W) * std::size_t(H), 0);
+    auto push_neighbours = [&](int u, int v) {
+      const int i = v * W + u;
+      const int nb[4] = {u + 1 < W ? i + 1 : -1, u > 0 ? i - 1 : -1, v + 1 < H ? i + W : -1, v > 0 ? i - W : -1};
+      for (int j : nb)
+        if (j >= 0 && op[j] && mk[j] == 0 && !queued_[std::size_t(j)]) {
+          queued_[std::size_t(j)] = 1;
+          heap_.push_back(key(ds[j] > 0.f ? ds[j] : 0.f, j));
+          std::push_heap(heap_.begin(), heap_.end());
+        }
+    };
     for (int v = 0; v < H; ++v)
       for (int u = 0; u < W; ++u)
-        if (markers_.at<int>(v, u) > 0)
-          for (int k = 0; k < 4; ++k) {
-            const int x = u + dx[k], y = v + dy[k];
-            if (open(x, y) && markers_.at<int>(y, x) == 0 && !queued_[std::size_t(y) * W + x]) {
-              queued_[std::size_t(y) * W + x] = 1;
-              pq.emplace(dist_.at<float>(y, x), y * W + x);
-            }
-          }
-    while (!pq.empty()) {
-      const int i = pq.top().second;
-      pq.pop();
+        if (mk[v * W + u] > 0) push_neighbours(u, v);
+    while (!heap_.empty()) {
+      std::pop_heap(heap_.begin(), heap_.end());
+      const int i = int(heap_.back() & 0xffffffffu);
+      heap_.pop_back();
       const int u = i % W, v = i / W;
+      const int nb[4] = {u + 1 < W ? i + 1 : -1, u > 0 ? i - 1 : -1, v + 1 < H ? i + W : -1, v > 0 ? i - W : -1};
       int a = 0;
       bool two = false;
-      for (int k = 0; k < 4; ++k) {
-        const int x = u + dx[k], y = v + dy[k];
-        if (x < 0 || y < 0 || x >= W || y >= H) continue;
-        const int l = markers_.at<int>(y, x);
+      for (int j : nb) {
+        if (j < 0) continue;
+        const int l = mk[j];
         if (l <= 0) continue;
         if (!a) a = l;
         else if (l != a) two = true;
       }
       if (two || !a) {
-        markers_.at<int>(v, u) = -1;
+        mk[i] = -1;
         continue;
       }
-      markers_.at<int>(v, u) = a;
-      for (int k = 0; k < 4; ++k) {
-        const int x = u + dx[k], y = v + dy[k];
-        if (open(x, y) && markers_.at<int>(y, x) == 0 && !queued_[std::size_t(y) * W + x]) {
-          queued_[std::size_t(y) * W + x] = 1;
-          pq.emplace(dist_.at<float>(y, x), y * W + x);
-        }
-      }
+      mk[i] = a;
+      push_neighbours(u, v);
     }
-    for (int v = 0; v < H; ++v)
-      for (int u = 0; u < W; ++u)
-        if (!open_.at<std::uint8_t>(v, u)) markers_.at<int>(v, u) = bg;
+    const std::size_t n = std::size_t(W) * std::size_t(H);
+    for (std::size_t i = 0; i < n; ++i)
+      if (!op[i]) mk[i] = bg;
   }
 
   // Every cell outside the rooms that touches one (4-neighbours) joins it, unless that neighbour
@@ -647,15 +657,20 @@ class FreeSpaceRoomSegmenter {
     const int W = labels.cols, H = labels.rows;
     for (int v = 0; v < H; ++v) {
       int* g = grown_.ptr<int>(v);
+      const int* lc = labels.ptr<int>(v);
+      const int* lu = v > 0 ? labels.ptr<int>(v - 1) : nullptr;
+      const int* ld = v + 1 < H ? labels.ptr<int>(v + 1) : nullptr;
+      const std::uint8_t* nc = lines_.ptr<std::uint8_t>(v);
+      const std::uint8_t* nu = v > 0 ? lines_.ptr<std::uint8_t>(v - 1) : nullptr;
+      const std::uint8_t* nd = v + 1 < H ? lines_.ptr<std::uint8_t>(v + 1) : nullptr;
       for (int u = 0; u < W; ++u) {
         if (g[u] != 0) continue;
+        // The first labelled neighbour off the lines, in the order left, right, up, down.
         int l = 0;
-        const int dx[4] = {-1, 1, 0, 0}, dy[4] = {0, 0, -1, 1};
-        for (int k = 0; k < 4 && !l; ++k) {
-          const int x = u + dx[k], y = v + dy[k];
-          if (x < 0 || y < 0 || x >= W || y >= H || lines_.at<std::uint8_t>(y, x)) continue;
-          l = labels.at<int>(y, x);
-        }
+        if (u > 0 && !nc[u - 1]) l = lc[u - 1];
+        if (!l && u + 1 < W && !nc[u + 1]) l = lc[u + 1];
+        if (!l && lu && !nu[u]) l = lu[u];
+        if (!l && ld && !nd[u]) l = ld[u];
         g[u] = l;
       }
     }
@@ -801,6 +816,7 @@ class FreeSpaceRoomSegmenter {
   std::vector<std::uint8_t> obst_keep_;
   cv::Mat barrier_, lines_, open_, comp_, dist_, grown_, core_, markers_;
   std::vector<char> queued_;
+  std::vector<std::uint64_t> heap_;  // flood's priority queue, kept between runs
 };
 
 }  // namespace bevstruct
