@@ -1137,6 +1137,8 @@ class StructuralMap:
     @property
     def walls(self) -> List[MapWall]: ...
     @property
+    def short_walls(self) -> List[MapWall]: ...
+    @property
     def columns(self) -> List[MapColumn]: ...
     @property
     def rooms(self) -> List[Room]: ...
@@ -1642,7 +1644,7 @@ def refine_walls(walls: Any, points: Any, config: WallRefineConfig = ..., scan_i
 def rotated_nms(boxes: Any, iou_threshold: float = 0.45, min_side_px: float = 6.0, max_det: int = 200, containment: float = 1.01, max_short_side_px: float = 1000000000.0) -> numpy.ndarray:
     """Class-wise rotated NMS on (K, 7) boxes (copied in and out)."""
 def segment_rooms(map: StructuralMap, free_space: FreeSpaceGrid, config: RoomSegmentationConfig = ..., visited: Any = None) -> dict:
-    """Rooms and doors from a map's walls and a FreeSpaceGrid (postprocess/room_segmentation.hpp), ids
+    """Rooms and doors from a map's walls (and its short walls) and a FreeSpaceGrid (postprocess/room_segmentation.hpp), ids
     1..k, with what a notebook needs to look inside: 'rooms', 'doors', 'gaps' (every closed gap: p1, p2,
     wall_a, wall_b (0 = a narrowing of the free space), door) and 'labels' ((H, W) int32 room id per
     cell; row = y), 'origin', 'cell_m'. visited: (N, 2) places the sensor has been; when given, only

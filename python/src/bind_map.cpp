@@ -490,7 +490,7 @@ void define_map(py::module_& m) {
         {
           py::gil_scoped_release release;
           FreeSpaceRoomSegmenter seg(cfg);
-          r = seg.run(map.walls, free, vis);
+          r = seg.run(map, free, vis);  // its walls and its short walls
         }
         py::dict d;
         d["rooms"] = r.rooms;
@@ -508,7 +508,7 @@ void define_map(py::module_& m) {
         return d;
       },
       py::arg("map"), py::arg("free_space"), py::arg("config") = RoomSegmentationConfig{}, py::arg("visited") = py::none(),
-      "Rooms and doors from a map's walls and a FreeSpaceGrid (postprocess/room_segmentation.hpp), ids 1..k,\n"
+      "Rooms and doors from a map's walls (and its short walls) and a FreeSpaceGrid (postprocess/room_segmentation.hpp), ids 1..k,\n"
       "with what a notebook needs to look inside: 'rooms', 'doors', 'gaps' (every closed gap: p1, p2, wall_a,\n"
       "wall_b (0 = a narrowing of the free space), door) and 'labels' ((H, W) int32 room id per cell; row = y),\n"
       "'origin', 'cell_m'. visited: (N, 2) places the sensor has been; when given, only regions holding one count.");
@@ -542,6 +542,8 @@ void define_map(py::module_& m) {
       .def_readonly("frame", &StructuralMap::frame)
       .def_readonly("frame_index", &StructuralMap::frame_index)
       .def_readonly("walls", &StructuralMap::walls, "list of MapWall (sorted by id)")
+      .def_readonly("short_walls", &StructuralMap::short_walls,
+                    "list of MapWall: confirmed, too short to be shown (door jambs, stubs); the room stage uses them")
       .def_readonly("columns", &StructuralMap::columns, "list of MapColumn")
       .def_readonly("rooms", &StructuralMap::rooms, "list of Room")
       .def_readonly("doors", &StructuralMap::doors, "list of Door (the room graph's edges)")

@@ -275,3 +275,30 @@ def test_reflection_config_is_part_of_the_output_stages():
     with pytest.raises(ValueError, match="min_overlap"):
         _core.PostProcessor(cfg)
     assert not hasattr(_core.GlobalMapConfig(), "reflections")  # tracking knows no output stage
+
+
+def test_a_short_wall_is_kept_for_the_rooms_and_not_shown():
+    # The room plus a 0.5 m jamb at x = 4 (y 0 -> 0.5): confirmed for the life cycle, too short for the
+    # output walls (global_.min_short_length_m 0.3 .. min_confirm_length_m 0.8).
+    walls = np.vstack([ROOM, [[4.0, 0.0, 4.0, 0.5]]])
+    rng = np.random.default_rng(3)
+    cfg = bs.GlobalMapConfig()
+    mapper = bs.GlobalMapper(cfg)
+    for k in range(12):
+        pose = (3 + 0.05 * k, 2 + 0.03 * k, 0.0)
+        mapper.update(observe(walls, pose, rng, sigma=0.005), pose=pose)
+    t = mapper.tracked_map()
+    assert len(t.walls) == 4
+    assert len(t.short_walls) == 1
+    jamb = t.short_walls[0]
+    assert 0.4 < math.dist(jamb.p1, jamb.p2) < 0.6
+    m = output_map(mapper)
+    assert sorted(w.id for w in m.walls) == sorted(w.id for w in t.walls)
+    assert [w.id for w in m.short_walls] == [jamb.id]
+    assert all(jamb.id not in r.wall_ids for r in m.rooms)
+    cfg.min_short_length_m = cfg.min_confirm_length_m  # off
+    off = bs.GlobalMapper(cfg)
+    for k in range(12):
+        pose = (3 + 0.05 * k, 2 + 0.03 * k, 0.0)
+        off.update(observe(walls, pose, rng, sigma=0.005), pose=pose)
+    assert off.tracked_map().short_walls == []

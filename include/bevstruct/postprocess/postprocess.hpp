@@ -87,18 +87,7 @@ class PostProcessor {
       if (use_free) {
         m.rooms_method = "free_space";
         if (have_free) {
-          // The short walls (door jambs, stubs) bound rooms and close doorways
-          // too; the rooms list only the walls of the output map.
-          const std::vector<MapWall>* walls = &m.walls;
-          if (!m.short_walls.empty()) {
-            seg_walls_.assign(m.walls.begin(), m.walls.end());
-            seg_walls_.insert(seg_walls_.end(), m.short_walls.begin(), m.short_walls.end());
-            walls = &seg_walls_;
-          }
-          RoomSegmentation seg = segmenter_.run(*walls, *ev.free_space, ev.observers);
-          if (!m.short_walls.empty())
-            for (Room& r : seg.rooms)
-              std::erase_if(r.wall_ids, [&](int id) { return !std::ranges::binary_search(m.walls, id, {}, &MapWall::id); });
+          RoomSegmentation seg = segmenter_.run(m, *ev.free_space, ev.observers);
           rr.rooms = std::move(seg.rooms);
           doors = std::move(seg.doors);
         }
@@ -129,7 +118,6 @@ class PostProcessor {
 
  private:
   PostProcessConfig cfg_{};
-  std::vector<MapWall> seg_walls_;  // the room stage's walls: the output walls and the short walls
   ReflectionFilter reflections_{};
   ClutterFilter clutter_{};
   ColumnFilter columns_{};

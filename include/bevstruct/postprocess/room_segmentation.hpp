@@ -267,6 +267,23 @@ class FreeSpaceRoomSegmenter {
     return run(walls, free.raster(pooling_factor(cfg_, free.config())), visited);
   }
 
+  /// Rooms and doors of a map: its walls and its short walls
+  /// (StructuralMap::short_walls: door jambs and stubs too short to be shown)
+  /// bound the rooms and close doorways; the rooms list only `map.walls`.
+  RoomSegmentation run(const StructuralMap& map, const FreeSpaceGrid& free, std::span<const Vec2d> visited = {}) {
+    if (map.short_walls.empty()) return run(map.walls, free, visited);
+    all_walls_.assign(map.walls.begin(), map.walls.end());
+    all_walls_.insert(all_walls_.end(), map.short_walls.begin(), map.short_walls.end());
+    RoomSegmentation seg = run(all_walls_, free, visited);
+    std::vector<int> shown;  // map.walls' ids, sorted
+    shown.reserve(map.walls.size());
+    for (const MapWall& w : map.walls) shown.push_back(w.id);
+    std::sort(shown.begin(), shown.end());
+    for (Room& r : seg.rooms)
+      std::erase_if(r.wall_ids, [&](int id) { return !std::binary_search(shown.begin(), shown.end(), id); });
+    return seg;
+  }
+
   /// `visited`: the places the sensor has been (map frame); when given, only
   /// regions that hold one are rooms.
   RoomSegmentation run(const std::vector<MapWall>& walls, const FreeRaster& fr, std::span<const Vec2d> visited = {}) {
@@ -816,6 +833,7 @@ class FreeSpaceRoomSegmenter {
   std::vector<std::uint8_t> obst_keep_;
   cv::Mat barrier_, lines_, open_, comp_, dist_, grown_, core_, markers_;
   std::vector<char> queued_;
+  std::vector<MapWall> all_walls_;  // run(map, …): the shown and the short walls
   std::vector<std::uint64_t> heap_;  // flood's priority queue, kept between runs
 };
 
