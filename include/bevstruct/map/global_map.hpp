@@ -954,12 +954,12 @@ class GlobalMapper {
     return point_line_distance(Vec2d(s.p1 + 0.5 * (f1 + f2) * (s.p2 - s.p1)), lg);
   }
 
-  // The first observation's midpoint against the wall's current (fused) line:
-  // a track that followed something moving has left the place it was first
-  // seen; a wall's fused line still passes through it.
   // The shortest wall that is confirmed: short walls included when on.
   double confirm_length() const { return std::min(cfg_.min_confirm_length_m, cfg_.min_short_length_m); }
 
+  // The first observation's midpoint against the wall's current (fused) line:
+  // a track that followed something moving has left the place it was first
+  // seen; a wall's fused line still passes through it.
   static double settled_drift(const WallTrack& w) {
     return point_line_distance(w.first_line.to_segment().midpoint(), w.line);
   }

@@ -275,12 +275,8 @@ class FreeSpaceRoomSegmenter {
     all_walls_.assign(map.walls.begin(), map.walls.end());
     all_walls_.insert(all_walls_.end(), map.short_walls.begin(), map.short_walls.end());
     RoomSegmentation seg = run(all_walls_, free, visited);
-    std::vector<int> shown;  // map.walls' ids, sorted
-    shown.reserve(map.walls.size());
-    for (const MapWall& w : map.walls) shown.push_back(w.id);
-    std::sort(shown.begin(), shown.end());
-    for (Room& r : seg.rooms)
-      std::erase_if(r.wall_ids, [&](int id) { return !std::binary_search(shown.begin(), shown.end(), id); });
+    for (Room& r : seg.rooms)  // map.walls is sorted by id
+      std::erase_if(r.wall_ids, [&](int id) { return !std::ranges::binary_search(map.walls, id, {}, &MapWall::id); });
     return seg;
   }
 
@@ -627,10 +623,13 @@ class FreeSpaceRoomSegmenter {
       return (std::uint64_t(b) << 32) | std::uint32_t(j);
     };
     queued_.assign(std::size_t(W) * std::size_t(H), 0);
-    auto push_neighbours = [&](int u, int v) {
-      const int i = v * W + u;
-      const int nb[4] = {u + 1 < W ? i + 1 : -1, u > 0 ? i - 1 : -1, v + 1 < H ? i + W : -1, v > 0 ? i - W : -1};
-      for (int j : nb)
+    // Cell i's 4-neighbours (right, left, down, up), −1 off the raster.
+    auto neighbours = [W, H](int i) {
+      const int u = i % W, v = i / W;
+      return std::array<int, 4>{u + 1 < W ? i + 1 : -1, u > 0 ? i - 1 : -1, v + 1 < H ? i + W : -1, v > 0 ? i - W : -1};
+    };
+    auto push_neighbours = [&](int i) {
+      for (int j : neighbours(i))
         if (j >= 0 && op[j] && mk[j] == 0 && !queued_[std::size_t(j)]) {
           queued_[std::size_t(j)] = 1;
           heap_.push_back(key(ds[j] > 0.f ? ds[j] : 0.f, j));
@@ -639,16 +638,14 @@ class FreeSpaceRoomSegmenter {
     };
     for (int v = 0; v < H; ++v)
       for (int u = 0; u < W; ++u)
-        if (mk[v * W + u] > 0) push_neighbours(u, v);
+        if (mk[v * W + u] > 0) push_neighbours(v * W + u);
     while (!heap_.empty()) {
       std::pop_heap(heap_.begin(), heap_.end());
       const int i = int(heap_.back() & 0xffffffffu);
       heap_.pop_back();
-      const int u = i % W, v = i / W;
-      const int nb[4] = {u + 1 < W ? i + 1 : -1, u > 0 ? i - 1 : -1, v + 1 < H ? i + W : -1, v > 0 ? i - W : -1};
       int a = 0;
       bool two = false;
-      for (int j : nb) {
+      for (int j : neighbours(i)) {
         if (j < 0) continue;
         const int l = mk[j];
         if (l <= 0) continue;
@@ -660,7 +657,7 @@ class FreeSpaceRoomSegmenter {
         continue;
       }
       mk[i] = a;
-      push_neighbours(u, v);
+      push_neighbours(i);
     }
     const std::size_t n = std::size_t(W) * std::size_t(H);
     for (std::size_t i = 0; i < n; ++i)
