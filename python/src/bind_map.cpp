@@ -302,6 +302,7 @@ void define_map(py::module_& m) {
       BS_RW(GlobalMapConfig, min_wall_length_m, "shorter local walls are ignored [m]")
       BS_RW(GlobalMapConfig, min_confirm_length_m, "shortest confirmable wall [m]")
       BS_RW(GlobalMapConfig, min_short_length_m, "shortest short wall (a door jamb kept for the room stage, not shown) [m]")
+      BS_RW(GlobalMapConfig, extent_support_hits, "measurements that must reach past the extent gate before an end moves out, in [1, 4]")
       BS_RW(GlobalMapConfig, min_visible_length_m, "visible length needed for a miss [m]")
       BS_RW(GlobalMapConfig, min_visible_column_rays, "rays reaching a column needed for a miss")
       BS_RW(GlobalMapConfig, wall_filter, "WallFilterModel (kLine2 default, kJoint4 the method's)")

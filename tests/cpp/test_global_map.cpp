@@ -254,6 +254,91 @@ TEST_CASE("a wall seen only partly later does not shrink, and grows when more is
   }
 }
 
+TEST_CASE("extent support: an end moves out only where extent_support_hits measurements reach", "[map][extent]") {
+  // Oracle, a brute-force replay of the rule: a wall first seen over y in
+  // [-2, 2], then measured over [-2, t_i] with every t_i past the gate of the
+  // end at that time (past or short of the pending ones); with support k the
+  // top end is the k-th farthest of t_i and the pending ends still past the
+  // gate, the k − 1 farthest of those more than the gate beyond it stay
+  // pending; while fewer than k reach, the end stays.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> top(2.0, 7.0);
+  for (auto model : {WallFilterModel::kLine2, WallFilterModel::kJoint4})
+    for (int k = 1; k <= 4; ++k)
+      for (int trial = 0; trial < 25; ++trial) {
+        GlobalMapConfig cfg;
+        cfg.wall_filter = model;
+        cfg.extent_support_hits = k;
+        GlobalMapper m(cfg);
+        LocalFusionResult full;
+        full.walls = {local_wall(3, -2, 3, 2)};
+        int f = 0;
+        for (; f < 6; ++f) m.run(full, SE2d(), f);
+        double end = 2.0;
+        std::vector<double> pending;
+        const int n = 1 + int(rng() % 6);
+        for (int i = 0; i < n; ++i, ++f) {
+          double t = top(rng);
+          while (t - end <= cfg.extent_gate_m + 0.01) t += 0.5;  // past the gate: no Kalman refinement
+          LocalFusionResult z;
+          z.walls = {local_wall(3, -2, 3, t)};
+          m.run(z, SE2d(), f);
+          std::vector<double> here{t};
+          for (double q : pending)
+            if (q - end > cfg.extent_gate_m) here.push_back(q);
+          std::sort(here.rbegin(), here.rend());
+          pending.clear();
+          if (int(here.size()) >= k) {
+            end = here[std::size_t(k - 1)];
+            for (int j = 0; j < k - 1; ++j)
+              if (here[std::size_t(j)] - end > cfg.extent_gate_m) pending.push_back(here[std::size_t(j)]);
+          } else {
+            pending = here;
+          }
+          INFO("filter " << to_string(model) << ", k " << k << ", trial " << trial << ", measurement " << i
+                         << " to " << t);
+          const StructuralMap sm = m.tracked_map();
+          REQUIRE(sm.walls.size() == 1);
+          CHECK(std::max(sm.walls[0].segment.p1.y(), sm.walls[0].segment.p2.y()) == Approx(end).margin(0.01));
+          CHECK(std::min(sm.walls[0].segment.p1.y(), sm.walls[0].segment.p2.y()) == Approx(-2.0).margin(0.01));
+        }
+      }
+}
+
+TEST_CASE("extent support: two measurements reaching 1 m further move the end there, one does not", "[map][extent]") {
+  for (auto model : {WallFilterModel::kLine2, WallFilterModel::kJoint4}) {
+    GlobalMapConfig cfg;
+    cfg.wall_filter = model;
+    cfg.extent_support_hits = 2;
+    GlobalMapper m(cfg);
+    LocalFusionResult full, longer;
+    full.walls = {local_wall(3, -2, 3, 2)};
+    longer.walls = {local_wall(3, -2, 3, 3)};
+    int f = 0;
+    for (; f < 6; ++f) m.run(full, SE2d(), f);
+    m.run(longer, SE2d(), f++);
+    auto top = [&] {
+      const StructuralMap sm = m.tracked_map();
+      REQUIRE(sm.walls.size() == 1);
+      return std::max(sm.walls[0].segment.p1.y(), sm.walls[0].segment.p2.y());
+    };
+    INFO("filter " << to_string(model));
+    CHECK(top() == Approx(2.0).margin(0.02));  // one measurement: pending
+    for (int i = 0; i < 3; ++i) m.run(full, SE2d(), f++);  // partial views keep it pending
+    CHECK(top() == Approx(2.0).margin(0.02));
+    m.run(longer, SE2d(), f++);
+    CHECK(top() == Approx(3.0).margin(0.02));  // the second reaches as far
+    // The other end was never pending: it stayed.
+    const StructuralMap sm = m.tracked_map();
+    CHECK(std::min(sm.walls[0].segment.p1.y(), sm.walls[0].segment.p2.y()) == Approx(-2.0).margin(0.02));
+  }
+  GlobalMapConfig bad;
+  bad.extent_support_hits = 0;
+  CHECK_THROWS_WITH(GlobalMapper(bad), Catch::Contains("extent_support_hits"));
+  bad.extent_support_hits = 5;
+  CHECK_THROWS_WITH(GlobalMapper(bad), Catch::Contains("extent_support_hits"));
+}
+
 TEST_CASE("simulated walk: every real wall keeps one id from start to end and no id is reused", "[map][ids]") {
   // Pieces of one wall that are seen apart (through two doors, say) are two
   // walls until the gap between them is seen; they are then merged and the

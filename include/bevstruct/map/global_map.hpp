@@ -36,8 +36,10 @@
 ///    of the measurement re-expressed with its normal within π/2 of the state's
 ///    (polar_align). The old endpoints are re-projected on the updated line;
 ///    each end then moves by a 1-D filter when the measured end is within the
-///    extent gate, jumps out when the measurement extends it, and is left alone
-///    when the measurement ends inside it (a partial view never shrinks the wall).
+///    extent gate, jumps out when the measurement extends it (to the
+///    extent_support_hits-th farthest of the measured ends past the gate; the
+///    farther ones wait as pending ends), and is left alone when the
+///    measurement ends inside it (a partial view never shrinks the wall).
 ///  - kJoint4 (the method's): KalmanFilter<4,4> on (ρ, α, d1, d2) with R₄; the
 ///    same three extent cases enter as "observed", "reset" or "unobserved" (R
 ///    inflated) ends.
@@ -47,6 +49,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <span>
 #include <unordered_set>
 #include <vector>
@@ -77,6 +80,10 @@ inline const char* to_string(WallFilterModel m) { return m == WallFilterModel::k
 
 
 
+/// Measured ends a wall keeps, per end, while they wait for the support that
+/// moves the end out (GlobalMapConfig::extent_support_hits).
+inline constexpr int kMaxPendingEnds = 3;
+
 /// Parameters of global fusion.
 struct GlobalMapConfig {
   AssociationConfig association{};  ///< gates and policy of wall/column association
@@ -106,6 +113,11 @@ struct GlobalMapConfig {
   double sigma_alpha_rad = deg2rad(1.0);     ///< σα: angular error of a detected wall [rad]
   double sigma_extent_m = 0.10;              ///< σe: error of a detected endpoint along the wall [m]
   double extent_gate_m = 0.30;               ///< a measured end within this of the estimate refines it [m]
+  /// An end moves out, past the extent gate, only where this many
+  /// measurements reach: the end goes to the extent_support_hits-th farthest
+  /// of the measured ends beyond it (the others wait, up to three of them, as
+  /// pending ends). 1: one measurement moves it. In [1, 4].
+  int extent_support_hits = 1;
   double process_noise_rho_m = 0.002;        ///< per-update random walk of the line at its midpoint [m]
   double process_noise_alpha_rad = 2e-4;     ///< per-update random walk of the line angle [rad]
   double process_noise_extent_m = 0.005;     ///< per-update random walk of the endpoints [m]
@@ -157,6 +169,9 @@ struct GlobalMapConfig {
     check_positive(sigma_alpha_rad, "GlobalMapConfig.sigma_alpha_rad");
     check_positive(sigma_extent_m, "GlobalMapConfig.sigma_extent_m");
     check_positive(extent_gate_m, "GlobalMapConfig.extent_gate_m");
+    BEVSTRUCT_CHECK(extent_support_hits >= 1 && extent_support_hits <= kMaxPendingEnds + 1,
+                    "GlobalMapConfig.extent_support_hits must be in [1, " << kMaxPendingEnds + 1 << "], got "
+                                                                         << extent_support_hits);
     check_non_negative(process_noise_rho_m, "GlobalMapConfig.process_noise_rho_m");
     check_non_negative(process_noise_alpha_rad, "GlobalMapConfig.process_noise_alpha_rad");
     check_non_negative(process_noise_extent_m, "GlobalMapConfig.process_noise_extent_m");
@@ -413,6 +428,9 @@ class GlobalMapper {
     Vec2d first_observer = Vec2d::Constant(std::numeric_limits<double>::quiet_NaN());
     Vec2d face_sum[2] = {Vec2d::Zero(), Vec2d::Zero()};
     int face_n[2] = {0, 0};
+    // Measured ends beyond the estimate, waiting for extent_support_hits (map frame) [m].
+    std::array<Vec2d, 2 * kMaxPendingEnds> pending{};
+    int n_pending = 0;
     // Which side of the current line `p` lies on: +1, −1, or 0 within kOnLineM.
     int side_of(const Vec2d& p) const {
       const double s = line.normal().dot(p) - line.rho;
@@ -729,11 +747,15 @@ class GlobalMapper {
       double a = t.dot(ms.p1), b = t.dot(ms.p2);
       if (a > b) std::swap(a, b);
       double v1 = P(2, 2) + Q(2, 2), v2 = P(3, 3) + Q(3, 3);
+      const Vec2d pa = t.dot(ms.p1) <= t.dot(ms.p2) ? ms.p1 : ms.p2, pb = pa == ms.p1 ? ms.p2 : ms.p1;
+      const double mid = 0.5 * (e1 + e2);
       auto end_update = [&](double& e, double& v, double m, bool low) {
         const double out = low ? e - m : m - e;  // > 0: the measurement extends this end
         if (out > gate) {
-          e = m;
-          v = se2;
+          if (const auto to = supported_end(w, t, e, mid, low, m, low ? pa : pb)) {
+            e = *to;
+            v = se2;
+          }
         } else if (out >= -gate) {
           const double k = v / (v + se2);
           e += k * (m - e);
@@ -754,14 +776,20 @@ class GlobalMapper {
       kf.predict(Q);
       Eigen::Vector4d& xs = kf.state();
       Eigen::Matrix4d& Ps = kf.covariance();
+      const Vec2d t(-std::sin(xs(1)), std::cos(xs(1)));
+      const Segment2d ms = z.line.to_segment();
+      const Vec2d pa = t.dot(ms.p1) <= t.dot(ms.p2) ? ms.p1 : ms.p2, pb = pa == ms.p1 ? ms.p2 : ms.p1;
+      const double mid = 0.5 * (xs(2) + xs(3));
       for (int e = 2; e < 4; ++e) {
         const double out = e == 2 ? xs(2) - zv(2) : zv(3) - xs(3);
-        if (out > gate) {  // extends: restart this end at the measurement
-          xs(e) = zv(e);
-          Ps.row(e).setZero();
-          Ps.col(e).setZero();
-          Ps(e, e) = se2;
-          R(e, e) += 1e8;  // already used as the reset value
+        if (out > gate) {  // extends: restart this end where enough measurements reach
+          if (const auto to = supported_end(w, t, xs(e), mid, e == 2, zv(e), e == 2 ? pa : pb)) {
+            xs(e) = *to;
+            Ps.row(e).setZero();
+            Ps.col(e).setZero();
+            Ps(e, e) = se2;
+          }
+          R(e, e) += 1e8;  // already used as the reset value, or not yet supported
         } else if (out < -gate) {
           R(e, e) += 1e8;  // partial view: this end is not observed
         }
@@ -786,14 +814,60 @@ class GlobalMapper {
     double a = w.line.project(ms.p1), b = w.line.project(ms.p2);
     if (a > b) std::swap(a, b);
     const double se2 = cfg_.sigma_extent_m * cfg_.sigma_extent_m;
+    const Vec2d t = w.line.direction();
+    const Vec2d pa = w.line.project(ms.p1) <= w.line.project(ms.p2) ? ms.p1 : ms.p2, pb = pa == ms.p1 ? ms.p2 : ms.p1;
+    const double mid = 0.5 * (w.line.d1 + w.line.d2);
     if (a < w.line.d1 - cfg_.extent_gate_m) {
-      w.line.d1 = a;
-      w.P(2, 2) = se2;
+      if (const auto to = supported_end(w, t, w.line.d1, mid, true, a, pa)) {
+        w.line.d1 = *to;
+        w.P(2, 2) = se2;
+      }
     }
     if (b > w.line.d2 + cfg_.extent_gate_m) {
-      w.line.d2 = b;
-      w.P(3, 3) = se2;
+      if (const auto to = supported_end(w, t, w.line.d2, mid, false, b, pb)) {
+        w.line.d2 = *to;
+        w.P(3, 3) = se2;
+      }
     }
+  }
+
+  // A measured end m (the point pm, m = t·pm) more than the extent gate past
+  // the end e of `w` (the low end, of smaller t·p, when `low`; mid: the middle
+  // of the extent): where the end moves, or nothing while fewer than
+  // extent_support_hits measured ends reach past the gate. The pending ends on
+  // this side that still reach past it count with m; the farthest
+  // extent_support_hits − 1 beyond the new end stay pending, the rest go.
+  std::optional<double> supported_end(WallTrack& w, const Vec2d& t, double e, double mid, bool low, double m,
+                                      const Vec2d& pm) const {
+    const int k = cfg_.extent_support_hits;
+    if (k <= 1) return m;
+    const double gate = cfg_.extent_gate_m;
+    std::array<std::pair<double, Vec2d>, kMaxPendingEnds + 1> here;  // (how far past e, point)
+    int nh = 0, kept = 0;
+    for (int i = 0; i < w.n_pending; ++i) {
+      const double d = t.dot(w.pending[std::size_t(i)]);
+      if ((d < mid) != low) {
+        w.pending[std::size_t(kept++)] = w.pending[std::size_t(i)];  // the other end's
+        continue;
+      }
+      const double out = low ? e - d : d - e;
+      if (out > gate && nh < kMaxPendingEnds) here[std::size_t(nh++)] = {out, w.pending[std::size_t(i)]};
+    }
+    here[std::size_t(nh++)] = {low ? e - m : m - e, pm};
+    for (int i = 1; i < nh; ++i)  // farthest first (at most four: an insertion sort)
+      for (int j = i; j > 0 && here[std::size_t(j)].first > here[std::size_t(j - 1)].first; --j)
+        std::swap(here[std::size_t(j)], here[std::size_t(j - 1)]);
+    std::optional<double> to;
+    int keep_here = std::min(nh, k - 1);
+    if (nh >= k) {
+      const double reach = here[std::size_t(k - 1)].first;
+      to = low ? e - reach : e + reach;
+      keep_here = 0;
+      while (keep_here < k - 1 && here[std::size_t(keep_here)].first - reach > gate) ++keep_here;
+    }
+    for (int i = 0; i < keep_here; ++i) w.pending[std::size_t(kept++)] = here[std::size_t(i)].second;
+    w.n_pending = kept;
+    return to;
   }
 
   // ---------------------------------------------------------------- columns
