@@ -302,6 +302,7 @@ class GlobalMapConfig:
     min_wall_length_m: float
     min_confirm_length_m: float
     min_short_length_m: float
+    extent_support_hits: int
     min_visible_length_m: float
     min_visible_column_rays: int
     wall_filter: WallFilterModel
@@ -911,6 +912,16 @@ class RoomMethod:
     def __init__(self, value: int) -> None: ...
     def __int__(self) -> int: ...
 
+class RoomRegions:
+    """How the free space splits into regions: kDistanceFlood (a flood over the distance transform), kVoronoi (critical points of the Voronoi graph) or kFloodAndVoronoi (the Voronoi cuts, then the flood)."""
+    kDistanceFlood: RoomRegions
+    kVoronoi: RoomRegions
+    kFloodAndVoronoi: RoomRegions
+    value: int
+    name: str
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+
 class RoomSegmentationConfig:
     """Rooms from the free space and the walls (postprocess/room_segmentation.hpp)."""
     def __init__(self) -> None: ...
@@ -930,6 +941,11 @@ class RoomSegmentationConfig:
     use_occupied: bool
     obstacle_max_m: float
     require_visit: bool
+    regions: RoomRegions
+    voronoi_neighbourhood_m: float
+    voronoi_widening_m: float
+    voronoi_reach_m: float
+    voronoi_min_angle_rad: float
     def validate(self) -> None: ...
 
 class SE2:

@@ -167,6 +167,13 @@ void define_map(py::module_& m) {
       BS_RW(FreeSpaceConfig, max_extent_m, "tiles farther than this from the first one are refused [m]")
       BS_RW(FreeSpaceConfig, clear_occupied, "a cell a later frame sees free is no longer occupied")
       .def("validate", &FreeSpaceConfig::validate);
+  py::enum_<RoomRegions>(m, "RoomRegions",
+                         "How the free space splits into regions: kDistanceFlood (a flood over the distance "
+                         "transform), kVoronoi (critical points of the Voronoi graph) or kFloodAndVoronoi (the "
+                         "Voronoi cuts, then the flood).")
+      .value("kDistanceFlood", RoomRegions::kDistanceFlood)
+      .value("kVoronoi", RoomRegions::kVoronoi)
+      .value("kFloodAndVoronoi", RoomRegions::kFloodAndVoronoi);
   py::class_<RoomSegmentationConfig>(m, "RoomSegmentationConfig",
                                      "Rooms from the free space and the walls (postprocess/room_segmentation.hpp).")
       .def(py::init<>())
@@ -187,6 +194,12 @@ void define_map(py::module_& m) {
       BS_RW(RoomSegmentationConfig, obstacle_max_m,
             "an occupied blob at most this across, clear of the walls, is an object in the room [m]; 0 = off")
       BS_RW(RoomSegmentationConfig, require_visit, "a room must hold a place the sensor has been (when given)")
+      BS_RW(RoomSegmentationConfig, regions, "RoomRegions: kDistanceFlood, kVoronoi or kFloodAndVoronoi")
+      BS_RW(RoomSegmentationConfig, voronoi_neighbourhood_m, "kVoronoi: a critical point is the narrowest ridge cell within this [m]")
+      BS_RW(RoomSegmentationConfig, voronoi_widening_m, "kVoronoi: the ridge widens by this on both sides of a cut [m]")
+      BS_RW(RoomSegmentationConfig, voronoi_reach_m, "kVoronoi: ... within this radius [m]")
+      BS_RW(RoomSegmentationConfig, voronoi_min_angle_rad,
+            "kVoronoi: a ridge cell's two nearest closed cells at least this far apart as seen from it [rad]")
       .def("validate", &RoomSegmentationConfig::validate);
   py::class_<RoomConfig>(m, "RoomConfig", "Rooms (free-space segmentation or wall-graph faces) and relations.")
       .def(py::init<>())

@@ -642,3 +642,115 @@ TEST_CASE("post-processing: a short wall closes a doorway at its end; the rooms 
     CHECK(std::find(r.wall_ids.begin(), r.wall_ids.end(), 5) != r.wall_ids.end());
   }
 }
+
+namespace {
+// A free raster over [-0.5, 8.5] × [-0.5, 4.5] at 0.1 m: `free_box` cells free, the rest closed.
+FreeRaster boxes_free(const std::vector<std::array<double, 4>>& free_boxes, const std::vector<std::array<double, 4>>& closed = {}) {
+  FreeRaster fr;
+  fr.cell_m = 0.1;
+  fr.origin_m = Vec2d(-0.5, -0.5);
+  fr.free = cv::Mat::zeros(50, 90, CV_8UC1);
+  auto paint = [&](const std::array<double, 4>& b, int value) {
+    for (int v = 0; v < fr.free.rows; ++v)
+      for (int u = 0; u < fr.free.cols; ++u) {
+        const double x = -0.5 + (u + 0.5) * 0.1, y = -0.5 + (v + 0.5) * 0.1;
+        if (x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3]) fr.free.at<std::uint8_t>(v, u) = std::uint8_t(value);
+      }
+  };
+  for (const auto& b : free_boxes) paint(b, 255);
+  for (const auto& b : closed) paint(b, 0);
+  return fr;
+}
+RoomSegmentationConfig voronoi() {
+  RoomSegmentationConfig c;
+  c.regions = RoomRegions::kVoronoi;
+  return c;
+}
+}  // namespace
+
+TEST_CASE("room segmentation, Voronoi: a 1.2 m passage between two rooms with no wall in the map is a door",
+          "[rooms][voronoi]") {
+  // Two 4 × 4 m rooms, the closed cells between them (x 3.9–4.1) open over y 1.4–2.6: the map has no wall
+  // there, only the free space narrows. The flood (passages under 0.9 m) sees one room; the Voronoi
+  // graph is narrowest in the passage and widens into both rooms.
+  const FreeRaster fr = boxes_free({{0, 0, 8, 4}}, {{3.9, 0, 4.1, 1.4}, {3.9, 2.6, 4.1, 4}});
+  const RoomSegmentation flood = FreeSpaceRoomSegmenter().run(std::vector<MapWall>{}, fr);
+  CHECK(flood.rooms.size() == 1);
+  const RoomSegmentation r = FreeSpaceRoomSegmenter(voronoi()).run(std::vector<MapWall>{}, fr);
+  REQUIRE(r.rooms.size() == 2);
+  REQUIRE(r.doors.size() == 1);
+  const Door& d = r.doors[0];
+  CHECK(d.segment.midpoint().x() == Approx(4.0).margin(0.15));
+  CHECK(d.segment.midpoint().y() == Approx(2.0).margin(0.15));
+  CHECK(d.width_m == Approx(1.2).margin(0.2));
+  for (const Room& room : r.rooms) CHECK(room.area_m2 == Approx(16.0).margin(1.5));
+}
+
+TEST_CASE("room segmentation, Voronoi: a corridor of one width, an L-shaped room and a corner are not cut",
+          "[rooms][voronoi]") {
+  // A 1.2 m corridor 8 m long: the graph never widens, so no critical point.
+  CHECK(FreeSpaceRoomSegmenter(voronoi()).run(std::vector<MapWall>{}, boxes_free({{0, 1.4, 8, 2.6}})).rooms.size() == 1);
+  // An L of two 2 m wide arms: the graph turns at the corner without narrowing (no cut across it).
+  const RoomSegmentation l = FreeSpaceRoomSegmenter(voronoi()).run(std::vector<MapWall>{}, boxes_free({{0, 0, 8, 2}, {0, 0, 2, 4}}));
+  CHECK(l.rooms.size() == 1);
+  CHECK(l.doors.empty());
+  // A plain room: its graph branches into the four corners (not opposite closed cells): one room.
+  CHECK(FreeSpaceRoomSegmenter(voronoi()).run(std::vector<MapWall>{}, boxes_free({{0, 0, 4, 4}})).rooms.size() == 1);
+}
+
+TEST_CASE("room segmentation, Voronoi: a region under min_room_area_m2 joins the room across its cut",
+          "[rooms][voronoi]") {
+  // A 4 × 4 m room and a 1 × 1 m alcove off it through a 0.6 m opening (jambs at x 4–4.1): the graph
+  // narrows in the opening and widens on both sides, so it is cut there. With min_room_area_m2 0.5 the
+  // alcove is a room behind a door; with 1.5 it is too small and joins the room.
+  const FreeRaster fr = boxes_free({{0, 0, 4, 4}, {4, 1.5, 5.1, 2.5}}, {{4, 1.5, 4.1, 1.7}, {4, 2.3, 4.1, 2.5}});
+  RoomSegmentationConfig c = voronoi();
+  c.min_room_area_m2 = 0.5;
+  const RoomSegmentation apart = FreeSpaceRoomSegmenter(c).run(std::vector<MapWall>{}, fr);
+  REQUIRE(apart.rooms.size() == 2);
+  REQUIRE(apart.doors.size() == 1);
+  CHECK(apart.doors[0].segment.midpoint().x() == Approx(4.05).margin(0.15));
+  c.min_room_area_m2 = 1.5;
+  const RoomSegmentation joined = FreeSpaceRoomSegmenter(c).run(std::vector<MapWall>{}, fr);
+  REQUIRE(joined.rooms.size() == 1);
+  CHECK(joined.doors.empty());
+  CHECK(joined.rooms[0].area_m2 > 16.5);
+}
+
+TEST_CASE("room segmentation, Voronoi: degenerate input and bad parameters", "[rooms][voronoi]") {
+  FreeSpaceRoomSegmenter seg(voronoi());
+  CHECK(seg.run(std::vector<MapWall>{}, FreeRaster{}).rooms.empty());
+  CHECK(seg.run(std::vector<MapWall>{}, boxes_free({})).rooms.empty());  // nothing free
+  FreeRaster all = boxes_free({{-1, -1, 9, 5}});                          // nothing closed
+  CHECK(seg.run(std::vector<MapWall>{}, all).rooms.size() == 1);
+  RoomSegmentationConfig c = voronoi();
+  c.voronoi_min_angle_rad = 1.0;
+  CHECK_THROWS_WITH(FreeSpaceRoomSegmenter(c), Catch::Contains("voronoi_min_angle_rad"));
+  c = voronoi();
+  c.voronoi_reach_m = 0;
+  CHECK_THROWS_WITH(FreeSpaceRoomSegmenter(c), Catch::Contains("voronoi_reach_m"));
+  c = voronoi();
+  c.voronoi_widening_m = -1;
+  CHECK_THROWS_WITH(FreeSpaceRoomSegmenter(c), Catch::Contains("voronoi_widening_m"));
+  c = voronoi();
+  c.regions = static_cast<RoomRegions>(7);
+  CHECK_THROWS_WITH(FreeSpaceRoomSegmenter(c), Catch::Contains("regions"));
+}
+
+TEST_CASE("room segmentation, flood and Voronoi: the cuts close the passage, then the flood splits the rooms",
+          "[rooms][voronoi]") {
+  RoomSegmentationConfig c;
+  c.regions = RoomRegions::kFloodAndVoronoi;
+  // The 1.2 m passage of the first Voronoi case: the flood alone sees one room, the cut makes it two,
+  // and the cut is the door between them.
+  const FreeRaster fr = boxes_free({{0, 0, 8, 4}}, {{3.9, 0, 4.1, 1.4}, {3.9, 2.6, 4.1, 4}});
+  const RoomSegmentation r = FreeSpaceRoomSegmenter(c).run(std::vector<MapWall>{}, fr);
+  REQUIRE(r.rooms.size() == 2);
+  REQUIRE(r.doors.size() == 1);
+  CHECK(r.doors[0].segment.midpoint().x() == Approx(4.0).margin(0.15));
+  CHECK(r.doors[0].width_m == Approx(1.2).margin(0.2));
+  CHECK(r.rooms[0].id != r.rooms[1].id);
+  // No critical point in a plain room or a corridor: the flood's answer stands.
+  CHECK(FreeSpaceRoomSegmenter(c).run(std::vector<MapWall>{}, boxes_free({{0, 0, 4, 4}})).rooms.size() == 1);
+  CHECK(FreeSpaceRoomSegmenter(c).run(std::vector<MapWall>{}, boxes_free({{0, 1.4, 8, 2.6}})).rooms.size() == 1);
+}

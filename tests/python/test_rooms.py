@@ -48,6 +48,22 @@ def test_a_walk_through_two_rooms_gives_two_rooms_and_their_door(two_room_run):
     assert json.loads((out / "map.json").read_text())["rooms"][0]["doors"] == [door.id]
 
 
+@pytest.mark.parametrize("regions", ["voronoi", "flood_and_voronoi"])
+def test_the_voronoi_splits_give_the_same_two_rooms_and_door(two_room_run, regions, tmp_path):
+    # The walk's own frames, rerun with the regions chosen by their config spelling.
+    _, out = two_room_run
+    cfg = b.load_config(None, overrides={"post.rooms.segmentation.regions": regions})
+    assert cfg.to_core().post.rooms.segmentation.regions.name == {
+        "voronoi": "kVoronoi", "flood_and_voronoi": "kFloodAndVoronoi"}[regions]
+    res = runner.run_dataset(b.open_dataset(out.parent / "seq"), cfg, tmp_path / "run", progress=False)
+    m = _core.StructuralMap.load(str(tmp_path / "run" / "map.json"))
+    assert len(m.rooms) == 2 and len(m.doors) == 1, res.map["rooms"]
+    assert m.doors[0].midpoint[0] == pytest.approx(4.0, abs=0.15)
+    assert sorted(m.doors[0].rooms) == sorted(r.id for r in m.rooms)
+    with pytest.raises(ConfigError, match="regions"):
+        b.load_config(None, overrides={"post.rooms.segmentation.regions": "watershed"})
+
+
 def test_without_free_space_the_rooms_are_the_wall_graphs_and_the_map_says_so(two_room_run):
     res, out = two_room_run
     pc = _core.PostProcessConfig()

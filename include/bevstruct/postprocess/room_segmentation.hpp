@@ -29,7 +29,13 @@
 ///     distance-transform method of room segmentation); two
 ///     regions are one when a connected piece of their shared boundary is
 ///     longer than `door_max_m` (an open boundary); each shorter piece is a
-///     door candidate. A region is
+///     door candidate. `regions` picks the split: that flood
+///     (kDistanceFlood, the default), the Voronoi critical points of the free
+///     space instead (kVoronoi: cuts across the passages where the free
+///     space's Voronoi graph is narrowest and widens on both sides; regions
+///     under `min_room_area_m2` join the region across their cut, the other
+///     cuts are door candidates), or both (kFloodAndVoronoi: the cuts close the
+///     free space, then the flood). A region is
 ///     a room when its area is at least `min_room_area_m2`, its inscribed
 ///     circle at least `min_room_width_m` across (so the strip between the
 ///     two faces of a thick wall is not one) and, when the places the sensor
@@ -42,7 +48,10 @@
 ///  5. A door candidate is a door when the cells on its two sides belong to
 ///     two different rooms (probed up to `door_probe_m` off its midpoint).
 /// The walls a room lists are those with room cells beside them.
-/// Cost: linear in the raster's cells plus the walls' neighbourhood queries.
+/// Cost: linear in the raster's cells plus the walls' neighbourhood queries;
+/// the Voronoi split adds a disc of `voronoi_neighbourhood_m` around each
+/// ridge cell of door width and one of `voronoi_reach_m` around each cell
+/// that is the narrowest in its disc.
 
 #include <algorithm>
 #include <array>
@@ -68,6 +77,23 @@
 #include "bevstruct/map/structural_map.hpp"
 
 namespace bevstruct {
+
+/// How the free space is split into regions (RoomSegmentationConfig::regions).
+enum class RoomRegions {
+  /// A priority flood over the distance transform, seeded where the free
+  /// space is wider than split_width_m: regions meet at narrower passages.
+  kDistanceFlood = 0,
+  /// Critical points of the free space's Voronoi graph (Thrun 1998; Bormann
+  /// et al., ICRA 2016): cuts across the passages where the graph is
+  /// narrowest and widens on both sides.
+  kVoronoi = 1,
+  /// Both: the Voronoi cuts close the free space, then the flood splits it.
+  kFloodAndVoronoi = 2,
+};
+/// "flood" / "voronoi" / "flood_and_voronoi".
+inline const char* to_string(RoomRegions r) {
+  return r == RoomRegions::kDistanceFlood ? "flood" : r == RoomRegions::kVoronoi ? "voronoi" : "flood_and_voronoi";
+}
 
 /// Parameters of the free-space room segmentation (RoomConfig.segmentation).
 struct RoomSegmentationConfig {
@@ -98,6 +124,15 @@ struct RoomSegmentationConfig {
   /// 0.599).
   double obstacle_max_m = 0.6;
   bool require_visit = true;               ///< a room must hold a place the sensor has been (when they are given)
+  RoomRegions regions = RoomRegions::kDistanceFlood;  ///< how the free space splits into regions
+  /// kVoronoi: a critical point is the narrowest Voronoi cell within this radius [m] ...
+  double voronoi_neighbourhood_m = 0.6;
+  /// ... the graph widens by at least this on both sides of it [m] ...
+  double voronoi_widening_m = 0.2;
+  /// ... within this radius [m]; its two nearest closed cells lie at least
+  /// voronoi_min_angle_rad apart as seen from it (opposite jambs, not a corner).
+  double voronoi_reach_m = 1.5;
+  double voronoi_min_angle_rad = deg2rad(140.0);
 
   /// Throws bevstruct::Error naming the first bad field.
   void validate() const {
@@ -124,6 +159,19 @@ struct RoomSegmentationConfig {
                     "RoomSegmentationConfig.split_width_m must be in [0, 10] m, got " << split_width_m);
     BEVSTRUCT_CHECK(std::isfinite(obstacle_max_m) && obstacle_max_m >= 0 && obstacle_max_m <= 5,
                     "RoomSegmentationConfig.obstacle_max_m must be in [0, 5] m, got " << obstacle_max_m);
+    BEVSTRUCT_CHECK(regions == RoomRegions::kDistanceFlood || regions == RoomRegions::kVoronoi ||
+                        regions == RoomRegions::kFloodAndVoronoi,
+                    "RoomSegmentationConfig.regions must be kDistanceFlood, kVoronoi or kFloodAndVoronoi, got "
+                        << int(regions));
+    BEVSTRUCT_CHECK(std::isfinite(voronoi_neighbourhood_m) && voronoi_neighbourhood_m > 0 && voronoi_neighbourhood_m <= 5,
+                    "RoomSegmentationConfig.voronoi_neighbourhood_m must be in (0, 5] m, got " << voronoi_neighbourhood_m);
+    BEVSTRUCT_CHECK(std::isfinite(voronoi_widening_m) && voronoi_widening_m >= 0 && voronoi_widening_m <= 5,
+                    "RoomSegmentationConfig.voronoi_widening_m must be in [0, 5] m, got " << voronoi_widening_m);
+    BEVSTRUCT_CHECK(std::isfinite(voronoi_reach_m) && voronoi_reach_m > 0 && voronoi_reach_m <= 10,
+                    "RoomSegmentationConfig.voronoi_reach_m must be in (0, 10] m, got " << voronoi_reach_m);
+    BEVSTRUCT_CHECK(std::isfinite(voronoi_min_angle_rad) && voronoi_min_angle_rad >= kPi<double> / 2 &&
+                        voronoi_min_angle_rad <= kPi<double>,
+                    "RoomSegmentationConfig.voronoi_min_angle_rad must be in [pi/2, pi], got " << voronoi_min_angle_rad);
   }
 };
 
@@ -324,7 +372,21 @@ class FreeSpaceRoomSegmenter {
       cv::bitwise_or(open_, scratch_, open_);
     }
     cv::distanceTransform(open_, dist_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-    const int n = cfg_.split_width_m > 0 ? watershed_regions(out.gaps) : cv::connectedComponents(open_, comp_, 4, CV_32S);
+    if (cfg_.regions == RoomRegions::kFloodAndVoronoi) {  // the Voronoi cuts close the open cells, then the flood
+      voronoi_cuts();
+      cv::bitwise_and(open_, ~cuts_, open_);
+      cv::distanceTransform(open_, dist_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+      for (const auto& [p, q] : cut_ends_) {
+        WallGap g;
+        g.segment = Segment2d(origin_ + Vec2d((p.x + 0.5) * cell_, (p.y + 0.5) * cell_),
+                              origin_ + Vec2d((q.x + 0.5) * cell_, (q.y + 0.5) * cell_));
+        g.door = true;
+        out.gaps.push_back(g);
+      }
+    }
+    const int n = cfg_.regions == RoomRegions::kVoronoi ? voronoi_regions(out.gaps)
+                  : cfg_.split_width_m > 0                ? watershed_regions(out.gaps)
+                                                          : cv::connectedComponents(open_, comp_, 4, CV_32S);
     std::vector<float> inradius(std::size_t(std::max(n, 1)), 0.f);
     std::vector<long long> cells(std::size_t(std::max(n, 1)), 0);
     for (int v = 0; v < comp_.rows; ++v) {
@@ -603,6 +665,204 @@ class FreeSpaceRoomSegmenter {
     return n;
   }
 
+  // The Voronoi critical-point split (regions = kVoronoi). On the open cells:
+  //  - the nearest closed cell b(p) of each open cell p (distanceTransform's pixel labels);
+  //  - the Voronoi graph: open cells p with a 4-neighbour q whose nearest closed cell lies on the
+  //    other side of p ((b(p) − p)·(b(q) − p) < 0);
+  //  - ridge cells: graph cells whose two nearest closed cells are at least
+  //    voronoi_min_angle_rad apart as seen from p (a passage, not a branch into a corner);
+  //  - critical points: ridge cells whose passage 2·d(p) is of door width [door_min_m,
+  //    door_max_m], that are the narrowest ridge cell within voronoi_neighbourhood_m (ties: the
+  //    lower index) and beside which the graph widens by voronoi_widening_m on both
+  //    sides of the cut within voronoi_reach_m;
+  //  - each critical point cuts the open cells along the line between its two nearest closed cells;
+  //    a region under min_room_area_m2 joins the region across its cut (the smallest first).
+  // Each remaining cut between two regions is a door candidate. Fills comp_ with 1..n−1; returns n.
+  int voronoi_regions(std::vector<WallGap>& gaps) {
+    voronoi_cuts();
+    return voronoi_labels(gaps);
+  }
+
+  // The critical points' cuts (cuts_, cut_ends_) of open_ and dist_.
+  void voronoi_cuts() {
+    const int W = open_.cols, H = open_.rows;
+    BEVSTRUCT_CHECK(open_.isContinuous() && dist_.isContinuous(), "FreeSpaceRoomSegmenter: rasters must be contiguous");
+    cv::distanceTransform(open_, vdist_, vlab_, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
+    // Label → its closed cell (each closed cell has a label of its own).
+    basis_.assign(std::size_t(W) * std::size_t(H) + 1, -1);
+    const std::uint8_t* op = open_.ptr<std::uint8_t>(0);
+    const int* lb = vlab_.ptr<int>(0);
+    const float* ds = dist_.ptr<float>(0);
+    const int N = W * H;
+    for (int i = 0; i < N; ++i)
+      if (!op[i] && lb[i] >= 0 && lb[i] <= N) basis_[std::size_t(lb[i])] = i;
+    auto near_of = [&](int i) { return basis_[std::size_t(std::clamp(lb[i], 0, N))]; };
+    auto xy = [W](int i) { return Vec2d(i % W, i / W); };
+    // The graph, with each cell's most opposite pair of nearest closed cells.
+    graph_.assign(std::size_t(N), 0);
+    pair_.assign(std::size_t(N), {-1, -1});
+    cosang_.assign(std::size_t(N), 1.f);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) {
+        const int i = v * W + u;
+        if (!op[i]) continue;
+        const int bi = near_of(i);
+        if (bi < 0) continue;
+        const Vec2d p = xy(i), a = xy(bi) - p;
+        const int nb[4] = {u + 1 < W ? i + 1 : -1, u > 0 ? i - 1 : -1, v + 1 < H ? i + W : -1, v > 0 ? i - W : -1};
+        for (int j : nb) {
+          if (j < 0 || !op[j]) continue;
+          const int bj = near_of(j);
+          if (bj < 0 || bj == bi) continue;
+          const Vec2d b = xy(bj) - p;
+          const double na = a.norm(), nbn = b.norm();
+          if (na <= 0 || nbn <= 0 || a.dot(b) >= 0) continue;
+          graph_[std::size_t(i)] = 1;
+          const float c = float(a.dot(b) / (na * nbn));
+          if (c < cosang_[std::size_t(i)]) {
+            cosang_[std::size_t(i)] = c;
+            pair_[std::size_t(i)] = {bi, bj};
+          }
+        }
+      }
+    const int rn = std::max(1, int(std::lround(cfg_.voronoi_neighbourhood_m / cell_)));
+    const int rr = std::max(1, int(std::lround(cfg_.voronoi_reach_m / cell_)));
+    const float widen = float(cfg_.voronoi_widening_m / cell_);
+    const float cmax = float(std::cos(cfg_.voronoi_min_angle_rad));
+    const float dmin = float(0.5 * cfg_.door_min_m / cell_), dmax = float(0.5 * cfg_.door_max_m / cell_);
+    // A graph cell between opposite closed cells (a passage, not a branch into a corner).
+    auto ridge = [&](int i) { return graph_[std::size_t(i)] && cosang_[std::size_t(i)] <= cmax; };
+    cuts_.create(open_.size(), CV_8UC1);
+    cuts_.setTo(0);
+    cut_ends_.clear();
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) {
+        const int i = v * W + u;
+        if (!ridge(i)) continue;
+        const float d = ds[i];
+        if (d < dmin || d > dmax) continue;
+        bool narrowest = true;
+        for (int y = std::max(0, v - rn); y <= std::min(H - 1, v + rn) && narrowest; ++y)
+          for (int x = std::max(0, u - rn); x <= std::min(W - 1, u + rn); ++x) {
+            const int j = y * W + x;
+            if (j == i || !ridge(j) || (x - u) * (x - u) + (y - v) * (y - v) > rn * rn) continue;
+            if (ds[j] < d || (ds[j] == d && j < i)) {
+              narrowest = false;
+              break;
+            }
+          }
+        if (!narrowest) continue;
+        const auto [b1, b2] = pair_[std::size_t(i)];
+        const Vec2d p = xy(i), cut = xy(b2) - xy(b1);
+        float side_max[2] = {0.f, 0.f};
+        for (int y = std::max(0, v - rr); y <= std::min(H - 1, v + rr); ++y)
+          for (int x = std::max(0, u - rr); x <= std::min(W - 1, u + rr); ++x) {
+            const int j = y * W + x;
+            if (!graph_[std::size_t(j)] || (x - u) * (x - u) + (y - v) * (y - v) > rr * rr) continue;
+            const Vec2d q = Vec2d(x, y) - p;
+            const double side = cut.x() * q.y() - cut.y() * q.x();
+            if (side == 0) continue;
+            float& m = side_max[side > 0 ? 0 : 1];
+            m = std::max(m, ds[j]);
+          }
+        if (side_max[0] < d + widen || side_max[1] < d + widen) continue;
+        const cv::Point c1(b1 % W, b1 / W), c2(b2 % W, b2 / W);
+        cv::line(cuts_, c1, c2, cv::Scalar(255), 1, cv::LINE_8);
+        cut_ends_.emplace_back(c1, c2);
+      }
+  }
+
+  // Regions of open_ minus cuts_; the small ones join their neighbours across a cut; the other cuts
+  // become door candidates. Fills comp_ with 1..n−1; returns n.
+  int voronoi_labels(std::vector<WallGap>& gaps) {
+    const int W = open_.cols, H = open_.rows;
+    cv::bitwise_and(open_, ~cuts_, scratch_);
+    const int n0 = cv::connectedComponents(scratch_, comp_, 4, CV_32S);
+    std::vector<long long> area(std::size_t(std::max(n0, 1)), 0);
+    for (int v = 0; v < H; ++v) {
+      const int* c = comp_.ptr<int>(v);
+      for (int u = 0; u < W; ++u) ++area[std::size_t(c[u])];
+    }
+    // The two regions each cut parts: the labels 4-adjacent to its open cells, by side.
+    struct Cut {
+      int a = 0, b = 0;
+      cv::Point p, q;
+    };
+    std::vector<Cut> cuts;
+    for (const auto& [c1, c2] : cut_ends_) {
+      Cut k{0, 0, c1, c2};
+      const Vec2d dir = Vec2d(c2.x - c1.x, c2.y - c1.y);
+      cv::LineIterator it(cuts_, c1, c2, 8);
+      for (int s = 0; s < it.count; ++s, ++it) {
+        const cv::Point c = it.pos();
+        for (const cv::Point o : {cv::Point(1, 0), cv::Point(-1, 0), cv::Point(0, 1), cv::Point(0, -1)}) {
+          const cv::Point z = c + o;
+          if (z.x < 0 || z.y < 0 || z.x >= W || z.y >= H) continue;
+          const int l = comp_.at<int>(z.y, z.x);
+          if (l <= 0) continue;
+          const double side = dir.x() * o.y - dir.y() * o.x;
+          if (side > 0 && !k.a) k.a = l;
+          if (side < 0 && !k.b) k.b = l;
+        }
+      }
+      if (k.a && k.b && k.a != k.b) cuts.push_back(k);
+    }
+    std::vector<int> root(std::size_t(std::max(n0, 1)));
+    std::iota(root.begin(), root.end(), 0);
+    auto find = [&](int x) {
+      while (root[std::size_t(x)] != x) x = root[std::size_t(x)] = root[std::size_t(root[std::size_t(x)])];
+      return x;
+    };
+    const double min_cells = cfg_.min_room_area_m2 / (cell_ * cell_);
+    for (bool changed = true; changed;) {  // the smallest region first, into its largest neighbour across a cut
+      changed = false;
+      int small = -1, into = -1;
+      for (const Cut& k : cuts) {
+        const int a = find(k.a), b = find(k.b);
+        if (a == b) continue;
+        const auto [lo, hi] = area[std::size_t(a)] <= area[std::size_t(b)] ? std::pair(a, b) : std::pair(b, a);
+        if (double(area[std::size_t(lo)]) >= min_cells) continue;
+        if (small < 0 || area[std::size_t(lo)] < area[std::size_t(small)] ||
+            (lo == small && area[std::size_t(hi)] > area[std::size_t(into)])) {
+          small = lo;
+          into = hi;
+        }
+      }
+      if (small >= 0) {
+        root[std::size_t(small)] = into;
+        area[std::size_t(into)] += area[std::size_t(small)];
+        changed = true;
+      }
+    }
+    std::vector<int> id(std::size_t(std::max(n0, 1)), 0);
+    int n = 1;
+    for (int l = 1; l < n0; ++l)
+      if (find(l) == l) id[std::size_t(l)] = n++;
+    for (int v = 0; v < H; ++v) {
+      int* c = comp_.ptr<int>(v);
+      for (int u = 0; u < W; ++u) c[u] = c[u] > 0 ? id[std::size_t(find(c[u]))] : 0;
+    }
+    // The cut cells of merged regions join them; the other cuts are door candidates.
+    for (const Cut& k : cuts) {
+      const bool merged = find(k.a) == find(k.b);
+      if (merged) {
+        cv::LineIterator it(cuts_, k.p, k.q, 8);
+        for (int s = 0; s < it.count; ++s, ++it) {
+          const cv::Point c = it.pos();
+          if (open_.at<std::uint8_t>(c.y, c.x)) comp_.at<int>(c.y, c.x) = id[std::size_t(find(k.a))];
+        }
+        continue;
+      }
+      const Vec2d a = origin_ + Vec2d((k.p.x + 0.5) * cell_, (k.p.y + 0.5) * cell_);
+      const Vec2d b = origin_ + Vec2d((k.q.x + 0.5) * cell_, (k.q.y + 0.5) * cell_);
+      WallGap g;
+      g.segment = Segment2d(a, b);
+      g.door = true;
+      gaps.push_back(g);
+    }
+    return n;
+  }
+
   // markers_: seeds > 0 on open cells, 0 elsewhere; after: every open cell a seed reaches holds its
   // label or −1 (where two meet), every closed cell `bg`.
   void flood(int bg) {
@@ -832,6 +1092,13 @@ class FreeSpaceRoomSegmenter {
   std::vector<char> queued_;
   std::vector<MapWall> all_walls_;  // run(map, …): the shown and the short walls
   std::vector<std::uint64_t> heap_;  // flood's priority queue, kept between runs
+  // The Voronoi split's buffers, kept between runs.
+  cv::Mat vdist_, vlab_, cuts_;
+  std::vector<int> basis_;
+  std::vector<std::uint8_t> graph_;
+  std::vector<std::pair<int, int>> pair_;
+  std::vector<float> cosang_;
+  std::vector<std::pair<cv::Point, cv::Point>> cut_ends_;
 };
 
 }  // namespace bevstruct
