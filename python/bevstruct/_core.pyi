@@ -757,19 +757,20 @@ class PipelineConfig:
     free_space: FreeSpaceConfig
 
 class PostProcessConfig:
-    """The output stages, in order: reflections, clutter, columns, hidden stretches, Manhattan, rooms (see postprocess/postprocess.hpp)."""
+    """The output stages, in order: reflections, clutter, columns, hidden stretches, support trims, Manhattan, rooms (see postprocess/postprocess.hpp)."""
     def __init__(self) -> None: ...
     reflections: ReflectionConfig
     clutter: ClutterConfig
     columns: ColumnFilterConfig
     hidden: HiddenStretchConfig
+    support: SupportTrimConfig
     manhattan: ManhattanConfig
     rooms: RoomConfig
     def validate(self) -> None:
         """Raise ValueError naming the first bad field."""
 
 class PostProcessor:
-    """The output stages over a tracked map: reflections, clutter, columns, hidden stretches, Manhattan, rooms. Keeps room ids stable from one run to the next."""
+    """The output stages over a tracked map: reflections, clutter, columns, hidden stretches, support trims, Manhattan, rooms. Keeps room ids stable from one run to the next."""
     def __init__(self, config: PostProcessConfig = ...) -> None: ...
     @property
     def config(self) -> PostProcessConfig:
@@ -1167,6 +1168,8 @@ class StructuralMap:
     @property
     def clutter_ids(self) -> List[int]: ...
     @property
+    def unsupported_ids(self) -> List[int]: ...
+    @property
     def on_wall_column_ids(self) -> List[int]: ...
     @property
     def seen_through_ids(self) -> List[int]: ...
@@ -1203,6 +1206,16 @@ class StructuralMap:
     def doors(self) -> list[Door]: ...
     @property
     def rooms_method(self) -> str: ...
+
+class SupportTrimConfig:
+    """Trims wall ends back to where returns lie beside them (see postprocess/support_trim.hpp)."""
+    def __init__(self) -> None: ...
+    enabled: bool
+    tol_m: float
+    along_m: float
+    step_m: float
+    min_length_m: float
+    def validate(self) -> None: ...
 
 class VisibilityConfig:
     """Sensor range/FOV and the occlusion test that decides misses."""

@@ -303,6 +303,15 @@ void define_map(py::module_& m) {
       BS_RW(HiddenStretchConfig, near_margin_m, "crossings this close to the stretch do not count [m]")
       BS_RW(HiddenStretchConfig, min_length_m, "a wall trimmed below this is withheld (reflection_ids) [m]")
       .def("validate", &HiddenStretchConfig::validate);
+  py::class_<SupportTrimConfig>(m, "SupportTrimConfig",
+                                "Trims wall ends back to where returns lie beside them (see postprocess/support_trim.hpp).")
+      .def(py::init<>())
+      BS_RW(SupportTrimConfig, enabled, "False = keep every stretch")
+      BS_RW(SupportTrimConfig, tol_m, "a hit cell's centre (FreeSpaceGrid hit) this close to a wall face [m], > 0")
+      BS_RW(SupportTrimConfig, along_m, "... and this close to the sample along the wall [m], >= 0")
+      BS_RW(SupportTrimConfig, step_m, "sampling step from each end [m], > 0")
+      BS_RW(SupportTrimConfig, min_length_m, "a wall trimmed below this is withheld (unsupported_ids) [m]")
+      .def("validate", &SupportTrimConfig::validate);
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())
       BS_RW(GlobalMapConfig, association, "AssociationConfig")
@@ -344,13 +353,14 @@ void define_map(py::module_& m) {
       BS_RW(GlobalMapConfig, include_candidates, "tracked_map() lists candidates too")
       .def("validate", &GlobalMapConfig::validate, "Raise ValueError naming the first bad field.");
   py::class_<PostProcessConfig>(m, "PostProcessConfig",
-                                "The output stages, in order: reflections, clutter, columns, hidden stretches, Manhattan, rooms "
+                                "The output stages, in order: reflections, clutter, columns, hidden stretches, support trims, Manhattan, rooms "
                                 "(see postprocess/postprocess.hpp).")
       .def(py::init<>())
       BS_RW(PostProcessConfig, reflections, "ReflectionConfig")
       BS_RW(PostProcessConfig, clutter, "ClutterConfig")
       BS_RW(PostProcessConfig, columns, "ColumnFilterConfig")
       BS_RW(PostProcessConfig, hidden, "HiddenStretchConfig")
+      BS_RW(PostProcessConfig, support, "SupportTrimConfig")
       BS_RW(PostProcessConfig, manhattan, "ManhattanConfig")
       BS_RW(PostProcessConfig, rooms, "RoomConfig")
       .def("validate", &PostProcessConfig::validate, "Raise ValueError naming the first bad field.");
@@ -569,6 +579,8 @@ void define_map(py::module_& m) {
                     "ids of walls withheld as mirror images behind glass (GlobalMapConfig.reflections)")
       .def_readonly("clutter_ids", &StructuralMap::clutter_ids,
                     "ids of walls withheld as low clutter by their height evidence (GlobalMapConfig.clutter)")
+      .def_readonly("unsupported_ids", &StructuralMap::unsupported_ids,
+                    "ids of walls withheld: no return beside them (PostProcessConfig.support)")
       .def_readonly("on_wall_column_ids", &StructuralMap::on_wall_column_ids,
                     "ids of columns withheld: a piece of a mapped wall (PostProcessConfig.columns)")
       .def_readonly("seen_through_ids", &StructuralMap::seen_through_ids,
@@ -683,7 +695,7 @@ void define_map(py::module_& m) {
       .def("reset", &GlobalMapper::reset, "Forget the map (ids restart at 1).");
 
   py::class_<PostProcessor>(m, "PostProcessor",
-                            "The output stages over a tracked map: reflections, clutter, columns, hidden stretches, "
+                            "The output stages over a tracked map: reflections, clutter, columns, hidden stretches, support trims, "
                             "Manhattan, rooms. Keeps room ids stable from one run to the next.")
       .def(py::init<const PostProcessConfig&>(), py::arg("config") = PostProcessConfig{})
       .def_property_readonly("config", [](const PostProcessor& p) { return p.config(); }, "A copy of the config.")

@@ -193,6 +193,7 @@ inline nlohmann::json map_to_json(const StructuralMap& m) {
     j["column_relations"].push_back({{"column", r.column}, {"wall", r.wall}, {"distance", r.distance_m}});
   j["reflections"] = m.reflection_ids;
   j["clutter"] = m.clutter_ids;
+  j["unsupported"] = m.unsupported_ids;
   j["columns_on_walls"] = m.on_wall_column_ids;
   j["seen_through"] = m.seen_through_ids;
   return j;
@@ -315,6 +316,8 @@ inline StructuralMap detail::map_from_json_unchecked(const nlohmann::json& j) {
     }
   if (j.contains("clutter") && j["clutter"].is_array())
     for (const auto& v : j["clutter"]) m.clutter_ids.push_back(detail::get_int(v, "top level", "clutter"));
+  if (j.contains("unsupported") && j["unsupported"].is_array())
+    for (const auto& v : j["unsupported"]) m.unsupported_ids.push_back(detail::get_int(v, "top level", "unsupported"));
   if (j.contains("columns_on_walls") && j["columns_on_walls"].is_array())
     for (const auto& v : j["columns_on_walls"])
       m.on_wall_column_ids.push_back(detail::get_int(v, "top level", "columns_on_walls"));

@@ -16,7 +16,10 @@
 /// flat with the sensor's point count). With `clear_occupied`, a cell that a
 /// later frame sees free is no longer occupied (a person who walked on, a
 /// return that noise put in front of its wall); the frame's own returns are
-/// marked after its free polygon, so a wall the sensor still hits stays.
+/// marked after its free polygon, so a wall the sensor still hits stays. The
+/// cell still remembers that a return landed there (hit(): the evidence of
+/// the support trimmer, postprocess/support_trim.hpp, which a wall's cells
+/// seen free under pose jitter would otherwise lose).
 ///
 /// The polygon is filled with OpenCV (cv::fillPoly) into a reused scratch
 /// image and OR-ed into square tiles that are allocated where the sensor
@@ -208,9 +211,11 @@ class FreeSpaceGrid {
         cv::Mat dst(T, T, CV_8UC1, cells_.data() + std::size_t(t) * std::size_t(T) * T);
         cv::Mat d = dst(at);
         cv::bitwise_or(d, part, d);
-        if (cfg_.clear_occupied) {
+        if (cfg_.clear_occupied) {  // occupied (kOccupied) → hit once, seen free since (kHit)
           cv::Mat occ(T, T, CV_8UC1, occ_.data() + std::size_t(t) * std::size_t(T) * T);
-          occ(at).setTo(0, part);
+          cv::Mat o = occ(at);
+          cv::min(o, double(kHit), clear_scratch_);
+          clear_scratch_.copyTo(o, part);
         }
       }
   }
@@ -250,7 +255,8 @@ class FreeSpaceGrid {
       const cv::Mat o(T, T, CV_8UC1, const_cast<std::uint8_t*>(occ_.data() + i * std::size_t(T) * T));
       if (factor == 1) {
         f.copyTo(out.free(at));
-        o.copyTo(out.occupied(at));
+        cv::Mat dst_o = out.occupied(at);
+        cv::threshold(o, dst_o, kHit, 255, cv::THRESH_BINARY);  // occupied now, not hit and cleared
         continue;
       }
       cv::resize(f, pooled, cv::Size(B, B), 0, 0, cv::INTER_AREA);
@@ -260,6 +266,7 @@ class FreeSpaceGrid {
       cv::dilate(o, grown, block, cv::Point(0, 0));
       cv::Mat dst_o = out.occupied(at);
       cv::resize(grown, dst_o, cv::Size(B, B), 0, 0, cv::INTER_NEAREST);
+      cv::threshold(dst_o, dst_o, kHit, 255, cv::THRESH_BINARY);
     }
     return out;
   }
@@ -269,12 +276,19 @@ class FreeSpaceGrid {
   /// false in cells no kept tile covers. O(1): one hash lookup.
   bool seen_free(const Vec2d& p) const {
     const std::ptrdiff_t at = cell_index(p);
-    return at >= 0 && cells_[std::size_t(at)] != 0 && occ_[std::size_t(at)] == 0;
+    return at >= 0 && cells_[std::size_t(at)] != 0 && occ_[std::size_t(at)] != kOccupied;
   }
   /// Whether the cell that holds `p` is occupied (a return landed there and,
   /// with clear_occupied, no later frame saw it free); false in cells no kept
   /// tile covers. O(1).
   bool occupied(const Vec2d& p) const {
+    const std::ptrdiff_t at = cell_index(p);
+    return at >= 0 && occ_[std::size_t(at)] == kOccupied;
+  }
+  /// Whether a return ever landed in the cell that holds `p`, whether or not
+  /// a later frame saw it free (clear_occupied does not forget it here); false
+  /// in cells no kept tile covers. O(1).
+  bool hit(const Vec2d& p) const {
     const std::ptrdiff_t at = cell_index(p);
     return at >= 0 && occ_[std::size_t(at)] != 0;
   }
@@ -324,7 +338,7 @@ class FreeSpaceGrid {
         last_key = key;
         if (last < 0) continue;
       }
-      occ_[std::size_t(last) * std::size_t(T) * T + std::size_t(cy - ty * T) * T + std::size_t(cx - tx * T)] = 255;
+      occ_[std::size_t(last) * std::size_t(T) * T + std::size_t(cy - ty * T) * T + std::size_t(cx - tx * T)] = kOccupied;
     }
   }
 
@@ -366,6 +380,10 @@ class FreeSpaceGrid {
   FreeSpaceConfig cfg_{};
   std::vector<Tile> tiles_;
   std::vector<std::uint8_t> cells_;  // seen free: tiles_.size() tiles of tile_cells² cells, row-major
+  // Per cell: 0 = no return, kOccupied = a return and not seen free since, kHit = a return, seen
+  // free since (clear_occupied).
+  static constexpr std::uint8_t kOccupied = 255, kHit = 1;
+  cv::Mat clear_scratch_;            // integrate(): the cleared values of one tile's part (reused)
   std::vector<std::uint8_t> occ_;    // a return landed there: the same layout
   std::unordered_map<std::uint64_t, std::size_t> index_;
   std::unordered_map<std::uint64_t, char> refused_keys_;

@@ -133,6 +133,7 @@ struct StructuralMap {
   std::vector<ColumnRelation> column_relations;  ///< column → nearest wall
   std::vector<int> reflection_ids;           ///< ids of walls withheld as mirror images behind glass (sorted)
   std::vector<int> clutter_ids;              ///< ids of walls withheld as low clutter by their height evidence (sorted)
+  std::vector<int> unsupported_ids;          ///< ids of walls withheld: no return beside them (postprocess/support_trim.hpp; sorted)
   std::vector<int> on_wall_column_ids;       ///< ids of columns withheld: a piece of a mapped wall (sorted)
   std::vector<int> seen_through_ids;         ///< ids of columns withheld: the sensor later saw free space inside them (sorted)
   double dominant_angle_rad = std::numeric_limits<double>::quiet_NaN();  ///< Manhattan axis in [0, π/2); NaN = not computed

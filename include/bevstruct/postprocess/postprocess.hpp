@@ -2,15 +2,16 @@
 /// @file Post-processing of the tracked map into the output map.
 ///
 /// Global fusion (map/global_map.hpp) tracks walls and columns. What a user
-/// sees is that tracked map after six stages, each `{Config, run(map, …) → map}`:
+/// sees is that tracked map after seven stages, each `{Config, run(map, …) → map}`:
 ///  1. ReflectionFilter   (reflection_filter.hpp): mirror phantoms behind glass → reflection_ids;
 ///     first, because it needs the glass walls whatever their height evidence;
 ///  2. ClutterFilter      (clutter_filter.hpp): furniture and vehicles by height evidence → clutter_ids;
 ///  3. ColumnFilter       (column_filter.hpp): columns on a wall → on_wall_column_ids, columns whose
 ///     core the sensor saw free → seen_through_ids;
 ///  4. HiddenStretchTrimmer (hidden_stretch.hpp): end stretches no observer saw directly;
-///  5. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, corners;
-///  6. Rooms (rooms.hpp): from the free space the sensor saw and the walls
+///  5. SupportTrimmer     (support_trim.hpp): end stretches no return lies beside → unsupported_ids;
+///  6. ManhattanOptimizer (manhattan.hpp): dominant direction, snapping, corners;
+///  7. Rooms (rooms.hpp): from the free space the sensor saw and the walls
 ///     (room_segmentation.hpp, with doors) when the evidence holds a free-space
 ///     grid, else the wall graph's faces (RoomConfig.method); RoomTracker and
 ///     DoorTracker keep the ids stable across outputs. Relations always come
@@ -31,6 +32,7 @@
 #include "bevstruct/postprocess/manhattan.hpp"
 #include "bevstruct/postprocess/reflection_filter.hpp"
 #include "bevstruct/postprocess/rooms.hpp"
+#include "bevstruct/postprocess/support_trim.hpp"
 #include "bevstruct/postprocess/column_filter.hpp"
 
 namespace bevstruct {
@@ -41,6 +43,7 @@ struct PostProcessConfig {
   ClutterConfig clutter{};         ///< withholds low clutter by its height evidence
   ColumnFilterConfig columns{};    ///< withholds columns on a wall and columns the sensor saw through
   HiddenStretchConfig hidden{};    ///< trims stretches seen only through several mapped walls
+  SupportTrimConfig support{};     ///< trims end stretches no return lies beside
   ManhattanConfig manhattan{};     ///< dominant direction, snapping, corner closure
   RoomConfig rooms{};              ///< rooms and relations (rooms.enabled = false: none)
   /// Throws bevstruct::Error naming the first bad field.
@@ -49,6 +52,7 @@ struct PostProcessConfig {
     clutter.validate();
     columns.validate();
     hidden.validate();
+    support.validate();
     manhattan.validate();
     rooms.validate();
   }
@@ -66,6 +70,7 @@ class PostProcessor {
         clutter_(cfg_.clutter),
         columns_(cfg_.columns),
         hidden_(cfg_.hidden),
+        support_(cfg_.support),
         manhattan_(cfg_.manhattan),
         rooms_(cfg_.rooms),
         segmenter_(cfg_.rooms.segmentation) {}
@@ -77,6 +82,7 @@ class PostProcessor {
     m = clutter_.run(std::move(m), ev);
     m = columns_.run(std::move(m), ev);
     m = hidden_.run(std::move(m), ev);
+    m = support_.run(std::move(m), ev);
     m.dominant_angle_rad = manhattan_.run(m.walls).dominant_angle_rad;
     if (cfg_.rooms.enabled) {
       const bool have_free = ev.free_space != nullptr && ev.free_space->tiles() > 0;
@@ -122,6 +128,7 @@ class PostProcessor {
   ClutterFilter clutter_{};
   ColumnFilter columns_{};
   HiddenStretchTrimmer hidden_{};
+  SupportTrimmer support_{};
   ManhattanOptimizer manhattan_{};
   RoomExtractor rooms_{};
   FreeSpaceRoomSegmenter segmenter_{};
