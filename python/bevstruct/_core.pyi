@@ -1215,6 +1215,7 @@ class SupportTrimConfig:
     along_m: float
     step_m: float
     min_length_m: float
+    min_supported_share: float
     def validate(self) -> None: ...
 
 class VisibilityConfig:

@@ -311,6 +311,8 @@ void define_map(py::module_& m) {
       BS_RW(SupportTrimConfig, along_m, "... and this close to the sample along the wall [m], >= 0")
       BS_RW(SupportTrimConfig, step_m, "sampling step from each end [m], > 0")
       BS_RW(SupportTrimConfig, min_length_m, "a wall trimmed below this is withheld (unsupported_ids) [m]")
+      BS_RW(SupportTrimConfig, min_supported_share,
+            "a wall with fewer supported samples between its ends than this share is withheld, [0, 1]; 0 = off")
       .def("validate", &SupportTrimConfig::validate);
   py::class_<GlobalMapConfig>(m, "GlobalMapConfig", "Parameters of global fusion (see map/global_map.hpp).")
       .def(py::init<>())

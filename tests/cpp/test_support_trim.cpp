@@ -108,6 +108,30 @@ TEST_CASE("support trim: a wall's overshooting ends move back to the returns bes
   CHECK(back.unsupported_ids == std::vector<int>{3});
 }
 
+TEST_CASE("support trim: min_supported_share withholds a wall with returns only at its ends", "[postprocess][support]") {
+  FreeSpaceGrid g;
+  std::vector<Vec2d> hits = st_line(0.0, 0.5, 0.0), far = st_line(2.5, 3.0, 0.0);
+  hits.insert(hits.end(), far.begin(), far.end());
+  st_integrate(g, Vec2d(1.5, 1.0), hits);
+  StructuralMap m;
+  m.walls = {st_wall(1, Segment2d(0.0, 0.0, 3.0, 0.0)), st_wall(2, Segment2d(0.0, 0.02, 0.5, 0.02))};
+  MapEvidence ev;
+  ev.free_space = &g;
+  // Samples every 5 cm over 3 m: those within 0.15 m of a return (x <= 0.65 or x >= 2.35) are
+  // supported, 28 of 61; wall 2 is supported all along.
+  SupportTrimConfig c = st_on();
+  CHECK(SupportTrimmer(c).run(m, ev).walls.size() == 2);  // off by default
+  c.min_supported_share = 0.4;
+  CHECK(SupportTrimmer(c).run(m, ev).walls.size() == 2);
+  c.min_supported_share = 0.5;
+  const StructuralMap out = SupportTrimmer(c).run(m, ev);
+  REQUIRE(out.walls.size() == 1);
+  CHECK(out.walls[0].id == 2);
+  CHECK(out.unsupported_ids == std::vector<int>{1});
+  c.min_supported_share = 1.5;
+  CHECK_THROWS_WITH(SupportTrimmer(c), Catch::Contains("min_supported_share"));
+}
+
 TEST_CASE("support trim: a thick wall is supported on its faces, not only on its centre line",
           "[postprocess][support]") {
   FreeSpaceGrid g;

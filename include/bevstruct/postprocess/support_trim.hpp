@@ -28,7 +28,10 @@ namespace bevstruct {
 /// ±thickness/2 of a wall seen from both sides) and within along_m of the
 /// sample along the wall; the end moves to the first supported sample. A wall
 /// is never split, and without a free-space grid nothing is trimmed. A wall
-/// left shorter than min_length_m is withheld (StructuralMap::unsupported_ids).
+/// left shorter than min_length_m is withheld (StructuralMap::unsupported_ids),
+/// and so is one whose supported samples between its new ends make up less
+/// than min_supported_share of them (a chord across a curved wall touches the
+/// returns only where it crosses them; 0 = off, the default).
 ///
 /// What it removes: the overshoot of a wall whose tracked extent a few
 /// detections carried past the structure (a chord across a curved wall, a line
@@ -44,6 +47,7 @@ struct SupportTrimConfig {
   double along_m = 0.15;         ///< ... and this close to the sample along the wall [m], ≥ 0
   double step_m = 0.05;          ///< sampling step from each end [m], > 0
   double min_length_m = 0.30;    ///< a wall trimmed below this is withheld [m], ≥ 0
+  double min_supported_share = 0.0;  ///< a wall with fewer supported samples than this share is withheld, [0, 1]; 0 = off
   void validate() const {
     BEVSTRUCT_CHECK(std::isfinite(tol_m) && tol_m > 0 && tol_m <= 1,
                     "SupportTrimConfig.tol_m must be in (0, 1] m, got " << tol_m);
@@ -52,6 +56,8 @@ struct SupportTrimConfig {
     BEVSTRUCT_CHECK(std::isfinite(step_m) && step_m >= 0.005 && step_m <= 1,
                     "SupportTrimConfig.step_m must be in [0.005, 1] m, got " << step_m);
     check_non_negative(min_length_m, "SupportTrimConfig.min_length_m");
+    BEVSTRUCT_CHECK(std::isfinite(min_supported_share) && min_supported_share >= 0 && min_supported_share <= 1,
+                    "SupportTrimConfig.min_supported_share must be in [0, 1], got " << min_supported_share);
   }
 };
 
@@ -121,6 +127,12 @@ class SupportTrimmer {
       }
       if (hi < 0) hi = lo;
       if (hi - lo < std::max(cfg_.min_length_m, 1e-9)) return true;
+      if (cfg_.min_supported_share > 0) {  // the samples between the new ends, both ends included
+        const int k = int(std::min(std::floor((hi - lo) / step), 1e6));
+        int sup = 0;
+        for (int s = 0; s <= k; ++s) sup += supported(fs, a + u * std::min(hi, lo + s * step), u, half_t) ? 1 : 0;
+        if (double(sup) < cfg_.min_supported_share * double(k + 1)) return true;
+      }
       if (lo <= 0 && hi >= len) return false;
       const double d1 = w.line.project(a + u * lo), d2 = w.line.project(a + u * hi);
       w.line.d1 = std::min(d1, d2);
