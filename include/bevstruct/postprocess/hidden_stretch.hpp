@@ -109,11 +109,7 @@ class HiddenStretchTrimmer {
       const Vec2d e = hidden_extent_[i];
       if (e.y() < 0) return false;
       if (e.y() - e.x() < std::max(h.min_length_m, 1e-9)) return true;
-      const Vec2d a = w.segment.p1, d = (w.segment.p2 - w.segment.p1) / w.segment.length();
-      const double d1 = w.line.project(a + d * e.x()), d2 = w.line.project(a + d * e.y());
-      w.line.d1 = std::min(d1, d2);
-      w.line.d2 = std::max(d1, d2);
-      w.segment = w.line.to_segment();
+      detail::keep_extent(w, w.segment.p1, (w.segment.p2 - w.segment.p1) / w.segment.length(), e.x(), e.y());
       return false;
     });
     std::sort(m.reflection_ids.begin(), m.reflection_ids.end());

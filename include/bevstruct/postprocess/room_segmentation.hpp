@@ -376,13 +376,7 @@ class FreeSpaceRoomSegmenter {
       voronoi_cuts();
       cv::bitwise_and(open_, ~cuts_, open_);
       cv::distanceTransform(open_, dist_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-      for (const auto& [p, q] : cut_ends_) {
-        WallGap g;
-        g.segment = Segment2d(origin_ + Vec2d((p.x + 0.5) * cell_, (p.y + 0.5) * cell_),
-                              origin_ + Vec2d((q.x + 0.5) * cell_, (q.y + 0.5) * cell_));
-        g.door = true;
-        out.gaps.push_back(g);
-      }
+      for (const auto& [p, q] : cut_ends_) out.gaps.push_back(cut_door(p, q));
     }
     const int n = cfg_.regions == RoomRegions::kVoronoi ? voronoi_regions(out.gaps)
                   : cfg_.split_width_m > 0                ? watershed_regions(out.gaps)
@@ -648,8 +642,7 @@ class FreeSpaceRoomSegmenter {
       }
     // Narrow shared boundaries of regions that stayed apart: door candidates across the passage.
     for (const auto& [p, q] : narrow) {
-      const Vec2d a = origin_ + Vec2d((p.x + 0.5) * cell_, (p.y + 0.5) * cell_);
-      const Vec2d b = origin_ + Vec2d((q.x + 0.5) * cell_, (q.y + 0.5) * cell_);
+      const Vec2d a = cell_centre(p), b = cell_centre(q);
       WallGap g;
       // A one-cell boundary has no direction of its own: across the line between the two regions'
       // seeds is unknown here, so it takes the axis along which its neighbours differ (see below).
@@ -853,14 +846,19 @@ class FreeSpaceRoomSegmenter {
         }
         continue;
       }
-      const Vec2d a = origin_ + Vec2d((k.p.x + 0.5) * cell_, (k.p.y + 0.5) * cell_);
-      const Vec2d b = origin_ + Vec2d((k.q.x + 0.5) * cell_, (k.q.y + 0.5) * cell_);
-      WallGap g;
-      g.segment = Segment2d(a, b);
-      g.door = true;
-      gaps.push_back(g);
+      gaps.push_back(cut_door(k.p, k.q));
     }
     return n;
+  }
+
+  // The map position of a raster cell's centre.
+  Vec2d cell_centre(const cv::Point& c) const { return origin_ + Vec2d((c.x + 0.5) * cell_, (c.y + 0.5) * cell_); }
+  // A Voronoi cut between the closed cells p and q as a door candidate.
+  WallGap cut_door(const cv::Point& p, const cv::Point& q) const {
+    WallGap g;
+    g.segment = Segment2d(cell_centre(p), cell_centre(q));
+    g.door = true;
+    return g;
   }
 
   // markers_: seeds > 0 on open cells, 0 elsewhere; after: every open cell a seed reaches holds its

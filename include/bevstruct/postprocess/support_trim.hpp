@@ -95,8 +95,9 @@ class SupportTrimmer {
   }
 
   /// Trims the unsupported end stretches of m.walls against ev.free_space's
-  /// hit cells; a wall left shorter than min_length_m moves to
-  /// m.unsupported_ids (sorted).
+  /// hit cells; a wall with no return beside it, left shorter than
+  /// min_length_m, or under min_supported_share moves to m.unsupported_ids
+  /// (sorted).
   StructuralMap run(StructuralMap m, const MapEvidence& ev) {
     if (!cfg_.enabled || ev.free_space == nullptr || ev.free_space->tiles() == 0) return m;
     const FreeSpaceGrid& fs = *ev.free_space;
@@ -134,10 +135,7 @@ class SupportTrimmer {
         if (double(sup) < cfg_.min_supported_share * double(k + 1)) return true;
       }
       if (lo <= 0 && hi >= len) return false;
-      const double d1 = w.line.project(a + u * lo), d2 = w.line.project(a + u * hi);
-      w.line.d1 = std::min(d1, d2);
-      w.line.d2 = std::max(d1, d2);
-      w.segment = w.line.to_segment();
+      detail::keep_extent(w, a, u, lo, hi);
       return false;
     });
     std::sort(m.unsupported_ids.begin(), m.unsupported_ids.end());

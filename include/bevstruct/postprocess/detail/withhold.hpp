@@ -1,6 +1,7 @@
 #pragma once
-/// @file Shared by the output filters: moves walls out of a map, keeping their ids.
+/// @file Shared by the output filters: moves walls out of a map, keeping their ids, and cuts a wall to a new extent.
 
+#include <algorithm>
 #include <cstddef>
 #include <utility>
 #include <vector>
@@ -24,6 +25,15 @@ void withhold_walls(std::vector<MapWall>& walls, std::vector<int>& ids, Drop&& d
     }
   }
   walls.resize(k);
+}
+
+/// Cuts `w` to the stretch [lo, hi] along its segment, measured from p1 in the
+/// direction `u` of p1 → p2 (unit): its polar extent and its endpoints.
+inline void keep_extent(MapWall& w, const Vec2d& p1, const Vec2d& u, double lo, double hi) {
+  const double d1 = w.line.project(p1 + u * lo), d2 = w.line.project(p1 + u * hi);
+  w.line.d1 = std::min(d1, d2);
+  w.line.d2 = std::max(d1, d2);
+  w.segment = w.line.to_segment();
 }
 
 }  // namespace bevstruct::detail
